@@ -1,0 +1,532 @@
+//! The executive: the navigation timeline of the plan as a deterministic
+//! state machine, `step(epoch, input) -> output`.
+//!
+//! Timeline of TCM `k` (from the plan's [`TcmSlot`]s):
+//!
+//! ```text
+//!   od_start ──── OD arc: fixes / measurements ──── od_end ─ cut-off ─ epoch
+//!                                                     │                  │
+//!                         TCM computed here (law of the plan) ──► command executes
+//! ```
+//!
+//! * During an arc the executive takes measurements (filtered on board,
+//!   [`NavSource::OnboardFilter`]) or the ground's fix at the arc end
+//!   ([`NavSource::GroundFix`]).
+//! * At the first step with `epoch ≥ od_end` (and `epoch < tₖ`) it
+//!   propagates the estimate along the nominal chain to `tₖ`, solves the
+//!   plan's law and emits the command (epoch `tₖ`, Δv inertial). A failed
+//!   solve commands nothing and says so in the status word.
+//! * A step that reaches `tₖ` with the TCM not computed marks it missed.
+//!
+//! A step whose epoch or input is bad returns a typed error and leaves the
+//! state exactly as it was: all work is done on a copy that is committed
+//! only on success.
+
+use crate::dg;
+use crate::od::{self, Measurement, NavState, OdError, UpdateOutcome};
+use crate::plan::{GuidanceLaw, NavSource, Plan, PlanError, TcmSlot};
+use crate::tg::{self, SolveCase, SolveMethod, TgError, TgProblem, TgRow};
+use crate::types::{DeltaV, Epoch, StateDev};
+use core::fmt;
+use serde::{Deserialize, Serialize};
+
+/// An external navigation solution (the ground's OD) at an arc end.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NavFix {
+    /// Epoch of the solution; must be the current arc's end.
+    pub epoch: Epoch,
+    /// Estimated deviation from the nominal, km and km/s.
+    pub dx: StateDev,
+    /// Its variances (covariance diagonal), km² and km²/s².
+    pub var: [f64; 6],
+}
+
+/// What arrives with a step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Input {
+    /// Time only.
+    Tick,
+    /// A navigation fix.
+    Fix(NavFix),
+    /// A tracking or optical measurement.
+    Measurement(Measurement),
+}
+
+/// A maneuver to execute.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ManeuverCommand {
+    /// TCM index in the plan.
+    pub tcm: u8,
+    /// Execution epoch.
+    pub epoch: Epoch,
+    /// Impulse in the inertial frame, km/s.
+    pub dv: DeltaV,
+}
+
+/// Status bits of an [`Output`].
+pub mod status {
+    /// A maneuver was commanded in this step.
+    pub const COMMANDED: u32 = 1 << 0;
+    /// A TCM was due but no fix had arrived for its arc.
+    pub const NO_FIX: u32 = 1 << 1;
+    /// A TCM solve failed; nothing commanded.
+    pub const SOLVE_FAILED: u32 = 1 << 2;
+    /// A TCM epoch passed before its solve could run.
+    pub const MISSED: u32 = 1 << 3;
+    /// The TG solve was a least-squares compromise.
+    pub const LEAST_SQUARES: u32 = 1 << 4;
+    /// A measurement was rejected by the gate.
+    pub const REJECTED: u32 = 1 << 5;
+    /// A fix was accepted.
+    pub const FIX_ACCEPTED: u32 = 1 << 6;
+    /// A measurement was used.
+    pub const MEASUREMENT_USED: u32 = 1 << 7;
+    /// Every TCM of the plan is behind.
+    pub const TIMELINE_DONE: u32 = 1 << 8;
+}
+
+/// What happened to a TCM.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum TcmOutcome {
+    /// Not yet due.
+    Pending,
+    /// Commanded with this impulse.
+    Commanded(DeltaV),
+    /// No fix for its arc.
+    NoFix,
+    /// Its solve failed.
+    SolveFailed(SolveError),
+    /// Its epoch passed before it was computed.
+    Missed,
+}
+
+/// A failed guidance solve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum SolveError {
+    /// From target guidance.
+    Target(TgError),
+    /// From differential guidance.
+    Differential(dg::DgError),
+    /// Propagating the estimate to the TCM failed.
+    Navigation(OdError),
+}
+
+/// Running counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Counters {
+    /// Measurements used by the filter.
+    pub measurements_used: u32,
+    /// Measurements rejected by the gate.
+    pub measurements_rejected: u32,
+    /// Fixes accepted.
+    pub fixes: u32,
+    /// Maneuvers commanded.
+    pub commands: u32,
+    /// Solves that failed.
+    pub solve_failures: u32,
+}
+
+/// Diagnostics of the last TG solve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SolveReport {
+    /// TCM index.
+    pub tcm: u8,
+    /// Exact or least squares.
+    pub case: SolveCase,
+    /// Factorisation.
+    pub method: SolveMethod,
+    /// Rows ahead.
+    pub rows: u8,
+    /// Numerical rank.
+    pub rank: u8,
+    /// Largest `|weight × residual|` over the rows (dimensionless).
+    pub max_weighted_residual: f64,
+}
+
+/// The result of a step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Output {
+    /// The maneuver commanded in this step, if any.
+    pub command: Option<ManeuverCommand>,
+    /// The current estimate and its covariance.
+    pub estimate: NavState,
+    /// [`status`] bits.
+    pub status: u32,
+    /// Running counts.
+    pub counters: Counters,
+    /// The TG solve of this step, if one ran.
+    pub solve: Option<SolveReport>,
+}
+
+/// A refused step; the state is unchanged.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum StepError {
+    /// The step epoch is NaN or infinite.
+    NonFiniteEpoch,
+    /// The step epoch is outside the plan's phase.
+    OutsidePlan {
+        /// Epoch given.
+        epoch: Epoch,
+    },
+    /// The step epoch is before the previous step's.
+    OutOfOrder {
+        /// Epoch given.
+        epoch: Epoch,
+        /// Previous step's epoch.
+        last: Epoch,
+    },
+    /// An input epoch lies after the step epoch.
+    FutureInput {
+        /// Input epoch.
+        epoch: Epoch,
+    },
+    /// A fix with a NaN, infinity or non-positive variance.
+    BadFix,
+    /// A fix that is not at the end of the current OD arc.
+    FixNotExpected {
+        /// Fix epoch.
+        epoch: Epoch,
+    },
+    /// A measurement outside the current OD arc, before the current
+    /// estimate, or in ground-fix mode.
+    MeasurementNotExpected {
+        /// Measurement epoch.
+        epoch: Epoch,
+    },
+    /// A measurement epoch that is not a node of the plan's chain.
+    NotANode {
+        /// Measurement epoch.
+        epoch: Epoch,
+    },
+    /// The filter refused the measurement.
+    Filter(OdError),
+}
+
+impl fmt::Display for StepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StepError::NonFiniteEpoch => write!(f, "step epoch is not finite"),
+            StepError::OutsidePlan { epoch } => write!(f, "step epoch {} s is outside the plan", epoch.0),
+            StepError::OutOfOrder { epoch, last } => write!(f, "step epoch {} s is before the last step {} s", epoch.0, last.0),
+            StepError::FutureInput { epoch } => write!(f, "input epoch {} s is after the step epoch", epoch.0),
+            StepError::BadFix => write!(f, "navigation fix has a non-finite value or non-positive variance"),
+            StepError::FixNotExpected { epoch } => write!(f, "navigation fix at {} s is not at the current arc end", epoch.0),
+            StepError::MeasurementNotExpected { epoch } => write!(f, "measurement at {} s is outside the current OD arc", epoch.0),
+            StepError::NotANode { epoch } => write!(f, "measurement epoch {} s is not a plan node", epoch.0),
+            StepError::Filter(e) => write!(f, "filter refused the measurement: {e:?}"),
+        }
+    }
+}
+
+/// The executive's whole mutable state: small, fixed-size, serialisable
+/// (an FMU saves and restores it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExecState<const T: usize> {
+    /// Epoch of the last accepted step.
+    pub last_step: Option<Epoch>,
+    /// The navigation estimate.
+    pub nav: NavState,
+    /// Chain node at `nav.epoch`.
+    pub node: u16,
+    /// The TCM whose arc end the current fix belongs to.
+    pub fix_for: Option<u8>,
+    /// Next TCM to compute.
+    pub next_tcm: u8,
+    /// Outcome of each TCM so far.
+    pub outcomes: heapless::Vec<TcmOutcome, T>,
+    /// Running counts.
+    pub counters: Counters,
+}
+
+/// The executive with its plan (capacities as [`Plan`]).
+#[derive(Debug, Clone)]
+pub struct Executive<const T: usize = 12, const R: usize = 24, const K: usize = 64> {
+    plan: Plan<T, R, K>,
+    state: ExecState<T>,
+    scratch: TgProblem<R, T>,
+}
+
+impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
+    /// Validate the plan and start at its first epoch with the prior.
+    pub fn new(plan: Plan<T, R, K>) -> Result<Self, PlanError> {
+        plan.validate()?;
+        let mut outcomes = heapless::Vec::new();
+        for _ in 0..plan.tcms.len() {
+            let _ = outcomes.push(TcmOutcome::Pending);
+        }
+        let state = ExecState {
+            last_step: None,
+            nav: NavState::with_variances(plan.start, [0.0; 6], plan.prior_var),
+            node: 0,
+            fix_for: None,
+            next_tcm: 0,
+            outcomes,
+            counters: Counters::default(),
+        };
+        Ok(Executive { plan, state, scratch: TgProblem { rows: heapless::Vec::new(), tcms: 0 } })
+    }
+
+    /// The plan flown.
+    pub fn plan(&self) -> &Plan<T, R, K> {
+        &self.plan
+    }
+
+    /// The current state.
+    pub fn state(&self) -> &ExecState<T> {
+        &self.state
+    }
+
+    /// Restore a state saved with [`Executive::state`] (same plan).
+    pub fn restore(&mut self, state: ExecState<T>) {
+        self.state = state;
+    }
+
+    /// Back to the initial state.
+    pub fn reset(&mut self) {
+        let n = self.plan.tcms.len();
+        self.state.last_step = None;
+        self.state.nav = NavState::with_variances(self.plan.start, [0.0; 6], self.plan.prior_var);
+        self.state.node = 0;
+        self.state.fix_for = None;
+        self.state.next_tcm = 0;
+        self.state.outcomes.clear();
+        for _ in 0..n {
+            let _ = self.state.outcomes.push(TcmOutcome::Pending);
+        }
+        self.state.counters = Counters::default();
+    }
+
+    /// The next epoch at which the timeline needs a step: the current arc's
+    /// end, or `None` when every TCM is behind.
+    pub fn next_cutoff(&self) -> Option<Epoch> {
+        self.plan.tcms.get(usize::from(self.state.next_tcm)).map(|s| s.od_end)
+    }
+
+    /// Advance to `epoch` with `input`.
+    pub fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Output, StepError> {
+        if !epoch.is_finite() {
+            return Err(StepError::NonFiniteEpoch);
+        }
+        if epoch < self.plan.start || epoch > self.plan.end {
+            return Err(StepError::OutsidePlan { epoch });
+        }
+        if let Some(last) = self.state.last_step {
+            if epoch < last {
+                return Err(StepError::OutOfOrder { epoch, last });
+            }
+        }
+        let mut s = self.state.clone();
+        let mut status = 0;
+        match input {
+            Input::Tick => {}
+            Input::Fix(fix) => {
+                self.accept_fix(&mut s, fix, epoch)?;
+                status |= status::FIX_ACCEPTED;
+            }
+            Input::Measurement(m) => status |= self.accept_measurement(&mut s, m, epoch)?,
+        }
+        let (command, solve) = self.run_timeline(&mut s, epoch, &mut status);
+        if usize::from(s.next_tcm) >= self.plan.tcms.len() {
+            status |= status::TIMELINE_DONE;
+        }
+        s.last_step = Some(epoch);
+        let out = Output { command, estimate: s.nav, status, counters: s.counters, solve };
+        self.state = s;
+        Ok(out)
+    }
+
+    fn current_slot(&self, s: &ExecState<T>) -> Option<&TcmSlot> {
+        self.plan.tcms.get(usize::from(s.next_tcm))
+    }
+
+    fn accept_fix(&self, s: &mut ExecState<T>, fix: &NavFix, epoch: Epoch) -> Result<(), StepError> {
+        let ok = fix.epoch.is_finite()
+            && fix.dx.iter().all(|v| v.is_finite())
+            && fix.var.iter().all(|v| v.is_finite() && *v > 0.0);
+        if !ok {
+            return Err(StepError::BadFix);
+        }
+        if fix.epoch > epoch {
+            return Err(StepError::FutureInput { epoch: fix.epoch });
+        }
+        let slot = self.current_slot(s).ok_or(StepError::FixNotExpected { epoch: fix.epoch })?;
+        if fix.epoch != slot.od_end {
+            return Err(StepError::FixNotExpected { epoch: fix.epoch });
+        }
+        let node = self.plan.node_at(fix.epoch).ok_or(StepError::FixNotExpected { epoch: fix.epoch })?;
+        s.nav = NavState::with_variances(fix.epoch, fix.dx, fix.var);
+        s.node = u16::try_from(node).unwrap_or(u16::MAX);
+        s.fix_for = Some(s.next_tcm);
+        s.counters.fixes = s.counters.fixes.saturating_add(1);
+        Ok(())
+    }
+
+    fn accept_measurement(&self, s: &mut ExecState<T>, m: &Measurement, epoch: Epoch) -> Result<u32, StepError> {
+        m.check().map_err(StepError::Filter)?;
+        if m.epoch > epoch {
+            return Err(StepError::FutureInput { epoch: m.epoch });
+        }
+        let not_expected = StepError::MeasurementNotExpected { epoch: m.epoch };
+        let slot = self.current_slot(s).ok_or(not_expected)?;
+        if self.plan.nav != NavSource::OnboardFilter || m.epoch < slot.od_start || m.epoch > slot.od_end || m.epoch < s.nav.epoch {
+            return Err(not_expected);
+        }
+        let node = self.plan.node_at(m.epoch).ok_or(StepError::NotANode { epoch: m.epoch })?;
+        self.propagate_to(s, node).map_err(StepError::Filter)?;
+        let nominal = self.plan.nodes.get(node).map(|n| n.nominal).ok_or(StepError::NotANode { epoch: m.epoch })?;
+        match s.nav.measure(&nominal, m, self.plan.gate_nis).map_err(StepError::Filter)? {
+            UpdateOutcome::Accepted { .. } => {
+                s.counters.measurements_used = s.counters.measurements_used.saturating_add(1);
+                Ok(status::MEASUREMENT_USED)
+            }
+            UpdateOutcome::Rejected { .. } => {
+                s.counters.measurements_rejected = s.counters.measurements_rejected.saturating_add(1);
+                Ok(status::REJECTED)
+            }
+        }
+    }
+
+    /// Time-update `s.nav` along the chain to node `target`, adding each
+    /// commanded impulse at its TCM node.
+    fn propagate_to(&self, s: &mut ExecState<T>, target: usize) -> Result<(), OdError> {
+        propagate_nav(&self.plan, &s.outcomes, &mut s.nav, usize::from(s.node), target)?;
+        s.node = u16::try_from(target).unwrap_or(u16::MAX);
+        Ok(())
+    }
+
+    fn run_timeline(&mut self, s: &mut ExecState<T>, epoch: Epoch, status: &mut u32) -> (Option<ManeuverCommand>, Option<SolveReport>) {
+        while let Some(slot) = self.plan.tcms.get(usize::from(s.next_tcm)).copied() {
+            if epoch < slot.od_end {
+                break;
+            }
+            let k = s.next_tcm;
+            s.next_tcm = k.saturating_add(1);
+            let outcome = if epoch >= slot.epoch {
+                *status |= status::MISSED;
+                TcmOutcome::Missed
+            } else if self.plan.nav == NavSource::GroundFix && s.fix_for != Some(k) {
+                *status |= status::NO_FIX;
+                TcmOutcome::NoFix
+            } else {
+                let (outcome, report) = self.compute_tcm(s, k, &slot);
+                if let Some(slot_out) = s.outcomes.get_mut(usize::from(k)) {
+                    *slot_out = outcome;
+                }
+                return match outcome {
+                    TcmOutcome::Commanded(dv) => {
+                        *status |= status::COMMANDED;
+                        if report.is_some_and(|r| r.case == SolveCase::LeastSquares) {
+                            *status |= status::LEAST_SQUARES;
+                        }
+                        s.counters.commands = s.counters.commands.saturating_add(1);
+                        (Some(ManeuverCommand { tcm: k, epoch: slot.epoch, dv }), report)
+                    }
+                    _ => {
+                        *status |= status::SOLVE_FAILED;
+                        s.counters.solve_failures = s.counters.solve_failures.saturating_add(1);
+                        (None, report)
+                    }
+                };
+            };
+            if let Some(o) = s.outcomes.get_mut(usize::from(k)) {
+                *o = outcome;
+            }
+        }
+        (None, None)
+    }
+
+    fn compute_tcm(&mut self, s: &mut ExecState<T>, k: u8, slot: &TcmSlot) -> (TcmOutcome, Option<SolveReport>) {
+        let fail = |e| (TcmOutcome::SolveFailed(SolveError::Navigation(e)), None);
+        // The estimate at the arc end, then δx̃ₖ at the TCM epoch.
+        let (Some(cut), Some(at_tcm)) = (self.plan.node_at(slot.od_end), self.plan.node_at(slot.epoch)) else {
+            return fail(OdError::Degenerate);
+        };
+        if self.plan.nav == NavSource::OnboardFilter {
+            if let Err(e) = self.propagate_to(s, cut) {
+                return fail(e);
+            }
+        }
+        let mut nav = s.nav;
+        if let Err(e) = propagate_nav(&self.plan, &s.outcomes, &mut nav, usize::from(s.node), at_tcm) {
+            return fail(e);
+        }
+        let dx = nav.dx;
+        match self.plan.law {
+            GuidanceLaw::Differential { q_s2 } => match dg::solve(&dx, &slot.dg_stm, q_s2) {
+                Ok(dv) => (TcmOutcome::Commanded(dv), None),
+                Err(e) => (TcmOutcome::SolveFailed(SolveError::Differential(e)), None),
+            },
+            GuidanceLaw::Target(settings) => {
+                self.build_tg(usize::from(k), &dx);
+                match tg::solve(&self.scratch, &settings) {
+                    Ok(sol) => {
+                        let worst = sol
+                            .residuals
+                            .iter()
+                            .zip(&self.scratch.rows)
+                            .fold(0.0f64, |a, (res, row)| a.max(libm::fabs(res * row.weight)));
+                        let report = SolveReport {
+                            tcm: k,
+                            case: sol.case,
+                            method: sol.method,
+                            rows: u8::try_from(self.scratch.rows.len()).unwrap_or(u8::MAX),
+                            rank: u8::try_from(sol.rank).unwrap_or(u8::MAX),
+                            max_weighted_residual: worst,
+                        };
+                        (TcmOutcome::Commanded(sol.now()), Some(report))
+                    }
+                    Err(e) => (TcmOutcome::SolveFailed(SolveError::Target(e)), None),
+                }
+            }
+        }
+    }
+
+    /// Fill the scratch TG problem of TCM `k` from the plan: rows of the
+    /// events after `tₖ`, blocks `c Φ(tⱼ, tₑ) I_v` for `j ≥ k` with
+    /// `tⱼ < tₑ` (causality), right-hand side `−c Φ(tₖ, tₑ) δx̃ₖ`.
+    fn build_tg(&mut self, k: usize, dx: &StateDev) {
+        let plan = &self.plan;
+        let p = &mut self.scratch;
+        p.rows.clear();
+        p.tcms = plan.tcms.len().saturating_sub(k);
+        let Some(t_k) = plan.tcms.get(k).map(|s| s.epoch) else { return };
+        for spec in &plan.rows {
+            let Some(t_e) = plan.events.get(usize::from(spec.event)).map(|e| e.epoch) else { continue };
+            if t_e <= t_k {
+                continue;
+            }
+            let mut row = TgRow::<T> { b: [[0.0; 3]; T], rhs: 0.0, weight: spec.weight };
+            for ((blk, sens), slot) in row.b.iter_mut().zip(spec.sens.iter().skip(k)).zip(plan.tcms.iter().skip(k)) {
+                if slot.epoch < t_e {
+                    *blk = [sens[3], sens[4], sens[5]];
+                }
+            }
+            row.rhs = -spec.sens.get(k).map_or(f64::NAN, |c| crate::types::dot6(c, dx));
+            let _ = p.rows.push(row);
+        }
+    }
+}
+
+/// Propagate `nav` from chain node `from` to node `to` (no-op when
+/// `to ≤ from`), with the plan's process noise, adding at each TCM node the
+/// impulse commanded there.
+fn propagate_nav<const T: usize, const R: usize, const K: usize>(
+    plan: &Plan<T, R, K>,
+    outcomes: &[TcmOutcome],
+    nav: &mut NavState,
+    from: usize,
+    to: usize,
+) -> Result<(), OdError> {
+    for node in plan.nodes.iter().take(to.saturating_add(1)).skip(from.saturating_add(1)) {
+        let q = od::process_noise(plan.process_noise_psd, nav.epoch.seconds_to(node.epoch));
+        nav.propagate(node.epoch, &node.stm.matrix(), &q)?;
+        for (slot, outcome) in plan.tcms.iter().zip(outcomes) {
+            if let (true, TcmOutcome::Commanded(dv)) = (slot.epoch == node.epoch, outcome) {
+                for (x, d) in nav.dx.iter_mut().skip(3).zip(dv.0) {
+                    *x += d;
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,557 @@
+//! The uplinked plan: the navigation timeline, the guidance law and the
+//! precomputed sensitivities, validated when loaded.
+//!
+//! The ground segment computes everything that needs the nominal
+//! trajectory's dynamics: the TG sensitivity rows `c Φ(tⱼ, tₑ)` for every
+//! TCM `j` and row `c`, the DG STMs `Φ(tₖ, tₖ₊₁)`, and the chain of nominal
+//! states and STMs the filter propagates along. On board nothing is
+//! integrated.
+//!
+//! Binary frame ([`Plan::encode`]): `"GCPL"`, format version (u16 LE),
+//! payload length (u32 LE), postcard payload, CRC-32 (u32 LE) of all the
+//! bytes before it. The same [`Plan`] also (de)serialises with any serde
+//! format (JSON on the ground).
+
+use crate::crc::crc32;
+use crate::tg::TgSettings;
+use crate::types::{Epoch, StateDev, Stm};
+use core::fmt;
+use serde::{Deserialize, Serialize};
+
+/// Version of the plan format this software reads and writes.
+pub const PLAN_VERSION: u16 = 1;
+/// Leading bytes of a plan frame.
+pub const MAGIC: [u8; 4] = *b"GCPL";
+const HEADER: usize = 4 + 2 + 4;
+const TRAILER: usize = 4;
+
+/// The guidance law and its parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum GuidanceLaw {
+    /// Target guidance (methods.md §2).
+    Target(TgSettings),
+    /// Differential guidance with velocity weight `q_s2` (s²).
+    Differential {
+        /// Weight of `‖δv‖²` against `‖δr‖²`, s².
+        q_s2: f64,
+    },
+}
+
+/// Where the navigation solution at each arc end comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum NavSource {
+    /// The ground's OD solution, uplinked as a fix at the arc end.
+    GroundFix,
+    /// The on-board filter, fed with measurements during the arc.
+    OnboardFilter,
+}
+
+/// One TCM opportunity: its OD arc, its epoch and the DG STM.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TcmSlot {
+    /// Start of the OD arc.
+    pub od_start: Epoch,
+    /// End of the OD arc (data cut-off); the TCM is computed here.
+    pub od_end: Epoch,
+    /// Execution epoch of the TCM.
+    pub epoch: Epoch,
+    /// Φ(tₖ, tₖ₊₁) to the next guidance epoch (next TCM or end of phase).
+    pub dg_stm: Stm,
+}
+
+/// What kind of event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum EventKind {
+    /// A flyby: its epoch floats with the periapsis trigger.
+    Flyby,
+    /// A fixed epoch (e.g. the end state): no trigger.
+    FixedEpoch,
+}
+
+/// A targeted event.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// Short name, e.g. `"6E1"`.
+    pub label: heapless::String<8>,
+    /// Nominal epoch `tₑ`.
+    pub epoch: Epoch,
+    /// Flyby or fixed epoch.
+    pub kind: EventKind,
+}
+
+/// What a target row constrains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RowKind {
+    /// The periapsis trigger `(r − r_b)·(v − v_b)`, km²/s.
+    Trigger,
+    /// C/A altitude, km.
+    Altitude,
+    /// C/A latitude, rad.
+    Latitude,
+    /// Component `i` (0..6) of the state at a fixed epoch, km or km/s.
+    State(u8),
+}
+
+/// A target or trigger row with its sensitivities.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TargetRowSpec<const T: usize> {
+    /// Index into [`Plan::events`].
+    pub event: u8,
+    /// What the row constrains.
+    pub kind: RowKind,
+    /// `1 / tolerance` of the row, > 0.
+    pub weight: f64,
+    /// `c Φ(tⱼ, tₑ)` for each TCM `j` (one per [`Plan::tcms`] entry);
+    /// entries with `tⱼ ≥ tₑ` are not used.
+    pub sens: heapless::Vec<[f64; 6], T>,
+}
+
+/// A node of the nominal chain the filter propagates along.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Node {
+    /// Epoch of the node.
+    pub epoch: Epoch,
+    /// Nominal absolute state `x*` there, km and km/s.
+    pub nominal: StateDev,
+    /// Φ(previous node, this node); the identity for the first node.
+    pub stm: Stm,
+}
+
+/// The uplinked plan with capacities `T` TCMs, `R` rows and events, `K`
+/// chain nodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan<const T: usize = 12, const R: usize = 24, const K: usize = 64> {
+    /// Format version, [`PLAN_VERSION`].
+    pub version: u16,
+    /// Guidance law.
+    pub law: GuidanceLaw,
+    /// Navigation source.
+    pub nav: NavSource,
+    /// Gating threshold on the normalised innovation squared `ν²/S`.
+    pub gate_nis: f64,
+    /// White-acceleration process noise PSD, km²/s³.
+    pub process_noise_psd: f64,
+    /// Prior variances of the filter at [`Plan::start`].
+    pub prior_var: [f64; 6],
+    /// Start of the phase.
+    pub start: Epoch,
+    /// End of the phase.
+    pub end: Epoch,
+    /// TCM opportunities in time order.
+    pub tcms: heapless::Vec<TcmSlot, T>,
+    /// Targeted events in time order.
+    pub events: heapless::Vec<Event, R>,
+    /// Target and trigger rows.
+    pub rows: heapless::Vec<TargetRowSpec<T>, R>,
+    /// Nominal chain: the start, every arc end and TCM epoch, and every
+    /// epoch at which the filter takes a measurement.
+    pub nodes: heapless::Vec<Node, K>,
+}
+
+/// The field of the plan a validation error names.
+#[allow(missing_docs)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Field {
+    Law,
+    GateNis,
+    ProcessNoisePsd,
+    PriorVar,
+    Start,
+    End,
+    Tcms,
+    TcmEpoch,
+    OdStart,
+    OdEnd,
+    DgStm,
+    Events,
+    EventEpoch,
+    EventLabel,
+    RowEvent,
+    RowKind,
+    RowWeight,
+    RowSens,
+    Nodes,
+    NodeEpoch,
+    NodeNominal,
+    NodeStm,
+}
+
+/// A plan that must not be flown, and why.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PlanError {
+    /// The format version is not [`PLAN_VERSION`].
+    UnsupportedVersion {
+        /// Version found.
+        found: u16,
+    },
+    /// A NaN or infinity (or a value outside its physical range).
+    BadValue {
+        /// Field.
+        field: Field,
+        /// Entry index (0 for scalars).
+        index: u16,
+    },
+    /// Epochs not strictly increasing, or outside the phase.
+    NotOrdered {
+        /// Field.
+        field: Field,
+        /// Entry index.
+        index: u16,
+    },
+    /// A list with the wrong number of entries.
+    Count {
+        /// Field.
+        field: Field,
+        /// Entry index (of the owning row, for sensitivities).
+        index: u16,
+        /// Entries found.
+        found: u16,
+        /// Entries expected.
+        expected: u16,
+    },
+    /// Two trigger rows for one event (would make `BBᵀ` singular).
+    DuplicateTrigger {
+        /// Event index.
+        event: u8,
+    },
+    /// Two rows constraining the same quantity of one event.
+    DuplicateRow {
+        /// Second row's index.
+        row: u16,
+    },
+    /// A trigger row on a fixed-epoch event.
+    TriggerOnFixedEpoch {
+        /// Row index.
+        row: u16,
+    },
+    /// An arc end or TCM epoch that is not a node of the chain.
+    MissingNode {
+        /// Field (OdEnd or TcmEpoch).
+        field: Field,
+        /// TCM index.
+        index: u16,
+    },
+}
+
+impl fmt::Display for PlanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlanError::UnsupportedVersion { found } => {
+                write!(f, "plan format version {found}, this software reads {PLAN_VERSION}")
+            }
+            PlanError::BadValue { field, index } => write!(f, "{field:?}[{index}]: not finite or out of range"),
+            PlanError::NotOrdered { field, index } => {
+                write!(f, "{field:?}[{index}]: epoch out of order or outside the phase")
+            }
+            PlanError::Count { field, index, found, expected } => {
+                write!(f, "{field:?}[{index}]: {found} entries, expected {expected}")
+            }
+            PlanError::DuplicateTrigger { event } => write!(f, "event {event}: more than one trigger row"),
+            PlanError::DuplicateRow { row } => write!(f, "rows[{row}]: duplicates an earlier row"),
+            PlanError::TriggerOnFixedEpoch { row } => write!(f, "rows[{row}]: trigger on a fixed-epoch event"),
+            PlanError::MissingNode { field, index } => write!(f, "{field:?}[{index}]: epoch is not a chain node"),
+        }
+    }
+}
+
+/// A plan frame that cannot be read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DecodeError {
+    /// Fewer bytes than the frame needs.
+    Truncated,
+    /// More bytes than the frame holds.
+    TrailingBytes,
+    /// Not a plan frame.
+    BadMagic,
+    /// Format version not supported.
+    UnsupportedVersion {
+        /// Version found.
+        found: u16,
+    },
+    /// The CRC does not match: the frame was corrupted.
+    CrcMismatch {
+        /// CRC stored in the frame.
+        stored: u32,
+        /// CRC of the bytes received.
+        computed: u32,
+    },
+    /// The payload is not a valid plan encoding (or exceeds a capacity).
+    Payload,
+    /// The plan decodes but fails validation.
+    Invalid(PlanError),
+}
+
+impl fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DecodeError::Truncated => write!(f, "plan frame truncated"),
+            DecodeError::TrailingBytes => write!(f, "bytes after the end of the plan frame"),
+            DecodeError::BadMagic => write!(f, "not a plan frame (bad magic)"),
+            DecodeError::UnsupportedVersion { found } => {
+                write!(f, "plan format version {found}, this software reads {PLAN_VERSION}")
+            }
+            DecodeError::CrcMismatch { stored, computed } => {
+                write!(f, "plan frame corrupted: CRC {computed:#010x}, frame says {stored:#010x}")
+            }
+            DecodeError::Payload => write!(f, "plan payload is not a valid encoding or exceeds a capacity"),
+            DecodeError::Invalid(e) => write!(f, "invalid plan: {e}"),
+        }
+    }
+}
+
+/// The frame did not fit the buffer given to [`Plan::encode`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BufferTooSmall;
+
+/// How well posed each TG solve of the plan will be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Posedness {
+    /// Rows ahead (events after the TCM).
+    pub rows: u16,
+    /// Unknowns: 3 × TCMs from this one on that precede the last event ahead.
+    pub unknowns: u16,
+}
+
+impl Posedness {
+    /// More rows than unknowns: the solve will be least squares.
+    pub fn over_determined(&self) -> bool {
+        self.rows > self.unknowns
+    }
+}
+
+fn idx(i: usize) -> u16 {
+    u16::try_from(i).unwrap_or(u16::MAX)
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
+    /// Check every rule a flyable plan obeys; the first violation is
+    /// returned as a typed error naming the field and entry.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        use PlanError::*;
+        if self.version != PLAN_VERSION {
+            return Err(UnsupportedVersion { found: self.version });
+        }
+        let law_ok = match self.law {
+            GuidanceLaw::Target(s) => {
+                s.pivot_tol.is_finite() && s.pivot_tol > 0.0 && s.pivot_tol < 1.0 && s.rank_tol.is_finite() && s.rank_tol > 0.0 && s.rank_tol < 1.0
+            }
+            GuidanceLaw::Differential { q_s2 } => q_s2.is_finite() && q_s2 >= 0.0,
+        };
+        let scalar = |ok: bool, field: Field| if ok { Ok(()) } else { Err(BadValue { field, index: 0 }) };
+        scalar(law_ok, Field::Law)?;
+        scalar(self.gate_nis.is_finite() && self.gate_nis > 0.0, Field::GateNis)?;
+        scalar(self.process_noise_psd.is_finite() && self.process_noise_psd >= 0.0, Field::ProcessNoisePsd)?;
+        for (i, v) in self.prior_var.iter().enumerate() {
+            if !(v.is_finite() && *v > 0.0) {
+                return Err(BadValue { field: Field::PriorVar, index: idx(i) });
+            }
+        }
+        scalar(self.start.is_finite(), Field::Start)?;
+        scalar(self.end.is_finite(), Field::End)?;
+        if !(self.end > self.start) {
+            return Err(NotOrdered { field: Field::End, index: 0 });
+        }
+        self.validate_tcms()?;
+        self.validate_events_and_rows()?;
+        self.validate_nodes()
+    }
+
+    fn validate_tcms(&self) -> Result<(), PlanError> {
+        use PlanError::*;
+        if self.tcms.is_empty() {
+            return Err(Count { field: Field::Tcms, index: 0, found: 0, expected: 1 });
+        }
+        let mut prev = self.start;
+        for (k, s) in self.tcms.iter().enumerate() {
+            let i = idx(k);
+            for (field, e) in [(Field::OdStart, s.od_start), (Field::OdEnd, s.od_end), (Field::TcmEpoch, s.epoch)] {
+                if !e.is_finite() {
+                    return Err(BadValue { field, index: i });
+                }
+            }
+            if !s.dg_stm.is_finite() {
+                return Err(BadValue { field: Field::DgStm, index: i });
+            }
+            if !(s.od_start >= prev) {
+                return Err(NotOrdered { field: Field::OdStart, index: i });
+            }
+            if !(s.od_end > s.od_start) {
+                return Err(NotOrdered { field: Field::OdEnd, index: i });
+            }
+            if !(s.epoch > s.od_end && s.epoch < self.end) {
+                return Err(NotOrdered { field: Field::TcmEpoch, index: i });
+            }
+            prev = s.epoch;
+        }
+        Ok(())
+    }
+
+    fn validate_events_and_rows(&self) -> Result<(), PlanError> {
+        use PlanError::*;
+        let mut prev = self.start;
+        for (e, ev) in self.events.iter().enumerate() {
+            let i = idx(e);
+            if !ev.epoch.is_finite() {
+                return Err(BadValue { field: Field::EventEpoch, index: i });
+            }
+            if !(ev.epoch > prev && ev.epoch <= self.end) {
+                return Err(NotOrdered { field: Field::EventEpoch, index: i });
+            }
+            if ev.label.is_empty() {
+                return Err(BadValue { field: Field::EventLabel, index: i });
+            }
+            prev = ev.epoch;
+        }
+        let tcms = self.tcms.len();
+        for (r, row) in self.rows.iter().enumerate() {
+            let i = idx(r);
+            let Some(ev) = self.events.get(usize::from(row.event)) else {
+                return Err(BadValue { field: Field::RowEvent, index: i });
+            };
+            if let RowKind::State(c) = row.kind {
+                if c >= 6 {
+                    return Err(BadValue { field: Field::RowKind, index: i });
+                }
+            }
+            if row.kind == RowKind::Trigger && ev.kind == EventKind::FixedEpoch {
+                return Err(TriggerOnFixedEpoch { row: i });
+            }
+            if !(row.weight.is_finite() && row.weight > 0.0) {
+                return Err(BadValue { field: Field::RowWeight, index: i });
+            }
+            if row.sens.len() != tcms {
+                return Err(Count { field: Field::RowSens, index: i, found: idx(row.sens.len()), expected: idx(tcms) });
+            }
+            if !row.sens.iter().all(|s| finite(s)) {
+                return Err(BadValue { field: Field::RowSens, index: i });
+            }
+            for earlier in self.rows.iter().take(r) {
+                if earlier.event == row.event && earlier.kind == row.kind {
+                    return Err(if row.kind == RowKind::Trigger {
+                        DuplicateTrigger { event: row.event }
+                    } else {
+                        DuplicateRow { row: i }
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_nodes(&self) -> Result<(), PlanError> {
+        use PlanError::*;
+        let Some(first) = self.nodes.first() else {
+            return Err(Count { field: Field::Nodes, index: 0, found: 0, expected: 1 });
+        };
+        if first.epoch != self.start {
+            return Err(NotOrdered { field: Field::NodeEpoch, index: 0 });
+        }
+        let mut prev: Option<Epoch> = None;
+        for (n, node) in self.nodes.iter().enumerate() {
+            let i = idx(n);
+            if !node.epoch.is_finite() {
+                return Err(BadValue { field: Field::NodeEpoch, index: i });
+            }
+            if prev.is_some_and(|p| !(node.epoch > p)) || node.epoch > self.end {
+                return Err(NotOrdered { field: Field::NodeEpoch, index: i });
+            }
+            if !finite(&node.nominal) {
+                return Err(BadValue { field: Field::NodeNominal, index: i });
+            }
+            if !node.stm.is_finite() {
+                return Err(BadValue { field: Field::NodeStm, index: i });
+            }
+            prev = Some(node.epoch);
+        }
+        for (k, s) in self.tcms.iter().enumerate() {
+            if self.node_at(s.od_end).is_none() {
+                return Err(MissingNode { field: Field::OdEnd, index: idx(k) });
+            }
+            if self.node_at(s.epoch).is_none() {
+                return Err(MissingNode { field: Field::TcmEpoch, index: idx(k) });
+            }
+        }
+        Ok(())
+    }
+
+    /// Index of the chain node at exactly `epoch`.
+    pub fn node_at(&self, epoch: Epoch) -> Option<usize> {
+        self.nodes.iter().position(|n| n.epoch == epoch)
+    }
+
+    /// Rows ahead and unknowns of the TG solve at TCM `k`.
+    pub fn posedness(&self, k: usize) -> Option<Posedness> {
+        let t_k = self.tcms.get(k)?.epoch;
+        let ahead = |r: &&TargetRowSpec<T>| self.events.get(usize::from(r.event)).is_some_and(|e| e.epoch > t_k);
+        let rows = self.rows.iter().filter(ahead).count();
+        let last_event = self.events.iter().map(|e| e.epoch).fold(t_k, |a, b| if b > a { b } else { a });
+        let tcms = self.tcms.iter().skip(k).filter(|s| s.epoch < last_event).count();
+        Some(Posedness { rows: idx(rows), unknowns: idx(3 * tcms) })
+    }
+
+    /// Write the binary frame into `buf`; returns the bytes written.
+    pub fn encode<'a>(&self, buf: &'a mut [u8]) -> Result<&'a [u8], BufferTooSmall> {
+        let (head, rest) = buf.split_at_mut_checked(HEADER).ok_or(BufferTooSmall)?;
+        let room = rest.len().checked_sub(TRAILER).ok_or(BufferTooSmall)?;
+        let payload_len = postcard::to_slice(self, rest.get_mut(..room).ok_or(BufferTooSmall)?)
+            .map_err(|_| BufferTooSmall)?
+            .len();
+        let len32 = u32::try_from(payload_len).map_err(|_| BufferTooSmall)?;
+        head.copy_from_slice(&frame_header(len32));
+        let end = HEADER + payload_len;
+        let crc = crc32(buf.get(..end).ok_or(BufferTooSmall)?);
+        buf.get_mut(end..end + TRAILER).ok_or(BufferTooSmall)?.copy_from_slice(&crc.to_le_bytes());
+        buf.get(..end + TRAILER).ok_or(BufferTooSmall)
+    }
+
+    /// Read and validate a binary frame.
+    pub fn decode(bytes: &[u8]) -> Result<Self, DecodeError> {
+        let head = bytes.get(..HEADER).ok_or(DecodeError::Truncated)?;
+        if head.get(..4) != Some(&MAGIC[..]) {
+            return Err(DecodeError::BadMagic);
+        }
+        let field = |r: core::ops::Range<usize>| head.get(r).ok_or(DecodeError::Truncated);
+        let version = u16::from_le_bytes(field(4..6)?.try_into().map_err(|_| DecodeError::Truncated)?);
+        if version != PLAN_VERSION {
+            return Err(DecodeError::UnsupportedVersion { found: version });
+        }
+        let len32 = u32::from_le_bytes(field(6..10)?.try_into().map_err(|_| DecodeError::Truncated)?);
+        let len = usize::try_from(len32).map_err(|_| DecodeError::Truncated)?;
+        let end = HEADER.checked_add(len).ok_or(DecodeError::Truncated)?;
+        let frame_len = end.checked_add(TRAILER).ok_or(DecodeError::Truncated)?;
+        if bytes.len() < frame_len {
+            return Err(DecodeError::Truncated);
+        }
+        if bytes.len() > frame_len {
+            return Err(DecodeError::TrailingBytes);
+        }
+        let body = bytes.get(..end).ok_or(DecodeError::Truncated)?;
+        let tail = bytes.get(end..frame_len).ok_or(DecodeError::Truncated)?;
+        let stored = u32::from_le_bytes(tail.try_into().map_err(|_| DecodeError::Truncated)?);
+        let computed = crc32(body);
+        if stored != computed {
+            return Err(DecodeError::CrcMismatch { stored, computed });
+        }
+        let payload = body.get(HEADER..).ok_or(DecodeError::Truncated)?;
+        let (plan, rest): (Self, &[u8]) = postcard::take_from_bytes(payload).map_err(|_| DecodeError::Payload)?;
+        if !rest.is_empty() {
+            return Err(DecodeError::Payload);
+        }
+        plan.validate().map_err(DecodeError::Invalid)?;
+        Ok(plan)
+    }
+}
+
+fn frame_header(payload_len: u32) -> [u8; HEADER] {
+    let mut h = [0u8; HEADER];
+    let v = PLAN_VERSION.to_le_bytes();
+    let l = payload_len.to_le_bytes();
+    h[..4].copy_from_slice(&MAGIC);
+    h[4..6].copy_from_slice(&v);
+    h[6..10].copy_from_slice(&l);
+    h
+}
