@@ -25,7 +25,7 @@
 use crate::dg;
 use crate::od::{self, Measurement, NavState, OdError, UpdateOutcome};
 use crate::plan::{GuidanceLaw, NavSource, Plan, PlanError, TcmSlot};
-use crate::tg::{self, SolveCase, SolveMethod, TgError, TgProblem, TgRow};
+use crate::tg::{self, SolveCase, SolveMethod, TgError, TgProblem};
 use crate::types::{DeltaV, Epoch, StateDev};
 use core::fmt;
 use serde::{Deserialize, Serialize};
@@ -457,7 +457,7 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
                 Err(e) => (TcmOutcome::SolveFailed(SolveError::Differential(e)), None),
             },
             GuidanceLaw::Target(settings) => {
-                self.build_tg(usize::from(k), &dx);
+                self.plan.tg_problem(usize::from(k), &dx, &mut self.scratch);
                 match tg::solve(&self.scratch, &settings) {
                     Ok(sol) => {
                         let worst = sol
@@ -478,31 +478,6 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
                     Err(e) => (TcmOutcome::SolveFailed(SolveError::Target(e)), None),
                 }
             }
-        }
-    }
-
-    /// Fill the scratch TG problem of TCM `k` from the plan: rows of the
-    /// events after `tₖ`, blocks `c Φ(tⱼ, tₑ) I_v` for `j ≥ k` with
-    /// `tⱼ < tₑ` (causality), right-hand side `−c Φ(tₖ, tₑ) δx̃ₖ`.
-    fn build_tg(&mut self, k: usize, dx: &StateDev) {
-        let plan = &self.plan;
-        let p = &mut self.scratch;
-        p.rows.clear();
-        p.tcms = plan.tcms.len().saturating_sub(k);
-        let Some(t_k) = plan.tcms.get(k).map(|s| s.epoch) else { return };
-        for spec in &plan.rows {
-            let Some(t_e) = plan.events.get(usize::from(spec.event)).map(|e| e.epoch) else { continue };
-            if t_e <= t_k {
-                continue;
-            }
-            let mut row = TgRow::<T> { b: [[0.0; 3]; T], rhs: 0.0, weight: spec.weight };
-            for ((blk, sens), slot) in row.b.iter_mut().zip(spec.sens.iter().skip(k)).zip(plan.tcms.iter().skip(k)) {
-                if slot.epoch < t_e {
-                    *blk = [sens[3], sens[4], sens[5]];
-                }
-            }
-            row.rhs = -spec.sens.get(k).map_or(f64::NAN, |c| crate::types::dot6(c, dx));
-            let _ = p.rows.push(row);
         }
     }
 }

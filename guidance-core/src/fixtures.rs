@@ -17,7 +17,7 @@
 use crate::exec::NavFix;
 use crate::od::{Measurement, NavState, Observable, Observer};
 use crate::plan::{Event, EventKind, GuidanceLaw, NavSource, Node, Plan, RowKind, TargetRowSpec, TcmSlot, PLAN_VERSION};
-use crate::tg::{TgProblem, TgRow, TgSettings};
+use crate::tg::{TgProblem, TgSettings};
 use crate::types::{Epoch, StateDev, Stm};
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a tiny, portable generator.
@@ -149,23 +149,8 @@ pub fn reference_plan(law: GuidanceLaw, nav: NavSource) -> Plan {
 /// [`reference_deviation`]: 8 TCMs and 15 rows ahead.
 pub fn reference_tg_problem() -> TgProblem<24, 12> {
     let plan = reference_plan(GuidanceLaw::Target(TgSettings::default()), NavSource::GroundFix);
-    let dx = reference_deviation();
-    let mut p = TgProblem { rows: heapless::Vec::new(), tcms: plan.tcms.len() };
-    let t_k = plan.tcms[0].epoch;
-    for spec in &plan.rows {
-        let t_e = plan.events[usize::from(spec.event)].epoch;
-        if t_e <= t_k {
-            continue;
-        }
-        let mut row = TgRow { b: [[0.0; 3]; 12], rhs: 0.0, weight: spec.weight };
-        for (j, slot) in plan.tcms.iter().enumerate() {
-            if slot.epoch < t_e {
-                row.b[j] = [spec.sens[j][3], spec.sens[j][4], spec.sens[j][5]];
-            }
-        }
-        row.rhs = -crate::types::dot6(&spec.sens[0], &dx);
-        let _ = p.rows.push(row);
-    }
+    let mut p = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
+    plan.tg_problem(0, &reference_deviation(), &mut p);
     p
 }
 
@@ -187,13 +172,11 @@ pub fn reference_filter() -> (NavState, Stm, StateDev, Measurement) {
     nav.p[1][0] = 3.0;
     let stm = oscillator_stm(0.25 * DAY);
     let nominal = [7.0e5, 1.0e4, 1.0e3, 0.0, 13.0, 0.01];
-    let m = Measurement {
-        epoch: Epoch(START + 0.25 * DAY),
-        kind: Observable::Range,
-        value: 7.5e8,
-        sigma: 0.13,
-        observer: Observer { r: [-7.4e8, 1.2e8, 4.0e7], v: [1.0, -20.0, 3.0] },
-    };
+    let observer = Observer { r: [-7.4e8, 1.2e8, 4.0e7], v: [1.0, -20.0, 3.0] };
+    // The range of a spacecraft 2 km off the nominal, plus 0.05 km of noise.
+    let truth = [nominal[0] + 2.0, nominal[1] - 1.0, nominal[2], nominal[3], nominal[4], nominal[5]];
+    let value = Observable::Range.model(&truth, &observer).map_or(f64::NAN, |(h, _)| h) + 0.05;
+    let m = Measurement { epoch: Epoch(START + 0.25 * DAY), kind: Observable::Range, value, sigma: 0.13, observer };
     (nav, stm, nominal, m)
 }
 

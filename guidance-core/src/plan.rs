@@ -13,7 +13,7 @@
 //! format (JSON on the ground).
 
 use crate::crc::crc32;
-use crate::tg::TgSettings;
+use crate::tg::{TgProblem, TgRow, TgSettings};
 use crate::types::{Epoch, StateDev, Stm};
 use core::fmt;
 use serde::{Deserialize, Serialize};
@@ -491,6 +491,31 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         let last_event = self.events.iter().map(|e| e.epoch).fold(t_k, |a, b| if b > a { b } else { a });
         let tcms = self.tcms.iter().skip(k).filter(|s| s.epoch < last_event).count();
         Some(Posedness { rows: idx(rows), unknowns: idx(3 * tcms) })
+    }
+
+    /// Fill `out` with the TG problem of TCM `k` for the deviation `dx`
+    /// (`δx̃ₖ` at `tₖ`, before the burn): one row per row spec of an event
+    /// after `tₖ`, blocks `c Φ(tⱼ, tₑ) I_v` for `j ≥ k` with `tⱼ < tₑ` and
+    /// zero otherwise (causality), right-hand side `−c Φ(tₖ, tₑ) δx̃ₖ`
+    /// (methods.md §2). `out` is left empty when `k` is not a TCM.
+    pub fn tg_problem(&self, k: usize, dx: &StateDev, out: &mut TgProblem<R, T>) {
+        out.rows.clear();
+        out.tcms = self.tcms.len().saturating_sub(k);
+        let Some(t_k) = self.tcms.get(k).map(|s| s.epoch) else { return };
+        for spec in &self.rows {
+            let Some(t_e) = self.events.get(usize::from(spec.event)).map(|e| e.epoch) else { continue };
+            if t_e <= t_k {
+                continue;
+            }
+            let mut row = TgRow::<T> { b: [[0.0; 3]; T], rhs: 0.0, weight: spec.weight };
+            for ((blk, sens), slot) in row.b.iter_mut().zip(spec.sens.iter().skip(k)).zip(self.tcms.iter().skip(k)) {
+                if slot.epoch < t_e {
+                    *blk = [sens[3], sens[4], sens[5]];
+                }
+            }
+            row.rhs = -spec.sens.get(k).map_or(f64::NAN, |c| crate::types::dot6(c, dx));
+            let _ = out.rows.push(row);
+        }
     }
 
     /// Write the binary frame into `buf`; returns the bytes written.
