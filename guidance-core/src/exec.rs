@@ -12,10 +12,12 @@
 //! * During an arc the executive takes measurements (filtered on board,
 //!   [`NavSource::OnboardFilter`]) or the ground's fix at the arc end
 //!   ([`NavSource::GroundFix`]).
-//! * At the first step with `epoch ≥ od_end` (and `epoch < tₖ`) it
-//!   propagates the estimate along the nominal chain to `tₖ`, solves the
-//!   plan's law and emits the command (epoch `tₖ`, Δv inertial). A failed
-//!   solve commands nothing and says so in the status word.
+//! * At the first step with `epoch ≥ od_end` (and `epoch < tₖ`) that is not
+//!   a measurement at `od_end` itself (a tick or a fix there, or any later
+//!   step) it propagates the estimate along the nominal chain to `tₖ`,
+//!   solves the plan's law and emits the command (epoch `tₖ`, Δv
+//!   inertial). A failed solve commands nothing and says so in the status
+//!   word.
 //! * A step that reaches `tₖ` with the TCM not computed marks it missed.
 //!
 //! A step whose epoch or input is bad returns a typed error and leaves the
@@ -325,7 +327,8 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
             }
             Input::Measurement(m) => status |= self.accept_measurement(&mut s, m, epoch)?,
         }
-        let (command, solve) = self.run_timeline(&mut s, epoch, &mut status);
+        let taking_data = matches!(input, Input::Measurement(_));
+        let (command, solve) = self.run_timeline(&mut s, epoch, taking_data, &mut status);
         if usize::from(s.next_tcm) >= self.plan.tcms.len() {
             status |= status::TIMELINE_DONE;
         }
@@ -394,9 +397,12 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
         Ok(())
     }
 
-    fn run_timeline(&mut self, s: &mut ExecState<T>, epoch: Epoch, status: &mut u32) -> (Option<ManeuverCommand>, Option<SolveReport>) {
+    /// Run every TCM whose cut-off has come. A measurement step at the
+    /// cut-off epoch itself does not close the arc, so that every
+    /// measurement taken at the cut-off is used.
+    fn run_timeline(&mut self, s: &mut ExecState<T>, epoch: Epoch, taking_data: bool, status: &mut u32) -> (Option<ManeuverCommand>, Option<SolveReport>) {
         while let Some(slot) = self.plan.tcms.get(usize::from(s.next_tcm)).copied() {
-            if epoch < slot.od_end {
+            if epoch < slot.od_end || (epoch == slot.od_end && taking_data) {
                 break;
             }
             let k = s.next_tcm;

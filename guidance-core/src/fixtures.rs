@@ -3,7 +3,9 @@
 //! solve exactly the same inputs.
 //!
 //! The dynamics of the reference plan is the isotropic harmonic oscillator
-//! `r̈ = −ω² r` with `ω = 2π / 14 d` (a 14-day orbit's in-plane frequency),
+//! `r̈ = −ω² r` with `ω = 2π / 12.4 d` (a 12.4-day orbit's in-plane
+//! frequency; no TCM gap of the plan is near a half period, where `Φrv`
+//! vanishes),
 //! whose STM is closed-form and composes exactly:
 //! `Φ(Δt) = [[cos ωΔt I, sin ωΔt/ω I], [−ω sin ωΔt I, cos ωΔt I]]`.
 //! The target gradients `c` are drawn from a seeded generator, so every
@@ -42,7 +44,7 @@ impl SplitMix64 {
 /// One day in seconds.
 pub const DAY: f64 = 86_400.0;
 /// Angular frequency of the reference dynamics, rad/s.
-pub const OMEGA: f64 = 2.0 * core::f64::consts::PI / (14.0 * DAY);
+pub const OMEGA: f64 = 2.0 * core::f64::consts::PI / (12.4 * DAY);
 /// Epoch of the reference phase start (2030-09-01T00:00 TDB, s past J2000).
 pub const START: f64 = 967_723_200.0;
 
@@ -105,11 +107,11 @@ pub fn reference_plan(law: GuidanceLaw, nav: NavSource) -> Plan {
             epoch: Epoch(t0 + t * DAY),
             dg_stm: oscillator_stm((next - t) * DAY),
         });
-        // Measurement nodes every 6 h inside the arc, then its end and the TCM.
+        // Measurement nodes every 12 h inside the arc, then its end and the TCM.
         let mut d = a;
         while d < b {
             let _ = node_days.push(d);
-            d += 0.25;
+            d += 0.5;
         }
         let _ = node_days.push(b);
         let _ = node_days.push(t);

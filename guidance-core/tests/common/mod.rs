@@ -1,7 +1,7 @@
 //! Independent reference algorithms for the tests: plain dense linear
 //! algebra on `Vec`s, written for clarity rather than speed, sharing no
 //! code with the flight library.
-#![allow(dead_code, clippy::indexing_slicing, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![allow(dead_code, clippy::needless_range_loop, clippy::indexing_slicing, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 pub use guidance_core::fixtures::SplitMix64;
 
