@@ -46,19 +46,14 @@ pub struct PivotTooSmall {
 /// `A` and the span of the rows before it. A ratio below `pivot_tol` (or a
 /// non-finite pivot) stops the factorisation: the system is numerically
 /// rank deficient or too ill-conditioned for the normal-equation path.
-pub fn cholesky<const R: usize>(
-    g: &mut [[f64; R]; R],
-    m: usize,
-    pivot_tol: f64,
-) -> Result<(), PivotTooSmall> {
+pub fn cholesky<const R: usize>(g: &mut [[f64; R]; R], m: usize, pivot_tol: f64) -> Result<(), PivotTooSmall> {
     for i in 0..m.min(R) {
         let (prev, rest) = g.split_at_mut(i);
         let Some(row_i) = rest.first_mut() else {
             break;
         };
         for (j, prev_j) in prev.iter().enumerate() {
-            let lij = (row_i.get(j).copied().unwrap_or(f64::NAN)
-                - dot(row_i.get(..j).unwrap_or(&[]), prev_j.get(..j).unwrap_or(&[])))
+            let lij = (row_i.get(j).copied().unwrap_or(f64::NAN) - dot(row_i.get(..j).unwrap_or(&[]), prev_j.get(..j).unwrap_or(&[])))
                 / prev_j.get(j).copied().unwrap_or(f64::NAN);
             if let Some(slot) = row_i.get_mut(j) {
                 *slot = lij;

@@ -50,9 +50,8 @@ pub fn solve(dx: &StateDev, stm: &Stm, q_s2: f64) -> Result<DeltaV, DgError> {
     let phi = &stm.0;
     // Column c of the block Φ_xy is phi[row][col] with row in the x block
     // (0..3 position, 3..6 velocity) and col in the y block.
-    let blk = |r0: usize, c0: usize, i: usize, j: usize| -> f64 {
-        phi.get(r0 + i).and_then(|r| r.get(c0 + j)).copied().unwrap_or(f64::NAN)
-    };
+    let blk =
+        |r0: usize, c0: usize, i: usize, j: usize| -> f64 { phi.get(r0 + i).and_then(|r| r.get(c0 + j)).copied().unwrap_or(f64::NAN) };
     let mut m = [[0.0; 3]; 3];
     let mut rhs = [0.0; 3];
     for (i, (mi, ri)) in m.iter_mut().zip(rhs.iter_mut()).enumerate() {

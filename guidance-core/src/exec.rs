@@ -343,9 +343,7 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
     }
 
     fn accept_fix(&self, s: &mut ExecState<T>, fix: &NavFix, epoch: Epoch) -> Result<(), StepError> {
-        let ok = fix.epoch.is_finite()
-            && fix.dx.iter().all(|v| v.is_finite())
-            && fix.var.iter().all(|v| v.is_finite() && *v > 0.0);
+        let ok = fix.epoch.is_finite() && fix.dx.iter().all(|v| v.is_finite()) && fix.var.iter().all(|v| v.is_finite() && *v > 0.0);
         if !ok {
             return Err(StepError::BadFix);
         }
@@ -400,7 +398,13 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
     /// Run every TCM whose cut-off has come. A measurement step at the
     /// cut-off epoch itself does not close the arc, so that every
     /// measurement taken at the cut-off is used.
-    fn run_timeline(&mut self, s: &mut ExecState<T>, epoch: Epoch, taking_data: bool, status: &mut u32) -> (Option<ManeuverCommand>, Option<SolveReport>) {
+    fn run_timeline(
+        &mut self,
+        s: &mut ExecState<T>,
+        epoch: Epoch,
+        taking_data: bool,
+        status: &mut u32,
+    ) -> (Option<ManeuverCommand>, Option<SolveReport>) {
         while let Some(slot) = self.plan.tcms.get(usize::from(s.next_tcm)).copied() {
             if epoch < slot.od_end || (epoch == slot.od_end && taking_data) {
                 break;
@@ -466,11 +470,8 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
                 self.plan.tg_problem(usize::from(k), &dx, &mut self.scratch);
                 match tg::solve(&self.scratch, &settings) {
                     Ok(sol) => {
-                        let worst = sol
-                            .residuals
-                            .iter()
-                            .zip(&self.scratch.rows)
-                            .fold(0.0f64, |a, (res, row)| a.max(libm::fabs(res * row.weight)));
+                        let worst =
+                            sol.residuals.iter().zip(&self.scratch.rows).fold(0.0f64, |a, (res, row)| a.max(libm::fabs(res * row.weight)));
                         let report = SolveReport {
                             tcm: k,
                             case: sol.case,

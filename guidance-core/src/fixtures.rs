@@ -79,9 +79,23 @@ pub fn reference_plan(law: GuidanceLaw, nav: NavSource) -> Plan {
     let mut rng = SplitMix64(0x5EED_0001);
     let t0 = START;
     // (label, day, kind) of the events.
-    let events = [("E1", 16.0, EventKind::Flyby), ("E2", 30.0, EventKind::Flyby), ("E3", 42.0, EventKind::Flyby), ("end", 44.0, EventKind::FixedEpoch)];
+    let events = [
+        ("E1", 16.0, EventKind::Flyby),
+        ("E2", 30.0, EventKind::Flyby),
+        ("E3", 42.0, EventKind::Flyby),
+        ("end", 44.0, EventKind::FixedEpoch),
+    ];
     // (arc start, arc end, TCM) in days.
-    let tcm_days = [(1.0, 4.0, 6.0), (7.0, 11.0, 13.0), (17.0, 20.0, 22.0), (23.0, 25.0, 27.0), (31.0, 34.0, 36.0), (36.5, 37.0, 39.0), (39.5, 40.0, 40.5), (42.5, 43.0, 43.5)];
+    let tcm_days = [
+        (1.0, 4.0, 6.0),
+        (7.0, 11.0, 13.0),
+        (17.0, 20.0, 22.0),
+        (23.0, 25.0, 27.0),
+        (31.0, 34.0, 36.0),
+        (36.5, 37.0, 39.0),
+        (39.5, 40.0, 40.5),
+        (42.5, 43.0, 43.5),
+    ];
     let end = t0 + 44.0 * DAY;
     let mut plan = Plan {
         version: PLAN_VERSION,
@@ -118,16 +132,31 @@ pub fn reference_plan(law: GuidanceLaw, nav: NavSource) -> Plan {
     }
     let mut prev = 0.0;
     for d in node_days {
-        let nominal = [7.0e5 * libm::cos(OMEGA * d * DAY), 7.0e5 * libm::sin(OMEGA * d * DAY), 1.0e3, -7.0e5 * OMEGA * libm::sin(OMEGA * d * DAY), 7.0e5 * OMEGA * libm::cos(OMEGA * d * DAY), 0.0];
+        let nominal = [
+            7.0e5 * libm::cos(OMEGA * d * DAY),
+            7.0e5 * libm::sin(OMEGA * d * DAY),
+            1.0e3,
+            -7.0e5 * OMEGA * libm::sin(OMEGA * d * DAY),
+            7.0e5 * OMEGA * libm::cos(OMEGA * d * DAY),
+            0.0,
+        ];
         let _ = plan.nodes.push(Node { epoch: Epoch(t0 + d * DAY), nominal, stm: oscillator_stm((d - prev) * DAY) });
         prev = d;
     }
     for (e, &(label, day, kind)) in events.iter().enumerate() {
-        let _ = plan.events.push(Event { label: heapless::String::try_from(label).unwrap_or_default(), epoch: Epoch(t0 + day * DAY), kind });
+        let _ =
+            plan.events.push(Event { label: heapless::String::try_from(label).unwrap_or_default(), epoch: Epoch(t0 + day * DAY), kind });
         let kinds: &[(RowKind, f64)] = if kind == EventKind::Flyby {
             &[(RowKind::Trigger, 1.0 / 50.0), (RowKind::Altitude, 1.0), (RowKind::Latitude, 1.0 / 1.0e-4)]
         } else {
-            &[(RowKind::State(0), 1.0), (RowKind::State(1), 1.0), (RowKind::State(2), 1.0), (RowKind::State(3), 1e4), (RowKind::State(4), 1e4), (RowKind::State(5), 1e4)]
+            &[
+                (RowKind::State(0), 1.0),
+                (RowKind::State(1), 1.0),
+                (RowKind::State(2), 1.0),
+                (RowKind::State(3), 1e4),
+                (RowKind::State(4), 1e4),
+                (RowKind::State(5), 1e4),
+            ]
         };
         for &(kind, weight) in kinds {
             // A gradient of the row's units per km and per km/s.

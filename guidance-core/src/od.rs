@@ -128,7 +128,11 @@ impl Observable {
         if self == Observable::RightAscension {
             let two_pi = 2.0 * core::f64::consts::PI;
             let w = nu - two_pi * libm::floor(nu / two_pi + 0.5);
-            if w <= -core::f64::consts::PI { w + two_pi } else { w }
+            if w <= -core::f64::consts::PI {
+                w + two_pi
+            } else {
+                w
+            }
         } else {
             nu
         }

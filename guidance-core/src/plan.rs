@@ -337,7 +337,12 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         }
         let law_ok = match self.law {
             GuidanceLaw::Target(s) => {
-                s.pivot_tol.is_finite() && s.pivot_tol > 0.0 && s.pivot_tol < 1.0 && s.rank_tol.is_finite() && s.rank_tol > 0.0 && s.rank_tol < 1.0
+                s.pivot_tol.is_finite()
+                    && s.pivot_tol > 0.0
+                    && s.pivot_tol < 1.0
+                    && s.rank_tol.is_finite()
+                    && s.rank_tol > 0.0
+                    && s.rank_tol < 1.0
             }
             GuidanceLaw::Differential { q_s2 } => q_s2.is_finite() && q_s2 >= 0.0,
         };
@@ -431,11 +436,7 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
             }
             for earlier in self.rows.iter().take(r) {
                 if earlier.event == row.event && earlier.kind == row.kind {
-                    return Err(if row.kind == RowKind::Trigger {
-                        DuplicateTrigger { event: row.event }
-                    } else {
-                        DuplicateRow { row: i }
-                    });
+                    return Err(if row.kind == RowKind::Trigger { DuplicateTrigger { event: row.event } } else { DuplicateRow { row: i } });
                 }
             }
         }
@@ -522,9 +523,7 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
     pub fn encode<'a>(&self, buf: &'a mut [u8]) -> Result<&'a [u8], BufferTooSmall> {
         let (head, rest) = buf.split_at_mut_checked(HEADER).ok_or(BufferTooSmall)?;
         let room = rest.len().checked_sub(TRAILER).ok_or(BufferTooSmall)?;
-        let payload_len = postcard::to_slice(self, rest.get_mut(..room).ok_or(BufferTooSmall)?)
-            .map_err(|_| BufferTooSmall)?
-            .len();
+        let payload_len = postcard::to_slice(self, rest.get_mut(..room).ok_or(BufferTooSmall)?).map_err(|_| BufferTooSmall)?.len();
         let len32 = u32::try_from(payload_len).map_err(|_| BufferTooSmall)?;
         head.copy_from_slice(&frame_header(len32));
         let end = HEADER + payload_len;

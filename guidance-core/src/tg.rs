@@ -156,10 +156,7 @@ pub enum TgError {
 }
 
 /// Solve the TG problem (see the module documentation for the method).
-pub fn solve<const R: usize, const T: usize>(
-    problem: &TgProblem<R, T>,
-    settings: &TgSettings,
-) -> Result<TgSolution<R, T>, TgError> {
+pub fn solve<const R: usize, const T: usize>(problem: &TgProblem<R, T>, settings: &TgSettings) -> Result<TgSolution<R, T>, TgError> {
     let tcms = problem.tcms;
     if tcms > T {
         return Err(TgError::TooManyTcms { tcms, capacity: T });
@@ -174,13 +171,7 @@ pub fn solve<const R: usize, const T: usize>(
     }
     let m = problem.rows.len();
     let n = 3 * tcms;
-    let mut out = TgSolution {
-        dv: [DeltaV::ZERO; T],
-        case: SolveCase::Exact,
-        method: SolveMethod::NoRows,
-        rank: 0,
-        residuals: [0.0; R],
-    };
+    let mut out = TgSolution { dv: [DeltaV::ZERO; T], case: SolveCase::Exact, method: SolveMethod::NoRows, rank: 0, residuals: [0.0; R] };
     if m == 0 {
         return Ok(out);
     }
@@ -212,12 +203,7 @@ pub fn solve<const R: usize, const T: usize>(
 /// Normal-equation path; `false` when a pivot is too small (nothing
 /// written to `x` then).
 #[inline(never)]
-fn solve_cholesky<const R: usize, const T: usize>(
-    p: &TgProblem<R, T>,
-    n: usize,
-    pivot_tol: f64,
-    x: &mut [[f64; 3]; T],
-) -> bool {
+fn solve_cholesky<const R: usize, const T: usize>(p: &TgProblem<R, T>, n: usize, pivot_tol: f64, x: &mut [[f64; 3]; T]) -> bool {
     let m = p.rows.len();
     let mut g = [[0.0; R]; R];
     for (i, (gi, ri)) in g.iter_mut().zip(&p.rows).enumerate() {
@@ -245,12 +231,7 @@ fn solve_cholesky<const R: usize, const T: usize>(
 
 /// Complete orthogonal decomposition path; returns the numerical rank.
 #[inline(never)]
-fn solve_cod<const R: usize, const T: usize>(
-    p: &TgProblem<R, T>,
-    n: usize,
-    rank_tol: f64,
-    x: &mut [[f64; 3]; T],
-) -> usize {
+fn solve_cod<const R: usize, const T: usize>(p: &TgProblem<R, T>, n: usize, rank_tol: f64, x: &mut [[f64; 3]; T]) -> usize {
     let m = p.rows.len();
     // Weighted rows A = W B and right-hand side y = W rhs; rows are swapped
     // in place as they are pivoted.

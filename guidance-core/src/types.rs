@@ -69,9 +69,7 @@ impl Stm {
 
     /// As an nalgebra matrix.
     pub fn matrix(&self) -> nalgebra::Matrix6<f64> {
-        nalgebra::Matrix6::from_fn(|i, j| {
-            self.0.get(i).and_then(|r| r.get(j)).copied().unwrap_or(f64::NAN)
-        })
+        nalgebra::Matrix6::from_fn(|i, j| self.0.get(i).and_then(|r| r.get(j)).copied().unwrap_or(f64::NAN))
     }
 
     /// From an nalgebra matrix.

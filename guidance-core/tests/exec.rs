@@ -144,7 +144,9 @@ fn onboard_filter_uses_measurements_and_gates_an_outlier() {
         }
         let truth: StateDev = core::array::from_fn(|j| node.nominal[j] + x[j]);
         let mut v = Vec::new();
-        for (kind, obs, sigma) in [(Observable::Range, station, 1e-3), (Observable::RightAscension, body, 1e-6), (Observable::Declination, body, 1e-6)] {
+        for (kind, obs, sigma) in
+            [(Observable::Range, station, 1e-3), (Observable::RightAscension, body, 1e-6), (Observable::Declination, body, 1e-6)]
+        {
             let h = kind.model(&truth, &obs).unwrap().0;
             let noise = sigma * (0..12).map(|_| rng.uniform()).sum::<f64>() * 0.5;
             let outlier = if !planted && i > 20 && kind == Observable::Range { 20.0 * sigma } else { 0.0 };
@@ -181,7 +183,11 @@ fn refused_steps_are_typed_errors_and_change_nothing() {
         (fix.epoch, Input::Fix(NavFix { dx: [f64::NAN; 6], ..fix }), StepError::BadFix),
         (fix.epoch, Input::Fix(NavFix { var: [0.0; 6], ..fix }), StepError::BadFix),
         (Epoch(fix.epoch.0 - 1.0), Input::Fix(fix), StepError::FutureInput { epoch: fix.epoch }),
-        (fix.epoch, Input::Fix(NavFix { epoch: Epoch(fix.epoch.0 - 60.0), ..fix }), StepError::FixNotExpected { epoch: Epoch(fix.epoch.0 - 60.0) }),
+        (
+            fix.epoch,
+            Input::Fix(NavFix { epoch: Epoch(fix.epoch.0 - 60.0), ..fix }),
+            StepError::FixNotExpected { epoch: Epoch(fix.epoch.0 - 60.0) },
+        ),
         (fix.epoch, Input::Measurement(m), StepError::MeasurementNotExpected { epoch: fix.epoch }),
         (fix.epoch, Input::Measurement(Measurement { value: f64::NAN, ..m }), StepError::Filter(OdError::NonFiniteInput)),
     ];
@@ -251,10 +257,15 @@ fn step_never_panics_and_errors_never_change_the_state() {
                 let val = |rng: &mut SplitMix64| if rng.next_u64().is_multiple_of(20) { f64::INFINITY } else { 10.0 * rng.uniform() };
                 let input = match rng.next_u64() % 3 {
                     0 => Input::Tick,
-                    1 => Input::Fix(NavFix { epoch: e2, dx: core::array::from_fn(|_| val(&mut rng)), var: core::array::from_fn(|_| val(&mut rng)) }),
+                    1 => Input::Fix(NavFix {
+                        epoch: e2,
+                        dx: core::array::from_fn(|_| val(&mut rng)),
+                        var: core::array::from_fn(|_| val(&mut rng)),
+                    }),
                     _ => Input::Measurement(Measurement {
                         epoch: e2,
-                        kind: [Observable::Range, Observable::RangeRate, Observable::RightAscension, Observable::Declination][(rng.next_u64() % 4) as usize],
+                        kind: [Observable::Range, Observable::RangeRate, Observable::RightAscension, Observable::Declination]
+                            [(rng.next_u64() % 4) as usize],
                         value: val(&mut rng) * 1e8,
                         sigma: val(&mut rng),
                         observer: Observer { r: core::array::from_fn(|_| val(&mut rng) * 1e8), v: core::array::from_fn(|_| val(&mut rng)) },

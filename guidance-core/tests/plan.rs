@@ -79,7 +79,10 @@ fn frame_errors_are_typed() {
     // A valid frame holding an invalid plan.
     let mut plan = tg_plan();
     plan.gate_nis = -1.0;
-    assert_eq!(Plan::<12, 24, 64>::decode(&frame(&plan)), Err(DecodeError::Invalid(PlanError::BadValue { field: Field::GateNis, index: 0 })));
+    assert_eq!(
+        Plan::<12, 24, 64>::decode(&frame(&plan)),
+        Err(DecodeError::Invalid(PlanError::BadValue { field: Field::GateNis, index: 0 }))
+    );
     assert!(plan.encode(&mut [0u8; 100]).is_err());
 }
 

@@ -62,7 +62,9 @@ fn exact_case_equals_the_kkt_solution_and_meets_every_row() {
         assert!(dist(&x, &x_ref) <= 1e-10 * norm(&x_ref), "trial {trial}: {} vs {}", dist(&x, &x_ref), norm(&x_ref));
         // Every row met: residual relative to the row's own size.
         for (i, row) in p.rows.iter().enumerate() {
-            let size = row.rhs.abs().max(row.b.as_flattened().iter().zip(x.iter().chain(std::iter::repeat(&0.0))).map(|(c, v)| (c * v).abs()).fold(0.0, f64::max));
+            let size = row.rhs.abs().max(
+                row.b.as_flattened().iter().zip(x.iter().chain(std::iter::repeat(&0.0))).map(|(c, v)| (c * v).abs()).fold(0.0, f64::max),
+            );
             assert!(sol.residuals[i].abs() <= 1e-12 * size, "trial {trial} row {i}: {}", sol.residuals[i]);
         }
         assert!(sol.dv.iter().skip(tcms).all(|d| d.0 == [0.0; 3]));
@@ -155,7 +157,8 @@ fn causality_zeros_give_zero_impulses_and_are_built_from_the_plan() {
     for k in 0..plan.tcms.len() {
         let mut prob = Problem { rows: heapless::Vec::new(), tcms: 0 };
         plan.tg_problem(k, &[1.0; 6], &mut prob);
-        let ahead: Vec<&TargetRowSpec<12>> = plan.rows.iter().filter(|r| plan.events[r.event as usize].epoch > plan.tcms[k].epoch).collect();
+        let ahead: Vec<&TargetRowSpec<12>> =
+            plan.rows.iter().filter(|r| plan.events[r.event as usize].epoch > plan.tcms[k].epoch).collect();
         assert_eq!(prob.rows.len(), ahead.len());
         assert_eq!(prob.tcms, plan.tcms.len() - k);
         for (row, spec) in prob.rows.iter().zip(ahead) {

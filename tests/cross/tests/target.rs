@@ -84,10 +84,7 @@ fn host_results() -> BTreeMap<String, Vec<u64>> {
 /// `key=value` fields of the first line starting with `prefix`.
 fn fields(stdout: &str, prefix: &str) -> BTreeMap<String, f64> {
     let line = stdout.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no '{prefix}' line in\n{stdout}"));
-    line.split_whitespace()
-        .filter_map(|kv| kv.split_once('='))
-        .map(|(k, v)| (k.to_string(), v.parse().unwrap()))
-        .collect()
+    line.split_whitespace().filter_map(|kv| kv.split_once('=')).map(|(k, v)| (k.to_string(), v.parse().unwrap())).collect()
 }
 
 /// `text + data` of an ELF as `arm-none-eabi-size` reports it.

@@ -21,12 +21,12 @@ use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::{syst::SystClkSource, SYST};
 use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::{debug, hprintln};
+use guidance_core::dg;
 use guidance_core::exec::{Executive, Input};
 use guidance_core::fixtures;
 use guidance_core::od::process_noise;
 use guidance_core::plan::{GuidanceLaw, NavSource, Plan};
 use guidance_core::tg::{self, TgSettings};
-use guidance_core::dg;
 
 /// SysTick reload: the full 24-bit range.
 const RELOAD: u32 = 0x00FF_FFFF;
@@ -42,14 +42,18 @@ fn SysTick() {
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
     hprintln!("hard fault: {:?}", frame);
     debug::exit(debug::EXIT_FAILURE);
-    loop {}
+    loop {
+        cortex_m::asm::wfi();
+    }
 }
 
 #[panic_handler]
 fn panic(info: &core::panic::PanicInfo) -> ! {
     hprintln!("panic: {}", info);
     debug::exit(debug::EXIT_FAILURE);
-    loop {}
+    loop {
+        cortex_m::asm::wfi();
+    }
 }
 
 /// SysTick ticks since start, extended past 24 bits by the wrap count.
@@ -204,8 +208,7 @@ fn main() -> ! {
     // A filter step: 6-h time update and one range update.
     let (mut nav, stm, nominal, m) = black_box(fixtures::reference_filter());
     let step = measure("filter_step", per_tick, || {
-        nav.propagate(m.epoch, &stm.matrix(), &process_noise(1e-18, 0.25 * fixtures::DAY))
-            .and_then(|()| nav.measure(&nominal, &m, 25.0))
+        nav.propagate(m.epoch, &stm.matrix(), &process_noise(1e-18, 0.25 * fixtures::DAY)).and_then(|()| nav.measure(&nominal, &m, 25.0))
     });
     match step {
         Ok(_) => {
@@ -254,5 +257,7 @@ fn main() -> ! {
 
     image_sizes();
     debug::exit(if ok { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
-    loop {}
+    loop {
+        cortex_m::asm::wfi();
+    }
 }

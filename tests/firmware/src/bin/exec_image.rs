@@ -17,7 +17,9 @@ static FRAME: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/plan.bin"));
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     debug::exit(debug::EXIT_FAILURE);
-    loop {}
+    loop {
+        cortex_m::asm::wfi();
+    }
 }
 
 fn run() -> Option<u32> {
@@ -35,5 +37,7 @@ fn run() -> Option<u32> {
 fn main() -> ! {
     let ok = run() == Some(8);
     debug::exit(if ok { debug::EXIT_SUCCESS } else { debug::EXIT_FAILURE });
-    loop {}
+    loop {
+        cortex_m::asm::wfi();
+    }
 }

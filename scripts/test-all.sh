@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Every test of the project, from a fresh Debian machine with rustup:
+# installs what the suites need, then formatting, lints (host and target),
+# the workspace tests (which include the emulated Cortex-M7/M4F runs) and
+# a build of the benchmarks.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+say() { printf '\n== %s\n' "$*"; }
+
+as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
+
+say "toolchain components and the thumbv7em-none-eabihf target"
+rustup component add clippy rustfmt >/dev/null 2>&1 || true
+rustup target list --installed | grep -qx thumbv7em-none-eabihf || rustup target add thumbv7em-none-eabihf
+
+missing=()
+command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
+command -v arm-none-eabi-size >/dev/null || missing+=(binutils-arm-none-eabi)
+if [ ${#missing[@]} -gt 0 ]; then
+  say "Debian packages: ${missing[*]}"
+  as_root apt-get update -qq
+  as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
+fi
+
+say "format"
+cargo fmt --all --check
+(cd tests/firmware && cargo fmt --check)
+
+say "lints (host, all targets; flight code denies unwrap/expect/panic/indexing)"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+say "lints (firmware, thumbv7em-none-eabihf)"
+(cd tests/firmware && cargo clippy --release --locked -- -D warnings)
+say "guidance-core builds for the target without test fixtures"
+cargo build -p guidance-core --release --locked --target thumbv7em-none-eabihf
+
+say "tests (host, then the emulated targets)"
+# --nocapture shows the figures the target runs print (instructions,
+# stack, flash per entry point and CPU).
+cargo test --workspace --locked -- --nocapture
+
+say "benchmarks compile"
+cargo bench --workspace --locked --no-run -q
+
+say "all tests passed"
