@@ -532,41 +532,124 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         buf.get(..end + TRAILER).ok_or(BufferTooSmall)
     }
 
-    /// Read and validate a binary frame.
+    /// A plan with nothing in it (it fails validation): the storage a
+    /// frame is decoded into.
+    pub fn empty() -> Self {
+        Plan {
+            version: PLAN_VERSION,
+            law: GuidanceLaw::Target(TgSettings::default()),
+            nav: NavSource::GroundFix,
+            gate_nis: 0.0,
+            process_noise_psd: 0.0,
+            prior_var: [0.0; 6],
+            start: Epoch(0.0),
+            end: Epoch(0.0),
+            tcms: heapless::Vec::new(),
+            events: heapless::Vec::new(),
+            rows: heapless::Vec::new(),
+            nodes: heapless::Vec::new(),
+        }
+    }
+
+    /// Read and validate a binary frame into a new plan. Convenient on the
+    /// ground; on board use [`Plan::decode_into`], which needs no stack
+    /// space for the plan itself.
     pub fn decode(bytes: &[u8]) -> Result<Self, DecodeError> {
-        let head = bytes.get(..HEADER).ok_or(DecodeError::Truncated)?;
-        if head.get(..4) != Some(&MAGIC[..]) {
-            return Err(DecodeError::BadMagic);
-        }
-        let field = |r: core::ops::Range<usize>| head.get(r).ok_or(DecodeError::Truncated);
-        let version = u16::from_le_bytes(field(4..6)?.try_into().map_err(|_| DecodeError::Truncated)?);
-        if version != PLAN_VERSION {
-            return Err(DecodeError::UnsupportedVersion { found: version });
-        }
-        let len32 = u32::from_le_bytes(field(6..10)?.try_into().map_err(|_| DecodeError::Truncated)?);
-        let len = usize::try_from(len32).map_err(|_| DecodeError::Truncated)?;
-        let end = HEADER.checked_add(len).ok_or(DecodeError::Truncated)?;
-        let frame_len = end.checked_add(TRAILER).ok_or(DecodeError::Truncated)?;
-        if bytes.len() < frame_len {
-            return Err(DecodeError::Truncated);
-        }
-        if bytes.len() > frame_len {
-            return Err(DecodeError::TrailingBytes);
-        }
-        let body = bytes.get(..end).ok_or(DecodeError::Truncated)?;
-        let tail = bytes.get(end..frame_len).ok_or(DecodeError::Truncated)?;
-        let stored = u32::from_le_bytes(tail.try_into().map_err(|_| DecodeError::Truncated)?);
-        let computed = crc32(body);
-        if stored != computed {
-            return Err(DecodeError::CrcMismatch { stored, computed });
-        }
-        let payload = body.get(HEADER..).ok_or(DecodeError::Truncated)?;
-        let (plan, rest): (Self, &[u8]) = postcard::take_from_bytes(payload).map_err(|_| DecodeError::Payload)?;
-        if !rest.is_empty() {
+        let mut plan = Self::empty();
+        plan.decode_into(bytes)?;
+        Ok(plan)
+    }
+
+    /// Read and validate a binary frame into `self`, element by element,
+    /// so that the stack holds one element at a time, never a whole plan.
+    ///
+    /// The frame's magic, version, length and CRC are checked before
+    /// `self` is touched, so a truncated or corrupted frame changes
+    /// nothing. A frame that passes its CRC but holds a bad payload or an
+    /// invalid plan leaves `self` partly written and failing validation:
+    /// decode into a standby slot and switch to it on success.
+    pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), DecodeError> {
+        let payload = frame_payload(bytes)?;
+        let mut r = Reader(payload);
+        self.read_fields(&mut r).map_err(|()| DecodeError::Payload)?;
+        if !r.0.is_empty() {
             return Err(DecodeError::Payload);
         }
-        plan.validate().map_err(DecodeError::Invalid)?;
-        Ok(plan)
+        self.validate().map_err(DecodeError::Invalid)
+    }
+
+    /// The postcard layout of [`Plan`]: its fields in declaration order,
+    /// each list as a varint length and its elements (the same bytes
+    /// `postcard::to_slice` writes for the whole struct).
+    fn read_fields(&mut self, r: &mut Reader<'_>) -> Result<(), ()> {
+        self.version = r.take()?;
+        self.law = r.take()?;
+        self.nav = r.take()?;
+        self.gate_nis = r.take()?;
+        self.process_noise_psd = r.take()?;
+        self.prior_var = r.take()?;
+        self.start = r.take()?;
+        self.end = r.take()?;
+        r.list(&mut self.tcms)?;
+        r.list(&mut self.events)?;
+        r.list(&mut self.rows)?;
+        r.list(&mut self.nodes)
+    }
+}
+
+/// The payload of a frame whose magic, version, length and CRC check.
+fn frame_payload(bytes: &[u8]) -> Result<&[u8], DecodeError> {
+    let head = bytes.get(..HEADER).ok_or(DecodeError::Truncated)?;
+    if head.get(..4) != Some(&MAGIC[..]) {
+        return Err(DecodeError::BadMagic);
+    }
+    let field = |r: core::ops::Range<usize>| head.get(r).ok_or(DecodeError::Truncated);
+    let version = u16::from_le_bytes(field(4..6)?.try_into().map_err(|_| DecodeError::Truncated)?);
+    if version != PLAN_VERSION {
+        return Err(DecodeError::UnsupportedVersion { found: version });
+    }
+    let len32 = u32::from_le_bytes(field(6..10)?.try_into().map_err(|_| DecodeError::Truncated)?);
+    let len = usize::try_from(len32).map_err(|_| DecodeError::Truncated)?;
+    let end = HEADER.checked_add(len).ok_or(DecodeError::Truncated)?;
+    let frame_len = end.checked_add(TRAILER).ok_or(DecodeError::Truncated)?;
+    if bytes.len() < frame_len {
+        return Err(DecodeError::Truncated);
+    }
+    if bytes.len() > frame_len {
+        return Err(DecodeError::TrailingBytes);
+    }
+    let body = bytes.get(..end).ok_or(DecodeError::Truncated)?;
+    let tail = bytes.get(end..frame_len).ok_or(DecodeError::Truncated)?;
+    let stored = u32::from_le_bytes(tail.try_into().map_err(|_| DecodeError::Truncated)?);
+    let computed = crc32(body);
+    if stored != computed {
+        return Err(DecodeError::CrcMismatch { stored, computed });
+    }
+    body.get(HEADER..).ok_or(DecodeError::Truncated)
+}
+
+/// A cursor over postcard bytes.
+struct Reader<'a>(&'a [u8]);
+
+impl Reader<'_> {
+    fn take<T: serde::de::DeserializeOwned>(&mut self) -> Result<T, ()> {
+        let (v, rest) = postcard::take_from_bytes(self.0).map_err(|_| ())?;
+        self.0 = rest;
+        Ok(v)
+    }
+
+    /// A list as postcard writes a `heapless::Vec`: varint length, then the
+    /// elements; a length over the capacity is an error.
+    fn list<T: serde::de::DeserializeOwned, const N: usize>(&mut self, out: &mut heapless::Vec<T, N>) -> Result<(), ()> {
+        let n: usize = self.take()?;
+        if n > N {
+            return Err(());
+        }
+        out.clear();
+        for _ in 0..n {
+            out.push(self.take()?).map_err(|_| ())?;
+        }
+        Ok(())
     }
 }
 

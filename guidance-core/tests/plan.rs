@@ -86,6 +86,24 @@ fn frame_errors_are_typed() {
     assert!(plan.encode(&mut [0u8; 100]).is_err());
 }
 
+#[test]
+fn decoding_into_a_slot_leaves_it_unchanged_when_the_frame_is_damaged() {
+    let dg = reference_plan(GuidanceLaw::Differential { q_s2: 1e10 }, NavSource::GroundFix);
+    let mut slot = dg.clone();
+    let mut bytes = frame(&tg_plan());
+    let last = bytes.len() - 1;
+    for damage in [&bytes[..20], &bytes[..last]] {
+        assert!(slot.decode_into(damage).is_err());
+        assert_eq!(slot, dg);
+    }
+    bytes[500] ^= 1;
+    assert!(matches!(slot.decode_into(&bytes), Err(DecodeError::CrcMismatch { .. })));
+    assert_eq!(slot, dg);
+    bytes[500] ^= 1;
+    slot.decode_into(&bytes).unwrap();
+    assert_eq!(slot, tg_plan());
+}
+
 /// Apply `edit` to the reference plan and expect `err` from validation.
 fn expect(err: PlanError, edit: impl FnOnce(&mut Plan)) {
     let mut plan = tg_plan();

@@ -15,6 +15,7 @@
 
 use core::fmt::Write as _;
 use core::hint::black_box;
+use core::mem::MaybeUninit;
 use core::ptr::{addr_of, read_volatile, write_volatile};
 use core::sync::atomic::{AtomicU32, Ordering};
 
@@ -166,6 +167,8 @@ fn image_sizes() {
 
 /// Room for the encoded reference plan.
 static mut FRAME: [u8; 48 * 1024] = [0; 48 * 1024];
+/// The standby plan slot the uplink is decoded into.
+static mut SLOT: MaybeUninit<Plan> = MaybeUninit::uninit();
 
 #[entry]
 fn main() -> ! {
@@ -227,9 +230,11 @@ fn main() -> ! {
     let frame: &mut [u8] = unsafe { &mut *core::ptr::addr_of_mut!(FRAME) };
     let len = plan.encode(frame).map(|b| b.len()).unwrap_or(0);
     let bytes = black_box(&frame[..len]);
-    let decoded = measure("plan_decode", per_tick, || Plan::<12, 24, 64>::decode(bytes));
+    // SAFETY: the only reference to SLOT, in the single thread of main.
+    let slot: &mut Plan = unsafe { (*core::ptr::addr_of_mut!(SLOT)).write(Plan::empty()) };
+    let decoded = measure("plan_decode", per_tick, || slot.decode_into(bytes));
     hprintln!("plan frame_bytes={}", len);
-    ok &= decoded.as_ref().is_ok_and(|p| *p == plan);
+    ok &= decoded.is_ok() && *slot == plan;
 
     // The executive: the first cut-off with the ground's fix, which runs a
     // TG solve and commands TCM 1.
