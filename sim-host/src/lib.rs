@@ -1,3 +1,13 @@
 //! The desktop high-fidelity simulator: Jovian dynamics, ephemeris,
 //! integrator with STM and events, nominal tour design, uplink builder and
 //! Monte Carlo navigation campaigns flying [`guidance_core`].
+//!
+//! Units: km, s, km/s; epochs are [`guidance_core::Epoch`] (TDB seconds
+//! past J2000); frame: Jupiter-centred, ICRF axes.
+
+pub mod body;
+pub mod dop853;
+pub mod dynamics;
+pub mod ephemeris;
+pub mod jet;
+pub mod propagate;

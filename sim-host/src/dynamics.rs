@@ -1,0 +1,195 @@
+//! The force model: Jupiter point mass + J2 about the IAU pole, the four
+//! Galilean moons and the Sun as third bodies with their indirect terms,
+//! in the Jupiter-centred ICRF frame (scenario-juice-europa.md,
+//! "Dynamics"), and its analytic Jacobian `G = ∂a/∂r` for the variational
+//! equations `Φ̇ = A Φ`, `A = [[0, I], [G, 0]]`.
+//!
+//! * Central body: `a = −μ r/r³`, `G = −μ/r³ (I − 3 r̂ r̂ᵀ)`.
+//! * J2 (pole `p`, `s = p·r`, `k = −(3/2) J2 μ R²`):
+//!   `a = k [(r⁻⁵ − 5 s² r⁻⁷) r + 2 s r⁻⁵ p]`,
+//!   `G = k [(r⁻⁵ − 5 s² r⁻⁷) I + (35 s² r⁻⁹ − 5 r⁻⁷) r rᵀ
+//!          − 10 s r⁻⁷ (r pᵀ + p rᵀ) + 2 r⁻⁵ p pᵀ]`,
+//!   the gradient of `U = −(μ J2 R²/2r³)(3 s²/r² − 1)` (Vallado §8.7).
+//! * Third body `b` at `r_b`, `d = r − r_b`:
+//!   `a = −μ_b (d/d³ + r_b/r_b³)` (the second term is the body's pull on
+//!   Jupiter, the indirect term), `G = −μ_b/d³ (I − 3 d̂ d̂ᵀ)`.
+
+use crate::body::{Body, J2_JUPITER, MOONS, R_JUPITER_KM};
+use crate::dop853::Ode;
+use crate::ephemeris::{Ephemeris, EphemerisError, DAY_S};
+use guidance_core::Epoch;
+use serde::{Deserialize, Serialize};
+
+/// Which terms of the force model are on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ForceSettings {
+    /// Jupiter's J2.
+    pub j2: bool,
+    /// The four Galilean moons.
+    pub moons: bool,
+    /// The Sun.
+    pub sun: bool,
+}
+
+impl ForceSettings {
+    /// The full model of the scenario.
+    pub const FULL: ForceSettings = ForceSettings { j2: true, moons: true, sun: true };
+    /// Jupiter as a point mass only.
+    pub const TWO_BODY: ForceSettings = ForceSettings { j2: false, moons: false, sun: false };
+}
+
+/// Jupiter's spin axis (IAU 2015, nutation ignored) at `t` s TDB past
+/// J2000: RA = 268.056595° − 0.006499° T, Dec = 64.495303° + 0.002413° T.
+pub fn jupiter_pole(t: f64) -> [f64; 3] {
+    let cy = t / (36_525.0 * DAY_S);
+    let ra = (268.056_595 - 0.006_499 * cy).to_radians();
+    let dec = (64.495_303 + 0.002_413 * cy).to_radians();
+    [libm::cos(dec) * libm::cos(ra), libm::cos(dec) * libm::sin(ra), libm::sin(dec)]
+}
+
+/// The Jovian force model over an ephemeris.
+#[derive(Clone, Copy)]
+pub struct Dynamics<'e> {
+    /// Where the perturbing bodies are.
+    pub ephemeris: &'e dyn Ephemeris,
+    /// Terms on.
+    pub forces: ForceSettings,
+}
+
+/// The third bodies at one epoch.
+struct Perturbers {
+    mu: [f64; 5],
+    r: [[f64; 3]; 5],
+    n: usize,
+}
+
+fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+impl<'e> Dynamics<'e> {
+    /// The model with the given terms.
+    pub fn new(ephemeris: &'e dyn Ephemeris, forces: ForceSettings) -> Self {
+        Dynamics { ephemeris, forces }
+    }
+
+    fn perturbers(&self, t: f64) -> Result<Perturbers, EphemerisError> {
+        let mut p = Perturbers { mu: [0.0; 5], r: [[0.0; 3]; 5], n: 0 };
+        let mut add = |b: Body| -> Result<(), EphemerisError> {
+            let s = self.ephemeris.state(b, Epoch(t))?;
+            p.mu[p.n] = b.mu_km3_s2();
+            p.r[p.n] = [s[0], s[1], s[2]];
+            p.n += 1;
+            Ok(())
+        };
+        if self.forces.moons {
+            for b in MOONS {
+                add(b)?;
+            }
+        }
+        if self.forces.sun {
+            add(Body::Sun)?;
+        }
+        Ok(p)
+    }
+
+    /// Acceleration at `r` (km) and epoch `t` (s TDB past J2000), km/s²,
+    /// and, when `jac` is given, `∂a/∂r` (1/s²) written into it.
+    pub fn acceleration(&self, t: f64, r: &[f64; 3], jac: Option<&mut [[f64; 3]; 3]>) -> Result<[f64; 3], EphemerisError> {
+        let mu = Body::Jupiter.mu_km3_s2();
+        let mut a = [0.0; 3];
+        let mut g = [[0.0; 3]; 3];
+        let want_g = jac.is_some();
+        point_mass(mu, r, &mut a, want_g.then_some(&mut g));
+        if self.forces.j2 {
+            j2(t, r, &mut a, want_g.then_some(&mut g));
+        }
+        let p = self.perturbers(t)?;
+        for i in 0..p.n {
+            let rb = p.r[i];
+            let d = [r[0] - rb[0], r[1] - rb[1], r[2] - rb[2]];
+            point_mass(p.mu[i], &d, &mut a, want_g.then_some(&mut g));
+            // Indirect term: the body's pull on Jupiter, independent of r.
+            let rb3 = dot(&rb, &rb).sqrt().powi(3);
+            for k in 0..3 {
+                a[k] -= p.mu[i] * rb[k] / rb3;
+            }
+        }
+        if let Some(out) = jac {
+            *out = g;
+        }
+        Ok(a)
+    }
+}
+
+/// Add `−μ d/d³` to `a` and `−μ/d³ (I − 3 d̂d̂ᵀ)` to `g`.
+fn point_mass(mu: f64, d: &[f64; 3], a: &mut [f64; 3], g: Option<&mut [[f64; 3]; 3]>) {
+    let r2 = dot(d, d);
+    let r = r2.sqrt();
+    let m3 = mu / (r2 * r);
+    for k in 0..3 {
+        a[k] -= m3 * d[k];
+    }
+    if let Some(g) = g {
+        let m5 = 3.0 * m3 / r2;
+        for i in 0..3 {
+            for j in 0..3 {
+                g[i][j] += m5 * d[i] * d[j] - if i == j { m3 } else { 0.0 };
+            }
+        }
+    }
+}
+
+/// Add the J2 acceleration and its gradient (module documentation).
+fn j2(t: f64, r: &[f64; 3], a: &mut [f64; 3], g: Option<&mut [[f64; 3]; 3]>) {
+    let p = jupiter_pole(t);
+    let k = -1.5 * J2_JUPITER * Body::Jupiter.mu_km3_s2() * R_JUPITER_KM * R_JUPITER_KM;
+    let r2 = dot(r, r);
+    let rn = r2.sqrt();
+    let s = dot(&p, r);
+    let r5 = 1.0 / (r2 * r2 * rn);
+    let r7 = r5 / r2;
+    let f = r5 - 5.0 * s * s * r7;
+    for i in 0..3 {
+        a[i] += k * (f * r[i] + 2.0 * s * r5 * p[i]);
+    }
+    if let Some(g) = g {
+        let crr = 35.0 * s * s * r7 / r2 - 5.0 * r7;
+        for i in 0..3 {
+            for j in 0..3 {
+                let id = if i == j { f } else { 0.0 };
+                g[i][j] += k * (id + crr * r[i] * r[j] - 10.0 * s * r7 * (r[i] * p[j] + p[i] * r[j]) + 2.0 * r5 * p[i] * p[j]);
+            }
+        }
+    }
+}
+
+/// The equations of motion of a spacecraft state `[r; v]`.
+impl Ode<6> for Dynamics<'_> {
+    type Error = EphemerisError;
+    fn rhs(&self, t: f64, y: &[f64; 6], dy: &mut [f64; 6]) -> Result<(), EphemerisError> {
+        let a = self.acceleration(t, &[y[0], y[1], y[2]], None)?;
+        *dy = [y[3], y[4], y[5], a[0], a[1], a[2]];
+        Ok(())
+    }
+}
+
+/// The state with its STM, `[r; v; Φ]` with `Φ` row-major in `y[6..42]`:
+/// `ẋ = f(x)`, `Φ̇ = A Φ`, `A = [[0, I], [G, 0]]`.
+impl Ode<42> for Dynamics<'_> {
+    type Error = EphemerisError;
+    fn rhs(&self, t: f64, y: &[f64; 42], dy: &mut [f64; 42]) -> Result<(), EphemerisError> {
+        let mut g = [[0.0; 3]; 3];
+        let a = self.acceleration(t, &[y[0], y[1], y[2]], Some(&mut g))?;
+        dy[..3].copy_from_slice(&y[3..6]);
+        dy[3..6].copy_from_slice(&a);
+        let phi = |i: usize, j: usize| y[6 + 6 * i + j];
+        for j in 0..6 {
+            for i in 0..3 {
+                dy[6 + 6 * i + j] = phi(i + 3, j);
+                dy[6 + 6 * (i + 3) + j] = g[i][0] * phi(0, j) + g[i][1] * phi(1, j) + g[i][2] * phi(2, j);
+            }
+        }
+        Ok(())
+    }
+}
