@@ -230,7 +230,11 @@ pub struct Tolerances {
     /// Absolute tolerance per component (in the component's unit), > 0.
     pub atol: f64,
     /// Components `0..error_components` enter the error norm (all when
-    /// it is `N` or more).
+    /// it is `N` or more). The default, 6, controls the spacecraft state
+    /// and lets its STM ride on the same steps: at rtol 1e-12 over a 14-day
+    /// leg through a Europa flyby that gives det Φ − 1 ≈ 4e-12, while
+    /// controlling all 42 components at that tolerance meets the rounding
+    /// floor of the error estimate and multiplies the steps twentyfold.
     pub error_components: usize,
     /// Largest step, s.
     pub h_max: f64,
@@ -240,7 +244,7 @@ pub struct Tolerances {
 
 impl Default for Tolerances {
     fn default() -> Self {
-        Tolerances { rtol: 1e-12, atol: 1e-12, error_components: usize::MAX, h_max: f64::INFINITY, max_steps: 1_000_000 }
+        Tolerances { rtol: 1e-12, atol: 1e-12, error_components: 6, h_max: f64::INFINITY, max_steps: 1_000_000 }
     }
 }
 
@@ -368,30 +372,11 @@ pub fn integrate<const N: usize, O: Ode<N>>(
         if h.abs() <= 4.0 * f64::EPSILON * t.abs().max(1.0) {
             return Err(IntegrationError::StepUnderflow { t });
         }
-        // Stages 2..12 and the FSAL stage 13 at y₁.
-        let mut y_new = [0.0; N];
-        for s in 1..=STAGES {
-            let mut ys = y;
-            for (j, kj) in k.iter().enumerate().take(s) {
-                let a = A[s][j];
-                if a != 0.0 {
-                    for i in 0..N {
-                        ys[i] += h * a * kj[i];
-                    }
-                }
-            }
-            if s == STAGES {
-                y_new = ys;
-                break;
-            }
-            ode.rhs(t + C[s] * h, &ys, &mut k[s]).map_err(IntegrationError::Rhs)?;
-            stats.evaluations += 1;
-        }
+        let y_new = rk_step(ode, t, &y, h, &mut k).map_err(IntegrationError::Rhs)?;
+        stats.evaluations += STAGES;
         if !y_new.iter().all(|v| v.is_finite()) {
             return Err(IntegrationError::NonFinite { t });
         }
-        ode.rhs(t + h, &y_new, &mut k[STAGES]).map_err(IntegrationError::Rhs)?;
-        stats.evaluations += 1;
         let err = error_norm(&k, &y, &y_new, h, tol, ncheck);
         if err <= 1.0 {
             stats.steps += 1;
@@ -412,6 +397,44 @@ pub fn integrate<const N: usize, O: Ode<N>>(
             h *= fac;
         }
     }
+}
+
+/// One step from `(t, y)` with `k[0] = f(t, y)` given: stages 2..12, the
+/// 8th-order solution `y₁`, and the FSAL stage `k[12] = f(t + h, y₁)`.
+fn rk_step<const N: usize, O: Ode<N>>(ode: &O, t: f64, y: &[f64; N], h: f64, k: &mut [[f64; N]; 16]) -> Result<[f64; N], O::Error> {
+    let mut y_new = [0.0; N];
+    for s in 1..=STAGES {
+        let mut ys = *y;
+        for (j, kj) in k.iter().enumerate().take(s) {
+            let a = A[s][j];
+            if a != 0.0 {
+                for i in 0..N {
+                    ys[i] += h * a * kj[i];
+                }
+            }
+        }
+        if s == STAGES {
+            y_new = ys;
+        }
+        ode.rhs(t + C[s] * h, &ys, &mut k[s])?;
+    }
+    Ok(y_new)
+}
+
+/// Integrate with a given sequence of signed steps and no step-size
+/// control: the same discrete map as an adaptive run that took these
+/// steps, so finite differences of it isolate the variational equations
+/// from the controller's run-to-run noise.
+pub fn integrate_steps<const N: usize, O: Ode<N>>(ode: &O, t0: f64, y0: &[f64; N], steps: &[f64]) -> Result<[f64; N], O::Error> {
+    let mut k = [[0.0; N]; 16];
+    let (mut t, mut y) = (t0, *y0);
+    ode.rhs(t, &y, &mut k[0])?;
+    for &h in steps {
+        y = rk_step(ode, t, &y, h, &mut k)?;
+        t += h;
+        k[0] = k[STAGES];
+    }
+    Ok(y)
 }
 
 /// Hairer's error norm of DOP853: with `sᵢ = atol + rtol max(|yᵢ|, |y₁ᵢ|)`,

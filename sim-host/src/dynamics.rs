@@ -174,8 +174,19 @@ impl Ode<6> for Dynamics<'_> {
     }
 }
 
-/// The state with its STM, `[r; v; Φ]` with `Φ` row-major in `y[6..42]`:
-/// `ẋ = f(x)`, `Φ̇ = A Φ`, `A = [[0, I], [G, 0]]`.
+/// Time scale τ of the scaled STM `Ψ = S Φ S⁻¹`, `S = diag(1, 1, 1, τ, τ, τ)`.
+///
+/// Unscaled, the blocks of Φ span ten decades (Φrv in s, Φvr in 1/s), and
+/// one absolute tolerance cannot serve them all: the small Φvr entries
+/// were held to 1e-8 relative only, and det Φ drifted by 4e-8 over a
+/// flyby. Ψ is dimensionless and O(1)–O(10³) in every block.
+pub const STM_TIME_SCALE_S: f64 = DAY_S;
+
+/// The state with its scaled STM, `[r; v; Ψ]` with `Ψ = S Φ S⁻¹` row-major
+/// in `y[6..42]`: `ẋ = f(x)`, `Ψ̇ = S A S⁻¹ Ψ`,
+/// `S A S⁻¹ = [[0, I/τ], [τ G, 0]]` (from `Φ̇ = A Φ`, `A = [[0, I], [G, 0]]`).
+/// The identity is its own scaled form, so `Ψ(t₀) = I`; read Φ back with
+/// [`stm_of`].
 impl Ode<42> for Dynamics<'_> {
     type Error = EphemerisError;
     fn rhs(&self, t: f64, y: &[f64; 42], dy: &mut [f64; 42]) -> Result<(), EphemerisError> {
@@ -183,13 +194,20 @@ impl Ode<42> for Dynamics<'_> {
         let a = self.acceleration(t, &[y[0], y[1], y[2]], Some(&mut g))?;
         dy[..3].copy_from_slice(&y[3..6]);
         dy[3..6].copy_from_slice(&a);
-        let phi = |i: usize, j: usize| y[6 + 6 * i + j];
+        let psi = |i: usize, j: usize| y[6 + 6 * i + j];
+        let tau = STM_TIME_SCALE_S;
         for j in 0..6 {
             for i in 0..3 {
-                dy[6 + 6 * i + j] = phi(i + 3, j);
-                dy[6 + 6 * (i + 3) + j] = g[i][0] * phi(0, j) + g[i][1] * phi(1, j) + g[i][2] * phi(2, j);
+                dy[6 + 6 * i + j] = psi(i + 3, j) / tau;
+                dy[6 + 6 * (i + 3) + j] = tau * (g[i][0] * psi(0, j) + g[i][1] * psi(1, j) + g[i][2] * psi(2, j));
             }
         }
         Ok(())
     }
+}
+
+/// `Φ = S⁻¹ Ψ S` from an augmented state of the [`Ode<42>`] system.
+pub fn stm_of(y: &[f64; 42]) -> guidance_core::Stm {
+    let s = |i: usize| if i < 3 { 1.0 } else { STM_TIME_SCALE_S };
+    guidance_core::Stm(core::array::from_fn(|i| core::array::from_fn(|j| y[6 + 6 * i + j] * s(j) / s(i))))
 }

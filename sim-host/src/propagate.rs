@@ -132,7 +132,7 @@ impl Augmented<42> for WithStm {
         y
     }
     fn stm(y: &[f64; 42]) -> Option<Stm> {
-        Some(Stm(core::array::from_fn(|i| core::array::from_fn(|j| y[6 + 6 * i + j]))))
+        Some(crate::dynamics::stm_of(y))
     }
 }
 
