@@ -2,6 +2,7 @@
 //! finite differences of the acceleration, the J2 formula in the pole
 //! frame, the closed-form Kepler solution, and finite differences of
 //! whole propagations for the STM.
+#![allow(clippy::needless_range_loop)]
 
 use guidance_core::Epoch;
 use sim_host::body::{Body, J2_JUPITER, R_JUPITER_KM};
@@ -273,7 +274,7 @@ fn flyby_leg(prop: &Propagator<'_>, eph: &AnalyticEphemeris, body: Body, alt_km:
     // Periapsis on the Jupiter-facing side, relative speed from v∞.
     let vp = (vinf * vinf + 2.0 * body.mu_km3_s2() / rp).sqrt();
     let vdir: Vec<f64> = vb.iter().map(|x| x / norm(&vb)).collect();
-    let x: [f64; 6] = core::array::from_fn(|k| if k < 3 { rb[k] - rp * u[k] } else { vb[k - 3] + vp * vdir[k - 3] * -1.0 });
+    let x: [f64; 6] = core::array::from_fn(|k| if k < 3 { rb[k] - rp * u[k] } else { vb[k - 3] - vp * vdir[k - 3] });
     let t0 = t_ca - 7.0 * DAY_S;
     let back = prop.propagate(Epoch(t_ca), &x, &[Epoch(t0)], &[], &[], false).unwrap();
     (t0, back.samples[0].state, t_ca)
