@@ -236,7 +236,7 @@ pub struct Tolerances {
     /// controlling all 42 components at that tolerance meets the rounding
     /// floor of the error estimate and multiplies the steps twentyfold.
     pub error_components: usize,
-    /// Largest step, s.
+    /// Largest step, s (finite, so that settings files stay plain JSON).
     pub h_max: f64,
     /// Steps allowed before giving up.
     pub max_steps: usize,
@@ -244,7 +244,7 @@ pub struct Tolerances {
 
 impl Default for Tolerances {
     fn default() -> Self {
-        Tolerances { rtol: 1e-12, atol: 1e-12, error_components: 6, h_max: f64::INFINITY, max_steps: 1_000_000 }
+        Tolerances { rtol: 1e-12, atol: 1e-12, error_components: 6, h_max: 30.0 * 86_400.0, max_steps: 1_000_000 }
     }
 }
 

@@ -10,4 +10,7 @@ pub mod dop853;
 pub mod dynamics;
 pub mod ephemeris;
 pub mod jet;
+pub mod lambert;
+pub mod nominal;
 pub mod propagate;
+pub mod time;

@@ -1,0 +1,172 @@
+//! `sim-host`: the desktop simulator's command line.
+
+use clap::{Parser, Subcommand};
+use sim_host::dop853::Tolerances;
+use sim_host::dynamics::{Dynamics, ForceSettings};
+use sim_host::ephemeris::AnalyticEphemeris;
+use sim_host::nominal::{Design, Nominal, Shooting, TourSpec};
+use sim_host::propagate::Propagator;
+use sim_host::time::{iso_tdb, parse_epoch};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "sim-host", version, about = "Jovian tour simulator: nominal design, propagation, uplink and navigation campaigns")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Load (or design with --design) the Europa-phase nominal, verify it by
+    /// re-propagation, print its flyby table beside the planned one.
+    Nominal {
+        /// Design from scratch instead of loading the stored nominal.
+        #[arg(long)]
+        design: bool,
+        /// Nominal file to load (default: the built-in one).
+        #[arg(long)]
+        file: Option<PathBuf>,
+        /// Write the nominal as JSON here.
+        #[arg(long, default_value = "nominal.json")]
+        out: PathBuf,
+    },
+    /// Propagate a state in the full model; JSON to stdout or --out.
+    Propagate {
+        /// Start epoch, ISO (TDB unless a scale is given).
+        #[arg(long)]
+        from: String,
+        /// End epoch, ISO.
+        #[arg(long)]
+        to: String,
+        /// State: x,y,z,vx,vy,vz in km and km/s, Jupiter-centred ICRF.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+        state: Vec<f64>,
+        /// Integrate the STM too.
+        #[arg(long)]
+        stm: bool,
+        /// Relative and absolute tolerance.
+        #[arg(long, default_value_t = 1e-12)]
+        tol: f64,
+        /// Write here instead of stdout.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// The stored nominal of the built-in scenario.
+const BUILTIN_NOMINAL: &str = include_str!("../data/nominal-europa.json");
+
+/// The planned events (scenario-juice-europa.md): label, date, altitude
+/// km, v∞ km/s, latitude °, longitude °, period after (d).
+const PLANNED: [(&str, &str, f64, f64, f64, f64, f64); 4] = [
+    ("5G5", "2030-09-03", 1282.0, 6.5, -3.0, 273.0, 14.8),
+    ("6E1", "2030-09-17", 403.0, 3.7, -47.0, 188.0, 14.2),
+    ("7E2", "2030-10-01", 403.0, 3.7, 47.0, 179.0, 14.3),
+    ("8C1", "2030-10-13", 412.0, 5.0, 0.0, 108.0, 19.7),
+];
+
+fn print_table(n: &Nominal) {
+    println!(
+        "{:<4} {:<27} {:>9} {:>9} {:>8} {:>8} {:>8} | planned: {:<10} {:>6} {:>4} {:>5} {:>5} {:>5}",
+        "", "C/A epoch", "alt km", "v∞ km/s", "lat °", "lon °", "P d", "date", "alt", "v∞", "lat", "lon", "P"
+    );
+    for (e, p) in n.events.iter().zip(PLANNED) {
+        println!(
+            "{:<4} {:<27} {:>9.3} {:>9.3} {:>8.3} {:>8.2} {:>8.2} | {:>18} {:>6.0} {:>4.1} {:>5.0} {:>5.0} {:>5.1}",
+            e.label,
+            e.epoch_tdb,
+            e.altitude_km,
+            e.vinf_kms,
+            e.latitude_deg,
+            e.longitude_deg,
+            e.period_after_days,
+            p.1,
+            p.2,
+            p.3,
+            p.4,
+            p.5,
+            p.6
+        );
+    }
+    println!("EU1 at {}: {:.3} m/s (planned 19.452 m/s)", iso_tdb(n.maneuver.epoch), n.eu1_dv_mps);
+    let m = &n.whole_phase_misses;
+    println!(
+        "one propagation of the whole phase from the start state misses the altitudes by {} m (the flybys amplify rounding 10³–10⁴× each)",
+        m.iter().take(n.events.len()).map(|v| format!("{:.3}", 1e3 * v)).collect::<Vec<_>>().join(", ")
+    );
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    let eph = AnalyticEphemeris;
+    match cli.command {
+        Command::Nominal { design, file, out } => {
+            let shooting = |tol| Shooting::new(TourSpec::europa_phase(), &eph, tol);
+            let nominal = if design {
+                let s = shooting(Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
+                let d = s.solve(|i, r| eprintln!("shooting iteration {i}: largest scaled residual {r:.3e}")).map_err(|e| e.to_string())?;
+                s.nominal(&d).map_err(|e| e.to_string())?
+            } else {
+                let text = match &file {
+                    Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
+                    None => BUILTIN_NOMINAL.to_string(),
+                };
+                let stored: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
+                // Verify: rebuild from the stored periapses and re-propagate.
+                let s = Shooting::new(stored.spec.clone(), &eph, stored.tolerances);
+                let d = Design {
+                    spec: stored.spec.clone(),
+                    periapses: stored.periapses.clone(),
+                    maneuver_kms: stored.maneuver.dv_kms,
+                    iterations: stored.iterations,
+                    residual: stored.residual,
+                };
+                let again = s.nominal(&d).map_err(|e| e.to_string())?;
+                for (a, b) in again.events.iter().zip(&stored.events) {
+                    if (a.altitude_km - b.altitude_km).abs() > 1e-2 || (a.epoch.0 - b.epoch.0).abs() > 1e-2 {
+                        return Err(format!(
+                            "stored nominal does not re-propagate: {} at {} km vs {} km",
+                            a.label, a.altitude_km, b.altitude_km
+                        ));
+                    }
+                }
+                again
+            };
+            print_table(&nominal);
+            let json = serde_json::to_string_pretty(&nominal).map_err(|e| e.to_string())?;
+            std::fs::write(&out, json).map_err(|e| format!("{}: {e}", out.display()))?;
+            eprintln!("wrote {}", out.display());
+        }
+        Command::Propagate { from, to, state, stm, tol, out } => {
+            let (t0, t1) = (parse_epoch(&from).map_err(|e| e.to_string())?, parse_epoch(&to).map_err(|e| e.to_string())?);
+            let x0: [f64; 6] = state.try_into().map_err(|_| "--state needs six numbers".to_string())?;
+            let prop = Propagator {
+                dynamics: Dynamics::new(&eph, ForceSettings::FULL),
+                tol: Tolerances { rtol: tol, atol: tol, ..Tolerances::default() },
+            };
+            let traj = prop.propagate(t0, &x0, &[t1], &[], &[], stm).map_err(|e| e.to_string())?;
+            let s = &traj.samples[0];
+            let json = serde_json::json!({
+                "from_tdb": iso_tdb(t0), "to_tdb": iso_tdb(t1), "epoch_tdb_s": s.epoch.0,
+                "state_km_kms": s.state, "stm": s.stm.map(|m| m.0), "stats": traj.stats,
+            });
+            let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
+            match out {
+                Some(p) => std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?,
+                None => println!("{text}"),
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim-host: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

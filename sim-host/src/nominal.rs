@@ -1,0 +1,720 @@
+//! The nominal tour: multiple shooting in the full model
+//! (scenario-juice-europa.md, "Designing the nominal trajectory").
+//!
+//! Unknowns are the periapsis of every flyby, parameterised in the
+//! flyby body's frame so that the altitude (and a latitude target) hold by
+//! construction: epoch, latitude, longitude, azimuth and speed of the
+//! velocity in the local horizontal plane; plus the deterministic maneuver
+//! (three components at a fixed epoch). Each leg is propagated forward
+//! from one periapsis and backward from the next to a match point (the
+//! mid-epoch, or the maneuver epoch, where the velocity jump is the
+//! maneuver); the residuals are the state mismatches. Levenberg–Marquardt
+//! steps of minimum norm, `Δu = −Jᵀ(JJᵀ + λI)⁻¹F` on scaled unknowns, with
+//! `J` from the legs' STMs, converge from Lambert-arc initial guesses.
+//!
+//! Body frame of a moon (synchronous rotation): `x̂` towards Jupiter,
+//! `ẑ` along the orbit normal (its spin axis), `ŷ = ẑ × x̂`; latitude from
+//! its equator, longitude from the sub-Jovian meridian, east positive.
+
+use crate::body::Body;
+use crate::dop853::Tolerances;
+use crate::dynamics::{Dynamics, ForceSettings};
+use crate::ephemeris::{Ephemeris, EphemerisError, DAY_S};
+use crate::lambert::{lambert, LambertError};
+use crate::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
+use guidance_core::Epoch;
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+type V3 = [f64; 3];
+
+fn dot(a: &V3, b: &V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: &V3, b: &V3) -> V3 {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+fn unit(a: &V3) -> V3 {
+    let n = dot(a, a).sqrt();
+    [a[0] / n, a[1] / n, a[2] / n]
+}
+fn add(a: &V3, b: &V3, s: f64) -> V3 {
+    [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
+}
+
+/// A flyby of the tour and its targets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlybySpec {
+    /// Label, e.g. "6E1".
+    pub label: String,
+    /// The flyby body.
+    pub body: Body,
+    /// First guess of the C/A epoch.
+    pub epoch_guess: Epoch,
+    /// C/A altitude target, km.
+    pub altitude_km: f64,
+    /// C/A latitude target, degrees, if targeted.
+    pub latitude_deg: Option<f64>,
+}
+
+/// The tour to design.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TourSpec {
+    /// Start of the phase.
+    pub start: Epoch,
+    /// End of the phase.
+    pub end: Epoch,
+    /// Flybys in time order.
+    pub flybys: Vec<FlybySpec>,
+    /// The deterministic maneuver: the leg it sits on (after flyby
+    /// `leg`) and its fixed epoch.
+    pub maneuver_leg: usize,
+    /// Epoch of the deterministic maneuver.
+    pub maneuver_epoch: Epoch,
+}
+
+/// 2030-09-01T00:00 TDB, s past J2000.
+pub const EUROPA_PHASE_START: f64 = 967_723_200.0;
+
+impl TourSpec {
+    /// The reference case: 5G5, 6E1, EU1, 7E2, 8C1 (scenario-juice-europa.md),
+    /// epochs guessed from the Lambert feasibility study of the spec.
+    pub fn europa_phase() -> TourSpec {
+        let day = |d: f64| Epoch(EUROPA_PHASE_START + (d - 1.0) * DAY_S);
+        let fb = |label: &str, body, d, alt, lat| FlybySpec {
+            label: label.into(),
+            body,
+            epoch_guess: day(d),
+            altitude_km: alt,
+            latitude_deg: lat,
+        };
+        TourSpec {
+            start: day(1.0),
+            end: day(45.0),
+            flybys: vec![
+                fb("5G5", Body::Ganymede, 3.75, 1282.0, None),
+                fb("6E1", Body::Europa, 17.5, 403.0, Some(-47.0)),
+                fb("7E2", Body::Europa, 31.75, 403.0, None),
+                fb("8C1", Body::Callisto, 43.25, 412.0, None),
+            ],
+            maneuver_leg: 1,
+            maneuver_epoch: day(19.5),
+        }
+    }
+}
+
+/// A flyby periapsis in the body frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Periapsis {
+    /// C/A epoch.
+    pub epoch: Epoch,
+    /// Latitude, rad.
+    pub lat: f64,
+    /// Longitude, rad.
+    pub lon: f64,
+    /// Azimuth of the velocity from north towards east, rad.
+    pub azimuth: f64,
+    /// Speed relative to the body, km/s.
+    pub speed: f64,
+}
+
+/// Why the design failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DesignError {
+    /// The initial guess has no Lambert arc.
+    #[error("initial guess: {0}")]
+    Lambert(#[from] LambertError),
+    /// A propagation failed.
+    #[error("propagation: {0}")]
+    Propagation(#[from] PropagationError),
+    /// An ephemeris lookup failed.
+    #[error("ephemeris: {0}")]
+    Ephemeris(#[from] EphemerisError),
+    /// No convergence.
+    #[error("multiple shooting did not converge: residual {residual:e} after {iterations} iterations")]
+    NoConvergence {
+        /// Scaled residual norm reached.
+        residual: f64,
+        /// Iterations done.
+        iterations: usize,
+    },
+}
+
+/// The moon frame `[x̂, ŷ, ẑ]` (rows) at `t`.
+fn body_frame(eph: &dyn Ephemeris, body: Body, t: f64) -> Result<[V3; 3], EphemerisError> {
+    let s = eph.state(body, Epoch(t))?;
+    let (r, v) = ([s[0], s[1], s[2]], [s[3], s[4], s[5]]);
+    let z = unit(&cross(&r, &v));
+    let x = unit(&[-r[0], -r[1], -r[2]]);
+    Ok([x, cross(&z, &x), z])
+}
+
+impl Periapsis {
+    /// Jupiter-centred state at the periapsis for altitude `alt` above `body`.
+    pub fn state(&self, eph: &dyn Ephemeris, body: Body, alt: f64) -> Result<[f64; 6], EphemerisError> {
+        let t = self.epoch.0;
+        let b = eph.state(body, self.epoch)?;
+        let f = body_frame(eph, body, t)?;
+        let (cl, sl, co, so) = (self.lat.cos(), self.lat.sin(), self.lon.cos(), self.lon.sin());
+        let local_r = [cl * co, cl * so, sl];
+        let north = [-sl * co, -sl * so, cl];
+        let east = [-so, co, 0.0];
+        let local_v = [0, 1, 2].map(|k| self.azimuth.cos() * north[k] + self.azimuth.sin() * east[k]);
+        let to_inertial = |l: &V3| [0, 1, 2].map(|k| f[0][k] * l[0] + f[1][k] * l[1] + f[2][k] * l[2]);
+        let (ri, vi) = (to_inertial(&local_r), to_inertial(&local_v));
+        let rp = body.radius_km() + alt;
+        Ok(core::array::from_fn(|k| if k < 3 { b[k] + rp * ri[k] } else { b[k] + self.speed * vi[k - 3] }))
+    }
+
+    /// The periapsis with relative position direction `rhat` and velocity
+    /// direction `vhat` (inertial unit vectors) and speed `speed`.
+    fn from_directions(eph: &dyn Ephemeris, body: Body, t: f64, rhat: &V3, vhat: &V3, speed: f64) -> Result<Periapsis, EphemerisError> {
+        let f = body_frame(eph, body, t)?;
+        let l = [dot(&f[0], rhat), dot(&f[1], rhat), dot(&f[2], rhat)];
+        let lat = l[2].clamp(-1.0, 1.0).asin();
+        let lon = l[1].atan2(l[0]);
+        let lv = [dot(&f[0], vhat), dot(&f[1], vhat), dot(&f[2], vhat)];
+        let north = [-lat.sin() * lon.cos(), -lat.sin() * lon.sin(), lat.cos()];
+        let east = [-lon.sin(), lon.cos(), 0.0];
+        let azimuth = dot(&lv, &east).atan2(dot(&lv, &north));
+        Ok(Periapsis { epoch: Epoch(t), lat, lon, azimuth, speed })
+    }
+}
+
+/// Periapsis of a hyperbola about `body` at `t` with asymptotic velocity
+/// `vinf` (incoming when `incoming`, else outgoing), periapsis radius
+/// `rp`, and the B-plane orientation chosen to put the periapsis at
+/// latitude `lat` (or in the body's orbit plane when `None`), as far as
+/// it can reach. The periapsis lies at `90° + δ/2` from the incoming
+/// asymptote, `sin(δ/2) = 1/(1 + rp v∞²/μ)`.
+fn hyperbola_periapsis(
+    eph: &dyn Ephemeris,
+    body: Body,
+    t: f64,
+    vinf: &V3,
+    incoming: bool,
+    rp: f64,
+    lat: Option<f64>,
+) -> Result<Periapsis, EphemerisError> {
+    let mu = body.mu_km3_s2();
+    let vi2 = dot(vinf, vinf);
+    let s = unit(vinf);
+    let half = (1.0 / (1.0 + rp * vi2 / mu)).asin();
+    let f = body_frame(eph, body, t)?;
+    // Periapsis directions on the cone about ±s: r̂ = cos a ŝ + sin a (cos β ê₁ + sin β ê₂).
+    let along = if incoming { -(half.sin()) } else { half.sin() };
+    let a = along.acos();
+    let e1 = unit(&cross(&s, &f[2]));
+    let e2 = cross(&s, &e1);
+    let target = lat.unwrap_or(0.0).sin();
+    // Pick β by scanning for the latitude closest to the target.
+    let mut best = (f64::INFINITY, [0.0; 3]);
+    for i in 0..3600 {
+        let beta = i as f64 * std::f64::consts::TAU / 3600.0;
+        let r = [0, 1, 2].map(|k| a.cos() * s[k] + a.sin() * (beta.cos() * e1[k] + beta.sin() * e2[k]));
+        let miss = (dot(&r, &f[2]) - target).abs();
+        if miss < best.0 {
+            best = (miss, r);
+        }
+    }
+    let rhat = best.1;
+    // Velocity at periapsis: in the plane of ŝ and r̂, perpendicular to r̂,
+    // along the motion.
+    let vhat = unit(&add(&s, &rhat, -dot(&s, &rhat)));
+    let vp = (vi2 + 2.0 * mu / rp).sqrt();
+    Periapsis::from_directions(eph, body, t, &rhat, &vhat, vp)
+}
+
+/// Scales of the unknowns: epoch (s), angles (rad), speed (km/s), Δv (km/s).
+const SCALE_T: f64 = 1e3;
+const SCALE_ANGLE: f64 = 1e-2;
+const SCALE_SPEED: f64 = 1e-2;
+const SCALE_DV: f64 = 1e-3;
+/// Scales of the residuals: position (km), velocity (km/s).
+const SCALE_POS: f64 = 1e2;
+const SCALE_VEL: f64 = 1e-2;
+
+/// Convergence: every scaled residual below 1e-5, i.e. the legs meet to
+/// 1 m and 0.1 mm/s (the integrator's own run-to-run noise at the match
+/// points, after the flybys' amplification, is of that order).
+const TOLERANCE: f64 = 1e-5;
+
+/// Accepted when no step improves further: 5 m and 0.5 mm/s, the run-to-run
+/// noise of the legs through the flybys at rtol 1e-12.
+const FLOOR: f64 = 5e-5;
+
+/// The designed tour.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Design {
+    /// The spec it meets.
+    pub spec: TourSpec,
+    /// Periapsis of every flyby.
+    pub periapses: Vec<Periapsis>,
+    /// The deterministic maneuver, km/s.
+    pub maneuver_kms: [f64; 3],
+    /// Iterations of the shooting.
+    pub iterations: usize,
+    /// Largest scaled residual at the end.
+    pub residual: f64,
+}
+
+/// The multiple-shooting problem.
+pub struct Shooting<'e> {
+    /// The tour.
+    pub spec: TourSpec,
+    /// Full-model propagator.
+    pub prop: Propagator<'e>,
+}
+
+impl<'e> Shooting<'e> {
+    /// The problem for `spec` in the full model over `eph`.
+    pub fn new(spec: TourSpec, eph: &'e dyn Ephemeris, tol: Tolerances) -> Self {
+        Shooting { spec, prop: Propagator { dynamics: Dynamics::new(eph, ForceSettings::FULL), tol } }
+    }
+
+    fn eph(&self) -> &dyn Ephemeris {
+        self.prop.dynamics.ephemeris
+    }
+
+    /// Initial guess: Lambert arcs (Jupiter point mass) between the moons
+    /// at the guessed epochs, each flyby's hyperbola built on the v∞ of
+    /// its neighbouring arc (the resonant leg has none: its flybys take the
+    /// other side's), the maneuver zero.
+    pub fn initial_guess(&self) -> Result<(Vec<Periapsis>, [f64; 3]), DesignError> {
+        let eph = self.eph();
+        let fl = &self.spec.flybys;
+        let mu = Body::Jupiter.mu_km3_s2();
+        let pole = crate::dynamics::jupiter_pole(fl[0].epoch_guess.0);
+        let n = fl.len();
+        let mut vin: Vec<Option<V3>> = vec![None; n];
+        let mut vout: Vec<Option<V3>> = vec![None; n];
+        for i in 0..n - 1 {
+            if i == self.spec.maneuver_leg {
+                continue;
+            }
+            let (a, b) = (&fl[i], &fl[i + 1]);
+            let sa = eph.state(a.body, a.epoch_guess)?;
+            let sb = eph.state(b.body, b.epoch_guess)?;
+            let (v1, v2) = lambert(mu, &[sa[0], sa[1], sa[2]], &[sb[0], sb[1], sb[2]], b.epoch_guess.0 - a.epoch_guess.0, &pole)?;
+            vout[i] = Some([v1[0] - sa[3], v1[1] - sa[4], v1[2] - sa[5]]);
+            vin[i + 1] = Some([v2[0] - sb[3], v2[1] - sb[4], v2[2] - sb[5]]);
+        }
+        let mut per = Vec::with_capacity(n);
+        for (i, f) in fl.iter().enumerate() {
+            let rp = f.body.radius_km() + f.altitude_km;
+            let lat = f.latitude_deg.map(f64::to_radians);
+            let p = match (vin[i], vout[i]) {
+                (Some(v), _) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, true, rp, lat)?,
+                (None, Some(v)) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, false, rp, lat)?,
+                (None, None) => return Err(DesignError::Lambert(LambertError::Degenerate)),
+            };
+            per.push(p);
+        }
+        Ok((per, [0.0; 3]))
+    }
+
+    /// Free parameters of flyby `i`: epoch, (latitude), longitude, azimuth, speed.
+    fn free(&self, i: usize) -> usize {
+        if self.spec.flybys[i].latitude_deg.is_some() {
+            4
+        } else {
+            5
+        }
+    }
+
+    fn pack(&self, per: &[Periapsis], dv: &[f64; 3]) -> Vec<f64> {
+        let mut u = Vec::new();
+        for (i, p) in per.iter().enumerate() {
+            u.push(p.epoch.0 / SCALE_T);
+            if self.free(i) == 5 {
+                u.push(p.lat / SCALE_ANGLE);
+            }
+            u.extend([p.lon / SCALE_ANGLE, p.azimuth / SCALE_ANGLE, p.speed / SCALE_SPEED]);
+        }
+        u.extend(dv.iter().map(|v| v / SCALE_DV));
+        u
+    }
+
+    fn unpack(&self, u: &[f64]) -> (Vec<Periapsis>, [f64; 3]) {
+        let mut k = 0;
+        let mut per = Vec::new();
+        for (i, f) in self.spec.flybys.iter().enumerate() {
+            let epoch = Epoch(u[k] * SCALE_T);
+            k += 1;
+            let lat = if self.free(i) == 5 {
+                k += 1;
+                u[k - 1] * SCALE_ANGLE
+            } else {
+                f.latitude_deg.unwrap_or(0.0).to_radians()
+            };
+            per.push(Periapsis { epoch, lat, lon: u[k] * SCALE_ANGLE, azimuth: u[k + 1] * SCALE_ANGLE, speed: u[k + 2] * SCALE_SPEED });
+            k += 3;
+        }
+        let dv = [u[k] * SCALE_DV, u[k + 1] * SCALE_DV, u[k + 2] * SCALE_DV];
+        (per, dv)
+    }
+
+    /// Match epoch of leg `i` (flyby i → i+1).
+    fn match_epoch(&self, i: usize, per: &[Periapsis]) -> f64 {
+        if i == self.spec.maneuver_leg {
+            self.spec.maneuver_epoch.0
+        } else {
+            0.5 * (per[i].epoch.0 + per[i + 1].epoch.0)
+        }
+    }
+
+    /// Periapsis state of flyby `i` and its Jacobian (6 × free) in the
+    /// scaled unknowns, by central differences of the (analytic)
+    /// parameterisation; the epoch column is `∂x/∂t − f(x)`, the change of
+    /// the propagated state, to be mapped by Φ.
+    fn periapsis_jacobian(&self, i: usize, p: &Periapsis) -> Result<([f64; 6], Vec<[f64; 6]>), DesignError> {
+        let f = &self.spec.flybys[i];
+        let eph = self.eph();
+        let x = p.state(eph, f.body, f.altitude_km)?;
+        let mut cols = Vec::new();
+        let diff = |q: Periapsis, r: Periapsis, h: f64| -> Result<[f64; 6], DesignError> {
+            let a = q.state(eph, f.body, f.altitude_km)?;
+            let b = r.state(eph, f.body, f.altitude_km)?;
+            Ok(core::array::from_fn(|k| (a[k] - b[k]) / (2.0 * h)))
+        };
+        // Epoch: the periapsis moves with the body; the flow from a later
+        // start subtracts f(x).
+        let ht = 1.0;
+        let dt = diff(Periapsis { epoch: Epoch(p.epoch.0 + ht), ..*p }, Periapsis { epoch: Epoch(p.epoch.0 - ht), ..*p }, ht)?;
+        let acc = self.prop.dynamics.acceleration(p.epoch.0, &[x[0], x[1], x[2]], None)?;
+        let fx = [x[3], x[4], x[5], acc[0], acc[1], acc[2]];
+        cols.push(core::array::from_fn(|k| (dt[k] - fx[k]) * SCALE_T));
+        let ha = 1e-6;
+        if self.free(i) == 5 {
+            cols.push(diff(Periapsis { lat: p.lat + ha, ..*p }, Periapsis { lat: p.lat - ha, ..*p }, ha)?.map(|v| v * SCALE_ANGLE));
+        }
+        cols.push(diff(Periapsis { lon: p.lon + ha, ..*p }, Periapsis { lon: p.lon - ha, ..*p }, ha)?.map(|v| v * SCALE_ANGLE));
+        cols.push(
+            diff(Periapsis { azimuth: p.azimuth + ha, ..*p }, Periapsis { azimuth: p.azimuth - ha, ..*p }, ha)?.map(|v| v * SCALE_ANGLE),
+        );
+        let hs = 1e-6;
+        cols.push(diff(Periapsis { speed: p.speed + hs, ..*p }, Periapsis { speed: p.speed - hs, ..*p }, hs)?.map(|v| v * SCALE_SPEED));
+        Ok((x, cols))
+    }
+
+    /// Scaled residuals and, when `jac`, their Jacobian.
+    fn residuals(&self, u: &[f64], jac: bool) -> Result<(DVector<f64>, Option<DMatrix<f64>>), DesignError> {
+        let (per, dv) = self.unpack(u);
+        let n = per.len();
+        let legs = n - 1;
+        let mut f = DVector::zeros(6 * legs);
+        let mut j = DMatrix::zeros(6 * legs, u.len());
+        let mut offsets = Vec::new();
+        let mut o = 0;
+        for i in 0..n {
+            offsets.push(o);
+            o += self.free(i);
+        }
+        let dv_col = o;
+        let ends = per.iter().enumerate().map(|(i, p)| self.periapsis_jacobian(i, p)).collect::<Result<Vec<_>, _>>()?;
+        for leg in 0..legs {
+            let tm = self.match_epoch(leg, &per);
+            let (xa, ca) = &ends[leg];
+            let (xb, cb) = &ends[leg + 1];
+            let fwd = self.prop.propagate(per[leg].epoch, xa, &[Epoch(tm)], &[], &[], jac)?;
+            let bwd = self.prop.propagate(per[leg + 1].epoch, xb, &[Epoch(tm)], &[], &[], jac)?;
+            let (sf, sb) = (&fwd.samples[0], &bwd.samples[0]);
+            let jump = if leg == self.spec.maneuver_leg { dv } else { [0.0; 3] };
+            for k in 0..6 {
+                let extra = if k >= 3 { jump[k - 3] } else { 0.0 };
+                let scale = if k < 3 { SCALE_POS } else { SCALE_VEL };
+                f[6 * leg + k] = (sf.state[k] + extra - sb.state[k]) / scale;
+            }
+            if let (Some(pf), Some(pb)) = (sf.stm, sb.stm) {
+                for k in 0..6 {
+                    let scale = if k < 3 { SCALE_POS } else { SCALE_VEL };
+                    for (c, col) in ca.iter().enumerate() {
+                        j[(6 * leg + k, offsets[leg] + c)] = (0..6).map(|m| pf.0[k][m] * col[m]).sum::<f64>() / scale;
+                    }
+                    for (c, col) in cb.iter().enumerate() {
+                        j[(6 * leg + k, offsets[leg + 1] + c)] = -(0..6).map(|m| pb.0[k][m] * col[m]).sum::<f64>() / scale;
+                    }
+                    if leg == self.spec.maneuver_leg && k >= 3 {
+                        j[(6 * leg + k, dv_col + k - 3)] = SCALE_DV / scale;
+                    }
+                }
+            }
+        }
+        Ok((f, jac.then_some(j)))
+    }
+
+    /// Design the tour: the feasible point nearest (in the scaled
+    /// unknowns) to the initial guess, by Levenberg–Marquardt with
+    /// minimum-norm steps. `progress` hears each iteration's largest
+    /// scaled residual.
+    pub fn solve(&self, progress: impl FnMut(usize, f64)) -> Result<Design, DesignError> {
+        let (per, dv) = self.initial_guess()?;
+        let (u, iterations) = self.feasible(self.pack(&per, &dv), progress)?;
+        let (f, _) = self.residuals(&u, false)?;
+        let (periapses, maneuver_kms) = self.unpack(&u);
+        Ok(Design { spec: self.spec.clone(), periapses, maneuver_kms, iterations, residual: f.amax() })
+    }
+
+    /// Levenberg–Marquardt with minimum-norm steps from `u` to a feasible
+    /// tour; `progress` hears each iteration's largest scaled residual.
+    pub fn feasible(&self, mut u: Vec<f64>, mut progress: impl FnMut(usize, f64)) -> Result<(Vec<f64>, usize), DesignError> {
+        let (mut f, _) = self.residuals(&u, false)?;
+        let mut lambda = 1e-3;
+        let mut it = 0;
+        while it < 40 {
+            let norm = f.norm();
+            progress(it, f.amax());
+            if f.amax() < TOLERANCE {
+                break;
+            }
+            it += 1;
+            let (_, j) = self.residuals(&u, true)?;
+            let j = j.ok_or(DesignError::NoConvergence { residual: norm, iterations: it })?;
+            let jjt = &j * j.transpose();
+            let mut improved = false;
+            for _ in 0..12 {
+                let a = &jjt + DMatrix::identity(jjt.nrows(), jjt.ncols()) * lambda;
+                let Some(ch) = a.cholesky() else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let step = -(j.transpose() * ch.solve(&f));
+                let trial: Vec<f64> = u.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
+                match self.residuals(&trial, false) {
+                    Ok((ft, _)) if ft.norm() < norm => {
+                        u = trial;
+                        f = ft;
+                        lambda = (lambda * 0.1).max(1e-12);
+                        improved = true;
+                        break;
+                    }
+                    _ => lambda *= 10.0,
+                }
+            }
+            if !improved {
+                // At the integrator's noise floor no step improves: accept
+                // within FLOOR, fail above it.
+                if f.amax() < FLOOR {
+                    return Ok((u, it));
+                }
+                return Err(DesignError::NoConvergence { residual: norm, iterations: it });
+            }
+        }
+        let residual = f.amax();
+        if residual >= FLOOR {
+            return Err(DesignError::NoConvergence { residual, iterations: it });
+        }
+        Ok((u, it))
+    }
+
+    /// The approach specs that locate the tour's flybys.
+    pub fn approach_specs(&self) -> Vec<ApproachSpec> {
+        let mut v: Vec<ApproachSpec> = Vec::new();
+        for f in &self.spec.flybys {
+            if !v.iter().any(|s| s.body == f.body) {
+                v.push(ApproachSpec { body: f.body, max_distance_km: 2e4 });
+            }
+        }
+        v
+    }
+
+    /// The deterministic maneuver of a design.
+    pub fn maneuver(&self, d: &Design) -> Maneuver {
+        Maneuver { epoch: self.spec.maneuver_epoch, dv_kms: d.maneuver_kms }
+    }
+}
+
+/// A flyby of the re-propagated nominal, at its located closest approach.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlybyReport {
+    /// Label, e.g. "6E1".
+    pub label: String,
+    /// Flyby body.
+    pub body: Body,
+    /// C/A epoch, TDB seconds past J2000.
+    pub epoch: Epoch,
+    /// C/A epoch, ISO.
+    pub epoch_tdb: String,
+    /// C/A altitude above the mean radius, km.
+    pub altitude_km: f64,
+    /// C/A latitude in the body frame, degrees.
+    pub latitude_deg: f64,
+    /// C/A longitude from the sub-Jovian meridian, east, degrees in [0, 360).
+    pub longitude_deg: f64,
+    /// Hyperbolic excess speed, km/s.
+    pub vinf_kms: f64,
+    /// Osculating Jovicentric period one day after C/A, days.
+    pub period_after_days: f64,
+    /// Osculating perijove one day after C/A, Jupiter radii.
+    pub perijove_after_rj: f64,
+    /// Osculating inclination to Jupiter's equator one day after C/A, degrees.
+    pub inclination_after_deg: f64,
+}
+
+/// The designed nominal trajectory as stored and uplinked from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Nominal {
+    /// Version of this file's layout.
+    pub format_version: u32,
+    /// The ephemeris the design was computed with.
+    pub ephemeris: String,
+    /// The force model.
+    pub forces: ForceSettings,
+    /// The integrator settings.
+    pub tolerances: Tolerances,
+    /// The tour spec designed for.
+    pub spec: TourSpec,
+    /// Start of the phase, ISO TDB.
+    pub start_tdb: String,
+    /// Spacecraft state at the start, km and km/s, Jupiter-centred ICRF.
+    pub start_state: [f64; 6],
+    /// The deterministic maneuver.
+    pub maneuver: Maneuver,
+    /// Its size, m/s.
+    pub eu1_dv_mps: f64,
+    /// The flybys, each at the C/A located on its leg.
+    pub events: Vec<FlybyReport>,
+    /// Target misses of one propagation of the whole phase from the start
+    /// state: altitude − target (km) per flyby, then latitude − target
+    /// (rad) where targeted.
+    pub whole_phase_misses: Vec<f64>,
+    /// The shooting's periapses (the design unknowns).
+    pub periapses: Vec<Periapsis>,
+    /// Shooting iterations.
+    pub iterations: usize,
+    /// Largest scaled match residual at the end.
+    pub residual: f64,
+}
+
+/// Current layout of the nominal file.
+pub const NOMINAL_FORMAT: u32 = 1;
+
+/// Osculating (period s, perijove km, inclination rad to `pole`) about Jupiter.
+fn osculating(x: &[f64; 6], pole: &V3) -> (f64, f64, f64) {
+    let mu = Body::Jupiter.mu_km3_s2();
+    let (r, v) = ([x[0], x[1], x[2]], [x[3], x[4], x[5]]);
+    let rn = dot(&r, &r).sqrt();
+    let a = 1.0 / (2.0 / rn - dot(&v, &v) / mu);
+    let h = cross(&r, &v);
+    let e = (1.0 - dot(&h, &h) / (mu * a)).max(0.0).sqrt();
+    let period = std::f64::consts::TAU * (a * a * a / mu).sqrt();
+    (period, a * (1.0 - e), (dot(&unit(&h), pole)).clamp(-1.0, 1.0).acos())
+}
+
+impl Shooting<'_> {
+    /// The whole phase from `x0` at the start with the maneuver `dv`, and
+    /// the located C/A of each flyby (the one of its body nearest to the
+    /// design's periapsis epoch).
+    fn fly(&self, x0: &[f64; 6], dv: &[f64; 3], periapses: &[Periapsis]) -> Result<Vec<Approach>, DesignError> {
+        let maneuver = Maneuver { epoch: self.spec.maneuver_epoch, dv_kms: *dv };
+        let traj = self.prop.propagate(self.spec.start, x0, &[self.spec.end], &[maneuver], &self.approach_specs(), false)?;
+        self.spec
+            .flybys
+            .iter()
+            .zip(periapses)
+            .map(|(f, p)| {
+                traj.approaches
+                    .iter()
+                    .filter(|a| a.body == f.body)
+                    .min_by(|a, b| (a.epoch.0 - p.epoch.0).abs().total_cmp(&(b.epoch.0 - p.epoch.0).abs()))
+                    .copied()
+                    .ok_or(DesignError::NoConvergence { residual: f64::INFINITY, iterations: 0 })
+            })
+            .collect()
+    }
+
+    /// Target misses of a whole-phase flight: altitude − target (km) of
+    /// every flyby, then latitude − target (rad) where targeted.
+    fn misses(&self, cas: &[Approach]) -> Result<Vec<f64>, DesignError> {
+        let mut alt = Vec::new();
+        let mut lat = Vec::new();
+        for (f, ca) in self.spec.flybys.iter().zip(cas) {
+            let rel = ca.relative();
+            let rr = [rel[0], rel[1], rel[2]];
+            let rn = dot(&rr, &rr).sqrt();
+            alt.push(rn - f.body.radius_km() - f.altitude_km);
+            if let Some(target) = f.latitude_deg {
+                let z = body_frame(self.eph(), f.body, ca.epoch.0)?[2];
+                lat.push((dot(&z, &rr) / rn).clamp(-1.0, 1.0).asin() - target.to_radians());
+            }
+        }
+        alt.extend(lat);
+        Ok(alt)
+    }
+
+    /// Propagate leg `i` from periapsis `i` (with the maneuver if it sits
+    /// on this leg) to an hour past periapsis `i + 1`, and return the C/A
+    /// of flyby `i + 1` located on it.
+    fn leg_approach(&self, d: &Design, i: usize) -> Result<Approach, DesignError> {
+        let (f, next) = (&self.spec.flybys[i], &self.spec.flybys[i + 1]);
+        let x = d.periapses[i].state(self.eph(), f.body, f.altitude_km)?;
+        let mans: Vec<Maneuver> = if i == self.spec.maneuver_leg { vec![self.maneuver(d)] } else { vec![] };
+        let t_end = Epoch(d.periapses[i + 1].epoch.0 + 3600.0);
+        let spec = [ApproachSpec { body: next.body, max_distance_km: 2e4 }];
+        let tr = self.prop.propagate(d.periapses[i].epoch, &x, &[t_end], &mans, &spec, false)?;
+        tr.approaches.last().copied().ok_or(DesignError::NoConvergence { residual: f64::INFINITY, iterations: d.iterations })
+    }
+
+    /// The nominal of a design. The start state is the first periapsis
+    /// propagated back to the start; every flyby is reported at the C/A
+    /// located on its leg, propagated from the previous periapsis (the
+    /// first from the start state). One propagation of the whole phase
+    /// from the start is reported too ([`Nominal::whole_phase_misses`]):
+    /// each flyby multiplies a deviation by 10³–10⁴ (|Φrr| over a leg), so
+    /// over three flybys rounding alone grows to kilometres, and the
+    /// nominal is defined, as the shooting defines it, leg by leg.
+    pub fn nominal(&self, d: &Design) -> Result<Nominal, DesignError> {
+        let eph = self.eph();
+        let first = &self.spec.flybys[0];
+        let x_first = d.periapses[0].state(eph, first.body, first.altitude_km)?;
+        let back = self.prop.propagate(d.periapses[0].epoch, &x_first, &[self.spec.start], &[], &[], false)?;
+        let start_state = back.samples[0].state;
+        let dv = d.maneuver_kms;
+        let maneuver = self.maneuver(d);
+        let whole = self.fly(&start_state, &dv, &d.periapses)?;
+        let whole_phase_misses = self.misses(&whole)?;
+        let mut cas = vec![whole[0]];
+        for i in 0..d.periapses.len() - 1 {
+            cas.push(self.leg_approach(d, i)?);
+        }
+        let mut events = Vec::new();
+        for (f, ca) in self.spec.flybys.iter().zip(&cas) {
+            let rel = ca.relative();
+            let (rr, vr) = ([rel[0], rel[1], rel[2]], [rel[3], rel[4], rel[5]]);
+            let rn = dot(&rr, &rr).sqrt();
+            let frame = body_frame(eph, f.body, ca.epoch.0)?;
+            let l = [dot(&frame[0], &rr) / rn, dot(&frame[1], &rr) / rn, dot(&frame[2], &rr) / rn];
+            let after = self.prop.propagate(ca.epoch, &ca.state, &[Epoch(ca.epoch.0 + DAY_S)], &[], &[], false)?;
+            let (period, perijove, incl) = osculating(&after.samples[0].state, &crate::dynamics::jupiter_pole(ca.epoch.0));
+            events.push(FlybyReport {
+                label: f.label.clone(),
+                body: f.body,
+                epoch: ca.epoch,
+                epoch_tdb: crate::time::iso_tdb(ca.epoch),
+                altitude_km: rn - f.body.radius_km(),
+                latitude_deg: l[2].clamp(-1.0, 1.0).asin().to_degrees(),
+                longitude_deg: l[1].atan2(l[0]).to_degrees().rem_euclid(360.0),
+                vinf_kms: (dot(&vr, &vr) - 2.0 * f.body.mu_km3_s2() / rn).max(0.0).sqrt(),
+                period_after_days: period / DAY_S,
+                perijove_after_rj: perijove / crate::body::R_JUPITER_KM,
+                inclination_after_deg: incl.to_degrees(),
+            });
+        }
+        Ok(Nominal {
+            format_version: NOMINAL_FORMAT,
+            ephemeris: "embedded analytic (ephemeris-data.md)".into(),
+            forces: self.prop.dynamics.forces,
+            tolerances: self.prop.tol,
+            spec: self.spec.clone(),
+            start_tdb: crate::time::iso_tdb(self.spec.start),
+            start_state,
+            maneuver,
+            eu1_dv_mps: 1e3 * dot(&dv, &dv).sqrt(),
+            events,
+            whole_phase_misses,
+            periapses: d.periapses.clone(),
+            iterations: d.iterations,
+            residual: d.residual,
+        })
+    }
+}
