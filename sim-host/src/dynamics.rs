@@ -76,9 +76,8 @@ impl<'e> Dynamics<'e> {
     fn perturbers(&self, t: f64) -> Result<Perturbers, EphemerisError> {
         let mut p = Perturbers { mu: [0.0; 5], r: [[0.0; 3]; 5], n: 0 };
         let mut add = |b: Body| -> Result<(), EphemerisError> {
-            let s = self.ephemeris.state(b, Epoch(t))?;
+            p.r[p.n] = self.ephemeris.position(b, Epoch(t))?;
             p.mu[p.n] = b.mu_km3_s2();
-            p.r[p.n] = [s[0], s[1], s[2]];
             p.n += 1;
             Ok(())
         };

@@ -10,9 +10,10 @@
 //! [`Jet`]s.
 
 use crate::body::Body;
-use crate::jet::{rot_x, rot_z, rotate, Jet, Jet3};
+use crate::jet::{rot_x, rot_z, rotate, rotate_const, Jet, Scalar};
 use core::f64::consts::PI;
 use guidance_core::Epoch;
+use std::sync::OnceLock;
 
 /// Seconds per day.
 pub const DAY_S: f64 = 86_400.0;
@@ -53,6 +54,12 @@ pub enum EphemerisError {
 pub trait Ephemeris: Sync {
     /// State of `body` relative to Jupiter's centre at `epoch`.
     fn state(&self, body: Body, epoch: Epoch) -> Result<BodyState, EphemerisError>;
+
+    /// Position only (what the force model needs); by default from
+    /// [`Ephemeris::state`].
+    fn position(&self, body: Body, epoch: Epoch) -> Result<[f64; 3], EphemerisError> {
+        self.state(body, epoch).map(|s| [s[0], s[1], s[2]])
+    }
 }
 
 /// Mean elements of a Galilean moon on its Laplace plane (ephemeris-data.md).
@@ -163,59 +170,75 @@ const JUPITER: PlanetElements = PlanetElements {
 /// Validity of the planetary table: 1800-01-01 to 2050-12-31, s past J2000.
 pub const VALIDITY_S: (f64, f64) = ((2_378_496.5 - 2_451_545.0) * DAY_S, (2_470_171.5 - 2_451_545.0) * DAY_S);
 
-fn deg(x: Jet) -> Jet {
-    (PI / 180.0) * x
+fn deg<S: Scalar>(x: S) -> S {
+    x.scale(PI / 180.0)
 }
 
 /// Solve Kepler's equation `E − e sin E = M` by Newton's method from
-/// `E₀ = M + e sin M`; eight iterations reach rounding for `e < 0.1`
-/// (quadratic convergence from an error below e²), the jet's derivative
-/// converging with it.
-fn eccentric_anomaly(m: Jet, e: Jet) -> Jet {
-    let mut ea = m + e * m.sin();
-    for _ in 0..8 {
-        ea = ea - (ea - e * ea.sin() - m) / (Jet::constant(1.0) - e * ea.cos());
+/// `E₀ = M + e sin M`, whose error is below e²; convergence is quadratic,
+/// so four iterations reach rounding for e < 0.05 (e^32 ≪ ε), the jet's
+/// derivative converging with it.
+fn eccentric_anomaly<S: Scalar>(m: S, e: S) -> S {
+    let mut ea = m + e * m.sin_cos().0;
+    for _ in 0..4 {
+        let (s, c) = ea.sin_cos();
+        ea = ea - (ea - e * s - m) / (S::constant(1.0) - e * c);
     }
     ea
 }
 
 /// Position on an ellipse in its perifocal frame: `a (cos E − e)`,
 /// `a √(1−e²) sin E`.
-fn perifocal(a: Jet, e: Jet, m: Jet) -> Jet3 {
-    let ea = eccentric_anomaly(m, e);
-    let b = a * (Jet::constant(1.0) - e * e).sqrt();
-    [a * (ea.cos() - e), b * ea.sin(), Jet::constant(0.0)]
+fn perifocal<S: Scalar>(a: S, e: S, m: S) -> [S; 3] {
+    let (s, c) = eccentric_anomaly(m, e).sin_cos();
+    let b = a * (S::constant(1.0) - e * e).sqrt();
+    [a * (c - e), b * s, S::constant(0.0)]
 }
 
 /// `Rz(Ω) Rx(i) Rz(ω) r_pf`.
-fn orient(node: Jet, incl: Jet, argp: Jet, pf: &Jet3) -> Jet3 {
+fn orient<S: Scalar>(node: S, incl: S, argp: S, pf: &[S; 3]) -> [S; 3] {
     rotate(&rot_z(node), &rotate(&rot_x(incl), &rotate(&rot_z(argp), pf)))
 }
 
-/// A moon relative to Jupiter, ICRF, at `t` (s past J2000, as a jet).
-fn moon_position(el: &MoonElements, t: Jet) -> Jet3 {
-    let days = (1.0 / DAY_S) * (t + (-MOON_ELEMENTS_EPOCH_S));
-    let c = Jet::constant;
-    let argp = c(el.omega0_deg) + (360.0 / (el.p_omega_yr * YEAR_D)) * days;
-    let node = c(el.node0_deg) + (-360.0 / (el.p_node_yr * YEAR_D)) * days;
-    let lambda = c(el.omega0_deg + el.m0_deg + el.node0_deg) + el.n_deg_day * days;
+/// `Rz(α) Rx(β)` as plain numbers, degrees.
+fn const_rotation(z_deg: f64, x_deg: f64) -> [[f64; 3]; 3] {
+    let (z, x) = (rot_z(z_deg.to_radians()), rot_x(x_deg.to_radians()));
+    core::array::from_fn(|i| core::array::from_fn(|j| (0..3).map(|k| z[i][k] * x[k][j]).sum()))
+}
+
+/// Laplace plane → ICRF of each moon: its node on the equator is at
+/// RA_pole + 90°, its inclination to the equator 90° − Dec_pole.
+fn laplace_to_icrf() -> &'static [[[f64; 3]; 3]; 4] {
+    static R: OnceLock<[[[f64; 3]; 3]; 4]> = OnceLock::new();
+    R.get_or_init(|| MOON_ELEMENTS.map(|el| const_rotation(el.pole_ra_deg + 90.0, 90.0 - el.pole_dec_deg)))
+}
+
+/// Ecliptic → ICRF equator: `Rx(ε)`.
+fn ecliptic_to_icrf() -> &'static [[f64; 3]; 3] {
+    static R: OnceLock<[[f64; 3]; 3]> = OnceLock::new();
+    R.get_or_init(|| const_rotation(0.0, OBLIQUITY_DEG))
+}
+
+/// Moon `k` relative to Jupiter, ICRF, at `t` (s past J2000).
+fn moon_position<S: Scalar>(k: usize, t: S) -> [S; 3] {
+    let el = &MOON_ELEMENTS[k];
+    let days = (t - S::constant(MOON_ELEMENTS_EPOCH_S)).scale(1.0 / DAY_S);
+    let c = S::constant;
+    let argp = c(el.omega0_deg) + days.scale(360.0 / (el.p_omega_yr * YEAR_D));
+    let node = c(el.node0_deg) - days.scale(360.0 / (el.p_node_yr * YEAR_D));
+    let lambda = c(el.omega0_deg + el.m0_deg + el.node0_deg) + days.scale(el.n_deg_day);
     let m = lambda - node - argp;
     let pf = perifocal(c(el.a_km), c(el.e), deg(m));
-    let in_laplace = orient(deg(node), deg(c(el.i_deg)), deg(argp), &pf);
-    // Laplace plane → ICRF: its node on the equator is at RA_pole + 90°,
-    // its inclination to the equator 90° − Dec_pole.
-    let to_icrf = |v: &Jet3| rotate(&rot_z(deg(c(el.pole_ra_deg + 90.0))), &rotate(&rot_x(deg(c(90.0 - el.pole_dec_deg))), v));
-    to_icrf(&in_laplace)
+    rotate_const(&laplace_to_icrf()[k], &orient(deg(node), deg(c(el.i_deg)), deg(argp), &pf))
 }
 
 /// A planet's heliocentric position, ICRF (equatorial J2000), km.
-fn planet_position(el: &PlanetElements, t: Jet) -> Jet3 {
-    let cy = (1.0 / (CENTURY_D * DAY_S)) * t;
-    let at = |p: [f64; 2]| Jet::constant(p[0]) + p[1] * cy;
+fn planet_position<S: Scalar>(el: &PlanetElements, t: S) -> [S; 3] {
+    let cy = t.scale(1.0 / (CENTURY_D * DAY_S));
+    let at = |p: [f64; 2]| S::constant(p[0]) + cy.scale(p[1]);
     let (a, e, i, l, varpi, node) = (at(el.a), at(el.e), at(el.i), at(el.l), at(el.varpi), at(el.node));
-    let pf = perifocal(AU_KM * a, e, deg(l - varpi));
-    let ecl = orient(deg(node), deg(i), deg(varpi - node), &pf);
-    rotate(&rot_x(deg(Jet::constant(OBLIQUITY_DEG))), &ecl)
+    let pf = perifocal(a.scale(AU_KM), e, deg(l - varpi));
+    rotate_const(ecliptic_to_icrf(), &orient(deg(node), deg(i), deg(varpi - node), &pf))
 }
 
 /// The embedded analytic ephemeris of ephemeris-data.md.
@@ -223,14 +246,13 @@ fn planet_position(el: &PlanetElements, t: Jet) -> Jet3 {
 pub struct AnalyticEphemeris;
 
 impl AnalyticEphemeris {
-    /// Position of `body` relative to Jupiter as jets in `t`.
-    fn position(body: Body, t: Jet) -> Jet3 {
+    /// Position of `body` relative to Jupiter at `t`.
+    fn position<S: Scalar>(body: Body, t: S) -> [S; 3] {
         let jupiter = || planet_position(&JUPITER, t);
         match body {
-            Body::Jupiter => [Jet::constant(0.0); 3],
+            Body::Jupiter => [S::constant(0.0); 3],
             Body::Io | Body::Europa | Body::Ganymede | Body::Callisto => {
-                let k = crate::body::MOONS.iter().position(|b| *b == body).unwrap_or(0);
-                moon_position(&MOON_ELEMENTS[k], t)
+                moon_position(crate::body::MOONS.iter().position(|b| *b == body).unwrap_or(0), t)
             }
             Body::Sun => jupiter().map(|x| -x),
             Body::Earth => {
@@ -239,18 +261,27 @@ impl AnalyticEphemeris {
             }
         }
     }
-}
 
-impl Ephemeris for AnalyticEphemeris {
-    fn state(&self, body: Body, epoch: Epoch) -> Result<BodyState, EphemerisError> {
-        let t = epoch.0;
+    fn check(t: f64) -> Result<(), EphemerisError> {
         if !t.is_finite() {
             return Err(EphemerisError::NonFiniteEpoch(t));
         }
         if !(VALIDITY_S.0..=VALIDITY_S.1).contains(&t) {
             return Err(EphemerisError::OutsideValidity { epoch_s: t, from_s: VALIDITY_S.0, to_s: VALIDITY_S.1 });
         }
-        let p = Self::position(body, Jet::variable(t));
+        Ok(())
+    }
+}
+
+impl Ephemeris for AnalyticEphemeris {
+    fn state(&self, body: Body, epoch: Epoch) -> Result<BodyState, EphemerisError> {
+        Self::check(epoch.0)?;
+        let p = Self::position(body, Jet::variable(epoch.0));
         Ok([p[0].v, p[1].v, p[2].v, p[0].d, p[1].d, p[2].d])
+    }
+
+    fn position(&self, body: Body, epoch: Epoch) -> Result<[f64; 3], EphemerisError> {
+        Self::check(epoch.0)?;
+        Ok(Self::position(body, epoch.0))
     }
 }

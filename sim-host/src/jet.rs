@@ -92,23 +92,78 @@ impl Add<f64> for Jet {
     }
 }
 
-/// A 3-vector of jets: a position and its velocity.
-pub type Jet3 = [Jet; 3];
+/// The arithmetic the ephemeris is written in: plain `f64` (positions
+/// only, the force model's hot path) or [`Jet`] (positions and their exact
+/// time derivatives).
+pub trait Scalar: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
+    /// A constant.
+    fn constant(v: f64) -> Self;
+    /// `k · self`.
+    fn scale(self, k: f64) -> Self;
+    /// `(sin, cos)` together.
+    fn sin_cos(self) -> (Self, Self);
+    /// `√self`.
+    fn sqrt(self) -> Self;
+    /// The value part.
+    fn value(self) -> f64;
+}
 
-/// `R v` for a rotation (or any 3 × 3 matrix) of jets.
-pub fn rotate(m: &[[Jet; 3]; 3], v: &Jet3) -> Jet3 {
+impl Scalar for f64 {
+    fn constant(v: f64) -> f64 {
+        v
+    }
+    fn scale(self, k: f64) -> f64 {
+        k * self
+    }
+    fn sin_cos(self) -> (f64, f64) {
+        libm::sincos(self)
+    }
+    fn sqrt(self) -> f64 {
+        libm::sqrt(self)
+    }
+    fn value(self) -> f64 {
+        self
+    }
+}
+
+impl Scalar for Jet {
+    fn constant(v: f64) -> Jet {
+        Jet::constant(v)
+    }
+    fn scale(self, k: f64) -> Jet {
+        k * self
+    }
+    fn sin_cos(self) -> (Jet, Jet) {
+        let (s, c) = libm::sincos(self.v);
+        (Jet { v: s, d: c * self.d }, Jet { v: c, d: -s * self.d })
+    }
+    fn sqrt(self) -> Jet {
+        Jet::sqrt(self)
+    }
+    fn value(self) -> f64 {
+        self.v
+    }
+}
+
+/// `m v` for a 3 × 3 matrix and a 3-vector of scalars.
+pub fn rotate<S: Scalar>(m: &[[S; 3]; 3], v: &[S; 3]) -> [S; 3] {
     [0, 1, 2].map(|i| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2])
 }
 
+/// `m v` for a constant matrix.
+pub fn rotate_const<S: Scalar>(m: &[[f64; 3]; 3], v: &[S; 3]) -> [S; 3] {
+    [0, 1, 2].map(|i| v[0].scale(m[i][0]) + v[1].scale(m[i][1]) + v[2].scale(m[i][2]))
+}
+
 /// Active rotation about z by `a`: `[[c, −s, 0], [s, c, 0], [0, 0, 1]]`.
-pub fn rot_z(a: Jet) -> [[Jet; 3]; 3] {
-    let (s, c, o, l) = (a.sin(), a.cos(), Jet::constant(0.0), Jet::constant(1.0));
+pub fn rot_z<S: Scalar>(a: S) -> [[S; 3]; 3] {
+    let ((s, c), o, l) = (a.sin_cos(), S::constant(0.0), S::constant(1.0));
     [[c, -s, o], [s, c, o], [o, o, l]]
 }
 
 /// Active rotation about x by `a`: `[[1, 0, 0], [0, c, −s], [0, s, c]]`.
-pub fn rot_x(a: Jet) -> [[Jet; 3]; 3] {
-    let (s, c, o, l) = (a.sin(), a.cos(), Jet::constant(0.0), Jet::constant(1.0));
+pub fn rot_x<S: Scalar>(a: S) -> [[S; 3]; 3] {
+    let ((s, c), o, l) = (a.sin_cos(), S::constant(0.0), S::constant(1.0));
     [[l, o, o], [o, c, -s], [o, s, c]]
 }
 
