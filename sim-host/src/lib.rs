@@ -14,3 +14,4 @@ pub mod lambert;
 pub mod nominal;
 pub mod propagate;
 pub mod time;
+pub mod uplink;

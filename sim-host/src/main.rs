@@ -1,12 +1,14 @@
 //! `sim-host`: the desktop simulator's command line.
 
 use clap::{Parser, Subcommand};
+use guidance_core::plan::NavSource;
 use sim_host::dop853::Tolerances;
 use sim_host::dynamics::{Dynamics, ForceSettings};
 use sim_host::ephemeris::AnalyticEphemeris;
 use sim_host::nominal::{Design, Nominal, Shooting, TourSpec};
 use sim_host::propagate::Propagator;
 use sim_host::time::{iso_tdb, parse_epoch};
+use sim_host::uplink::{build_plan, Law, UplinkSettings};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -31,6 +33,29 @@ enum Command {
         /// Write the nominal as JSON here.
         #[arg(long, default_value = "nominal.json")]
         out: PathBuf,
+    },
+    /// Build the navigation timeline and the guidance-core plan along the
+    /// nominal; print the timeline, write the plan as JSON and as the
+    /// binary uplink frame.
+    Uplink {
+        /// Guidance law of the plan.
+        #[arg(long, value_enum)]
+        law: Law,
+        /// Nominal file (default: the built-in one).
+        #[arg(long)]
+        nominal: Option<PathBuf>,
+        /// Navigation on board from measurements instead of ground fixes.
+        #[arg(long)]
+        onboard: bool,
+        /// Target the end-of-phase state too.
+        #[arg(long)]
+        end_state: bool,
+        /// Plan JSON output.
+        #[arg(long, default_value = "plan.json")]
+        out: PathBuf,
+        /// Binary frame output (the uplink).
+        #[arg(long, default_value = "plan.gcpl")]
+        frame: PathBuf,
     },
     /// Propagate a state in the full model; JSON to stdout or --out.
     Propagate {
@@ -137,6 +162,40 @@ fn run(cli: Cli) -> Result<(), String> {
             let json = serde_json::to_string_pretty(&nominal).map_err(|e| e.to_string())?;
             std::fs::write(&out, json).map_err(|e| format!("{}: {e}", out.display()))?;
             eprintln!("wrote {}", out.display());
+        }
+        Command::Uplink { law, nominal, onboard, end_state, out, frame } => {
+            let text = match &nominal {
+                Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
+                None => BUILTIN_NOMINAL.to_string(),
+            };
+            let n: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
+            let settings = UplinkSettings {
+                nav: if onboard { NavSource::OnboardFilter } else { NavSource::GroundFix },
+                target_end_state: end_state,
+                ..UplinkSettings::default()
+            };
+            let (plan, opps) = build_plan(&n, &eph, law, &settings).map_err(|e| e.to_string())?;
+            println!("{:<4} {:<31} {:<31} {:<31} {}", "TCM", "OD arc start", "cut-off", "TCM epoch", "before");
+            for (k, o) in opps.iter().enumerate() {
+                println!("{:<4} {:<31} {:<31} {:<31} {}", k + 1, iso_tdb(o.od_start), iso_tdb(o.od_end), iso_tdb(o.tcm), o.before);
+            }
+            for k in 0..plan.tcms.len() {
+                if let Some(p) = plan.posedness(k) {
+                    println!(
+                        "TCM {}: {} rows ahead, {} unknowns{}",
+                        k + 1,
+                        p.rows,
+                        p.unknowns,
+                        if p.over_determined() { " (least squares)" } else { "" }
+                    );
+                }
+            }
+            let json = serde_json::to_string_pretty(&plan).map_err(|e| e.to_string())?;
+            std::fs::write(&out, json).map_err(|e| format!("{}: {e}", out.display()))?;
+            let mut buf = vec![0u8; 1 << 17];
+            let bytes = plan.encode(&mut buf).map_err(|_| "plan frame exceeds 128 KiB".to_string())?;
+            std::fs::write(&frame, bytes).map_err(|e| format!("{}: {e}", frame.display()))?;
+            eprintln!("wrote {} and {} ({} bytes)", out.display(), frame.display(), bytes.len());
         }
         Command::Propagate { from, to, state, stm, tol, out } => {
             let (t0, t1) = (parse_epoch(&from).map_err(|e| e.to_string())?, parse_epoch(&to).map_err(|e| e.to_string())?);

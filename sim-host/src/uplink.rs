@@ -1,0 +1,374 @@
+//! The uplink builder: the navigation timeline from the scenario's rules,
+//! and the [`guidance_core::plan::Plan`] the executive flies, computed
+//! along the nominal (scenario-juice-europa.md, "Navigation timeline
+//! rules"; methods.md §1–§3).
+//!
+//! Timeline, for every interval between consecutive events (the phase
+//! start, the flybys, the end): TCM epochs at `C/A − tcm_before_ca`, then
+//! every `cycle` earlier while their OD arc still fits after
+//! `previous C/A + od_after_ca`; each arc runs from that start (or the
+//! previous TCM) to its cut-off `TCM − cutoff`.
+//!
+//! The nominal is the shooting's, leg by leg: each leg starts from its
+//! periapsis (the first from the start state), and [`NominalFlow::flow`]
+//! restarts at each periapsis it crosses, composing the STMs, so that the
+//! chaotic amplification of the flybys never acts on a whole-phase
+//! propagation.
+
+use crate::dynamics::Dynamics;
+use crate::ephemeris::{Ephemeris, DAY_S};
+use crate::nominal::Nominal;
+use crate::propagate::{Maneuver, PropagationError, Propagator};
+use guidance_core::plan::{Event, EventKind, GuidanceLaw, NavSource, Node, Plan, PlanError, RowKind, TargetRowSpec, TcmSlot, PLAN_VERSION};
+use guidance_core::tg::TgSettings;
+use guidance_core::{Epoch, Stm};
+use serde::{Deserialize, Serialize};
+
+/// The timeline rules (the paper's table 4) and the plan's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UplinkSettings {
+    /// Last TCM before a C/A, days before it.
+    pub tcm_before_ca_days: f64,
+    /// First OD after a C/A, days after it.
+    pub od_after_ca_days: f64,
+    /// Cut-off: end of an OD arc to its TCM, days.
+    pub cutoff_days: f64,
+    /// Duty cycle between TCMs, days.
+    pub cycle_days: f64,
+    /// Shortest OD arc, days.
+    pub min_arc_days: f64,
+    /// Measurement cadence inside arcs (chain nodes), days.
+    pub measurement_step_days: f64,
+    /// Target the state at the end of the phase too.
+    pub target_end_state: bool,
+    /// Row tolerances: trigger (km²/s), altitude (km), latitude (deg),
+    /// end position (km), end velocity (km/s).
+    pub tolerances: RowTolerances,
+    /// DG velocity weight q, s².
+    pub dg_q_s2: f64,
+    /// Navigation source of the plan.
+    pub nav: NavSource,
+    /// Gate on the normalised innovation squared.
+    pub gate_nis: f64,
+    /// Filter prior variances at the start (km², km²/s²).
+    pub prior_var: [f64; 6],
+    /// White-acceleration process noise PSD, km²/s³.
+    pub process_noise_psd: f64,
+}
+
+/// Tolerances of the target rows; each row's weight is 1/tolerance.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RowTolerances {
+    /// Trigger `(r − r_b)·(v − v_b)`, km²/s (≈ 1 s of C/A timing at 4 km/s is 16).
+    pub trigger_km2_s: f64,
+    /// C/A altitude, km.
+    pub altitude_km: f64,
+    /// C/A latitude, degrees.
+    pub latitude_deg: f64,
+    /// End position, km.
+    pub end_position_km: f64,
+    /// End velocity, km/s.
+    pub end_velocity_kms: f64,
+}
+
+impl Default for UplinkSettings {
+    fn default() -> Self {
+        UplinkSettings {
+            tcm_before_ca_days: 3.0,
+            od_after_ca_days: 5.0,
+            cutoff_days: 2.0,
+            cycle_days: 7.0,
+            min_arc_days: 1.0,
+            measurement_step_days: 0.5,
+            target_end_state: false,
+            tolerances: RowTolerances {
+                trigger_km2_s: 16.0,
+                altitude_km: 1.0,
+                latitude_deg: 0.01,
+                end_position_km: 10.0,
+                end_velocity_kms: 1e-4,
+            },
+            dg_q_s2: 0.0,
+            nav: NavSource::GroundFix,
+            gate_nis: 25.0,
+            prior_var: [25.0, 25.0, 25.0, 1e-10, 1e-10, 1e-10],
+            process_noise_psd: 0.0,
+        }
+    }
+}
+
+/// Which law the plan carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Law {
+    /// Target guidance.
+    Tg,
+    /// Differential guidance.
+    Dg,
+}
+
+/// One TCM opportunity of the timeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Opportunity {
+    /// OD arc start.
+    pub od_start: Epoch,
+    /// OD arc end (cut-off).
+    pub od_end: Epoch,
+    /// TCM epoch.
+    pub tcm: Epoch,
+    /// The event it prepares (label).
+    pub before: String,
+}
+
+/// Why no plan could be built.
+#[derive(Debug, thiserror::Error)]
+pub enum UplinkError {
+    /// A propagation along the nominal failed.
+    #[error("propagation: {0}")]
+    Propagation(#[from] PropagationError),
+    /// An ephemeris lookup failed.
+    #[error("ephemeris: {0}")]
+    Ephemeris(#[from] crate::ephemeris::EphemerisError),
+    /// The timeline does not fit the plan's capacity.
+    #[error("{what}: {found} exceed the plan capacity {capacity}")]
+    Capacity {
+        /// What overflowed.
+        what: &'static str,
+        /// How many there were.
+        found: usize,
+        /// Capacity.
+        capacity: usize,
+    },
+    /// The timeline has no TCM.
+    #[error("the timeline rules leave no TCM opportunity")]
+    NoTcm,
+    /// The plan fails its own validation.
+    #[error("plan: {0}")]
+    Plan(PlanError),
+}
+
+/// The timeline of TCM opportunities for `n` under the rules of `s`.
+pub fn timeline(n: &Nominal, s: &UplinkSettings) -> Vec<Opportunity> {
+    let mut out = Vec::new();
+    // Interval boundaries: (epoch, label) of start, flybys, end.
+    let mut marks: Vec<(f64, String, bool)> = vec![(n.spec.start.0, "start".into(), false)];
+    marks.extend(n.events.iter().map(|e| (e.epoch.0, e.label.clone(), true)));
+    marks.push((n.spec.end.0, "end".into(), false));
+    for w in marks.windows(2) {
+        let (prev, next) = (&w[0], &w[1]);
+        // An arc may start at the phase start, or od_after_ca after a C/A.
+        let earliest = if prev.2 { prev.0 + s.od_after_ca_days * DAY_S } else { prev.0 };
+        let last = if next.2 { next.0 - s.tcm_before_ca_days * DAY_S } else { next.0 - s.cutoff_days * DAY_S };
+        let mut tcms = Vec::new();
+        let mut t = last;
+        while t - s.cutoff_days * DAY_S - s.min_arc_days * DAY_S >= earliest {
+            tcms.push(t);
+            t -= s.cycle_days * DAY_S;
+        }
+        tcms.reverse();
+        let mut arc_start = earliest;
+        for t in tcms {
+            out.push(Opportunity {
+                od_start: Epoch(arc_start),
+                od_end: Epoch(t - s.cutoff_days * DAY_S),
+                tcm: Epoch(t),
+                before: next.1.clone(),
+            });
+            arc_start = t;
+        }
+    }
+    out
+}
+
+/// The nominal flown leg by leg.
+pub struct NominalFlow<'e> {
+    prop: Propagator<'e>,
+    /// Leg starts: (epoch, state), the phase start then every periapsis.
+    starts: Vec<(Epoch, [f64; 6])>,
+    maneuvers: Vec<Maneuver>,
+}
+
+impl<'e> NominalFlow<'e> {
+    /// The flow of `n` over `eph` with the nominal's own force model and
+    /// tolerances.
+    pub fn new(n: &Nominal, eph: &'e dyn Ephemeris) -> Result<Self, UplinkError> {
+        let mut starts = vec![(n.spec.start, n.start_state)];
+        for (p, f) in n.periapses.iter().zip(&n.spec.flybys) {
+            starts.push((p.epoch, p.state(eph, f.body, f.altitude_km)?));
+        }
+        Ok(NominalFlow {
+            prop: Propagator { dynamics: Dynamics::new(eph, n.forces), tol: n.tolerances },
+            starts,
+            maneuvers: vec![n.maneuver],
+        })
+    }
+
+    fn maneuvers_in(&self, a: f64, b: f64) -> Vec<Maneuver> {
+        self.maneuvers.iter().filter(|m| m.epoch.0 > a && m.epoch.0 <= b).copied().collect()
+    }
+
+    /// The nominal state at `to` and `Φ(from, to)`, `from ≤ to`: the
+    /// state at `from` from the start of its leg, then leg by leg with the
+    /// STM, restarting at each periapsis crossed.
+    pub fn flow(&self, from: Epoch, to: Epoch) -> Result<([f64; 6], Stm), UplinkError> {
+        let k = self.starts.iter().rposition(|(t, _)| t.0 <= from.0).unwrap_or(0);
+        let (t_leg, x_leg) = self.starts[k];
+        let mut x = if from.0 > t_leg.0 {
+            self.prop.propagate(t_leg, &x_leg, &[from], &self.maneuvers_in(t_leg.0, from.0), &[], false)?.samples[0].state
+        } else {
+            x_leg
+        };
+        let mut phi = Stm::IDENTITY;
+        let mut t = from.0;
+        let mut next = k + 1;
+        while t < to.0 {
+            let boundary = self.starts.get(next).map_or(f64::INFINITY, |(e, _)| e.0);
+            let seg_end = boundary.min(to.0);
+            let seg = self.prop.propagate(Epoch(t), &x, &[Epoch(seg_end)], &self.maneuvers_in(t, seg_end), &[], true)?;
+            let s = seg.samples[0];
+            phi = guidance_core::Stm(mat_mul(&s.stm.unwrap_or(Stm::IDENTITY).0, &phi.0));
+            x = s.state;
+            t = seg_end;
+            if t == boundary && t < to.0 {
+                x = self.starts[next].1;
+                next += 1;
+            }
+        }
+        Ok((x, phi))
+    }
+}
+
+fn mat_mul(a: &[[f64; 6]; 6], b: &[[f64; 6]; 6]) -> [[f64; 6]; 6] {
+    core::array::from_fn(|i| core::array::from_fn(|j| (0..6).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+fn row_times(c: &[f64; 6], phi: &Stm) -> [f64; 6] {
+    core::array::from_fn(|j| (0..6).map(|i| c[i] * phi.0[i][j]).sum())
+}
+
+/// Gradients `c = ∂f/∂x` of a flyby's rows at its nominal C/A state `x`
+/// relative to the body state `b`: trigger `[v_rel; r_rel]`, altitude
+/// `[d̂; 0]`, latitude `[(ẑ − (ẑ·d̂)d̂)/(|d| cos φ); 0]`.
+fn flyby_gradients(x: &[f64; 6], b: &[f64; 6], z: &[f64; 3]) -> ([f64; 6], [f64; 6], [f64; 6]) {
+    let d = [x[0] - b[0], x[1] - b[1], x[2] - b[2]];
+    let v = [x[3] - b[3], x[4] - b[4], x[5] - b[5]];
+    let dn = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let u = [d[0] / dn, d[1] / dn, d[2] / dn];
+    let zu = z[0] * u[0] + z[1] * u[1] + z[2] * u[2];
+    let cos_lat = (1.0 - zu * zu).sqrt();
+    let trigger = [v[0], v[1], v[2], d[0], d[1], d[2]];
+    let altitude = [u[0], u[1], u[2], 0.0, 0.0, 0.0];
+    let g = [0, 1, 2].map(|k| (z[k] - zu * u[k]) / (dn * cos_lat));
+    (trigger, altitude, [g[0], g[1], g[2], 0.0, 0.0, 0.0])
+}
+
+/// A chain node epoch list: the start, measurement epochs every
+/// `step` inside each arc, every arc end and every TCM.
+fn node_epochs(start: Epoch, opps: &[Opportunity], step_s: f64) -> Vec<f64> {
+    let mut v = vec![start.0];
+    for o in opps {
+        let mut t = o.od_start.0;
+        while t < o.od_end.0 {
+            v.push(t);
+            t += step_s;
+        }
+        v.push(o.od_end.0);
+        v.push(o.tcm.0);
+    }
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
+/// Build the plan for `law` along the nominal `n`.
+pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings) -> Result<(Plan, Vec<Opportunity>), UplinkError> {
+    let opps = timeline(n, s);
+    if opps.is_empty() {
+        return Err(UplinkError::NoTcm);
+    }
+    let flow = NominalFlow::new(n, eph)?;
+    let mut plan = Plan {
+        version: PLAN_VERSION,
+        law: match law {
+            Law::Tg => GuidanceLaw::Target(TgSettings::default()),
+            Law::Dg => GuidanceLaw::Differential { q_s2: s.dg_q_s2 },
+        },
+        nav: s.nav,
+        gate_nis: s.gate_nis,
+        process_noise_psd: s.process_noise_psd,
+        prior_var: s.prior_var,
+        start: n.spec.start,
+        end: n.spec.end,
+        tcms: heapless::Vec::new(),
+        events: heapless::Vec::new(),
+        rows: heapless::Vec::new(),
+        nodes: heapless::Vec::new(),
+    };
+    let cap = |what, found, capacity| UplinkError::Capacity { what, found, capacity };
+    if opps.len() > plan.tcms.capacity() {
+        return Err(cap("TCM opportunities", opps.len(), plan.tcms.capacity()));
+    }
+    for (k, o) in opps.iter().enumerate() {
+        let next = opps.get(k + 1).map_or(n.spec.end, |p| p.tcm);
+        let (_, dg_stm) = flow.flow(o.tcm, next)?;
+        let _ = plan.tcms.push(TcmSlot { od_start: o.od_start, od_end: o.od_end, epoch: o.tcm, dg_stm });
+    }
+    // Events and rows: flybys after the first TCM (earlier ones are out of
+    // reach; they are listed too, their rows are never ahead).
+    let tol = &s.tolerances;
+    let mut rows: Vec<(u8, RowKind, f64, [f64; 6], Epoch)> = Vec::new();
+    for (e, (ev, f)) in n.events.iter().zip(&n.spec.flybys).enumerate() {
+        let label = heapless::String::try_from(ev.label.as_str()).map_err(|_| cap("label bytes", ev.label.len(), 8))?;
+        let _ = plan.events.push(Event { label, epoch: ev.epoch, kind: EventKind::Flyby });
+        let (x, _) = flow.flow(n.spec.start, ev.epoch)?;
+        let b = eph.state(ev.body, ev.epoch)?;
+        let h = {
+            let (r, v) = ([b[0], b[1], b[2]], [b[3], b[4], b[5]]);
+            let c = [r[1] * v[2] - r[2] * v[1], r[2] * v[0] - r[0] * v[2], r[0] * v[1] - r[1] * v[0]];
+            let cn = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+            [c[0] / cn, c[1] / cn, c[2] / cn]
+        };
+        let (trig, alt, lat) = flyby_gradients(&x, &b, &h);
+        let e8 = u8::try_from(e).map_err(|_| cap("events", e, 255))?;
+        rows.push((e8, RowKind::Trigger, 1.0 / tol.trigger_km2_s, trig, ev.epoch));
+        rows.push((e8, RowKind::Altitude, 1.0 / tol.altitude_km, alt, ev.epoch));
+        if f.latitude_deg.is_some() {
+            rows.push((e8, RowKind::Latitude, 1.0 / tol.latitude_deg.to_radians(), lat, ev.epoch));
+        }
+    }
+    if s.target_end_state {
+        let e8 = u8::try_from(plan.events.len()).map_err(|_| cap("events", plan.events.len(), 255))?;
+        let _ = plan.events.push(Event {
+            label: heapless::String::try_from("end").unwrap_or_default(),
+            epoch: n.spec.end,
+            kind: EventKind::FixedEpoch,
+        });
+        for i in 0..6u8 {
+            let c: [f64; 6] = core::array::from_fn(|j| if j == usize::from(i) { 1.0 } else { 0.0 });
+            let w = if i < 3 { 1.0 / tol.end_position_km } else { 1.0 / tol.end_velocity_kms };
+            rows.push((e8, RowKind::State(i), w, c, n.spec.end));
+        }
+    }
+    if rows.len() > plan.rows.capacity() {
+        return Err(cap("target rows", rows.len(), plan.rows.capacity()));
+    }
+    for (event, kind, weight, c, t_e) in rows {
+        let mut sens = heapless::Vec::new();
+        for slot in &plan.tcms {
+            let v = if slot.epoch.0 < t_e.0 { row_times(&c, &flow.flow(slot.epoch, t_e)?.1) } else { [0.0; 6] };
+            let _ = sens.push(v);
+        }
+        let _ = plan.rows.push(TargetRowSpec { event, kind, weight, sens });
+    }
+    let epochs = node_epochs(n.spec.start, &opps, s.measurement_step_days * DAY_S);
+    if epochs.len() > plan.nodes.capacity() {
+        return Err(cap("chain nodes", epochs.len(), plan.nodes.capacity()));
+    }
+    let mut prev = n.spec.start;
+    for &t in &epochs {
+        let (x, stm) = if t == prev.0 { (flow.flow(prev, prev)?.0, Stm::IDENTITY) } else { flow.flow(prev, Epoch(t))? };
+        let _ = plan.nodes.push(Node { epoch: Epoch(t), nominal: x, stm });
+        prev = Epoch(t);
+    }
+    plan.validate().map_err(UplinkError::Plan)?;
+    Ok((plan, opps))
+}
