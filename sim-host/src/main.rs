@@ -175,7 +175,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 ..UplinkSettings::default()
             };
             let (plan, opps) = build_plan(&n, &eph, law, &settings).map_err(|e| e.to_string())?;
-            println!("{:<4} {:<31} {:<31} {:<31} {}", "TCM", "OD arc start", "cut-off", "TCM epoch", "before");
+            println!("{:<4} {:<31} {:<31} {:<31} before", "TCM", "OD arc start", "cut-off", "TCM epoch");
             for (k, o) in opps.iter().enumerate() {
                 println!("{:<4} {:<31} {:<31} {:<31} {}", k + 1, iso_tdb(o.od_start), iso_tdb(o.od_end), iso_tdb(o.tcm), o.before);
             }
