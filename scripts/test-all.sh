@@ -23,6 +23,11 @@ if [ ${#missing[@]} -gt 0 ]; then
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
 fi
 
+if ! python3 -c "import oem, ccsds_ndm" 2>/dev/null; then
+  say "Python packages: oem, ccsds-ndm (the OEM readers the tests check against)"
+  python3 -m pip install --quiet --disable-pip-version-check oem ccsds-ndm
+fi
+
 say "format"
 cargo fmt --all --check
 (cd tests/firmware && cargo fmt --check)

@@ -12,6 +12,7 @@ pub mod ephemeris;
 pub mod jet;
 pub mod lambert;
 pub mod nominal;
+pub mod oem;
 pub mod propagate;
 pub mod time;
 pub mod uplink;

@@ -2,13 +2,14 @@
 
 use clap::{Parser, Subcommand};
 use guidance_core::plan::NavSource;
+use guidance_core::Epoch;
 use sim_host::dop853::Tolerances;
 use sim_host::dynamics::{Dynamics, ForceSettings};
 use sim_host::ephemeris::AnalyticEphemeris;
 use sim_host::nominal::{Design, Nominal, Shooting, TourSpec};
 use sim_host::propagate::Propagator;
 use sim_host::time::{iso_tdb, parse_epoch};
-use sim_host::uplink::{build_plan, Law, UplinkSettings};
+use sim_host::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -33,6 +34,9 @@ enum Command {
         /// Write the nominal as JSON here.
         #[arg(long, default_value = "nominal.json")]
         out: PathBuf,
+        /// Write the trajectory as a CCSDS OEM (KVN) here.
+        #[arg(long, default_value = "nominal.oem")]
+        oem: PathBuf,
     },
     /// Build the navigation timeline and the guidance-core plan along the
     /// nominal; print the timeline, write the plan as JSON and as the
@@ -123,10 +127,22 @@ fn print_table(n: &Nominal) {
     );
 }
 
+/// OEM sampling: hourly, every 2 minutes within 3 hours of each C/A.
+fn oem_epochs(n: &Nominal) -> Vec<Epoch> {
+    let (a, b) = (n.spec.start.0, n.spec.end.0);
+    let mut v: Vec<f64> = (0..).map(|k| a + 3600.0 * k as f64).take_while(|t| *t <= b).collect();
+    for e in &n.events {
+        v.extend((-90..=90).map(|k| e.epoch.0.round() + 120.0 * k as f64).filter(|t| *t > a && *t < b));
+    }
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v.into_iter().map(Epoch).collect()
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     let eph = AnalyticEphemeris;
     match cli.command {
-        Command::Nominal { design, file, out } => {
+        Command::Nominal { design, file, out, oem } => {
             let shooting = |tol| Shooting::new(TourSpec::europa_phase(), &eph, tol);
             let nominal = if design {
                 let s = shooting(Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
@@ -161,7 +177,13 @@ fn run(cli: Cli) -> Result<(), String> {
             print_table(&nominal);
             let json = serde_json::to_string_pretty(&nominal).map_err(|e| e.to_string())?;
             std::fs::write(&out, json).map_err(|e| format!("{}: {e}", out.display()))?;
-            eprintln!("wrote {}", out.display());
+            let epochs = oem_epochs(&nominal);
+            let states = NominalFlow::new(&nominal, &eph).and_then(|f| f.states(&epochs)).map_err(|e| e.to_string())?;
+            let rows: Vec<(Epoch, [f64; 6])> = epochs.into_iter().zip(states).collect();
+            let kvn = sim_host::oem::to_kvn("JUICE-LIKE", &rows, "Europa-phase nominal of sim-host, embedded analytic ephemeris")
+                .map_err(|e| e.to_string())?;
+            std::fs::write(&oem, kvn).map_err(|e| format!("{}: {e}", oem.display()))?;
+            eprintln!("wrote {} and {}", out.display(), oem.display());
         }
         Command::Uplink { law, nominal, onboard, end_state, out, frame } => {
             let text = match &nominal {

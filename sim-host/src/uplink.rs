@@ -206,6 +206,24 @@ impl<'e> NominalFlow<'e> {
         self.maneuvers.iter().filter(|m| m.epoch.0 > a && m.epoch.0 <= b).copied().collect()
     }
 
+    /// Nominal states at sorted `epochs` within the phase, one propagation
+    /// per leg.
+    pub fn states(&self, epochs: &[Epoch]) -> Result<Vec<[f64; 6]>, UplinkError> {
+        let mut out = Vec::with_capacity(epochs.len());
+        for (k, &(t_leg, x_leg)) in self.starts.iter().enumerate() {
+            let until = self.starts.get(k + 1).map_or(f64::INFINITY, |(e, _)| e.0);
+            let stops: Vec<Epoch> = epochs.iter().copied().filter(|e| e.0 >= t_leg.0 && e.0 < until).collect();
+            let Some(last) = stops.last() else { continue };
+            let ahead: Vec<Epoch> = stops.iter().copied().filter(|e| e.0 > t_leg.0).collect();
+            out.extend(stops.iter().take_while(|e| e.0 == t_leg.0).map(|_| x_leg));
+            if !ahead.is_empty() {
+                let tr = self.prop.propagate(t_leg, &x_leg, &ahead, &self.maneuvers_in(t_leg.0, last.0), &[], false)?;
+                out.extend(tr.samples.iter().map(|s| s.state));
+            }
+        }
+        Ok(out)
+    }
+
     /// The nominal state at `to` and `Φ(from, to)`, `from ≤ to`: the
     /// state at `from` from the start of its leg, then leg by leg with the
     /// STM, restarting at each periapsis crossed.
