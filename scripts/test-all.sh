@@ -34,6 +34,8 @@ cargo fmt --all --check
 
 say "lints (host, all targets; flight code denies unwrap/expect/panic/indexing)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
+say "lints (sim-host with the SPICE ephemeris feature)"
+cargo clippy -p sim-host --features spice --all-targets --locked -- -D warnings
 say "lints (firmware, thumbv7em-none-eabihf)"
 (cd tests/firmware && cargo clippy --release --locked -- -D warnings)
 say "guidance-core builds for the target without test fixtures"
@@ -43,6 +45,8 @@ say "tests (host, then the emulated targets)"
 # --nocapture shows the figures the target runs print (instructions,
 # stack, flash per entry point and CPU).
 cargo test --workspace --locked -- --nocapture
+# Compares with the user's kernels when SIM_HOST_SPK names them; says so otherwise.
+cargo test -p sim-host --features spice --locked --test spice -- --nocapture
 
 say "benchmarks compile"
 cargo bench --workspace --locked --no-run -q

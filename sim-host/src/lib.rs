@@ -14,5 +14,7 @@ pub mod lambert;
 pub mod nominal;
 pub mod oem;
 pub mod propagate;
+#[cfg(feature = "spice")]
+pub mod spice;
 pub mod time;
 pub mod uplink;
