@@ -28,6 +28,10 @@ enum Command {
         /// Design from scratch instead of loading the stored nominal.
         #[arg(long)]
         design: bool,
+        /// With --design: then lower |EU1| over the free parameters for at
+        /// most this many iterations (moves the untargeted latitudes).
+        #[arg(long, default_value_t = 0)]
+        min_eu1: usize,
         /// Nominal file to load (default: the built-in one).
         #[arg(long)]
         file: Option<PathBuf>,
@@ -142,11 +146,15 @@ fn oem_epochs(n: &Nominal) -> Vec<Epoch> {
 fn run(cli: Cli) -> Result<(), String> {
     let eph = AnalyticEphemeris;
     match cli.command {
-        Command::Nominal { design, file, out, oem } => {
+        Command::Nominal { design, min_eu1, file, out, oem } => {
             let shooting = |tol| Shooting::new(TourSpec::europa_phase(), &eph, tol);
             let nominal = if design {
                 let s = shooting(Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
-                let d = s.solve(|i, r| eprintln!("shooting iteration {i}: largest scaled residual {r:.3e}")).map_err(|e| e.to_string())?;
+                let mut d =
+                    s.solve(|i, r| eprintln!("shooting iteration {i}: largest scaled residual {r:.3e}")).map_err(|e| e.to_string())?;
+                if min_eu1 > 0 {
+                    d = s.minimise_maneuver(&d, min_eu1, |i, v| eprintln!("|EU1| iteration {i}: {v:.4} m/s")).map_err(|e| e.to_string())?;
+                }
                 s.nominal(&d).map_err(|e| e.to_string())?
             } else {
                 let text = match &file {

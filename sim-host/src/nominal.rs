@@ -455,6 +455,67 @@ impl<'e> Shooting<'e> {
         Ok(Design { spec: self.spec.clone(), periapses, maneuver_kms, iterations, residual: f.amax() })
     }
 
+    /// Lower |Δv| of the deterministic maneuver over the tour's free
+    /// parameters, by projected gradient on the feasible set: the
+    /// direction `d = −(I − Jᵀ(JJᵀ)⁻¹J) ∇q` for `q = ½|Δv|²`, the step
+    /// `α = −∇qᵀd / dᵀHd` that minimises q along d, feasibility restored
+    /// by [`Shooting::feasible`] (α halved until the restoration succeeds
+    /// and lowers |Δv|). At most `max_iterations`; stops earlier when an
+    /// iteration gains less than 1e-6 of q. `progress` hears |Δv| in m/s.
+    ///
+    /// The free parameters include the untargeted latitudes, which it
+    /// moves freely: on the Europa phase 400 iterations take |EU1| from
+    /// 28.7 to 18.5 m/s by turning 5G5 into a polar pass (−83°).
+    pub fn minimise_maneuver(
+        &self,
+        d: &Design,
+        max_iterations: usize,
+        mut progress: impl FnMut(usize, f64),
+    ) -> Result<Design, DesignError> {
+        let mut u = self.pack(&d.periapses, &d.maneuver_kms);
+        let n = u.len();
+        let at = n - 3;
+        let q = |u: &[f64]| 0.5 * u[at..].iter().map(|v| (v * SCALE_DV).powi(2)).sum::<f64>();
+        let mut it = 0;
+        while it < max_iterations {
+            it += 1;
+            let (f, j) = self.residuals(&u, true)?;
+            let j = j.ok_or(DesignError::NoConvergence { residual: f.amax(), iterations: it })?;
+            let mut g = DVector::zeros(n);
+            for i in at..n {
+                g[i] = SCALE_DV * SCALE_DV * u[i];
+            }
+            let jjt = &j * j.transpose();
+            let ch = jjt.cholesky().ok_or(DesignError::NoConvergence { residual: f.amax(), iterations: it })?;
+            let d = -(&g - j.transpose() * ch.solve(&(&j * &g)));
+            let hd: f64 = (at..n).map(|i| SCALE_DV * SCALE_DV * d[i] * d[i]).sum();
+            if hd <= 0.0 {
+                break;
+            }
+            let mut alpha = -g.dot(&d) / hd;
+            let q0 = q(&u);
+            let mut moved = false;
+            for _ in 0..8 {
+                let trial: Vec<f64> = u.iter().zip(d.iter()).map(|(a, b)| a + alpha * b).collect();
+                if let Ok((t, _)) = self.feasible(trial, |_, _| {}) {
+                    if q(&t) < q0 {
+                        u = t;
+                        moved = true;
+                        break;
+                    }
+                }
+                alpha *= 0.5;
+            }
+            progress(it, (2.0 * q(&u)).sqrt() * 1e3);
+            if !moved || q0 - q(&u) < 1e-6 * q0 {
+                break;
+            }
+        }
+        let (f, _) = self.residuals(&u, false)?;
+        let (periapses, maneuver_kms) = self.unpack(&u);
+        Ok(Design { spec: self.spec.clone(), periapses, maneuver_kms, iterations: d.iterations + it, residual: f.amax() })
+    }
+
     /// Levenberg–Marquardt with minimum-norm steps from `u` to a feasible
     /// tour; `progress` hears each iteration's largest scaled residual.
     pub fn feasible(&self, mut u: Vec<f64>, mut progress: impl FnMut(usize, f64)) -> Result<(Vec<f64>, usize), DesignError> {

@@ -51,6 +51,21 @@ fn designed_nominal_meets_every_target_on_its_legs() {
 }
 
 #[test]
+fn minimising_the_maneuver_lowers_it_and_stays_feasible() {
+    let eph = AnalyticEphemeris;
+    let s = Shooting::new(TourSpec::europa_phase(), &eph, tol());
+    let d = s.solve(|_, _| {}).unwrap();
+    let mut seen = Vec::new();
+    let m = s.minimise_maneuver(&d, 5, |_, v| seen.push(v)).unwrap();
+    let norm = |v: &[f64; 3]| 1e3 * v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!(norm(&m.maneuver_kms) < norm(&d.maneuver_kms) - 0.1, "{} → {} m/s", norm(&d.maneuver_kms), norm(&m.maneuver_kms));
+    assert!(seen.windows(2).all(|w| w[1] <= w[0]), "{seen:?}");
+    assert!(m.residual < 5e-5, "infeasible: {}", m.residual);
+    let n = s.nominal(&m).unwrap();
+    assert!((n.events[1].altitude_km - 403.0).abs() < 0.010 && (n.events[1].latitude_deg + 47.0).abs() < 0.001);
+}
+
+#[test]
 fn stored_nominal_is_exactly_what_the_design_gives() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/nominal-europa.json")).unwrap();
     let stored: Nominal = serde_json::from_str(&text).unwrap();
