@@ -357,3 +357,27 @@ fn maneuvers_apply_forward_and_undo_backward() {
     let moved = norm(&(0..3).map(|k| fwd.samples[0].state[k] - plain.samples[0].state[k]).collect::<Vec<_>>());
     assert!(moved > 100.0 && moved < 5000.0, "{moved}");
 }
+
+#[test]
+fn bad_inputs_are_named_errors() {
+    use sim_host::propagate::PropagationError;
+    let eph = AnalyticEphemeris;
+    let prop = Propagator { dynamics: Dynamics::new(&eph, ForceSettings::FULL), tol: Tolerances::default() };
+    let x0 = fourteen_day_orbit();
+    let t1 = Epoch(START + DAY_S);
+    let mut bad = x0;
+    bad[4] = f64::NAN;
+    assert!(matches!(prop.propagate(Epoch(START), &bad, &[t1], &[], &[], false), Err(PropagationError::NonFiniteState)));
+    let burn = Maneuver { epoch: Epoch(START + 100.0), dv_kms: [f64::INFINITY, 0.0, 0.0] };
+    assert!(matches!(prop.propagate(Epoch(START), &x0, &[t1], &[burn], &[], false), Err(PropagationError::BadManeuver(_))));
+    // Stops out of order for the direction of travel.
+    assert!(matches!(
+        prop.propagate(Epoch(START), &x0, &[t1, Epoch(START + 10.0)], &[], &[], false),
+        Err(PropagationError::EpochBehind(_))
+    ));
+    // Beyond the ephemeris: the message names the epoch and the validity.
+    let far = prop.propagate(Epoch(START), &x0, &[Epoch(2.0e9)], &[], &[], false).unwrap_err().to_string();
+    assert!(far.contains("outside the ephemeris validity"), "{far}");
+    let zero = Propagator { dynamics: prop.dynamics, tol: Tolerances { rtol: -1.0, ..Tolerances::default() } };
+    assert!(zero.propagate(Epoch(START), &x0, &[t1], &[], &[], false).unwrap_err().to_string().contains("rtol"));
+}
