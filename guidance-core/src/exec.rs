@@ -220,6 +220,8 @@ impl fmt::Display for StepError {
     }
 }
 
+impl core::error::Error for StepError {}
+
 /// The executive's whole mutable state: small, fixed-size, serialisable
 /// (an FMU saves and restores it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -254,6 +254,8 @@ impl fmt::Display for PlanError {
     }
 }
 
+impl core::error::Error for PlanError {}
+
 /// A plan frame that cannot be read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum DecodeError {
@@ -298,6 +300,8 @@ impl fmt::Display for DecodeError {
         }
     }
 }
+
+impl core::error::Error for DecodeError {}
 
 /// The frame did not fit the buffer given to [`Plan::encode`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -14,6 +14,8 @@ pub mod lambert;
 pub mod nominal;
 pub mod oem;
 pub mod propagate;
+pub mod rng;
+pub mod sample;
 #[cfg(feature = "spice")]
 pub mod spice;
 pub mod time;

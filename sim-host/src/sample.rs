@@ -1,0 +1,333 @@
+//! One Monte Carlo sample: the truth flown in full nonlinear dynamics from
+//! a dispersed start, the executive in the loop through a [`FlightLink`],
+//! the error models of scenario-juice-europa.md ("Uncertainties") and
+//! methods.md §3–4.
+//!
+//! Draws are made up front in a fixed order (initial state, EU1, then the
+//! OD and execution errors of every TCM slot), so that target and
+//! differential guidance see the same random numbers for the same sample.
+
+use crate::body::Body;
+use crate::ephemeris::{Ephemeris, EphemerisError};
+use crate::nominal::Nominal;
+use crate::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
+use crate::rng::Stream;
+use guidance_core::exec::{Executive, Input, NavFix, Output, StepError};
+use guidance_core::plan::Plan;
+use guidance_core::{DeltaV, Epoch};
+use serde::{Deserialize, Serialize};
+
+/// The flight software as the simulator sees it: `step(epoch, input)`.
+/// The campaign talks only to this trait, so an FMU or a shared-memory
+/// process can stand in for the in-process executive.
+pub trait FlightLink {
+    /// Advance the flight software to `epoch` with `input`.
+    fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Output, StepError>;
+    /// Back to the initial state of the plan.
+    fn reset(&mut self);
+}
+
+/// The executive called in process.
+pub struct InProcess(pub Executive);
+
+impl FlightLink for InProcess {
+    fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Output, StepError> {
+        self.0.step(epoch, input)
+    }
+    fn reset(&mut self) {
+        self.0.reset();
+    }
+}
+
+/// 1σ of the error models.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ErrorModel {
+    /// Initial position, each axis, km.
+    pub initial_position_km: f64,
+    /// Initial velocity, each axis, km/s.
+    pub initial_velocity_kms: f64,
+    /// EU1 magnitude, fraction.
+    pub eu1_magnitude: f64,
+    /// EU1 pointing, each of two axes, degrees.
+    pub eu1_pointing_deg: f64,
+    /// OD position error along the Earth line of sight, km.
+    pub od_radial_km: f64,
+    /// OD velocity error along the line of sight, km/s.
+    pub od_radial_kms: f64,
+    /// OD position error along- and cross-track, km.
+    pub od_transverse_km: f64,
+    /// OD velocity error along- and cross-track, km/s.
+    pub od_transverse_kms: f64,
+    /// TCM execution magnitude error, fraction (0: off).
+    pub tcm_magnitude: f64,
+    /// TCM execution pointing error, degrees (0: off).
+    pub tcm_pointing_deg: f64,
+}
+
+impl ErrorModel {
+    /// The paper's table 3: 5 km, 0.01 m/s, EU1 1 % and 0.5°, OD 1 km and
+    /// 1 mm/s along the line of sight, 4 km and 4 mm/s across it; TCMs
+    /// executed without error.
+    pub const REFERENCE: ErrorModel = ErrorModel {
+        initial_position_km: 5.0,
+        initial_velocity_kms: 1e-5,
+        eu1_magnitude: 0.01,
+        eu1_pointing_deg: 0.5,
+        od_radial_km: 1.0,
+        od_radial_kms: 1e-6,
+        od_transverse_km: 4.0,
+        od_transverse_kms: 4e-6,
+        tcm_magnitude: 0.0,
+        tcm_pointing_deg: 0.0,
+    };
+
+    /// Every error zero.
+    pub const NONE: ErrorModel = ErrorModel {
+        initial_position_km: 0.0,
+        initial_velocity_kms: 0.0,
+        eu1_magnitude: 0.0,
+        eu1_pointing_deg: 0.0,
+        od_radial_km: 0.0,
+        od_radial_kms: 0.0,
+        od_transverse_km: 0.0,
+        od_transverse_kms: 0.0,
+        tcm_magnitude: 0.0,
+        tcm_pointing_deg: 0.0,
+    };
+}
+
+/// Capacity of TCM slots drawn per sample (the plan's capacity).
+const SLOTS: usize = 12;
+
+/// A sample's standard-normal draws, in their fixed order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Draws {
+    initial: [f64; 6],
+    eu1: [f64; 3],
+    od: [[f64; 6]; SLOTS],
+    tcm: [[f64; 3]; SLOTS],
+}
+
+impl Draws {
+    /// The draws of sample `index` of campaign `seed`.
+    pub fn new(seed: u64, index: u64) -> Draws {
+        let mut s = Stream::new(seed, index);
+        let mut n = || s.normal();
+        Draws {
+            initial: core::array::from_fn(|_| n()),
+            eu1: core::array::from_fn(|_| n()),
+            od: core::array::from_fn(|_| core::array::from_fn(|_| n())),
+            tcm: core::array::from_fn(|_| core::array::from_fn(|_| n())),
+        }
+    }
+}
+
+fn unit(a: &[f64; 3]) -> [f64; 3] {
+    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    [a[0] / n, a[1] / n, a[2] / n]
+}
+
+fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// `Δv` executed with magnitude error `m` (fraction) and pointing angles
+/// `p1`, `p2` (rad) about two axes orthogonal to it (methods.md §4), the
+/// nonlinear model: with `ê₁ ⟂ Δv̂` and `ê₂ = Δv̂ × ê₁`, the direction
+/// `d₁ = cos p1 Δv̂ + sin p1 ê₂` (a rotation about ê₁), then
+/// `d₂ = cos p2 d₁ + sin p2 ê₁` (about `d₁ × ê₁`), magnitude `|Δv|(1 + m)`.
+pub fn executed(dv: &[f64; 3], m: f64, p1: f64, p2: f64) -> [f64; 3] {
+    let n = (dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]).sqrt();
+    if n == 0.0 {
+        return [0.0; 3];
+    }
+    let d = [dv[0] / n, dv[1] / n, dv[2] / n];
+    let helper = if d[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+    let e1 = unit(&cross(&d, &helper));
+    let e2 = cross(&d, &e1);
+    let d1 = [0, 1, 2].map(|k| p1.cos() * d[k] + p1.sin() * e2[k]);
+    let d2 = [0, 1, 2].map(|k| p2.cos() * d1[k] + p2.sin() * e1[k]);
+    let mag = n * (1.0 + m);
+    [mag * d2[0], mag * d2[1], mag * d2[2]]
+}
+
+/// The OD error `R σ ⊙ ξ` in the Earth line-of-sight frame at the
+/// spacecraft state `x`: radial along `r − r_Earth`, along-track the
+/// velocity's part across it, cross-track completing the triad.
+fn od_error(x: &[f64; 6], earth: &[f64; 6], e: &ErrorModel, xi: &[f64; 6]) -> [f64; 6] {
+    let u = unit(&[x[0] - earth[0], x[1] - earth[1], x[2] - earth[2]]);
+    let v = [x[3], x[4], x[5]];
+    let vu = v[0] * u[0] + v[1] * u[1] + v[2] * u[2];
+    let a = unit(&[v[0] - vu * u[0], v[1] - vu * u[1], v[2] - vu * u[2]]);
+    let c = cross(&u, &a);
+    let (sr, st) = ([e.od_radial_km, e.od_transverse_km, e.od_transverse_km], [e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms]);
+    let axes = [u, a, c];
+    core::array::from_fn(|k| {
+        if k < 3 {
+            (0..3).map(|i| axes[i][k] * sr[i] * xi[i]).sum()
+        } else {
+            (0..3).map(|i| axes[i][k - 3] * st[i] * xi[3 + i]).sum()
+        }
+    })
+}
+
+/// What one sample measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampleResult {
+    /// Sample index.
+    pub index: u64,
+    /// Commanded Δv of every TCM, m/s (zero when none was commanded).
+    pub tcm_dv_mps: Vec<[f64; 3]>,
+    /// Σ‖Δv‖ over the TCMs, m/s.
+    pub total_dv_mps: f64,
+    /// Located C/A of every flyby: epoch offset from the nominal (s),
+    /// altitude and latitude errors from the nominal's (km, degrees).
+    pub flybys: Vec<FlybyError>,
+    /// Position error at the end of the phase, km.
+    pub final_position_error_km: f64,
+    /// The executive's status word after each cut-off.
+    pub status: Vec<u32>,
+}
+
+/// A flyby's errors on the truth trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FlybyError {
+    /// C/A epoch − nominal, s.
+    pub epoch_s: f64,
+    /// Altitude − nominal, km.
+    pub altitude_km: f64,
+    /// Latitude − nominal, degrees.
+    pub latitude_deg: f64,
+}
+
+/// Why a sample could not be flown.
+#[derive(Debug, thiserror::Error)]
+pub enum SampleError {
+    /// The truth propagation failed.
+    #[error("truth propagation: {0}")]
+    Propagation(#[from] PropagationError),
+    /// The ephemeris failed.
+    #[error("ephemeris: {0}")]
+    Ephemeris(#[from] EphemerisError),
+    /// The executive refused a step.
+    #[error("executive: {0}")]
+    Step(#[from] StepError),
+    /// A flyby was not found on the truth trajectory.
+    #[error("flyby {0} not found on the truth trajectory")]
+    FlybyLost(String),
+}
+
+/// Everything a sample needs that does not change between samples.
+pub struct Setup<'e> {
+    /// The nominal.
+    pub nominal: &'e Nominal,
+    /// The plan flown.
+    pub plan: &'e Plan,
+    /// Truth propagator.
+    pub prop: Propagator<'e>,
+    /// The ephemeris (Earth for the OD frame, bodies for latitudes).
+    pub ephemeris: &'e dyn Ephemeris,
+    /// Error models.
+    pub errors: ErrorModel,
+    /// The nominal state at the end of the phase.
+    pub end_state: [f64; 6],
+}
+
+impl Setup<'_> {
+    /// Fly sample `draws` with `link` (reset first).
+    pub fn fly(&self, link: &mut dyn FlightLink, index: u64, draws: &Draws) -> Result<SampleResult, SampleError> {
+        link.reset();
+        let e = &self.errors;
+        let n = self.nominal;
+        let sig = [
+            e.initial_position_km,
+            e.initial_position_km,
+            e.initial_position_km,
+            e.initial_velocity_kms,
+            e.initial_velocity_kms,
+            e.initial_velocity_kms,
+        ];
+        let mut x: [f64; 6] = core::array::from_fn(|k| n.start_state[k] + sig[k] * draws.initial[k]);
+        let d2r = core::f64::consts::PI / 180.0;
+        let eu1 = Maneuver {
+            epoch: n.maneuver.epoch,
+            dv_kms: executed(
+                &n.maneuver.dv_kms,
+                e.eu1_magnitude * draws.eu1[0],
+                e.eu1_pointing_deg * d2r * draws.eu1[1],
+                e.eu1_pointing_deg * d2r * draws.eu1[2],
+            ),
+        };
+        let specs: Vec<ApproachSpec> = {
+            let mut v: Vec<ApproachSpec> = Vec::new();
+            for f in &n.spec.flybys {
+                if !v.iter().any(|s| s.body == f.body) {
+                    v.push(ApproachSpec { body: f.body, max_distance_km: 5e4 });
+                }
+            }
+            v
+        };
+        let mut approaches: Vec<Approach> = Vec::new();
+        let mut t = n.spec.start;
+        let mut fly_to = |x: &mut [f64; 6], t: &mut Epoch, to: Epoch, extra: Option<Maneuver>| -> Result<(), SampleError> {
+            let mut mans = vec![eu1];
+            mans.extend(extra);
+            let mans: Vec<Maneuver> = mans.into_iter().filter(|m| m.epoch.0 > t.0 && m.epoch.0 <= to.0).collect();
+            let tr = self.prop.propagate(*t, x, &[to], &mans, &specs, false)?;
+            approaches.extend(tr.approaches);
+            *x = tr.samples[0].state;
+            *t = to;
+            Ok(())
+        };
+        let mut tcm_dv = Vec::new();
+        let mut status = Vec::new();
+        for (k, slot) in self.plan.tcms.iter().enumerate() {
+            fly_to(&mut x, &mut t, slot.od_end, None)?;
+            let node = self.plan.node_at(slot.od_end).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal).unwrap_or(x);
+            let earth = self.ephemeris.state(Body::Earth, slot.od_end)?;
+            let err = od_error(&x, &earth, e, &draws.od[k % SLOTS]);
+            let var = [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms]
+                .map(|s| (s * s).max(1e-18));
+            let fix = NavFix { epoch: slot.od_end, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
+            let out = link.step(slot.od_end, &Input::Fix(fix))?;
+            status.push(out.status);
+            let dv = out.command.map_or(DeltaV::ZERO, |c| c.dv);
+            tcm_dv.push(dv.mps());
+            let z = &draws.tcm[k % SLOTS];
+            let burn = Maneuver {
+                epoch: slot.epoch,
+                dv_kms: executed(&dv.0, e.tcm_magnitude * z[0], e.tcm_pointing_deg * d2r * z[1], e.tcm_pointing_deg * d2r * z[2]),
+            };
+            fly_to(&mut x, &mut t, slot.epoch, Some(burn))?;
+        }
+        fly_to(&mut x, &mut t, n.spec.end, None)?;
+        let mut flybys = Vec::new();
+        for ev in &n.events {
+            let ca = approaches
+                .iter()
+                .filter(|a| a.body == ev.body && (a.epoch.0 - ev.epoch.0).abs() < 86_400.0)
+                .min_by(|a, b| (a.epoch.0 - ev.epoch.0).abs().total_cmp(&(b.epoch.0 - ev.epoch.0).abs()))
+                .ok_or_else(|| SampleError::FlybyLost(ev.label.clone()))?;
+            let rel = ca.relative();
+            let rn = (rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt();
+            let b = ca.body_state;
+            let h = unit(&cross(&[b[0], b[1], b[2]], &[b[3], b[4], b[5]]));
+            let lat = ((h[0] * rel[0] + h[1] * rel[1] + h[2] * rel[2]) / rn).clamp(-1.0, 1.0).asin().to_degrees();
+            flybys.push(FlybyError {
+                epoch_s: ca.epoch.0 - ev.epoch.0,
+                altitude_km: rn - ev.body.radius_km() - ev.altitude_km,
+                latitude_deg: lat - ev.latitude_deg,
+            });
+        }
+        let total = tcm_dv.iter().map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).sum();
+        Ok(SampleResult {
+            index,
+            tcm_dv_mps: tcm_dv,
+            total_dv_mps: total,
+            flybys,
+            final_position_error_km: (0..3).map(|k| (x[k] - self.end_state[k]).powi(2)).sum::<f64>().sqrt(),
+            status,
+        })
+    }
+}
