@@ -162,7 +162,7 @@ mod tests {
             }
         }
         let g0 = g;
-        cholesky(&mut g, 3, 1e-12).unwrap();
+        assert!(cholesky(&mut g, 3, 1e-12).is_ok());
         for i in 0..3 {
             for j in 0..=i {
                 let s: f64 = (0..=j).map(|k| g[i][k] * g[j][k]).sum();

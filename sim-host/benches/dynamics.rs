@@ -7,7 +7,7 @@ use sim_host::body::Body;
 use sim_host::dop853::Tolerances;
 use sim_host::dynamics::{Dynamics, ForceSettings};
 use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris};
-use sim_host::nominal::Nominal;
+
 use sim_host::propagate::Propagator;
 use std::hint::black_box;
 
@@ -25,8 +25,7 @@ fn truth_model(c: &mut Criterion) {
             dynamics.acceleration(t.0, black_box(&r), Some(&mut g)).map(|a| (a, g))
         })
     });
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/nominal-europa.json")).unwrap_or_default();
-    let Ok(n) = serde_json::from_str::<Nominal>(&text) else { return };
+    let Ok(n) = sim_host::nominal::builtin() else { return };
     for rtol in [1e-10, 1e-11] {
         let prop = Propagator { dynamics, tol: Tolerances { rtol, atol: rtol, ..Tolerances::default() } };
         for stm in [false, true] {

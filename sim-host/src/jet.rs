@@ -26,16 +26,6 @@ impl Jet {
         Jet { v, d: 1.0 }
     }
 
-    /// `sin`, with `d sin u = cos u du`.
-    pub fn sin(self) -> Jet {
-        Jet { v: libm::sin(self.v), d: libm::cos(self.v) * self.d }
-    }
-
-    /// `cos`, with `d cos u = −sin u du`.
-    pub fn cos(self) -> Jet {
-        Jet { v: libm::cos(self.v), d: -libm::sin(self.v) * self.d }
-    }
-
     /// `√u`, with `d√u = du / (2√u)`.
     pub fn sqrt(self) -> Jet {
         let s = libm::sqrt(self.v);
@@ -176,7 +166,8 @@ mod tests {
         // f(t) = sin(t)·√t / (1 + cos t), f' by the quotient and product rules.
         let t = 0.7;
         let x = Jet::variable(t);
-        let f = x.sin() * x.sqrt() / (x.cos() + 1.0);
+        let (sin, cos) = x.sin_cos();
+        let f = sin * x.sqrt() / (cos + 1.0);
         let (s, c, r) = (t.sin(), t.cos(), t.sqrt());
         let num = s * r;
         let dnum = c * r + s / (2.0 * r);

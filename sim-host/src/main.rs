@@ -88,9 +88,6 @@ enum Command {
     },
 }
 
-/// The stored nominal of the built-in scenario.
-const BUILTIN_NOMINAL: &str = include_str!("../data/nominal-europa.json");
-
 /// The planned events (scenario-juice-europa.md): label, date, altitude
 /// km, v∞ km/s, latitude °, longitude °, period after (d).
 const PLANNED: [(&str, &str, f64, f64, f64, f64, f64); 4] = [
@@ -159,7 +156,7 @@ fn run(cli: Cli) -> Result<(), String> {
             } else {
                 let text = match &file {
                     Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
-                    None => BUILTIN_NOMINAL.to_string(),
+                    None => sim_host::nominal::BUILTIN_NOMINAL_JSON.to_string(),
                 };
                 let stored: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
                 // Verify: rebuild from the stored periapses and re-propagate.
@@ -196,7 +193,7 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Uplink { law, nominal, onboard, end_state, out, frame } => {
             let text = match &nominal {
                 Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
-                None => BUILTIN_NOMINAL.to_string(),
+                None => sim_host::nominal::BUILTIN_NOMINAL_JSON.to_string(),
             };
             let n: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
             let settings = UplinkSettings {

@@ -73,6 +73,26 @@ pub struct TourSpec {
     pub maneuver_epoch: Epoch,
 }
 
+/// One approach spec per flyby body of `spec`: minima of the distance
+/// within `max_distance_km` count as flybys.
+pub fn approach_specs(spec: &TourSpec, max_distance_km: f64) -> Vec<ApproachSpec> {
+    let mut v: Vec<ApproachSpec> = Vec::new();
+    for f in &spec.flybys {
+        if !v.iter().any(|s| s.body == f.body) {
+            v.push(ApproachSpec { body: f.body, max_distance_km });
+        }
+    }
+    v
+}
+
+/// The stored Europa-phase nominal, as built into the binary.
+pub const BUILTIN_NOMINAL_JSON: &str = include_str!("../data/nominal-europa.json");
+
+/// The stored Europa-phase nominal.
+pub fn builtin() -> Result<Nominal, serde_json::Error> {
+    serde_json::from_str(BUILTIN_NOMINAL_JSON)
+}
+
 /// 2030-09-01T00:00 TDB, s past J2000.
 pub const EUROPA_PHASE_START: f64 = 967_723_200.0;
 
@@ -568,15 +588,8 @@ impl<'e> Shooting<'e> {
         Ok((u, it))
     }
 
-    /// The approach specs that locate the tour's flybys.
-    pub fn approach_specs(&self) -> Vec<ApproachSpec> {
-        let mut v: Vec<ApproachSpec> = Vec::new();
-        for f in &self.spec.flybys {
-            if !v.iter().any(|s| s.body == f.body) {
-                v.push(ApproachSpec { body: f.body, max_distance_km: 2e4 });
-            }
-        }
-        v
+    fn approach_specs(&self) -> Vec<ApproachSpec> {
+        approach_specs(&self.spec, 2e4)
     }
 
     /// The deterministic maneuver of a design.

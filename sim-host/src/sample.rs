@@ -10,7 +10,7 @@
 use crate::body::Body;
 use crate::ephemeris::{Ephemeris, EphemerisError};
 use crate::nominal::Nominal;
-use crate::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
+use crate::propagate::{Approach, Maneuver, PropagationError, Propagator};
 use crate::rng::Stream;
 use guidance_core::exec::{Executive, Input, NavFix, Output, StepError};
 use guidance_core::plan::Plan;
@@ -259,15 +259,8 @@ impl Setup<'_> {
                 e.eu1_pointing_deg * d2r * draws.eu1[2],
             ),
         };
-        let specs: Vec<ApproachSpec> = {
-            let mut v: Vec<ApproachSpec> = Vec::new();
-            for f in &n.spec.flybys {
-                if !v.iter().any(|s| s.body == f.body) {
-                    v.push(ApproachSpec { body: f.body, max_distance_km: 5e4 });
-                }
-            }
-            v
-        };
+        // Wider than the design's 2e4 km: dispersed flybys pass farther.
+        let specs = crate::nominal::approach_specs(&n.spec, 5e4);
         let mut approaches: Vec<Approach> = Vec::new();
         let mut t = n.spec.start;
         let mut fly_to = |x: &mut [f64; 6], t: &mut Epoch, to: Epoch, extra: Option<Maneuver>| -> Result<(), SampleError> {

@@ -67,8 +67,7 @@ fn minimising_the_maneuver_lowers_it_and_stays_feasible() {
 
 #[test]
 fn stored_nominal_is_exactly_what_the_design_gives() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/nominal-europa.json")).unwrap();
-    let stored: Nominal = serde_json::from_str(&text).unwrap();
+    let stored = sim_host::nominal::builtin().unwrap();
     assert_eq!(
         &stored,
         designed(),
@@ -78,8 +77,7 @@ fn stored_nominal_is_exactly_what_the_design_gives() {
 
 #[test]
 fn a_nominal_file_with_a_missing_field_names_it() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/nominal-europa.json")).unwrap();
-    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(sim_host::nominal::BUILTIN_NOMINAL_JSON).unwrap();
     v.as_object_mut().unwrap().remove("periapses");
     let err = serde_json::from_value::<Nominal>(v).unwrap_err().to_string();
     assert!(err.contains("periapses"), "{err}");

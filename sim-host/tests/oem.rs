@@ -3,7 +3,6 @@
 //! its states are the nominal's.
 
 use sim_host::ephemeris::AnalyticEphemeris;
-use sim_host::nominal::Nominal;
 use sim_host::uplink::NominalFlow;
 use std::process::Command;
 
@@ -18,7 +17,7 @@ fn python_readers_read_the_nominal_oem() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8(out.stdout).unwrap();
-    let n: Nominal = serde_json::from_str(&std::fs::read_to_string(format!("{dir}/data/nominal-europa.json")).unwrap()).unwrap();
+    let n = sim_host::nominal::builtin().unwrap();
     let eph = AnalyticEphemeris;
     let flow = NominalFlow::new(&n, &eph).unwrap();
     let ends = flow.states(&[n.spec.start, n.spec.end]).unwrap();

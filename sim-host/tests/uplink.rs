@@ -12,8 +12,7 @@ use sim_host::propagate::{ApproachSpec, Maneuver, Propagator};
 use sim_host::uplink::{build_plan, timeline, Law, NominalFlow, UplinkSettings};
 
 fn nominal() -> Nominal {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/nominal-europa.json")).unwrap();
-    serde_json::from_str(&text).unwrap()
+    sim_host::nominal::builtin().unwrap()
 }
 
 #[test]
