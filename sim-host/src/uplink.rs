@@ -4,10 +4,14 @@
 //! rules"; methods.md §1–§3).
 //!
 //! Timeline, for every interval between consecutive events (the phase
-//! start, the flybys, the end): TCM epochs at `C/A − tcm_before_ca`, then
-//! every `cycle` earlier while their OD arc still fits after
-//! `previous C/A + od_after_ca`; each arc runs from that start (or the
-//! previous TCM) to its cut-off `TCM − cutoff`.
+//! start, the flybys, the end): the last TCM at `C/A − tcm_before_ca`
+//! (or, with [`BeforeCa::OdEnd`], the last cut-off there and its TCM
+//! `cutoff` later), then every `cycle` earlier while their OD arc still
+//! fits after `previous C/A + od_after_ca`; with `early_tcm`, also a TCM
+//! as soon as the first arc after a flyby (`min_arc` long) and its
+//! cut-off allow, when it keeps `min_arc + cutoff` from the next. Each arc
+//! runs from its start (or the previous TCM) to its cut-off
+//! `TCM − cutoff`.
 //!
 //! The nominal is the shooting's, leg by leg: each leg starts from its
 //! periapsis (the first from the start state), and [`NominalFlow::flow`]
@@ -24,11 +28,78 @@ use guidance_core::tg::TgSettings;
 use guidance_core::{Epoch, Stm};
 use serde::{Deserialize, Serialize};
 
+/// What sits `tcm_before_ca_days` before a C/A: the paper's table puts
+/// the last TCM there, its text the last OD session (cut-off).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BeforeCa {
+    /// The last TCM.
+    #[default]
+    Tcm,
+    /// The last cut-off; its TCM follows `cutoff_days` later.
+    OdEnd,
+}
+
+/// A guidance target: an event's C/A quantity driven to its nominal.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Target {
+    /// Event label, e.g. `6E1`.
+    pub event: String,
+    /// The quantity.
+    pub quantity: TargetQuantity,
+}
+
+/// A C/A quantity a target row drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetQuantity {
+    /// Altitude above the mean radius.
+    Altitude,
+    /// Latitude on the body's orbit plane.
+    Latitude,
+}
+
+impl core::str::FromStr for Target {
+    type Err = String;
+    /// `"<event>.altitude"` or `"<event>.latitude"`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (event, q) = s.rsplit_once('.').ok_or_else(|| format!("target {s:?}: expected <event>.altitude or <event>.latitude"))?;
+        let quantity = match q {
+            "altitude" => TargetQuantity::Altitude,
+            "latitude" => TargetQuantity::Latitude,
+            _ => return Err(format!("target {s:?}: unknown quantity {q:?} (altitude, latitude)")),
+        };
+        Ok(Target { event: event.to_string(), quantity })
+    }
+}
+
+/// The paper's table 5 for `n`: every flyby's altitude, and the latitude
+/// of those the tour fixes (6E1).
+pub fn default_targets(n: &Nominal) -> Vec<Target> {
+    let mut v = Vec::new();
+    for f in &n.spec.flybys {
+        v.push(Target { event: f.label.clone(), quantity: TargetQuantity::Altitude });
+        if f.latitude_deg.is_some() {
+            v.push(Target { event: f.label.clone(), quantity: TargetQuantity::Latitude });
+        }
+    }
+    v
+}
+
 /// The timeline rules (the paper's table 4) and the plan's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UplinkSettings {
-    /// Last TCM before a C/A, days before it.
+    /// Last TCM (or cut-off, see `before_ca`) before a C/A, days before it.
     pub tcm_before_ca_days: f64,
+    /// What `tcm_before_ca_days` places.
+    #[serde(default)]
+    pub before_ca: BeforeCa,
+    /// Also a TCM as early as the first OD arc after a flyby allows.
+    #[serde(default)]
+    pub early_tcm: bool,
+    /// Guidance targets (`None`: the paper's table 5).
+    #[serde(default)]
+    pub targets: Option<Vec<Target>>,
     /// First OD after a C/A, days after it.
     pub od_after_ca_days: f64,
     /// Cut-off: end of an OD arc to its TCM, days.
@@ -75,6 +146,9 @@ impl Default for UplinkSettings {
     fn default() -> Self {
         UplinkSettings {
             tcm_before_ca_days: 3.0,
+            before_ca: BeforeCa::Tcm,
+            early_tcm: false,
+            targets: None,
             od_after_ca_days: 5.0,
             cutoff_days: 2.0,
             cycle_days: 7.0,
@@ -98,7 +172,8 @@ impl Default for UplinkSettings {
 }
 
 /// Which law the plan carries.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
 pub enum Law {
     /// Target guidance.
     Tg,
@@ -141,6 +216,16 @@ pub enum UplinkError {
     /// The timeline has no TCM.
     #[error("the timeline rules leave no TCM opportunity")]
     NoTcm,
+    /// A target names an event the tour does not have.
+    #[error("target {target:?}: no event {event:?} in the tour (events: {known})")]
+    UnknownEvent {
+        /// The target as written.
+        target: String,
+        /// The missing label.
+        event: String,
+        /// The tour's event labels.
+        known: String,
+    },
     /// The plan fails its own validation.
     #[error("plan: {0}")]
     Plan(PlanError),
@@ -157,14 +242,23 @@ pub fn timeline(n: &Nominal, s: &UplinkSettings) -> Vec<Opportunity> {
         let (prev, next) = (&w[0], &w[1]);
         // An arc may start at the phase start, or od_after_ca after a C/A.
         let earliest = if prev.2 { prev.0 + s.od_after_ca_days * DAY_S } else { prev.0 };
-        let last = if next.2 { next.0 - s.tcm_before_ca_days * DAY_S } else { next.0 - s.cutoff_days * DAY_S };
+        let last = match (next.2, s.before_ca) {
+            (true, BeforeCa::Tcm) => next.0 - s.tcm_before_ca_days * DAY_S,
+            (true, BeforeCa::OdEnd) => next.0 - (s.tcm_before_ca_days - s.cutoff_days) * DAY_S,
+            (false, _) => next.0 - s.cutoff_days * DAY_S,
+        };
+        let lead = (s.cutoff_days + s.min_arc_days) * DAY_S;
         let mut tcms = Vec::new();
         let mut t = last;
-        while t - s.cutoff_days * DAY_S - s.min_arc_days * DAY_S >= earliest {
+        while t - lead >= earliest {
             tcms.push(t);
             t -= s.cycle_days * DAY_S;
         }
         tcms.reverse();
+        let first = earliest + lead;
+        if s.early_tcm && prev.2 && tcms.first().is_some_and(|&t0| t0 - first >= lead) {
+            tcms.insert(0, first);
+        }
         let mut arc_start = earliest;
         for t in tcms {
             out.push(Opportunity {
@@ -297,6 +391,20 @@ fn node_epochs(start: Epoch, opps: &[Opportunity], step_s: f64) -> Vec<f64> {
     v
 }
 
+/// Every target names an event of `n`.
+pub fn check_targets(n: &Nominal, targets: &[Target]) -> Result<(), UplinkError> {
+    for t in targets {
+        if !n.events.iter().any(|e| e.label == t.event) {
+            return Err(UplinkError::UnknownEvent {
+                target: format!("{}.{}", t.event, if t.quantity == TargetQuantity::Altitude { "altitude" } else { "latitude" }),
+                event: t.event.clone(),
+                known: n.events.iter().map(|e| e.label.as_str()).collect::<Vec<_>>().join(", "),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Build the plan for `law` along the nominal `n`.
 pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings) -> Result<(Plan, Vec<Opportunity>), UplinkError> {
     let opps = timeline(n, s);
@@ -333,8 +441,14 @@ pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings
     // Events and rows: flybys after the first TCM (earlier ones are out of
     // reach; they are listed too, their rows are never ahead).
     let tol = &s.tolerances;
+    let targets = match &s.targets {
+        Some(t) => t.clone(),
+        None => default_targets(n),
+    };
+    check_targets(n, &targets)?;
+    let wants = |label: &str, q: TargetQuantity| targets.iter().any(|t| t.event == label && t.quantity == q);
     let mut rows: Vec<(u8, RowKind, f64, [f64; 6], Epoch)> = Vec::new();
-    for (e, (ev, f)) in n.events.iter().zip(&n.spec.flybys).enumerate() {
+    for (e, ev) in n.events.iter().enumerate() {
         let label = heapless::String::try_from(ev.label.as_str()).map_err(|_| cap("label bytes", ev.label.len(), 8))?;
         let _ = plan.events.push(Event { label, epoch: ev.epoch, kind: EventKind::Flyby });
         let (x, _) = flow.flow(n.spec.start, ev.epoch)?;
@@ -347,9 +461,14 @@ pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings
         };
         let (trig, alt, lat) = flyby_gradients(&x, &b, &h);
         let e8 = u8::try_from(e).map_err(|_| cap("events", e, 255))?;
-        rows.push((e8, RowKind::Trigger, 1.0 / tol.trigger_km2_s, trig, ev.epoch));
-        rows.push((e8, RowKind::Altitude, 1.0 / tol.altitude_km, alt, ev.epoch));
-        if f.latitude_deg.is_some() {
+        let (want_alt, want_lat) = (wants(&ev.label, TargetQuantity::Altitude), wants(&ev.label, TargetQuantity::Latitude));
+        if want_alt || want_lat {
+            rows.push((e8, RowKind::Trigger, 1.0 / tol.trigger_km2_s, trig, ev.epoch));
+        }
+        if want_alt {
+            rows.push((e8, RowKind::Altitude, 1.0 / tol.altitude_km, alt, ev.epoch));
+        }
+        if want_lat {
             rows.push((e8, RowKind::Latitude, 1.0 / tol.latitude_deg.to_radians(), lat, ev.epoch));
         }
     }

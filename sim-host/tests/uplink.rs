@@ -9,7 +9,7 @@ use sim_host::dynamics::Dynamics;
 use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris, DAY_S};
 use sim_host::nominal::Nominal;
 use sim_host::propagate::{ApproachSpec, Maneuver, Propagator};
-use sim_host::uplink::{build_plan, timeline, Law, NominalFlow, UplinkSettings};
+use sim_host::uplink::{build_plan, timeline, BeforeCa, Law, NominalFlow, Target, UplinkSettings};
 
 fn nominal() -> Nominal {
     sim_host::nominal::builtin().unwrap()
@@ -34,6 +34,47 @@ fn timeline_obeys_the_rules() {
     // A shorter duty cycle gives more opportunities, still by the rules.
     let dense = timeline(&n, &UplinkSettings { cycle_days: 2.0, ..UplinkSettings::default() });
     assert!(dense.len() > t.len());
+}
+
+#[test]
+fn early_tcms_and_the_od_end_variant_follow_their_rules() {
+    let n = nominal();
+    let ca = |l: &str| n.events.iter().find(|e| e.label == l).unwrap().epoch.0;
+    let early = UplinkSettings { early_tcm: true, min_arc_days: 0.5, ..UplinkSettings::default() };
+    let t = timeline(&n, &early);
+    // A TCM as soon as a half-day arc opened 5 d after 5G5 and 6E1 closes
+    // (C/A + 5 + 0.5 + 2 d); none after 7E2, where it would come within
+    // 2.5 d of the one 3 d before 8C1.
+    assert_eq!(t.iter().map(|o| o.before.as_str()).collect::<Vec<_>>(), ["6E1", "6E1", "7E2", "7E2", "8C1"]);
+    for (o, prev) in [(&t[0], "5G5"), (&t[2], "6E1")] {
+        assert!((o.tcm.0 - ca(prev) - 7.5 * DAY_S).abs() < 1e-6);
+        assert!((o.od_start.0 - ca(prev) - 5.0 * DAY_S).abs() < 1e-6);
+    }
+    for w in t.windows(2) {
+        assert!(w[1].tcm.0 - w[0].tcm.0 >= 2.5 * DAY_S - 1e-6);
+    }
+    // The text's variant: the last cut-off 3 d before C/A, its TCM 1 d before.
+    let od_end = UplinkSettings { before_ca: BeforeCa::OdEnd, ..UplinkSettings::default() };
+    for o in timeline(&n, &od_end) {
+        assert!((ca(&o.before) - o.od_end.0 - 3.0 * DAY_S).abs() < 1e-6);
+        assert!((ca(&o.before) - o.tcm.0 - DAY_S).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn the_targets_choose_the_rows_and_an_unknown_event_is_refused() {
+    let n = nominal();
+    let eph = AnalyticEphemeris;
+    let only = |t: &[&str]| UplinkSettings { targets: Some(t.iter().map(|s| s.parse().unwrap()).collect()), ..UplinkSettings::default() };
+    let (plan, _) = build_plan(&n, &eph, Law::Tg, &only(&["7E2.altitude", "7E2.latitude"])).unwrap();
+    // A trigger, the altitude and the latitude, all of 7E2 (event 2).
+    assert_eq!(
+        plan.rows.iter().map(|r| (r.event, r.kind)).collect::<Vec<_>>(),
+        [(2, RowKind::Trigger), (2, RowKind::Altitude), (2, RowKind::Latitude)]
+    );
+    let err = build_plan(&n, &eph, Law::Tg, &only(&["9G9.altitude"])).unwrap_err().to_string();
+    assert!(err.contains("9G9") && err.contains("5G5, 6E1, 7E2, 8C1"), "{err}");
+    assert!("6E1.longitude".parse::<Target>().is_err());
 }
 
 #[test]
