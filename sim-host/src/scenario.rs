@@ -1,0 +1,283 @@
+//! A campaign scenario as a TOML file: campaign size and seed, the error
+//! models' 1σ, the navigation timeline rules and the guidance targets.
+//! Every key is optional (the built-in Europa phase of
+//! scenario-juice-europa.md fills the gaps), unknown keys are refused, and
+//! [`Scenario::validate`] checks every value against the tour before any
+//! sample runs.
+//!
+//! Units in the file are the analyst's: km, m/s, percent, degrees, days;
+//! [`Scenario::errors`] converts to the simulator's km and km/s.
+
+use crate::nominal::Nominal;
+use crate::sample::ErrorModel;
+use crate::uplink::{check_targets, BeforeCa, Law, Target, UplinkSettings};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The reference campaign, as shipped (also the defaults of every key).
+pub const REFERENCE_TOML: &str = include_str!("../data/europa-reference.toml");
+
+/// A campaign scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// A name for the report.
+    pub name: String,
+    /// Campaign seed: sample `i` draws from the stream `(seed, i)` alone.
+    pub seed: u64,
+    /// Samples per law.
+    pub samples: u64,
+    /// Samples per stored part (`samples/part-NNNNN.parquet`).
+    pub part_size: u64,
+    /// Laws flown on every sample.
+    pub laws: Vec<Law>,
+    /// Nominal file (`None`: the built-in Europa phase).
+    pub nominal: Option<String>,
+    /// 1σ of the error models.
+    pub errors: Sigmas,
+    /// Timeline rules.
+    pub timeline: Timeline,
+    /// Guidance targets, `"<event>.altitude"` / `"<event>.latitude"`.
+    pub targets: Vec<String>,
+    /// Bootstrap resamples for the percentile confidence intervals.
+    pub bootstrap: usize,
+}
+
+/// 1σ of every error source (scenario-juice-europa.md, "Uncertainties").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sigmas {
+    /// Initial position, each axis, km.
+    pub initial_position_km: f64,
+    /// Initial velocity, each axis, m/s.
+    pub initial_velocity_mps: f64,
+    /// EU1 magnitude, percent.
+    pub eu1_magnitude_pct: f64,
+    /// EU1 pointing, each of two axes, degrees.
+    pub eu1_pointing_deg: f64,
+    /// OD position along the Earth line of sight, km.
+    pub od_radial_km: f64,
+    /// OD velocity along the line of sight, m/s.
+    pub od_radial_mps: f64,
+    /// OD position along- and cross-track, km.
+    pub od_transverse_km: f64,
+    /// OD velocity along- and cross-track, m/s.
+    pub od_transverse_mps: f64,
+    /// TCM execution magnitude, percent (0: TCMs exact).
+    pub tcm_magnitude_pct: f64,
+    /// TCM execution pointing, degrees.
+    pub tcm_pointing_deg: f64,
+}
+
+/// The timeline rules (the paper's table 4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Timeline {
+    /// The last TCM (or cut-off) before a C/A, days before it.
+    pub before_ca_days: f64,
+    /// What sits there: `"tcm"` (the paper's table) or `"od_end"` (its text).
+    pub before_ca: BeforeCa,
+    /// First OD after a C/A, days after it.
+    pub od_after_ca_days: f64,
+    /// Cut-off, end of OD arc to TCM, days.
+    pub cutoff_days: f64,
+    /// Duty cycle between TCMs, days.
+    pub cycle_days: f64,
+    /// Shortest OD arc, days.
+    pub min_arc_days: f64,
+    /// Also a TCM as soon as the first arc after a flyby allows.
+    pub early_tcm: bool,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            name: "Europa phase, reference".into(),
+            seed: 20_300_901,
+            samples: 1000,
+            part_size: 50,
+            laws: vec![Law::Tg, Law::Dg],
+            nominal: None,
+            errors: Sigmas::default(),
+            timeline: Timeline::default(),
+            targets: ["5G5.altitude", "6E1.altitude", "6E1.latitude", "7E2.altitude", "8C1.altitude"].map(String::from).to_vec(),
+            bootstrap: 2000,
+        }
+    }
+}
+
+impl Default for Sigmas {
+    /// The paper's table 3.
+    fn default() -> Self {
+        let e = ErrorModel::REFERENCE;
+        Sigmas {
+            initial_position_km: e.initial_position_km,
+            initial_velocity_mps: e.initial_velocity_kms * 1e3,
+            eu1_magnitude_pct: e.eu1_magnitude * 100.0,
+            eu1_pointing_deg: e.eu1_pointing_deg,
+            od_radial_km: e.od_radial_km,
+            od_radial_mps: e.od_radial_kms * 1e3,
+            od_transverse_km: e.od_transverse_km,
+            od_transverse_mps: e.od_transverse_kms * 1e3,
+            tcm_magnitude_pct: 0.0,
+            tcm_pointing_deg: 0.0,
+        }
+    }
+}
+
+impl Default for Timeline {
+    fn default() -> Self {
+        Timeline {
+            before_ca_days: 3.0,
+            before_ca: BeforeCa::Tcm,
+            od_after_ca_days: 5.0,
+            cutoff_days: 2.0,
+            cycle_days: 7.0,
+            min_arc_days: 0.5,
+            early_tcm: true,
+        }
+    }
+}
+
+/// A scenario that cannot be run, with the key at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Not TOML, or a key unknown or of the wrong type.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message (names the key and the line).
+        message: String,
+    },
+    /// A value out of its domain.
+    #[error("{key} = {value}: {why}")]
+    Value {
+        /// The key, dotted (`errors.od_radial_km`).
+        key: String,
+        /// The value as given.
+        value: String,
+        /// What it must be.
+        why: &'static str,
+    },
+    /// A target that the tour cannot have.
+    #[error("targets: {0}")]
+    Target(String),
+}
+
+impl Scenario {
+    /// Parse `text` (named `path` in messages).
+    pub fn parse(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
+        toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.into(), message: e.to_string() })
+    }
+
+    /// Read and parse a file.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: name.clone(), source })?;
+        Scenario::parse(&text, &name)
+    }
+
+    /// The shipped reference scenario.
+    pub fn reference() -> Scenario {
+        // The shipped file is parsed by a test; fall back to the same
+        // values in code if it were ever broken.
+        Scenario::parse(REFERENCE_TOML, "europa-reference.toml").unwrap_or_default()
+    }
+
+    /// Check every value, and the targets against the tour `n`.
+    pub fn validate(&self, n: &Nominal) -> Result<(), ScenarioError> {
+        let bad = |key: &str, value: f64, why| Err(ScenarioError::Value { key: key.into(), value: value.to_string(), why });
+        let e = &self.errors;
+        for (key, v) in [
+            ("errors.initial_position_km", e.initial_position_km),
+            ("errors.initial_velocity_mps", e.initial_velocity_mps),
+            ("errors.eu1_magnitude_pct", e.eu1_magnitude_pct),
+            ("errors.eu1_pointing_deg", e.eu1_pointing_deg),
+            ("errors.od_radial_km", e.od_radial_km),
+            ("errors.od_radial_mps", e.od_radial_mps),
+            ("errors.od_transverse_km", e.od_transverse_km),
+            ("errors.od_transverse_mps", e.od_transverse_mps),
+            ("errors.tcm_magnitude_pct", e.tcm_magnitude_pct),
+            ("errors.tcm_pointing_deg", e.tcm_pointing_deg),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(key, v, "a 1σ must be finite and ≥ 0");
+            }
+        }
+        let t = &self.timeline;
+        for (key, v) in [
+            ("timeline.before_ca_days", t.before_ca_days),
+            ("timeline.od_after_ca_days", t.od_after_ca_days),
+            ("timeline.cutoff_days", t.cutoff_days),
+            ("timeline.cycle_days", t.cycle_days),
+            ("timeline.min_arc_days", t.min_arc_days),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(key, v, "must be finite and > 0");
+            }
+        }
+        if t.before_ca == BeforeCa::OdEnd && t.before_ca_days <= t.cutoff_days {
+            return bad("timeline.before_ca_days", t.before_ca_days, "with before_ca = \"od_end\" it must exceed cutoff_days");
+        }
+        if self.samples == 0 {
+            return bad("samples", 0.0, "must be ≥ 1");
+        }
+        if self.part_size == 0 {
+            return bad("part_size", 0.0, "must be ≥ 1");
+        }
+        if self.laws.is_empty() {
+            return Err(ScenarioError::Target("laws: at least one of \"tg\", \"dg\"".into()));
+        }
+        if self.bootstrap < 100 {
+            return bad("bootstrap", self.bootstrap as f64, "needs ≥ 100 resamples");
+        }
+        let targets = self.parsed_targets()?;
+        check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))
+    }
+
+    fn parsed_targets(&self) -> Result<Vec<Target>, ScenarioError> {
+        self.targets.iter().map(|s| s.parse::<Target>().map_err(ScenarioError::Target)).collect()
+    }
+
+    /// The error models in simulator units.
+    pub fn errors(&self) -> ErrorModel {
+        let e = &self.errors;
+        ErrorModel {
+            initial_position_km: e.initial_position_km,
+            initial_velocity_kms: e.initial_velocity_mps * 1e-3,
+            eu1_magnitude: e.eu1_magnitude_pct * 1e-2,
+            eu1_pointing_deg: e.eu1_pointing_deg,
+            od_radial_km: e.od_radial_km,
+            od_radial_kms: e.od_radial_mps * 1e-3,
+            od_transverse_km: e.od_transverse_km,
+            od_transverse_kms: e.od_transverse_mps * 1e-3,
+            tcm_magnitude: e.tcm_magnitude_pct * 1e-2,
+            tcm_pointing_deg: e.tcm_pointing_deg,
+        }
+    }
+
+    /// The uplink settings (timeline and targets) for the plans.
+    pub fn uplink(&self) -> Result<UplinkSettings, ScenarioError> {
+        let t = &self.timeline;
+        Ok(UplinkSettings {
+            tcm_before_ca_days: t.before_ca_days,
+            before_ca: t.before_ca,
+            early_tcm: t.early_tcm,
+            od_after_ca_days: t.od_after_ca_days,
+            cutoff_days: t.cutoff_days,
+            cycle_days: t.cycle_days,
+            min_arc_days: t.min_arc_days,
+            targets: Some(self.parsed_targets()?),
+            ..UplinkSettings::default()
+        })
+    }
+}
