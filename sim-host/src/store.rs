@@ -1,0 +1,241 @@
+//! Per-sample results as parquet (zstd), one row per sample and law, one
+//! file per part of the campaign, written atomically: a temporary file in
+//! the same directory, fsync'd, renamed, the directory fsync'd.
+//!
+//! Columns (flat, for pandas; `K` TCMs, flyby labels `L`):
+//!
+//! | column | type | meaning |
+//! |---|---|---|
+//! | `sample` | u64 | sample index; its draws come from (seed, sample) |
+//! | `law` | utf8 | `tg` or `dg` |
+//! | `error` | utf8 | empty when the sample flew; else why it did not |
+//! | `total_dv_mps` | f64 | Σ‖Δv_k‖ over the TCMs, m/s |
+//! | `tcmK_dvx_mps`, `_dvy_`, `_dvz_` | f64 | commanded Δv of TCM K (1-based), ICRF, m/s |
+//! | `tcmK_mps` | f64 | its magnitude, m/s |
+//! | `tcmK_status` | u32 | the executive's status word after that cut-off |
+//! | `L_epoch_s` | f64 | located C/A epoch − nominal C/A epoch, s |
+//! | `L_altitude_km` | f64 | C/A altitude − nominal, km |
+//! | `L_latitude_deg` | f64 | C/A latitude − nominal, degrees |
+//! | `final_position_error_km` | f64 | ‖r − r_nominal‖ at the phase end, km |
+//!
+//! Failed samples carry NaN in every number. The file's key-value
+//! metadata holds `campaign` (the campaign's fingerprint) and `part`.
+
+use crate::uplink::Law;
+use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// One sample flown with one law.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    /// Sample index.
+    pub sample: u64,
+    /// Law.
+    pub law: Law,
+    /// Empty when flown; else the reason it was not.
+    pub error: String,
+    /// Σ‖Δv_k‖, m/s.
+    pub total_dv_mps: f64,
+    /// Commanded Δv per TCM, m/s.
+    pub tcm_dv_mps: Vec<[f64; 3]>,
+    /// Status word per TCM.
+    pub tcm_status: Vec<u32>,
+    /// Per flyby: C/A epoch error (s), altitude error (km), latitude error (deg).
+    pub flybys: Vec<[f64; 3]>,
+    /// Final position error, km.
+    pub final_position_error_km: f64,
+}
+
+/// The shape of a campaign's records: TCM count and flyby labels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// TCMs per sample.
+    pub tcms: usize,
+    /// Flyby labels in order.
+    pub flybys: Vec<String>,
+}
+
+/// A parquet file that cannot be read as a part of this campaign.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    /// I/O.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Parquet or arrow refused it.
+    #[error("{path}: {message}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong.
+        message: String,
+    },
+}
+
+const FLYBY_QUANTITIES: [&str; 3] = ["epoch_s", "altitude_km", "latitude_deg"];
+
+impl Layout {
+    fn columns(&self) -> Vec<(String, DataType)> {
+        let mut c = vec![("sample".into(), DataType::UInt64), ("law".into(), DataType::Utf8), ("error".into(), DataType::Utf8)];
+        c.push(("total_dv_mps".into(), DataType::Float64));
+        for k in 1..=self.tcms {
+            for a in ["dvx", "dvy", "dvz"] {
+                c.push((format!("tcm{k}_{a}_mps"), DataType::Float64));
+            }
+            c.push((format!("tcm{k}_mps"), DataType::Float64));
+            c.push((format!("tcm{k}_status"), DataType::UInt32));
+        }
+        for l in &self.flybys {
+            for q in FLYBY_QUANTITIES {
+                c.push((format!("{l}_{q}"), DataType::Float64));
+            }
+        }
+        c.push(("final_position_error_km".into(), DataType::Float64));
+        c
+    }
+
+    /// The arrow schema.
+    pub fn schema(&self) -> Schema {
+        Schema::new(self.columns().into_iter().map(|(n, t)| Field::new(n, t, false)).collect::<Vec<_>>())
+    }
+
+    fn batch(&self, rows: &[Record]) -> Result<RecordBatch, arrow_schema::ArrowError> {
+        let f = |g: &dyn Fn(&Record) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(g))) };
+        let mut cols: Vec<ArrayRef> = vec![
+            Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.sample))),
+            Arc::new(StringArray::from_iter_values(rows.iter().map(|r| law_name(r.law)))),
+            Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.error.as_str()))),
+            f(&|r| r.total_dv_mps),
+        ];
+        for k in 0..self.tcms {
+            let dv = |r: &Record| r.tcm_dv_mps.get(k).copied().unwrap_or([f64::NAN; 3]);
+            for a in 0..3 {
+                cols.push(f(&|r| dv(r)[a]));
+            }
+            cols.push(f(&|r| {
+                let d = dv(r);
+                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+            }));
+            cols.push(Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.tcm_status.get(k).copied().unwrap_or(0)))));
+        }
+        for e in 0..self.flybys.len() {
+            for q in 0..3 {
+                cols.push(f(&|r| r.flybys.get(e).map_or(f64::NAN, |v| v[q])));
+            }
+        }
+        cols.push(f(&|r| r.final_position_error_km));
+        RecordBatch::try_new(Arc::new(self.schema()), cols)
+    }
+}
+
+/// `"tg"` or `"dg"`.
+pub fn law_name(l: Law) -> &'static str {
+    match l {
+        Law::Tg => "tg",
+        Law::Dg => "dg",
+    }
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> StoreError + '_ {
+    move |source| StoreError::Io { path: path.to_path_buf(), source }
+}
+
+fn format(path: &Path) -> impl Fn(String) -> StoreError + '_ {
+    move |message| StoreError::Format { path: path.to_path_buf(), message }
+}
+
+/// Write `rows` to `path` atomically with `metadata` (key, value) pairs.
+pub fn write_part(path: &Path, layout: &Layout, rows: &[Record], metadata: &[(&str, String)]) -> Result<(), StoreError> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let batch = layout.batch(rows).map_err(|e| format(path)(e.to_string()))?;
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).map_err(|e| format(path)(e.to_string()))?))
+        .set_key_value_metadata(Some(metadata.iter().map(|(k, v)| KeyValue::new((*k).to_string(), v.clone())).collect()))
+        .build();
+    let file = File::create(&tmp).map_err(io(&tmp))?;
+    let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(|e| format(path)(e.to_string()))?;
+    w.write(&batch).map_err(|e| format(path)(e.to_string()))?;
+    let mut file = w.into_inner().map_err(|e| format(path)(e.to_string()))?;
+    file.flush().map_err(io(&tmp))?;
+    file.sync_all().map_err(io(&tmp))?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(io(path))?;
+    File::open(dir).and_then(|d| d.sync_all()).map_err(io(dir))?;
+    Ok(())
+}
+
+/// The key-value metadata of a part file.
+pub fn read_metadata(path: &Path) -> Result<Vec<(String, String)>, StoreError> {
+    let file = File::open(path).map_err(io(path))?;
+    let b = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| format(path)(e.to_string()))?;
+    let kv = b.metadata().file_metadata().key_value_metadata().cloned().unwrap_or_default();
+    Ok(kv.into_iter().map(|k| (k.key, k.value.unwrap_or_default())).collect())
+}
+
+/// Read a part file written with `layout`.
+pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError> {
+    let bad = format(path);
+    let file = File::open(path).map_err(io(path))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file).and_then(|b| b.build()).map_err(|e| bad(e.to_string()))?;
+    let want = layout.schema();
+    let mut out = Vec::new();
+    for batch in reader {
+        let batch = batch.map_err(|e| bad(e.to_string()))?;
+        if batch.schema().fields() != want.fields() {
+            return Err(bad("columns differ from this campaign's layout".into()));
+        }
+        let col = |i: usize| batch.column(i).as_ref();
+        let u64s = |i| col(i).as_any().downcast_ref::<UInt64Array>().ok_or_else(|| bad(format!("column {i}: not u64")));
+        let u32s = |i| col(i).as_any().downcast_ref::<UInt32Array>().ok_or_else(|| bad(format!("column {i}: not u32")));
+        let strs = |i| col(i).as_any().downcast_ref::<StringArray>().ok_or_else(|| bad(format!("column {i}: not utf8")));
+        let f64s = |i| col(i).as_any().downcast_ref::<Float64Array>().ok_or_else(|| bad(format!("column {i}: not f64")));
+        let (sample, law, error, total) = (u64s(0)?, strs(1)?, strs(2)?, f64s(3)?);
+        for r in 0..batch.num_rows() {
+            let law = match law.value(r) {
+                "tg" => Law::Tg,
+                "dg" => Law::Dg,
+                other => return Err(bad(format!("row {r}: unknown law {other:?}"))),
+            };
+            let mut c = 4;
+            let mut tcm_dv_mps = Vec::with_capacity(layout.tcms);
+            let mut tcm_status = Vec::with_capacity(layout.tcms);
+            for _ in 0..layout.tcms {
+                tcm_dv_mps.push([f64s(c)?.value(r), f64s(c + 1)?.value(r), f64s(c + 2)?.value(r)]);
+                tcm_status.push(u32s(c + 4)?.value(r));
+                c += 5;
+            }
+            let mut flybys = Vec::with_capacity(layout.flybys.len());
+            for _ in 0..layout.flybys.len() {
+                flybys.push([f64s(c)?.value(r), f64s(c + 1)?.value(r), f64s(c + 2)?.value(r)]);
+                c += 3;
+            }
+            out.push(Record {
+                sample: sample.value(r),
+                law,
+                error: error.value(r).to_string(),
+                total_dv_mps: total.value(r),
+                tcm_dv_mps,
+                tcm_status,
+                flybys,
+                final_position_error_km: f64s(c)?.value(r),
+            });
+        }
+    }
+    Ok(out)
+}
