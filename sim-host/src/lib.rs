@@ -6,6 +6,7 @@
 //! past J2000); frame: Jupiter-centred, ICRF axes.
 
 pub mod body;
+pub mod campaign;
 pub mod dop853;
 pub mod dynamics;
 pub mod ephemeris;
@@ -14,9 +15,14 @@ pub mod lambert;
 pub mod nominal;
 pub mod oem;
 pub mod propagate;
+pub mod report;
 pub mod rng;
 pub mod sample;
+pub mod scenario;
 #[cfg(feature = "spice")]
 pub mod spice;
+pub mod stats;
+pub mod store;
+pub mod summary;
 pub mod time;
 pub mod uplink;

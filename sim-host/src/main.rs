@@ -3,15 +3,21 @@
 use clap::{Parser, Subcommand};
 use guidance_core::plan::NavSource;
 use guidance_core::Epoch;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use sim_host::campaign::{Campaign, CampaignError, Manifest, Shard};
 use sim_host::dop853::Tolerances;
 use sim_host::dynamics::{Dynamics, ForceSettings};
 use sim_host::ephemeris::AnalyticEphemeris;
 use sim_host::nominal::{Design, Nominal, Shooting, TourSpec};
 use sim_host::propagate::Propagator;
+use sim_host::report;
+use sim_host::scenario::Scenario;
+use sim_host::summary::Summary;
 use sim_host::time::{iso_tdb, parse_epoch};
 use sim_host::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Instant;
 
 #[derive(Parser)]
 #[command(name = "sim-host", version, about = "Jovian tour simulator: nominal design, propagation, uplink and navigation campaigns")]
@@ -64,6 +70,43 @@ enum Command {
         /// Binary frame output (the uplink).
         #[arg(long, default_value = "plan.gcpl")]
         frame: PathBuf,
+    },
+    /// Run a Monte Carlo navigation campaign (default: the reference
+    /// campaign, both laws, 1000 samples, fixed seed), store the samples,
+    /// write summary.json and report.html when every part is done.
+    Campaign {
+        /// Scenario TOML (default: the built-in reference scenario).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Samples per law (overrides the scenario).
+        #[arg(long)]
+        samples: Option<u64>,
+        /// Campaign seed (overrides the scenario).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Laws to fly, e.g. tg,dg (overrides the scenario).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        laws: Option<Vec<Law>>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Run slice K of N ("K/N"; "/N" takes K from SLURM_ARRAY_TASK_ID).
+        #[arg(long)]
+        shard: Option<String>,
+        /// Output directory, shared by all shards of a campaign.
+        #[arg(long, default_value = "campaign-europa")]
+        out: PathBuf,
+    },
+    /// Merge the finished parts of a campaign directory into
+    /// summary.json and report.html.
+    Merge {
+        /// The campaign's --out directory.
+        dir: PathBuf,
+    },
+    /// Redraw report.html of a campaign directory from its parts.
+    Report {
+        /// The campaign's --out directory.
+        dir: PathBuf,
     },
     /// Propagate a state in the full model; JSON to stdout or --out.
     Propagate {
@@ -224,6 +267,36 @@ fn run(cli: Cli) -> Result<(), String> {
             std::fs::write(&frame, bytes).map_err(|e| format!("{}: {e}", frame.display()))?;
             eprintln!("wrote {} and {} ({} bytes)", out.display(), frame.display(), bytes.len());
         }
+        Command::Campaign { scenario, samples, seed, laws, threads, shard, out } => {
+            let mut sc = match &scenario {
+                Some(p) => Scenario::load(p).map_err(|e| e.to_string())?,
+                None => Scenario::reference(),
+            };
+            sc.samples = samples.unwrap_or(sc.samples);
+            sc.seed = seed.unwrap_or(sc.seed);
+            if let Some(l) = laws {
+                sc.laws = l;
+            }
+            let shard = match &shard {
+                Some(s) => Shard::parse(s, std::env::var("SLURM_ARRAY_TASK_ID").ok().as_deref()).map_err(|e| e.to_string())?,
+                None => Shard::ALL,
+            };
+            run_campaign(sc, shard, threads, &out)?;
+        }
+        Command::Merge { dir } => {
+            let m = Manifest::load(&dir).map_err(|e| e.to_string())?;
+            let records = m.read_all(&dir).map_err(|e| e.to_string())?;
+            let summary = Summary::of(&m, &records);
+            report::write(&dir, &summary, &records, true).map_err(|e| e.to_string())?;
+            print_summary(&summary);
+            eprintln!("wrote {} and {}", dir.join("summary.json").display(), dir.join("report.html").display());
+        }
+        Command::Report { dir } => {
+            let m = Manifest::load(&dir).map_err(|e| e.to_string())?;
+            let records = m.read_all(&dir).map_err(|e| e.to_string())?;
+            report::write(&dir, &Summary::of(&m, &records), &records, false).map_err(|e| e.to_string())?;
+            eprintln!("wrote {}", dir.join("report.html").display());
+        }
         Command::Propagate { from, to, state, stm, tol, out } => {
             let (t0, t1) = (parse_epoch(&from).map_err(|e| e.to_string())?, parse_epoch(&to).map_err(|e| e.to_string())?);
             let x0: [f64; 6] = state.try_into().map_err(|_| "--state needs six numbers".to_string())?;
@@ -245,6 +318,66 @@ fn run(cli: Cli) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// Fly the parts of `shard`, then merge if every part is done.
+fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path) -> Result<(), String> {
+    let t0 = Instant::now();
+    let campaign = Campaign::new(sc).map_err(|e| e.to_string())?;
+    let m = &campaign.manifest;
+    eprintln!(
+        "campaign {} ({}): {} samples × {} laws, seed {}, {} parts of {}, shard {}/{}, prepared in {:.1} s",
+        m.scenario.name,
+        m.fingerprint,
+        m.scenario.samples,
+        m.scenario.laws.len(),
+        m.scenario.seed,
+        m.parts,
+        m.scenario.part_size,
+        shard.index,
+        shard.count,
+        t0.elapsed().as_secs_f64()
+    );
+    for (k, t) in m.timeline.iter().enumerate() {
+        eprintln!("  TCM {}: OD {} .. {}, TCM {} (before {})", k + 1, t.od_start_tdb, t.od_end_tdb, t.tcm_tdb, t.before);
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().map_err(|e| e.to_string())?;
+    let bar = ProgressBar::with_draw_target(Some(campaign.shard_samples(shard)), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} samples, {per_sec}, eta {eta}")
+            .map_err(|e| e.to_string())?
+            .progress_chars("=> "),
+    );
+    let t1 = Instant::now();
+    let (flown, found) =
+        pool.install(|| campaign.run(out, shard, &sim_host::campaign::in_process, &|| bar.inc(1))).map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    let secs = t1.elapsed().as_secs_f64();
+    let n = campaign.shard_samples(shard);
+    eprintln!(
+        "{flown} parts flown, {found} found done; {n} samples × {} laws in {secs:.2} s on {} threads ({:.1} samples/s)",
+        m.scenario.laws.len(),
+        pool.current_num_threads(),
+        n as f64 * m.scenario.laws.len() as f64 / secs
+    );
+    match m.read_all(out) {
+        Ok(records) => {
+            let summary = Summary::of(m, &records);
+            report::write(out, &summary, &records, true).map_err(|e| e.to_string())?;
+            print_summary(&summary);
+            eprintln!("wrote {} and {}", out.join("summary.json").display(), out.join("report.html").display());
+        }
+        Err(CampaignError::Incomplete { missing, parts, .. }) => {
+            eprintln!("{missing} of {parts} parts are still to fly in other shards; then: sim-host merge {}", out.display());
+        }
+        Err(e) => return Err(e.to_string()),
+    }
+    Ok(())
+}
+
+/// The summary's headline table on stdout.
+fn print_summary(s: &Summary) {
+    println!("{}", report::text_table(s));
 }
 
 fn main() -> ExitCode {

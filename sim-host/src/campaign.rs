@@ -1,0 +1,447 @@
+//! Monte Carlo navigation campaigns: every sample flown with every law on
+//! the same random draws (common random numbers), in parallel, stored in
+//! parts that survive a killed run, merged into one summary.
+//!
+//! Reproducibility: sample `i` draws from the stream `(seed, i)` alone
+//! ([`Draws::new`]), and the flight software is reset before each flight,
+//! so a sample's record does not depend on the thread that flew it, the
+//! shard, or the order. The campaign is cut into parts of `part_size`
+//! consecutive samples, stored as `samples/part-NNNNN.parquet`; shard `K`
+//! of `N` flies the parts `p ≡ K (mod N)`. The parts do not depend on the
+//! sharding, so a sharded campaign and an unsharded one write the same
+//! files, and the merged summary is computed from them alone.
+
+use crate::dynamics::Dynamics;
+use crate::ephemeris::{AnalyticEphemeris, Ephemeris};
+use crate::nominal::Nominal;
+use crate::propagate::Propagator;
+use crate::sample::{Draws, FlightLink, InProcess, Setup};
+use crate::scenario::{Scenario, ScenarioError};
+use crate::store::{read_metadata, read_part, write_part, Layout, Record, StoreError};
+use crate::time::iso_tdb;
+use crate::uplink::{build_plan, default_targets, timeline, Law, NominalFlow, Opportunity, Target, TargetQuantity, UplinkError};
+use guidance_core::exec::Executive;
+use guidance_core::plan::Plan;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Why a campaign could not run or merge.
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    /// The scenario is invalid.
+    #[error("scenario: {0}")]
+    Scenario(#[from] ScenarioError),
+    /// The nominal could not be loaded.
+    #[error("nominal {path}: {message}")]
+    Nominal {
+        /// Where from.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+    /// The plans could not be built.
+    #[error("uplink: {0}")]
+    Uplink(#[from] UplinkError),
+    /// A stored part.
+    #[error("{0}")]
+    Store(#[from] StoreError),
+    /// Other I/O.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The output directory holds another campaign.
+    #[error("{dir} holds a different campaign ({found}); this one is {expected}: choose another --out")]
+    Mismatch {
+        /// Directory.
+        dir: PathBuf,
+        /// Its fingerprint.
+        found: String,
+        /// Ours.
+        expected: String,
+    },
+    /// Merge before every shard finished.
+    #[error("{dir}: {missing} of {parts} parts not finished yet (first missing: part {first})")]
+    Incomplete {
+        /// Directory.
+        dir: PathBuf,
+        /// How many missing.
+        missing: usize,
+        /// Of how many.
+        parts: u64,
+        /// The first missing part.
+        first: u64,
+    },
+    /// A bad `--shard`.
+    #[error("shard {0}: expected K/N with 0 ≤ K < N")]
+    Shard(String),
+    /// The flight software could not be set up.
+    #[error("flight link: {0}")]
+    Link(String),
+    /// The thread pool.
+    #[error("threads: {0}")]
+    Threads(String),
+}
+
+/// One slice of a campaign: shard `index` of `count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// K, 0-based.
+    pub index: u64,
+    /// N.
+    pub count: u64,
+}
+
+impl Shard {
+    /// The whole campaign.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// `"K/N"`, or `"/N"` with K from `SLURM_ARRAY_TASK_ID`.
+    pub fn parse(s: &str, env_index: Option<&str>) -> Result<Shard, CampaignError> {
+        let bad = || CampaignError::Shard(s.to_string());
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let k = if k.is_empty() { env_index.ok_or_else(bad)? } else { k };
+        let (index, count) = (k.trim().parse::<u64>().map_err(|_| bad())?, n.trim().parse::<u64>().map_err(|_| bad())?);
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// Makes the flight software for a law's plan: the in-process executive
+/// here; an FMU or a shared-memory process plugs in the same way.
+pub type LinkFactory<'a> = dyn Fn(Law, &Plan) -> Result<Box<dyn FlightLink + Send>, String> + Sync + 'a;
+
+/// The in-process executive.
+pub fn in_process(_law: Law, plan: &Plan) -> Result<Box<dyn FlightLink + Send>, String> {
+    Executive::new(plan.clone()).map(|e| Box::new(InProcess(e)) as Box<dyn FlightLink + Send>).map_err(|e| e.to_string())
+}
+
+/// A campaign's description, stored beside its parts as `campaign.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Fingerprint of the scenario and nominal.
+    pub fingerprint: String,
+    /// The scenario, as run.
+    pub scenario: Scenario,
+    /// TCMs per sample.
+    pub tcms: usize,
+    /// The timeline.
+    pub timeline: Vec<TimelineRow>,
+    /// The flybys.
+    pub flybys: Vec<FlybyRow>,
+    /// Parts of `part_size` samples.
+    pub parts: u64,
+}
+
+/// A row of the timeline table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TimelineRow {
+    /// OD arc start, TDB.
+    pub od_start_tdb: String,
+    /// Cut-off, TDB.
+    pub od_end_tdb: String,
+    /// TCM, TDB.
+    pub tcm_tdb: String,
+    /// The flyby it prepares.
+    pub before: String,
+}
+
+/// A flyby of the nominal and which of its quantities are targeted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlybyRow {
+    /// Label.
+    pub label: String,
+    /// Nominal C/A, TDB.
+    pub epoch_tdb: String,
+    /// Nominal altitude, km.
+    pub altitude_km: f64,
+    /// Nominal latitude, degrees.
+    pub latitude_deg: f64,
+    /// Altitude is a guidance target.
+    pub altitude_targeted: bool,
+    /// Latitude is a guidance target.
+    pub latitude_targeted: bool,
+}
+
+/// A campaign ready to fly.
+pub struct Campaign {
+    /// The manifest.
+    pub manifest: Manifest,
+    nominal: Nominal,
+    plans: Vec<(Law, Plan)>,
+    end_state: [f64; 6],
+    eph: AnalyticEphemeris,
+}
+
+/// FNV-1a, 64 bit, of `bytes`, as hex.
+fn fingerprint(bytes: &[u8]) -> String {
+    let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
+    format!("{h:016x}")
+}
+
+fn load_nominal(s: &Scenario) -> Result<Nominal, CampaignError> {
+    let bad = |path: &str, message: String| CampaignError::Nominal { path: path.into(), message };
+    match &s.nominal {
+        None => crate::nominal::builtin().map_err(|e| bad("built-in", e.to_string())),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| bad(p, e.to_string()))?;
+            serde_json::from_str(&text).map_err(|e| bad(p, e.to_string()))
+        }
+    }
+}
+
+impl Campaign {
+    /// Validate `scenario`, load its nominal, build a plan per law.
+    pub fn new(scenario: Scenario) -> Result<Campaign, CampaignError> {
+        let nominal = load_nominal(&scenario)?;
+        scenario.validate(&nominal)?;
+        let eph = AnalyticEphemeris;
+        let settings = scenario.uplink()?;
+        let mut plans = Vec::new();
+        for &law in &scenario.laws {
+            plans.push((law, build_plan(&nominal, &eph, law, &settings)?.0));
+        }
+        let end_state = NominalFlow::new(&nominal, &eph)?.states(&[nominal.spec.end])?.first().copied().unwrap_or([0.0; 6]);
+        let opps: Vec<Opportunity> = timeline(&nominal, &settings);
+        let targets: Vec<Target> = settings.targets.clone().unwrap_or_else(|| default_targets(&nominal));
+        let targeted = |l: &str, q| targets.iter().any(|t| t.event == l && t.quantity == q);
+        let mut ident = serde_json::to_vec(&scenario).unwrap_or_default();
+        ident.extend(serde_json::to_vec(&nominal).unwrap_or_default());
+        let manifest = Manifest {
+            fingerprint: fingerprint(&ident),
+            tcms: opps.len(),
+            timeline: opps
+                .iter()
+                .map(|o| TimelineRow {
+                    od_start_tdb: iso_tdb(o.od_start),
+                    od_end_tdb: iso_tdb(o.od_end),
+                    tcm_tdb: iso_tdb(o.tcm),
+                    before: o.before.clone(),
+                })
+                .collect(),
+            flybys: nominal
+                .events
+                .iter()
+                .map(|e| FlybyRow {
+                    label: e.label.clone(),
+                    epoch_tdb: e.epoch_tdb.clone(),
+                    altitude_km: e.altitude_km,
+                    latitude_deg: e.latitude_deg,
+                    altitude_targeted: targeted(&e.label, TargetQuantity::Altitude),
+                    latitude_targeted: targeted(&e.label, TargetQuantity::Latitude),
+                })
+                .collect(),
+            parts: scenario.samples.div_ceil(scenario.part_size),
+            scenario,
+        };
+        Ok(Campaign { manifest, nominal, plans, end_state, eph })
+    }
+
+    /// The plan flown with `law`.
+    pub fn plan(&self, law: Law) -> Option<&Plan> {
+        self.plans.iter().find(|(l, _)| *l == law).map(|(_, p)| p)
+    }
+
+    /// Samples of part `p`.
+    pub fn part_samples(&self, p: u64) -> std::ops::Range<u64> {
+        let s = &self.manifest.scenario;
+        (p * s.part_size).min(s.samples)..((p + 1) * s.part_size).min(s.samples)
+    }
+
+    fn setup<'a>(&'a self, plan: &'a Plan) -> Setup<'a> {
+        Setup {
+            nominal: &self.nominal,
+            plan,
+            prop: Propagator { dynamics: Dynamics::new(&self.eph, self.nominal.forces), tol: self.nominal.tolerances },
+            ephemeris: &self.eph as &dyn Ephemeris,
+            errors: self.manifest.scenario.errors(),
+            end_state: self.end_state,
+        }
+    }
+
+    /// Fly sample `i` with every law, `links` in the order of the laws.
+    pub fn fly(&self, links: &mut [Box<dyn FlightLink + Send>], i: u64) -> Vec<Record> {
+        let draws = Draws::new(self.manifest.scenario.seed, i);
+        let k = self.manifest.tcms;
+        let nf = self.manifest.flybys.len();
+        self.plans
+            .iter()
+            .zip(links.iter_mut())
+            .map(|((law, plan), link)| match self.setup(plan).fly(link.as_mut(), i, &draws) {
+                Ok(r) => Record {
+                    sample: i,
+                    law: *law,
+                    error: String::new(),
+                    total_dv_mps: r.total_dv_mps,
+                    tcm_dv_mps: r.tcm_dv_mps,
+                    tcm_status: r.status,
+                    flybys: r.flybys.iter().map(|f| [f.epoch_s, f.altitude_km, f.latitude_deg]).collect(),
+                    final_position_error_km: r.final_position_error_km,
+                },
+                Err(e) => Record {
+                    sample: i,
+                    law: *law,
+                    error: e.to_string(),
+                    total_dv_mps: f64::NAN,
+                    tcm_dv_mps: vec![[f64::NAN; 3]; k],
+                    tcm_status: vec![0; k],
+                    flybys: vec![[f64::NAN; 3]; nf],
+                    final_position_error_km: f64::NAN,
+                },
+            })
+            .collect()
+    }
+
+    /// The record layout.
+    pub fn layout(&self) -> Layout {
+        self.manifest.layout()
+    }
+
+    fn links(&self, make: &LinkFactory) -> Result<Vec<Box<dyn FlightLink + Send>>, CampaignError> {
+        self.plans.iter().map(|(l, p)| make(*l, p).map_err(CampaignError::Link)).collect()
+    }
+
+    /// Fly part `p` in parallel on the current rayon pool; records in
+    /// (sample, law) order. `tick` is called after each sample.
+    pub fn run_part(&self, p: u64, make: &LinkFactory, tick: &(dyn Fn() + Sync)) -> Result<Vec<Record>, CampaignError> {
+        let per_sample: Vec<Result<Vec<Record>, CampaignError>> = self
+            .part_samples(p)
+            .into_par_iter()
+            .map_init(
+                || self.links(make),
+                |links, i| {
+                    let links = links.as_mut().map_err(|e| CampaignError::Link(e.to_string()))?;
+                    let r = self.fly(links, i);
+                    tick();
+                    Ok(r)
+                },
+            )
+            .collect();
+        let mut out = Vec::new();
+        for r in per_sample {
+            out.extend(r?);
+        }
+        Ok(out)
+    }
+
+    /// Fly the parts of `shard` not yet stored in `dir`, storing each as
+    /// it completes. Returns (parts flown, parts found done).
+    pub fn run(&self, dir: &Path, shard: Shard, make: &LinkFactory, tick: &(dyn Fn() + Sync)) -> Result<(u64, u64), CampaignError> {
+        self.manifest.write_or_check(dir)?;
+        let (mut flown, mut found) = (0, 0);
+        for p in (shard.index..self.manifest.parts).step_by(shard.count as usize) {
+            let path = part_path(dir, p);
+            remove_leftovers(&path);
+            if self.manifest.part_done(&path, p) {
+                found += 1;
+                for _ in self.part_samples(p) {
+                    tick();
+                }
+                continue;
+            }
+            let rows = self.run_part(p, make, tick)?;
+            write_part(&path, &self.layout(), &rows, &[("campaign", self.manifest.fingerprint.clone()), ("part", p.to_string())])?;
+            flown += 1;
+        }
+        Ok((flown, found))
+    }
+
+    /// Samples in `shard`.
+    pub fn shard_samples(&self, shard: Shard) -> u64 {
+        (shard.index..self.manifest.parts).step_by(shard.count as usize).map(|p| self.part_samples(p).count() as u64).sum()
+    }
+}
+
+/// Remove the temporaries a killed run left for the part file `path`
+/// (only this part's: other shards may be writing theirs).
+fn remove_leftovers(path: &Path) {
+    let (Some(dir), Some(name)) = (path.parent(), path.file_name()) else { return };
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        if e.file_name().to_string_lossy().starts_with(&prefix) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// `dir/samples/part-NNNNN.parquet`.
+pub fn part_path(dir: &Path, p: u64) -> PathBuf {
+    dir.join("samples").join(format!("part-{p:05}.parquet"))
+}
+
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CampaignError + '_ {
+    move |source| CampaignError::Io { path: path.to_path_buf(), source }
+}
+
+impl Manifest {
+    /// The record layout.
+    pub fn layout(&self) -> Layout {
+        Layout { tcms: self.tcms, flybys: self.flybys.iter().map(|f| f.label.clone()).collect() }
+    }
+
+    /// Write `dir/campaign.json`, or check that the one there is ours.
+    fn write_or_check(&self, dir: &Path) -> Result<(), CampaignError> {
+        let path = dir.join("campaign.json");
+        if path.exists() {
+            let found = Manifest::load(dir)?;
+            if found.fingerprint != self.fingerprint {
+                return Err(CampaignError::Mismatch {
+                    dir: dir.to_path_buf(),
+                    found: found.fingerprint,
+                    expected: self.fingerprint.clone(),
+                });
+            }
+            return Ok(());
+        }
+        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        let text = serde_json::to_string_pretty(self).unwrap_or_default();
+        write_atomic(&path, text.as_bytes())
+    }
+
+    /// Read `dir/campaign.json`.
+    pub fn load(dir: &Path) -> Result<Manifest, CampaignError> {
+        let path = dir.join("campaign.json");
+        let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
+        serde_json::from_str(&text)
+            .map_err(|e| CampaignError::Io { path: path.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })
+    }
+
+    /// A part file is complete and belongs to this campaign.
+    fn part_done(&self, path: &Path, p: u64) -> bool {
+        read_metadata(path).is_ok_and(|kv| {
+            kv.iter().any(|(k, v)| k == "campaign" && *v == self.fingerprint) && kv.iter().any(|(k, v)| k == "part" && *v == p.to_string())
+        })
+    }
+
+    /// Every record of the campaign stored in `dir`, in (sample, law)
+    /// order; an error if a part is missing or foreign.
+    pub fn read_all(&self, dir: &Path) -> Result<Vec<Record>, CampaignError> {
+        let missing: Vec<u64> = (0..self.parts).filter(|&p| !self.part_done(&part_path(dir, p), p)).collect();
+        if let Some(&first) = missing.first() {
+            return Err(CampaignError::Incomplete { dir: dir.to_path_buf(), missing: missing.len(), parts: self.parts, first });
+        }
+        let layout = self.layout();
+        let mut all = Vec::new();
+        for p in 0..self.parts {
+            all.extend(read_part(&part_path(dir, p), &layout)?);
+        }
+        all.sort_by_key(|r| (r.sample, r.law));
+        Ok(all)
+    }
+}
+
+/// Write `bytes` to `path` through a fsync'd temporary and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CampaignError> {
+    use std::io::Write;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(".{}.tmp-{}", path.file_name().map(|n| n.to_string_lossy()).unwrap_or_default(), std::process::id()));
+    let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
+    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io_err(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io_err(path))
+}

@@ -1,0 +1,428 @@
+//! The campaign report: `summary.json` and a self-contained
+//! `report.html` (tables in the paper's layout, TG beside DG, and SVG
+//! figures drawn with plotters): PDF and CDF of the stochastic Δv with
+//! their kernel estimates and gamma fits, a histogram of every flyby
+//! error, the dispersion at each flyby.
+
+use crate::campaign::{write_atomic, CampaignError, FlybyRow};
+use crate::stats::{kde_cdf, kde_pdf, silverman, sorted, Cost, Spread};
+use crate::store::Record;
+use crate::summary::{LawSummary, Summary, QUANTITIES};
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Write `summary.json` (if `with_summary`) and `report.html` into `dir`.
+pub fn write(dir: &Path, s: &Summary, records: &[Record], with_summary: bool) -> Result<(), CampaignError> {
+    if with_summary {
+        write_atomic(&dir.join("summary.json"), s.to_json().as_bytes())?;
+    }
+    write_atomic(&dir.join("report.html"), html(s, records).as_bytes())
+}
+
+fn law_label(key: &str) -> &'static str {
+    if key == "tg" {
+        "TG"
+    } else {
+        "DG"
+    }
+}
+
+fn color(key: &str) -> RGBColor {
+    if key == "tg" {
+        RGBColor(31, 119, 180)
+    } else {
+        RGBColor(214, 39, 40)
+    }
+}
+
+/// `c` halfway to white.
+fn light(c: RGBColor) -> RGBColor {
+    let f = |v: u8| ((u16::from(v) + 255) / 2) as u8;
+    RGBColor(f(c.0), f(c.1), f(c.2))
+}
+
+/// A row of the Δv table: its name and how to print it from a [`Cost`].
+type CostRow = (&'static str, fn(&Cost) -> String);
+
+/// The Δv table's rows, in the paper's order.
+const COST_ROWS: [CostRow; 8] = [
+    ("mean", |c| format!("{:.3}", c.mean)),
+    ("σ", |c| format!("{:.3}", c.std)),
+    ("50th percentile", |c| format!("{:.3}", c.p50)),
+    ("95th percentile", |c| format!("{:.3}", c.p95)),
+    ("95 % CI of the 95th (bootstrap)", |c| format!("[{:.3}, {:.3}]", c.p95_ci[0], c.p95_ci[1])),
+    ("99th percentile", |c| format!("{:.3}", c.p99)),
+    ("KQE 95th / 99th", |c| format!("{:.3} / {:.3}", c.kqe_p95, c.kqe_p99)),
+    ("gamma fit k, θ", |c| c.gamma.map_or("—".into(), |g| format!("{:.3}, {:.3}", g.shape, g.scale))),
+];
+
+/// `"<event>.<quantity>"` and `" *"` if that quantity is a guidance target.
+fn target_key(f: &FlybyRow, q: &str) -> (String, &'static str) {
+    let targeted = (q == "altitude_km" && f.altitude_targeted) || (q == "latitude_deg" && f.latitude_targeted);
+    (format!("{}.{q}", f.label), if targeted { " *" } else { "" })
+}
+
+/// The headline table as plain text (the CLI prints it).
+pub fn text_table(s: &Summary) -> String {
+    let mut t = String::new();
+    let laws: Vec<(&String, &LawSummary)> = s.laws.iter().rev().collect();
+    let _ = write!(t, "{:<34}", "stochastic Δv, m/s");
+    for (k, _) in &laws {
+        let _ = write!(t, "{:>28}", law_label(k));
+    }
+    for (name, f) in COST_ROWS {
+        let _ = write!(t, "\n{name:<34}");
+        for (_, l) in &laws {
+            let _ = write!(t, "{:>28}", f(&l.dv_total_mps));
+        }
+    }
+    let _ = write!(t, "\n{:<34}", "samples (failed)");
+    for (_, l) in &laws {
+        let _ = write!(t, "{:>28}", format!("{} ({})", l.samples, l.failed));
+    }
+    let _ = write!(t, "\n\n{:<34}", "error: mean ± σ [2.5, 97.5]");
+    for (k, _) in &laws {
+        let _ = write!(t, "{:>36}", law_label(k));
+    }
+    for f in &s.campaign.flybys {
+        for q in ["altitude_km", "latitude_deg", "epoch_s"] {
+            let (key, mark) = target_key(f, q);
+            let _ = write!(t, "\n{:<34}", format!("{key}{mark}"));
+            for (_, l) in &laws {
+                let _ = write!(t, "{:>36}", l.targets.get(&key).map(spread_text).unwrap_or_default());
+            }
+        }
+    }
+    let _ = write!(t, "\n{:<34}", "final position, km");
+    for (_, l) in &laws {
+        let _ = write!(t, "{:>36}", spread_text(&l.final_position_error_km));
+    }
+    t.push_str("\n(* a guidance target)");
+    if let Some(p) = &s.paired {
+        let _ = write!(
+            t,
+            "\npaired, {} samples: Δv_TG − Δv_DG = {:.3} ± {:.3} m/s; TG cheaper on {:.1} %",
+            p.samples,
+            p.dv_difference_mean_mps,
+            p.dv_difference_std_mps,
+            100.0 * p.tg_cheaper_fraction
+        );
+    }
+    t
+}
+
+fn spread_text(s: &Spread) -> String {
+    format!("{:.3} ± {:.3} [{:.3}, {:.3}]", s.mean, s.std, s.p2_5, s.p97_5)
+}
+
+/// A series of a line figure.
+struct Series {
+    name: String,
+    color: RGBColor,
+    points: Vec<(f64, f64)>,
+    dashed: bool,
+}
+
+fn bounds(points: impl Iterator<Item = (f64, f64)>) -> Option<(f64, f64, f64, f64)> {
+    let mut b: Option<(f64, f64, f64, f64)> = None;
+    for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        b = Some(b.map_or((x, x, y, y), |(a, bx, c, d)| (a.min(x), bx.max(x), c.min(y), d.max(y))));
+    }
+    b.map(|(a, b, c, d)| {
+        let (px, py) = ((b - a).max(1e-12) * 0.03, (d - c).max(1e-12) * 0.05);
+        (a - px, b + px, c.min(0.0), d + py)
+    })
+}
+
+/// An SVG line figure; `scatter` draws points instead of lines.
+fn figure(title: &str, x_label: &str, y_label: &str, series: &[Series], scatter: bool) -> String {
+    let mut svg = String::new();
+    let Some((x0, x1, mut y0, y1)) = bounds(series.iter().flat_map(|s| s.points.iter().copied())) else {
+        return String::new();
+    };
+    if scatter {
+        y0 = series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+        y0 -= (y1 - y0).abs() * 0.05 + 1e-12;
+    }
+    {
+        let root = SVGBackend::with_string(&mut svg, (560, 360)).into_drawing_area();
+        let draw = || -> Result<(), Box<dyn std::error::Error + '_>> {
+            root.fill(&WHITE)?;
+            let mut chart = ChartBuilder::on(&root)
+                .caption(title, ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(x0..x1, y0..y1)?;
+            chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(WHITE.mix(0.0)).draw()?;
+            for s in series {
+                let c = s.color;
+                let pts = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite());
+                let ann = if scatter {
+                    chart.draw_series(pts.map(|p| Circle::new(p, 2, c.mix(0.5).filled())))?
+                } else if s.dashed {
+                    chart.draw_series(DashedLineSeries::new(pts, 6, 4, c.stroke_width(2)))?
+                } else {
+                    chart.draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+                };
+                ann.label(s.name.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+            }
+            chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+            root.present()?;
+            Ok(())
+        };
+        if draw().is_err() {
+            return String::new();
+        }
+    }
+    svg
+}
+
+/// A histogram as a density step line over `bins` equal bins of `lo..hi`.
+fn histogram(x: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<(f64, f64)> {
+    let w = (hi - lo) / bins as f64;
+    let mut counts = vec![0usize; bins];
+    for &v in x {
+        let k = ((v - lo) / w).floor();
+        if k >= 0.0 && (k as usize) < bins {
+            counts[k as usize] += 1;
+        } else if v == hi {
+            counts[bins - 1] += 1;
+        }
+    }
+    let n = x.len().max(1) as f64;
+    let mut pts = vec![(lo, 0.0)];
+    for (k, c) in counts.iter().enumerate() {
+        let d = *c as f64 / (n * w);
+        pts.push((lo + k as f64 * w, d));
+        pts.push((lo + (k + 1) as f64 * w, d));
+    }
+    pts.push((hi, 0.0));
+    pts
+}
+
+fn column<'r>(records: &'r [Record], law: &'r str, f: impl Fn(&Record) -> f64 + 'r) -> Vec<f64> {
+    records.iter().filter(|r| r.error.is_empty() && crate::store::law_name(r.law) == law).map(f).filter(|v| v.is_finite()).collect()
+}
+
+fn grid(n: usize, lo: f64, hi: f64) -> impl Iterator<Item = f64> {
+    (0..=n).map(move |i| lo + (hi - lo) * i as f64 / n as f64)
+}
+
+/// The Δv figures: PDF (histogram, KDE, gamma) and CDF (empirical, KDE, gamma).
+fn dv_figures(s: &Summary, records: &[Record]) -> (String, String) {
+    let (mut pdf, mut cdf) = (Vec::new(), Vec::new());
+    let all: Vec<f64> = s.laws.keys().flat_map(|k| column(records, k, |r| r.total_dv_mps)).collect();
+    let hi = all.iter().copied().fold(0.0, f64::max) * 1.05 + 1e-9;
+    for (key, l) in s.laws.iter().rev() {
+        let x = column(records, key, |r| r.total_dv_mps);
+        if x.is_empty() {
+            continue;
+        }
+        let (c, name) = (color(key), law_label(key));
+        let h = silverman(&x).max(hi * 1e-4);
+        pdf.push(Series { name: format!("{name} histogram"), color: light(c), points: histogram(&x, 0.0, hi, 40), dashed: false });
+        pdf.push(Series {
+            name: format!("{name} KDE"),
+            color: c,
+            points: grid(300, 0.0, hi).map(|q| (q, kde_pdf(&x, h, q))).collect(),
+            dashed: false,
+        });
+        let srt = sorted(&x);
+        let n = srt.len() as f64;
+        cdf.push(Series {
+            name: format!("{name} empirical"),
+            color: c,
+            points: srt.iter().enumerate().flat_map(|(j, &v)| [(v, j as f64 / n), (v, (j + 1) as f64 / n)]).collect(),
+            dashed: false,
+        });
+        cdf.push(Series {
+            name: format!("{name} KDE"),
+            color: light(c),
+            points: grid(300, 0.0, hi).map(|q| (q, kde_cdf(&x, h, q))).collect(),
+            dashed: false,
+        });
+        if let Some(g) = l.dv_total_mps.gamma {
+            let label = format!("{name} gamma k={:.2} θ={:.2}", g.shape, g.scale);
+            pdf.push(Series {
+                name: label.clone(),
+                color: c,
+                points: grid(300, hi * 1e-3, hi).map(|q| (q, g.pdf(q))).collect(),
+                dashed: true,
+            });
+            cdf.push(Series { name: label, color: c, points: grid(300, 0.0, hi).map(|q| (q, g.cdf(q))).collect(), dashed: true });
+        }
+    }
+    (
+        figure("PDF of the stochastic Δv", "Σ‖Δv‖, m/s", "density, 1/(m/s)", &pdf, false),
+        figure("CDF of the stochastic Δv", "Σ‖Δv‖, m/s", "probability", &cdf, false),
+    )
+}
+
+/// A histogram of flyby `e`'s quantity `q` for every law.
+fn error_histogram(s: &Summary, records: &[Record], e: usize, q: usize) -> String {
+    let label = &s.campaign.flybys[e].label;
+    let get = |r: &Record| r.flybys.get(e).map_or(f64::NAN, |v| v[q]);
+    let cols: Vec<(&String, Vec<f64>)> = s.laws.keys().rev().map(|k| (k, column(records, k, get))).collect();
+    let all: Vec<f64> = sorted(&cols.iter().flat_map(|(_, v)| v.iter().copied()).collect::<Vec<_>>());
+    if all.is_empty() {
+        return String::new();
+    }
+    let (lo, hi) = (crate::stats::percentile(&all, 0.005), crate::stats::percentile(&all, 0.995));
+    let (lo, hi) = if hi > lo { (lo, hi) } else { (lo - 1e-9, hi + 1e-9) };
+    let series: Vec<Series> = cols
+        .iter()
+        .map(|(k, v)| Series { name: law_label(k).into(), color: color(k), points: histogram(v, lo, hi, 40), dashed: false })
+        .collect();
+    figure(&format!("{label} {} error", QUANTITIES[q].replace('_', " ")), QUANTITIES[q], "density", &series, false)
+}
+
+/// Altitude error against C/A epoch error at flyby `e`.
+fn dispersion(s: &Summary, records: &[Record], e: usize) -> String {
+    let label = &s.campaign.flybys[e].label;
+    let series: Vec<Series> = s
+        .laws
+        .keys()
+        .rev()
+        .map(|k| Series {
+            name: law_label(k).into(),
+            color: color(k),
+            points: records
+                .iter()
+                .filter(|r| r.error.is_empty() && crate::store::law_name(r.law) == k.as_str())
+                .filter_map(|r| r.flybys.get(e).map(|v| (v[0], v[1])))
+                .collect(),
+            dashed: false,
+        })
+        .collect();
+    figure(&format!("{label} dispersion at C/A"), "C/A epoch error, s", "altitude error, km", &series, true)
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+fn html(s: &Summary, records: &[Record]) -> String {
+    let m = &s.campaign;
+    let sc = &m.scenario;
+    let laws: Vec<(&String, &LawSummary)> = s.laws.iter().rev().collect();
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{0}</title><style>\
+body{{font-family:sans-serif;max-width:1180px;margin:auto;padding:1em}}table{{border-collapse:collapse;margin:1em 0}}\
+td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}th{{background:#eee}}td:first-child{{text-align:left}}\
+.figs{{display:flex;flex-wrap:wrap;gap:8px}}</style></head><body>\n<h1>{0}</h1>\n\
+<p>{1} samples per law, seed {2}, campaign {3}. Errors (1σ): initial {4} km, {5} m/s; EU1 {6} %, {7}°; OD {8} km / {9} m/s \
+along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} %, {13}°.</p>\n",
+        esc(&sc.name),
+        sc.samples,
+        sc.seed,
+        m.fingerprint,
+        sc.errors.initial_position_km,
+        sc.errors.initial_velocity_mps,
+        sc.errors.eu1_magnitude_pct,
+        sc.errors.eu1_pointing_deg,
+        sc.errors.od_radial_km,
+        sc.errors.od_radial_mps,
+        sc.errors.od_transverse_km,
+        sc.errors.od_transverse_mps,
+        sc.errors.tcm_magnitude_pct,
+        sc.errors.tcm_pointing_deg,
+    );
+    h.push_str("<h2>Navigation timeline</h2>\n<table><tr><th>TCM</th><th>OD arc start</th><th>cut-off</th><th>TCM epoch (TDB)</th><th>before</th></tr>\n");
+    for (k, t) in m.timeline.iter().enumerate() {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            k + 1,
+            t.od_start_tdb,
+            t.od_end_tdb,
+            t.tcm_tdb,
+            t.before
+        );
+    }
+    h.push_str("</table>\n<h2>Stochastic Δv (m/s)</h2>\n<table><tr><th></th>");
+    for (k, l) in &laws {
+        let _ = write!(h, "<th>{} ({} samples, {} failed)</th>", law_label(k), l.samples, l.failed);
+    }
+    h.push_str("</tr>\n");
+    for (name, f) in COST_ROWS {
+        let _ = write!(h, "<tr><td>{name}</td>");
+        for (_, l) in &laws {
+            let _ = write!(h, "<td>{}</td>", f(&l.dv_total_mps));
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("</table>\n<h3>Per TCM (m/s): mean, σ, 95th percentile</h3>\n<table><tr><th>TCM</th><th>epoch</th>");
+    for (k, _) in &laws {
+        let _ = write!(h, "<th>{}</th>", law_label(k));
+    }
+    h.push_str("</tr>\n");
+    for (i, t) in m.timeline.iter().enumerate() {
+        let _ = write!(h, "<tr><td>{}</td><td>{}</td>", i + 1, t.tcm_tdb);
+        for (_, l) in &laws {
+            let _ = write!(
+                h,
+                "<td>{}</td>",
+                l.dv_per_tcm_mps.get(i).map_or(String::new(), |c| format!("{:.3}, {:.3}, {:.3}", c.mean, c.std, c.p95))
+            );
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("</table>\n<h2>Flyby errors: mean, σ, [2.5, 97.5] percentile interval</h2>\n<table><tr><th>quantity (* targeted)</th>");
+    for (k, _) in &laws {
+        let _ = write!(h, "<th>{} mean</th><th>σ</th><th>[2.5, 97.5]</th>", law_label(k));
+    }
+    h.push_str("</tr>\n");
+    for f in &m.flybys {
+        for q in QUANTITIES {
+            let (key, mark) = target_key(f, q);
+            let _ = write!(h, "<tr><td>{key}{mark}</td>");
+            for (_, l) in &laws {
+                match l.targets.get(&key) {
+                    Some(v) => {
+                        let _ = write!(h, "<td>{:.4}</td><td>{:.4}</td><td>[{:.4}, {:.4}]</td>", v.mean, v.std, v.p2_5, v.p97_5);
+                    }
+                    None => h.push_str("<td></td><td></td><td></td>"),
+                }
+            }
+            h.push_str("</tr>\n");
+        }
+    }
+    let _ = write!(h, "<tr><td>final position, km</td>");
+    for (_, l) in &laws {
+        let v = &l.final_position_error_km;
+        let _ = write!(h, "<td>{:.3}</td><td>{:.3}</td><td>[{:.3}, {:.3}]</td>", v.mean, v.std, v.p2_5, v.p97_5);
+    }
+    h.push_str("</tr>\n</table>\n");
+    if let Some(p) = &s.paired {
+        let _ = writeln!(
+            h,
+            "<p>Paired on {} common samples: Δv<sub>TG</sub> − Δv<sub>DG</sub> = {:.3} ± {:.3} m/s; TG cheaper on {:.1} % of them.</p>",
+            p.samples,
+            p.dv_difference_mean_mps,
+            p.dv_difference_std_mps,
+            100.0 * p.tg_cheaper_fraction
+        );
+    }
+    for l in s.laws.values() {
+        for f in &l.failures {
+            let _ = writeln!(h, "<p>failed: {}</p>", esc(f));
+        }
+    }
+    let (pdf, cdf) = dv_figures(s, records);
+    let _ = write!(h, "<h2>Stochastic Δv</h2>\n<div class=\"figs\">{pdf}{cdf}</div>\n<h2>Flyby errors</h2>\n<div class=\"figs\">");
+    for e in 0..m.flybys.len() {
+        for q in 0..QUANTITIES.len() {
+            h.push_str(&error_histogram(s, records, e, q));
+        }
+    }
+    h.push_str("</div>\n<h2>Dispersion at each flyby</h2>\n<div class=\"figs\">");
+    for e in 0..m.flybys.len() {
+        h.push_str(&dispersion(s, records, e));
+    }
+    h.push_str("</div>\n<p>Per-sample data: <code>samples/part-*.parquet</code>; <code>scripts/campaign_figures.py</code> redraws these figures with pandas and matplotlib.</p>\n</body></html>\n");
+    h
+}

@@ -1,0 +1,120 @@
+//! A campaign's summary: per law the statistics of the stochastic Δv
+//! (total and per TCM) and of every flyby quantity's error, and the
+//! paired comparison of the laws on their common samples. Written as
+//! `summary.json`; computed from the stored records only, so a merged
+//! sharded campaign and an unsharded one give the same bytes.
+
+use crate::campaign::Manifest;
+use crate::stats::{Cost, Spread};
+use crate::store::{law_name, Record};
+use crate::uplink::Law;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Everything `summary.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// The campaign (scenario, timeline, flybys).
+    pub campaign: Manifest,
+    /// Per law, keyed `"tg"`, `"dg"`.
+    #[serde(flatten)]
+    pub laws: BTreeMap<String, LawSummary>,
+    /// TG against DG on the same samples (when both flew).
+    pub paired: Option<Paired>,
+}
+
+/// One law's statistics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LawSummary {
+    /// Samples flown to the end.
+    pub samples: usize,
+    /// Samples that failed (flyby lost, executive refusal), with the
+    /// first few reasons.
+    pub failed: usize,
+    /// Up to five failure reasons, `"sample i: why"`.
+    pub failures: Vec<String>,
+    /// Σ‖Δv_k‖ per sample, m/s.
+    pub dv_total_mps: Cost,
+    /// ‖Δv_k‖ per TCM, m/s, in timeline order.
+    pub dv_per_tcm_mps: Vec<Cost>,
+    /// Error of every flyby quantity from the nominal, keyed
+    /// `"<event>.<quantity>"` (`altitude_km`, `latitude_deg`, `epoch_s`).
+    pub targets: BTreeMap<String, Spread>,
+    /// Position error at the phase end, km.
+    pub final_position_error_km: Spread,
+}
+
+/// The paired comparison on samples both laws flew.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Paired {
+    /// Samples in the comparison.
+    pub samples: usize,
+    /// Mean of Δv_TG − Δv_DG, m/s.
+    pub dv_difference_mean_mps: f64,
+    /// Its standard deviation, m/s.
+    pub dv_difference_std_mps: f64,
+    /// Fraction of samples where TG spent less.
+    pub tg_cheaper_fraction: f64,
+}
+
+/// Flyby quantities, in record order, as named in the keys.
+pub const QUANTITIES: [&str; 3] = ["epoch_s", "altitude_km", "latitude_deg"];
+
+fn law_summary(m: &Manifest, rows: &[&Record]) -> LawSummary {
+    let ok: Vec<&&Record> = rows.iter().filter(|r| r.error.is_empty()).collect();
+    let failures = rows.iter().filter(|r| !r.error.is_empty()).take(5).map(|r| format!("sample {}: {}", r.sample, r.error)).collect();
+    let s = &m.scenario;
+    let total: Vec<f64> = ok.iter().map(|r| r.total_dv_mps).collect();
+    let per_tcm = (0..m.tcms)
+        .map(|k| {
+            let v: Vec<f64> =
+                ok.iter().map(|r| r.tcm_dv_mps.get(k).map_or(f64::NAN, |d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())).collect();
+            Cost::of(&v, s.bootstrap, s.seed)
+        })
+        .collect();
+    let mut targets = BTreeMap::new();
+    for (e, f) in m.flybys.iter().enumerate() {
+        for (q, name) in QUANTITIES.iter().enumerate() {
+            let v: Vec<f64> = ok.iter().map(|r| r.flybys.get(e).map_or(f64::NAN, |x| x[q])).collect();
+            targets.insert(format!("{}.{name}", f.label), Spread::of(&v));
+        }
+    }
+    let fin: Vec<f64> = ok.iter().map(|r| r.final_position_error_km).collect();
+    LawSummary {
+        samples: ok.len(),
+        failed: rows.len() - ok.len(),
+        failures,
+        dv_total_mps: Cost::of(&total, s.bootstrap, s.seed),
+        dv_per_tcm_mps: per_tcm,
+        targets,
+        final_position_error_km: Spread::of(&fin),
+    }
+}
+
+impl Summary {
+    /// The summary of `records` (any order) of the campaign `m`.
+    pub fn of(m: &Manifest, records: &[Record]) -> Summary {
+        let mut laws = BTreeMap::new();
+        for &law in &m.scenario.laws {
+            let rows: Vec<&Record> = records.iter().filter(|r| r.law == law).collect();
+            laws.insert(law_name(law).to_string(), law_summary(m, &rows));
+        }
+        let cost = |law: Law| -> BTreeMap<u64, f64> {
+            records.iter().filter(|r| r.law == law && r.error.is_empty()).map(|r| (r.sample, r.total_dv_mps)).collect()
+        };
+        let (tg, dg) = (cost(Law::Tg), cost(Law::Dg));
+        let d: Vec<f64> = tg.iter().filter_map(|(i, t)| dg.get(i).map(|g| t - g)).collect();
+        let paired = (!d.is_empty()).then(|| Paired {
+            samples: d.len(),
+            dv_difference_mean_mps: crate::stats::mean(&d),
+            dv_difference_std_mps: crate::stats::std(&d),
+            tg_cheaper_fraction: d.iter().filter(|&&x| x < 0.0).count() as f64 / d.len() as f64,
+        });
+        Summary { campaign: m.clone(), laws, paired }
+    }
+
+    /// Pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default() + "\n"
+    }
+}
