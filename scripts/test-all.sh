@@ -23,9 +23,9 @@ if [ ${#missing[@]} -gt 0 ]; then
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
 fi
 
-if ! python3 -c "import oem, ccsds_ndm" 2>/dev/null; then
-  say "Python packages: oem, ccsds-ndm (the OEM readers the tests check against)"
-  python3 -m pip install --quiet --disable-pip-version-check oem ccsds-ndm
+if ! python3 -c "import oem, ccsds_ndm, numpy, scipy, pandas, pyarrow, matplotlib" 2>/dev/null; then
+  say "Python packages: oem, ccsds-ndm (OEM readers), numpy, scipy (reference statistics), pandas, pyarrow, matplotlib (the campaign figure script)"
+  python3 -m pip install --quiet --disable-pip-version-check oem ccsds-ndm numpy scipy pandas pyarrow matplotlib
 fi
 
 say "format"

@@ -1,0 +1,53 @@
+//! Scenario files: the shipped one is the reference; bad ones fail with a
+//! message naming the key, before any sample runs.
+
+use sim_host::campaign::Campaign;
+use sim_host::scenario::{Scenario, REFERENCE_TOML};
+use std::process::Command;
+
+#[test]
+fn the_shipped_file_is_the_default_scenario() {
+    assert_eq!(Scenario::parse(REFERENCE_TOML, "europa-reference.toml").unwrap(), Scenario::default());
+    // Every key optional.
+    assert_eq!(Scenario::parse("", "empty.toml").unwrap(), Scenario::default());
+    let c = Campaign::new(Scenario::reference()).unwrap();
+    assert_eq!(c.manifest.tcms, 5);
+    assert_eq!(c.manifest.flybys.iter().map(|f| f.label.as_str()).collect::<Vec<_>>(), ["5G5", "6E1", "7E2", "8C1"]);
+}
+
+/// Run the CLI on `toml`; its stderr, and whether it made the output dir.
+fn cli(name: &str, toml: &str) -> (String, bool) {
+    let dir = std::env::temp_dir().join(format!("sim-host-scenario-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let file = dir.with_extension("toml");
+    std::fs::write(&file, toml).unwrap();
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["campaign", "--scenario"]).arg(&file).arg("--out").arg(&dir).output().unwrap();
+    assert!(!out.status.success(), "{name}: the campaign ran");
+    let _ = std::fs::remove_file(&file);
+    let made = dir.exists();
+    let _ = std::fs::remove_dir_all(&dir);
+    (String::from_utf8_lossy(&out.stderr).into_owned(), made)
+}
+
+#[test]
+fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
+    for (name, toml, wants) in [
+        ("negative-sigma", "[errors]\nod_radial_km = -1.0\n", &["errors.od_radial_km", "-1", "≥ 0"][..]),
+        ("nan-sigma", "[errors]\neu1_pointing_deg = nan\n", &["errors.eu1_pointing_deg", "NaN"][..]),
+        ("unknown-key", "[errors]\nod_radial = 1.0\n", &["unknown field", "od_radial", "line 2"][..]),
+        ("unknown-top-key", "sample = 10\n", &["unknown field", "sample"][..]),
+        ("missing-event", "targets = [\"6E1.altitude\", \"9G9.altitude\"]\n", &["9G9", "5G5, 6E1, 7E2, 8C1"][..]),
+        ("bad-quantity", "targets = [\"6E1.longitude\"]\n", &["6E1.longitude", "unknown quantity"][..]),
+        ("zero-samples", "samples = 0\n", &["samples", "≥ 1"][..]),
+        ("bad-law", "laws = [\"pid\"]\n", &["pid", "tg"][..]),
+        ("not-toml", "seed = = 3\n", &["line 1"][..]),
+        ("negative-cycle", "[timeline]\ncycle_days = -7\n", &["timeline.cycle_days"][..]),
+    ] {
+        let (err, made) = cli(name, toml);
+        for w in wants {
+            assert!(err.contains(w), "{name}: {w:?} not in {err:?}");
+        }
+        assert!(!made, "{name}: the output directory was created");
+    }
+}
