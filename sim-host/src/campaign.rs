@@ -283,6 +283,7 @@ impl Campaign {
                     tcm_status: r.status,
                     flybys: r.flybys.iter().map(|f| [f.epoch_s, f.altitude_km, f.latitude_deg]).collect(),
                     final_position_error_km: r.final_position_error_km,
+                    final_velocity_error_mps: r.final_velocity_error_mps,
                 },
                 Err(e) => Record {
                     sample: i,
@@ -293,6 +294,7 @@ impl Campaign {
                     tcm_status: vec![0; k],
                     flybys: vec![[f64::NAN; 3]; nf],
                     final_position_error_km: f64::NAN,
+                    final_velocity_error_mps: f64::NAN,
                 },
             })
             .collect()
@@ -422,14 +424,25 @@ impl Manifest {
     /// Every record of the campaign stored in `dir`, in (sample, law)
     /// order; an error if a part is missing or foreign.
     pub fn read_all(&self, dir: &Path) -> Result<Vec<Record>, CampaignError> {
-        let missing: Vec<u64> = (0..self.parts).filter(|&p| !self.part_done(&part_path(dir, p), p)).collect();
+        let missing: Vec<u64> = (0..self.parts).filter(|&p| !part_path(dir, p).exists()).collect();
         if let Some(&first) = missing.first() {
             return Err(CampaignError::Incomplete { dir: dir.to_path_buf(), missing: missing.len(), parts: self.parts, first });
         }
         let layout = self.layout();
         let mut all = Vec::new();
         for p in 0..self.parts {
-            all.extend(read_part(&part_path(dir, p), &layout)?);
+            let path = part_path(dir, p);
+            // A part that exists but is not ours (or not parquet) is named.
+            let kv = read_metadata(&path)?;
+            let value = |key: &str| kv.iter().find(|(k, _)| k == key).map_or(String::new(), |(_, v)| v.clone());
+            if value("campaign") != self.fingerprint || value("part") != p.to_string() {
+                return Err(CampaignError::Mismatch {
+                    dir: path,
+                    found: format!("{} part {}", value("campaign"), value("part")),
+                    expected: self.fingerprint.clone(),
+                });
+            }
+            all.extend(read_part(&path, &layout)?);
         }
         all.sort_by_key(|r| (r.sample, r.law));
         Ok(all)

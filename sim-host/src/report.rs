@@ -57,6 +57,13 @@ const COST_ROWS: [CostRow; 8] = [
     ("gamma fit k, θ", |c| c.gamma.map_or("—".into(), |g| format!("{:.3}, {:.3}", g.shape, g.scale))),
 ];
 
+/// A row of the end-of-phase errors: its name and the spread it shows.
+type FinalRow = (&'static str, fn(&LawSummary) -> &Spread);
+
+/// The end-of-phase rows of the error table.
+const FINAL_ROWS: [FinalRow; 2] =
+    [("final position, km", |l| &l.final_position_error_km), ("final velocity, m/s", |l| &l.final_velocity_error_mps)];
+
 /// `"<event>.<quantity>"` and `" *"` if that quantity is a guidance target.
 fn target_key(f: &FlybyRow, q: &str) -> (String, &'static str) {
     let targeted = (q == "altitude_km" && f.altitude_targeted) || (q == "latitude_deg" && f.latitude_targeted);
@@ -94,9 +101,11 @@ pub fn text_table(s: &Summary) -> String {
             }
         }
     }
-    let _ = write!(t, "\n{:<34}", "final position, km");
-    for (_, l) in &laws {
-        let _ = write!(t, "{:>36}", spread_text(&l.final_position_error_km));
+    for (name, get) in FINAL_ROWS {
+        let _ = write!(t, "\n{name:<34}");
+        for (_, l) in &laws {
+            let _ = write!(t, "{:>36}", spread_text(get(l)));
+        }
     }
     t.push_str("\n(* a guidance target)");
     if let Some(p) = &s.paired {
@@ -391,12 +400,15 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
             h.push_str("</tr>\n");
         }
     }
-    let _ = write!(h, "<tr><td>final position, km</td>");
-    for (_, l) in &laws {
-        let v = &l.final_position_error_km;
-        let _ = write!(h, "<td>{:.3}</td><td>{:.3}</td><td>[{:.3}, {:.3}]</td>", v.mean, v.std, v.p2_5, v.p97_5);
+    for (name, get) in FINAL_ROWS {
+        let _ = write!(h, "<tr><td>{name}</td>");
+        for (_, l) in &laws {
+            let v = get(l);
+            let _ = write!(h, "<td>{:.3}</td><td>{:.3}</td><td>[{:.3}, {:.3}]</td>", v.mean, v.std, v.p2_5, v.p97_5);
+        }
+        h.push_str("</tr>\n");
     }
-    h.push_str("</tr>\n</table>\n");
+    h.push_str("</table>\n");
     if let Some(p) = &s.paired {
         let _ = writeln!(
             h,

@@ -186,6 +186,8 @@ pub struct SampleResult {
     pub flybys: Vec<FlybyError>,
     /// Position error at the end of the phase, km.
     pub final_position_error_km: f64,
+    /// Velocity error at the end of the phase, m/s.
+    pub final_velocity_error_mps: f64,
     /// The executive's status word after each cut-off.
     pub status: Vec<u32>,
 }
@@ -320,6 +322,7 @@ impl Setup<'_> {
             total_dv_mps: total,
             flybys,
             final_position_error_km: (0..3).map(|k| (x[k] - self.end_state[k]).powi(2)).sum::<f64>().sqrt(),
+            final_velocity_error_mps: 1e3 * (3..6).map(|k| (x[k] - self.end_state[k]).powi(2)).sum::<f64>().sqrt(),
             status,
         })
     }

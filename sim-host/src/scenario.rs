@@ -106,6 +106,22 @@ impl Default for Scenario {
     }
 }
 
+impl Sigmas {
+    /// No error anywhere.
+    pub const ZERO: Sigmas = Sigmas {
+        initial_position_km: 0.0,
+        initial_velocity_mps: 0.0,
+        eu1_magnitude_pct: 0.0,
+        eu1_pointing_deg: 0.0,
+        od_radial_km: 0.0,
+        od_radial_mps: 0.0,
+        od_transverse_km: 0.0,
+        od_transverse_mps: 0.0,
+        tcm_magnitude_pct: 0.0,
+        tcm_pointing_deg: 0.0,
+    };
+}
+
 impl Default for Sigmas {
     /// The paper's table 3.
     fn default() -> Self {

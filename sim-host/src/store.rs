@@ -17,6 +17,7 @@
 //! | `L_altitude_km` | f64 | C/A altitude − nominal, km |
 //! | `L_latitude_deg` | f64 | C/A latitude − nominal, degrees |
 //! | `final_position_error_km` | f64 | ‖r − r_nominal‖ at the phase end, km |
+//! | `final_velocity_error_mps` | f64 | ‖v − v_nominal‖ at the phase end, m/s |
 //!
 //! Failed samples carry NaN in every number. The file's key-value
 //! metadata holds `campaign` (the campaign's fingerprint) and `part`.
@@ -53,6 +54,8 @@ pub struct Record {
     pub flybys: Vec<[f64; 3]>,
     /// Final position error, km.
     pub final_position_error_km: f64,
+    /// Final velocity error, m/s.
+    pub final_velocity_error_mps: f64,
 }
 
 /// The shape of a campaign's records: TCM count and flyby labels.
@@ -104,6 +107,7 @@ impl Layout {
             }
         }
         c.push(("final_position_error_km".into(), DataType::Float64));
+        c.push(("final_velocity_error_mps".into(), DataType::Float64));
         c
     }
 
@@ -137,6 +141,7 @@ impl Layout {
             }
         }
         cols.push(f(&|r| r.final_position_error_km));
+        cols.push(f(&|r| r.final_velocity_error_mps));
         RecordBatch::try_new(Arc::new(self.schema()), cols)
     }
 }
@@ -234,6 +239,7 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
                 tcm_status,
                 flybys,
                 final_position_error_km: f64s(c)?.value(r),
+                final_velocity_error_mps: f64s(c + 1)?.value(r),
             });
         }
     }

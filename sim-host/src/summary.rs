@@ -42,6 +42,8 @@ pub struct LawSummary {
     pub targets: BTreeMap<String, Spread>,
     /// Position error at the phase end, km.
     pub final_position_error_km: Spread,
+    /// Velocity error at the phase end, m/s.
+    pub final_velocity_error_mps: Spread,
 }
 
 /// The paired comparison on samples both laws flew.
@@ -80,6 +82,7 @@ fn law_summary(m: &Manifest, rows: &[&Record]) -> LawSummary {
         }
     }
     let fin: Vec<f64> = ok.iter().map(|r| r.final_position_error_km).collect();
+    let fin_v: Vec<f64> = ok.iter().map(|r| r.final_velocity_error_mps).collect();
     LawSummary {
         samples: ok.len(),
         failed: rows.len() - ok.len(),
@@ -88,6 +91,7 @@ fn law_summary(m: &Manifest, rows: &[&Record]) -> LawSummary {
         dv_per_tcm_mps: per_tcm,
         targets,
         final_position_error_km: Spread::of(&fin),
+        final_velocity_error_mps: Spread::of(&fin_v),
     }
 }
 

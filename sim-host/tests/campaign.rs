@@ -119,19 +119,7 @@ fn a_killed_campaign_resumes_to_the_uninterrupted_result() {
 
 #[test]
 fn with_every_error_zero_every_tcm_is_zero_and_every_target_met() {
-    let zero = Sigmas {
-        initial_position_km: 0.0,
-        initial_velocity_mps: 0.0,
-        eu1_magnitude_pct: 0.0,
-        eu1_pointing_deg: 0.0,
-        od_radial_km: 0.0,
-        od_radial_mps: 0.0,
-        od_transverse_km: 0.0,
-        od_transverse_mps: 0.0,
-        tcm_magnitude_pct: 0.0,
-        tcm_pointing_deg: 0.0,
-    };
-    let c = Campaign::new(Scenario { errors: zero, ..small(2, 2) }).unwrap();
+    let c = Campaign::new(Scenario { errors: Sigmas::ZERO, ..small(2, 2) }).unwrap();
     let mut links: Vec<_> =
         [sim_host::uplink::Law::Tg, sim_host::uplink::Law::Dg].iter().map(|&l| in_process(l, c.plan(l).unwrap()).unwrap()).collect();
     for i in 0..2 {

@@ -88,15 +88,9 @@ fn the_tg_rows_predict_the_uncorrected_flyby_to_first_order() {
 
 #[test]
 fn tg_with_perfect_knowledge_drives_its_targets_far_inside_the_uncontrolled_spread() {
-    let only_initial = Sigmas {
-        eu1_magnitude_pct: 0.0,
-        eu1_pointing_deg: 0.0,
-        od_radial_km: 0.0,
-        od_radial_mps: 0.0,
-        od_transverse_km: 0.0,
-        od_transverse_mps: 0.0,
-        ..Sigmas::default()
-    };
+    let reference = Sigmas::default();
+    let only_initial =
+        Sigmas { initial_position_km: reference.initial_position_km, initial_velocity_mps: reference.initial_velocity_mps, ..Sigmas::ZERO };
     let c =
         Campaign::new(Scenario { errors: only_initial, laws: vec![Law::Tg], samples: 6, bootstrap: 200, ..Scenario::reference() }).unwrap();
     let mut links = vec![in_process(Law::Tg, c.plan(Law::Tg).unwrap()).unwrap()];
