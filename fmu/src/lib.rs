@@ -1,4 +1,23 @@
-//! The guidance executive behind the FMI co-simulation interface.
+//! The on-board guidance executive ([`guidance_core::exec::Executive`])
+//! behind the FMI co-simulation interface.
 //!
-//! Planned: FMI 2.0 and 3.0 co-simulation C ABIs generated from one table of
-//! variables, wrapping [`guidance_core::exec::Executive`].
+//! One table of variables ([`variables::VARIABLES`]) makes the instance
+//! storage ([`instance`]), the C ABI of FMI 2.0 ([`fmi2`]) and the model
+//! description ([`model_description`]). The shared library is named after
+//! the FMU's `modelIdentifier`, `guidance_executive`; `cargo fmu` packs it
+//! with the reference plan into `target/fmu/*.fmu`.
+
+pub mod fmi2;
+pub mod instance;
+pub mod model_description;
+pub mod variables;
+
+/// The FMU's model identifier (the shared library's name).
+pub const MODEL_IDENTIFIER: &str = "guidance_executive";
+
+/// Log categories and what each carries.
+pub const LOG_CATEGORIES: [(&str, &str); 3] = [
+    ("logStatusWarning", "Inputs the executive refused, and other warnings"),
+    ("logStatusError", "Refused calls: illegal call sequence, bad arguments, plan errors"),
+    ("logEvents", "Informational messages (debug logging)"),
+];

@@ -1,0 +1,572 @@
+//! One FMU instance, independent of the FMI version: the variables, the
+//! call-sequence state machine, the executive, its saved states.
+//!
+//! A step from `t` to `t + h` delivers the inputs that are new (a
+//! measurement whose `meas.epoch` differs from the last delivered one,
+//! then a fix likewise), then advances the executive to `t + h`. An input
+//! the executive refuses is logged and counted (`count.refused_inputs`);
+//! the step still completes with a warning, and the executive's state is
+//! as before that input (it never half-applies one). A step without input
+//! that ends exactly on the next OD cut-off does not advance the
+//! executive, so that the arc stays open for the fix the master delivers
+//! with the following step (the cut-off is the start of that step).
+
+use crate::variables::{vr, Causality, Start, Ty, VARIABLES};
+use guidance_core::exec::{ExecState, Executive, Input, NavFix, Output};
+use guidance_core::od::{Measurement, Observable, Observer};
+use guidance_core::plan::{GuidanceLaw, Plan};
+use guidance_core::tg::TgSettings;
+use guidance_core::Epoch;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A variable's value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Value {
+    /// Real.
+    Real(f64),
+    /// Integer.
+    Integer(i32),
+    /// Boolean.
+    Boolean(bool),
+    /// String.
+    String(String),
+}
+
+/// Where the instance is in the co-simulation call sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    /// After instantiate: parameters and inputs may be set.
+    Instantiated,
+    /// Between enter and exit initialisation.
+    Initialization,
+    /// Stepping.
+    StepComplete,
+    /// After terminate.
+    Terminated,
+    /// After an error: only reset and free.
+    Error,
+}
+
+/// Severity of a log message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// Information.
+    Ok,
+    /// A warning.
+    Warning,
+    /// An error.
+    Error,
+}
+
+/// Why a call was refused.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CallError {
+    /// Not allowed in the current mode.
+    Sequence(String),
+    /// A bad argument (value reference, type, value).
+    Argument(String),
+    /// The plan could not be loaded.
+    Plan(String),
+}
+
+impl core::fmt::Display for CallError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            CallError::Sequence(m) | CallError::Argument(m) | CallError::Plan(m) => f.write_str(m),
+        }
+    }
+}
+
+/// The log sink: `(level, category, message)`.
+pub type Logger = Box<dyn Fn(Level, &str, &str)>;
+
+/// Everything a saved FMU state holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    mode: Mode,
+    values: Vec<Value>,
+    exec: Option<ExecState<12>>,
+    time: f64,
+    last_fix: Option<f64>,
+    last_meas: Option<f64>,
+    plan_file: String,
+    plan_crc: u32,
+}
+
+/// Magic of a serialised FMU state.
+const STATE_MAGIC: &[u8; 8] = b"GCFMUST1";
+
+/// One instance.
+pub struct Instance {
+    /// Instance name (for logs).
+    pub name: String,
+    resources: PathBuf,
+    mode: Mode,
+    values: Vec<Value>,
+    plan: Box<Plan>,
+    plan_file: String,
+    plan_crc: u32,
+    exec: Option<Box<Executive>>,
+    time: f64,
+    last_fix: Option<f64>,
+    last_meas: Option<f64>,
+    logger: Logger,
+    /// Log informational messages too.
+    pub debug_logging: bool,
+    /// The C strings last handed out by a string getter (valid until the
+    /// next call, as both FMI versions specify).
+    pub string_buffer: Vec<std::ffi::CString>,
+}
+
+fn load_plan(resources: &Path, file: &str) -> Result<(Box<Plan>, u32), CallError> {
+    let path = resources.join(file);
+    let bytes = std::fs::read(&path).map_err(|e| CallError::Plan(format!("plan {}: {e}", path.display())))?;
+    let mut plan = Box::new(Plan::empty());
+    plan.decode_into(&bytes).map_err(|e| CallError::Plan(format!("plan {}: {e}", path.display())))?;
+    let crc = bytes.iter().fold(0x811c_9dc5u32, |h, &b| (h ^ u32::from(b)).wrapping_mul(0x0100_0193));
+    Ok((plan, crc))
+}
+
+const PLAN_FILE: u32 = vr("plan_file");
+const LAW: u32 = vr("law");
+const DG_Q: u32 = vr("dg_q");
+const GATE: u32 = vr("gate_nis");
+const FIX_VALID: u32 = vr("fix.valid");
+const FIX_EPOCH: u32 = vr("fix.epoch");
+const FIX_DX: u32 = vr("fix.dx");
+const FIX_VAR: u32 = vr("fix.var_x");
+const MEAS_VALID: u32 = vr("meas.valid");
+const MEAS_TYPE: u32 = vr("meas.type");
+const MEAS_EPOCH: u32 = vr("meas.epoch");
+const MEAS_VALUE: u32 = vr("meas.value");
+const MEAS_SIGMA: u32 = vr("meas.sigma");
+const MEAS_OBS: u32 = vr("meas.obs_x");
+const CMD_VALID: u32 = vr("cmd.valid");
+const CMD_TCM: u32 = vr("cmd.tcm");
+const CMD_EPOCH: u32 = vr("cmd.epoch");
+const CMD_DV: u32 = vr("cmd.dv_x");
+const CMD_DV_NORM: u32 = vr("cmd.dv");
+const EST_EPOCH: u32 = vr("est.epoch");
+const EST_DX: u32 = vr("est.dx");
+const EST_SIGMA: u32 = vr("est.sigma_r");
+const STATUS: u32 = vr("status");
+const NEXT_CUTOFF: u32 = vr("next_cutoff");
+const COUNT_USED: u32 = vr("count.measurements_used");
+const COUNT_REFUSED: u32 = vr("count.refused_inputs");
+const TIME: u32 = vr("time");
+
+fn start_values() -> Vec<Value> {
+    VARIABLES
+        .iter()
+        .map(|v| match v.start {
+            Start::Real(x) => Value::Real(x),
+            Start::Integer(x) => Value::Integer(x),
+            Start::Boolean(x) => Value::Boolean(x),
+            Start::String(x) => Value::String(x.to_string()),
+        })
+        .collect()
+}
+
+impl Instance {
+    /// A new instance reading its plan from `resources` (the default
+    /// `plan_file`); fails, with the reason, if the plan is missing or
+    /// corrupt.
+    pub fn new(name: &str, resources: &Path, logger: Logger) -> Result<Instance, CallError> {
+        let values = start_values();
+        let file = match &values[PLAN_FILE as usize] {
+            Value::String(s) => s.clone(),
+            _ => String::new(),
+        };
+        let (plan, plan_crc) = load_plan(resources, &file)?;
+        let mut me = Instance {
+            name: name.to_string(),
+            resources: resources.to_path_buf(),
+            mode: Mode::Instantiated,
+            values,
+            plan,
+            plan_file: file,
+            plan_crc,
+            exec: None,
+            time: 0.0,
+            last_fix: None,
+            last_meas: None,
+            logger,
+            debug_logging: false,
+            string_buffer: Vec::new(),
+        };
+        me.time = me.plan.start.0;
+        me.set_real(TIME, me.time);
+        Ok(me)
+    }
+
+    /// Log through the master's callback.
+    pub fn log(&self, level: Level, category: &str, message: &str) {
+        if level != Level::Ok || self.debug_logging {
+            (self.logger)(level, category, message);
+        }
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Enter the error mode (after a refused call the standard declares
+    /// fatal to the step).
+    pub fn fail(&mut self) {
+        self.mode = Mode::Error;
+    }
+
+    fn sequence(&self, what: &str, allowed: &[Mode]) -> Result<(), CallError> {
+        if allowed.contains(&self.mode) {
+            Ok(())
+        } else {
+            Err(CallError::Sequence(format!("{what} is not allowed in mode {:?}", self.mode)))
+        }
+    }
+
+    /// The plan's start epoch (the default start time).
+    pub fn plan_start(&self) -> f64 {
+        self.plan.start.0
+    }
+
+    /// The plan's end epoch.
+    pub fn plan_end(&self) -> f64 {
+        self.plan.end.0
+    }
+
+    /// Setup: the start time must lie within the plan.
+    pub fn setup(&mut self, start_time: f64) -> Result<(), CallError> {
+        self.sequence("setting up the experiment", &[Mode::Instantiated])?;
+        if !(start_time >= self.plan.start.0 && start_time <= self.plan.end.0) {
+            return Err(CallError::Argument(format!(
+                "start time {start_time} s is outside the plan [{}, {}] s (FMU time is TDB s past J2000)",
+                self.plan.start.0, self.plan.end.0
+            )));
+        }
+        self.time = start_time;
+        self.set_real(TIME, start_time);
+        Ok(())
+    }
+
+    /// Enter initialisation.
+    pub fn enter_initialization(&mut self) -> Result<(), CallError> {
+        self.sequence("entering initialization mode", &[Mode::Instantiated])?;
+        self.mode = Mode::Initialization;
+        Ok(())
+    }
+
+    /// Exit initialisation: apply the parameters, build the executive.
+    pub fn exit_initialization(&mut self) -> Result<(), CallError> {
+        self.sequence("exiting initialization mode", &[Mode::Initialization])?;
+        self.exec = Some(self.build_executive()?);
+        self.refresh_outputs(None);
+        self.mode = Mode::StepComplete;
+        Ok(())
+    }
+
+    /// The executive for the current parameters (reloading the plan if
+    /// `plan_file` names another one).
+    fn build_executive(&mut self) -> Result<Box<Executive>, CallError> {
+        let file = self.string(PLAN_FILE);
+        if file != self.plan_file {
+            (self.plan, self.plan_crc) = load_plan(&self.resources, &file)?;
+            self.plan_file = file;
+        }
+        let mut plan = self.plan.clone();
+        match self.integer(LAW) {
+            0 => {}
+            1 => plan.law = GuidanceLaw::Target(TgSettings::default()),
+            2 => plan.law = GuidanceLaw::Differential { q_s2: 0.0 },
+            other => return Err(CallError::Argument(format!("law = {other}: expected 0 (plan), 1 (TG) or 2 (DG)"))),
+        }
+        let q = self.real(DG_Q);
+        if let GuidanceLaw::Differential { q_s2 } = &mut plan.law {
+            if q >= 0.0 {
+                *q_s2 = q;
+            }
+        }
+        let gate = self.real(GATE);
+        if gate > 0.0 {
+            plan.gate_nis = gate;
+        }
+        Executive::new(*plan).map(Box::new).map_err(|e| CallError::Plan(format!("plan with these parameters: {e}")))
+    }
+
+    /// Terminate.
+    pub fn terminate(&mut self) -> Result<(), CallError> {
+        self.sequence("terminate", &[Mode::StepComplete])?;
+        self.mode = Mode::Terminated;
+        Ok(())
+    }
+
+    /// Back to the state after instantiation.
+    pub fn reset(&mut self) -> Result<(), CallError> {
+        self.values = start_values();
+        self.exec = None;
+        self.time = self.plan.start.0;
+        self.set_real(TIME, self.time);
+        self.last_fix = None;
+        self.last_meas = None;
+        self.mode = Mode::Instantiated;
+        Ok(())
+    }
+
+    fn check_vr(&self, r: u32, ty: Ty, setting: bool) -> Result<(), CallError> {
+        let v = VARIABLES.get(r as usize).ok_or_else(|| CallError::Argument(format!("no variable with value reference {r}")))?;
+        if v.start.ty() != ty {
+            return Err(CallError::Argument(format!("{} (vr {r}) is {:?}, not {ty:?}", v.name, v.start.ty())));
+        }
+        if setting {
+            let ok = match v.causality {
+                Causality::Parameter => matches!(self.mode, Mode::Instantiated | Mode::Initialization),
+                Causality::Input => matches!(self.mode, Mode::Instantiated | Mode::Initialization | Mode::StepComplete),
+                Causality::Output => false,
+            };
+            if !ok {
+                return Err(CallError::Sequence(format!("{} ({:?}) cannot be set in mode {:?}", v.name, v.causality, self.mode)));
+            }
+        } else if matches!(self.mode, Mode::Instantiated) {
+            return Err(CallError::Sequence(format!("{} cannot be read before initialization mode", v.name)));
+        }
+        Ok(())
+    }
+
+    /// Read variables of type `ty`.
+    pub fn get(&self, vrs: &[u32], ty: Ty) -> Result<Vec<Value>, CallError> {
+        self.sequence("get", &[Mode::Instantiated, Mode::Initialization, Mode::StepComplete, Mode::Terminated, Mode::Error])?;
+        vrs.iter().map(|&r| self.check_vr(r, ty, false).map(|_| self.values[r as usize].clone())).collect()
+    }
+
+    /// Write variables of the values' type; nothing changes on an error.
+    pub fn set(&mut self, vrs: &[u32], values: Vec<Value>) -> Result<(), CallError> {
+        for (&r, v) in vrs.iter().zip(&values) {
+            let ty = match v {
+                Value::Real(x) => {
+                    if x.is_nan() && VARIABLES.get(r as usize).is_some_and(|v| v.causality == Causality::Parameter) {
+                        return Err(CallError::Argument(format!("vr {r}: NaN parameter")));
+                    }
+                    Ty::Real
+                }
+                Value::Integer(_) => Ty::Integer,
+                Value::Boolean(_) => Ty::Boolean,
+                Value::String(_) => Ty::String,
+            };
+            self.check_vr(r, ty, true)?;
+        }
+        for (&r, v) in vrs.iter().zip(values) {
+            self.values[r as usize] = v;
+        }
+        Ok(())
+    }
+
+    fn real(&self, r: u32) -> f64 {
+        match self.values.get(r as usize) {
+            Some(Value::Real(x)) => *x,
+            _ => f64::NAN,
+        }
+    }
+    fn integer(&self, r: u32) -> i32 {
+        match self.values.get(r as usize) {
+            Some(Value::Integer(x)) => *x,
+            _ => 0,
+        }
+    }
+    fn boolean(&self, r: u32) -> bool {
+        matches!(self.values.get(r as usize), Some(Value::Boolean(true)))
+    }
+    fn string(&self, r: u32) -> String {
+        match self.values.get(r as usize) {
+            Some(Value::String(s)) => s.clone(),
+            _ => String::new(),
+        }
+    }
+    fn set_real(&mut self, r: u32, x: f64) {
+        if let Some(v) = self.values.get_mut(r as usize) {
+            *v = Value::Real(x);
+        }
+    }
+    fn set_integer(&mut self, r: u32, x: i32) {
+        if let Some(v) = self.values.get_mut(r as usize) {
+            *v = Value::Integer(x);
+        }
+    }
+    fn reals<const N: usize>(&self, first: u32) -> [f64; N] {
+        core::array::from_fn(|k| self.real(first + k as u32))
+    }
+
+    /// The current FMU time.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    fn refresh_outputs(&mut self, out: Option<&Output>) {
+        let Some(exec) = &self.exec else { return };
+        let st = exec.state();
+        let nav = out.map_or(st.nav, |o| o.estimate);
+        let next = exec.next_cutoff().map_or(exec.plan().end.0, |e| e.0);
+        let c = st.counters;
+        self.set_real(EST_EPOCH, nav.epoch.0);
+        for k in 0..6 {
+            self.set_real(EST_DX + k as u32, nav.dx[k]);
+        }
+        self.set_real(EST_SIGMA, (nav.p[0][0] + nav.p[1][1] + nav.p[2][2]).sqrt());
+        self.set_real(NEXT_CUTOFF, next);
+        let counts = [c.measurements_used, c.measurements_rejected, c.fixes, c.commands, c.solve_failures];
+        for (k, n) in counts.iter().enumerate() {
+            self.set_integer(COUNT_USED + k as u32, i32::try_from(*n).unwrap_or(i32::MAX));
+        }
+        self.set_real(TIME, self.time);
+        let Some(o) = out else { return };
+        self.set_integer(STATUS, o.status as i32);
+        self.values[CMD_VALID as usize] = Value::Boolean(o.command.is_some());
+        if let Some(cmd) = o.command {
+            let dv = cmd.dv.mps();
+            self.set_integer(CMD_TCM, i32::from(cmd.tcm));
+            self.set_real(CMD_EPOCH, cmd.epoch.0);
+            for (k, v) in dv.iter().enumerate() {
+                self.set_real(CMD_DV + k as u32, *v);
+            }
+            self.set_real(CMD_DV_NORM, (dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]).sqrt());
+        }
+    }
+
+    /// Step from `t` by `h`; `Ok(true)` when an input was refused (a
+    /// warning), `Ok(false)` when all went well.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Result<bool, CallError> {
+        self.sequence("doStep", &[Mode::StepComplete])?;
+        if !(h >= 0.0 && h.is_finite()) {
+            return Err(CallError::Argument(format!("communication step {h} s")));
+        }
+        // The master's time may differ from ours by its own rounding: a few
+        // ulp of the epoch (1e-7 s near 1e9 s) or a microsecond.
+        if (t - self.time).abs() > 1e-6 + 4.0 * f64::EPSILON * self.time.abs() {
+            return Err(CallError::Argument(format!("communication point {t} s is not the FMU's time {} s", self.time)));
+        }
+        let epoch = Epoch(t + h);
+        if let Some(v) = self.values.get_mut(CMD_VALID as usize) {
+            *v = Value::Boolean(false);
+        }
+        let refused_before = self.integer(COUNT_REFUSED);
+        let mut inputs = Vec::new();
+        if self.boolean(MEAS_VALID) && self.last_meas != Some(self.real(MEAS_EPOCH)) {
+            self.last_meas = Some(self.real(MEAS_EPOCH));
+            let kind = match self.integer(MEAS_TYPE) {
+                1 => Some(Observable::Range),
+                2 => Some(Observable::RangeRate),
+                3 => Some(Observable::RightAscension),
+                4 => Some(Observable::Declination),
+                _ => None,
+            };
+            match kind {
+                Some(kind) => {
+                    let obs: [f64; 6] = self.reals(MEAS_OBS);
+                    inputs.push(Input::Measurement(Measurement {
+                        epoch: Epoch(self.real(MEAS_EPOCH)),
+                        kind,
+                        value: self.real(MEAS_VALUE),
+                        sigma: self.real(MEAS_SIGMA),
+                        observer: Observer { r: [obs[0], obs[1], obs[2]], v: [obs[3], obs[4], obs[5]] },
+                    }));
+                }
+                None => self.refuse(&format!("meas.type = {}: expected 1..4", self.integer(MEAS_TYPE))),
+            }
+        }
+        if self.boolean(FIX_VALID) && self.last_fix != Some(self.real(FIX_EPOCH)) {
+            self.last_fix = Some(self.real(FIX_EPOCH));
+            inputs.push(Input::Fix(NavFix { epoch: Epoch(self.real(FIX_EPOCH)), dx: self.reals(FIX_DX), var: self.reals(FIX_VAR) }));
+        }
+        // A step that ends on the cut-off without its fix leaves the arc
+        // open: the master delivers the fix "at the cut-off" with the step
+        // that starts there.
+        let on_cutoff = self.exec.as_ref().and_then(|e| e.next_cutoff()) == Some(epoch);
+        if inputs.is_empty() && !on_cutoff {
+            inputs.push(Input::Tick);
+        }
+        let mut last = None;
+        let mut command = None;
+        for input in &inputs {
+            let Some(exec) = self.exec.as_mut() else { return Err(CallError::Sequence("no executive".into())) };
+            match exec.step(epoch, input) {
+                Ok(o) => {
+                    command = command.or(o.command);
+                    let mut o = o;
+                    o.command = command;
+                    last = Some(o);
+                }
+                Err(e) => {
+                    self.refuse(&format!("at {} s: {input:?} refused: {e}", epoch.0));
+                }
+            }
+        }
+        self.time = epoch.0;
+        self.refresh_outputs(last.as_ref());
+        Ok(self.integer(COUNT_REFUSED) != refused_before)
+    }
+
+    fn refuse(&mut self, why: &str) {
+        let n = self.integer(COUNT_REFUSED).saturating_add(1);
+        self.set_integer(COUNT_REFUSED, n);
+        self.log(Level::Warning, "logStatusWarning", why);
+    }
+
+    /// The state to save.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            mode: self.mode,
+            values: self.values.clone(),
+            exec: self.exec.as_ref().map(|e| e.state().clone()),
+            time: self.time,
+            last_fix: self.last_fix,
+            last_meas: self.last_meas,
+            plan_file: self.plan_file.clone(),
+            plan_crc: self.plan_crc,
+        }
+    }
+
+    /// Restore a saved state (of this plan).
+    pub fn restore(&mut self, s: &Snapshot) -> Result<(), CallError> {
+        if s.plan_file != self.plan_file || s.plan_crc != self.plan_crc {
+            return Err(CallError::Argument("FMU state was saved with another plan".into()));
+        }
+        if s.values.len() != self.values.len() {
+            return Err(CallError::Argument("FMU state has another variable table".into()));
+        }
+        let values = core::mem::replace(&mut self.values, s.values.clone());
+        self.exec = match &s.exec {
+            Some(st) => match self.build_executive() {
+                Ok(mut exec) => {
+                    exec.restore(st.clone());
+                    Some(exec)
+                }
+                Err(e) => {
+                    self.values = values;
+                    return Err(e);
+                }
+            },
+            None => None,
+        };
+        self.mode = s.mode;
+        self.time = s.time;
+        self.last_fix = s.last_fix;
+        self.last_meas = s.last_meas;
+        Ok(())
+    }
+}
+
+impl Snapshot {
+    /// Bytes: a magic, then postcard.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut v = STATE_MAGIC.to_vec();
+        v.extend(postcard::to_allocvec(self).unwrap_or_default());
+        v
+    }
+
+    /// From [`Snapshot::to_bytes`].
+    pub fn from_bytes(b: &[u8]) -> Result<Snapshot, CallError> {
+        let body =
+            b.strip_prefix(STATE_MAGIC.as_slice()).ok_or_else(|| CallError::Argument("not a serialised FMU state of this FMU".into()))?;
+        postcard::from_bytes(body).map_err(|e| CallError::Argument(format!("corrupt serialised FMU state: {e}")))
+    }
+}

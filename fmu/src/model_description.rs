@@ -1,0 +1,122 @@
+//! `modelDescription.xml` made from [`VARIABLES`].
+
+use crate::variables::{guid, Causality, Start, Ty, UNITS, VARIABLES};
+use crate::{LOG_CATEGORIES, MODEL_IDENTIFIER};
+use std::fmt::Write as _;
+
+/// XML attribute escaping.
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// The shortest decimal that reads back as the same f64.
+fn real(x: f64) -> String {
+    format!("{x:?}")
+}
+
+fn unit_definitions(out: &mut String) {
+    out.push_str("  <UnitDefinitions>\n");
+    for (name, [kg, m, s], factor) in UNITS {
+        let mut base = String::new();
+        for (sym, e) in [("kg", kg), ("m", m), ("s", s)] {
+            if e != 0 {
+                let _ = write!(base, " {sym}=\"{e}\"");
+            }
+        }
+        if factor != 1.0 {
+            let _ = write!(base, " factor=\"{}\"", real(factor));
+        }
+        let _ = writeln!(out, "    <Unit name=\"{}\"><BaseUnit{base}/></Unit>", esc(name));
+    }
+    out.push_str("  </UnitDefinitions>\n");
+}
+
+/// The time span and step a master should use by default.
+#[derive(Debug, Clone, Copy)]
+pub struct Experiment {
+    /// Plan start, TDB s past J2000.
+    pub start: f64,
+    /// Plan end.
+    pub stop: f64,
+    /// Communication step, s.
+    pub step: f64,
+}
+
+/// The FMI 2.0 co-simulation model description.
+pub fn fmi2(exp: &Experiment) -> String {
+    let mut x = String::new();
+    let _ = writeln!(x, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
+    let _ = writeln!(
+        x,
+        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"{MODEL_IDENTIFIER}\" guid=\"{}\" \
+description=\"On-board guidance executive: navigation timeline, target / differential guidance, linear OD filter\" \
+version=\"{}\" generationTool=\"guidance-core fmu {}\" variableNamingConvention=\"structured\" numberOfEventIndicators=\"0\">",
+        guid(),
+        env!("CARGO_PKG_VERSION"),
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(
+        x,
+        "  <CoSimulation modelIdentifier=\"{MODEL_IDENTIFIER}\" canHandleVariableCommunicationStepSize=\"true\" \
+canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" canNotUseMemoryManagementFunctions=\"true\" \
+canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" providesDirectionalDerivative=\"false\"/>"
+    );
+    unit_definitions(&mut x);
+    x.push_str("  <LogCategories>\n");
+    for (name, what) in LOG_CATEGORIES {
+        let _ = writeln!(x, "    <Category name=\"{name}\" description=\"{}\"/>", esc(what));
+    }
+    x.push_str("  </LogCategories>\n");
+    let _ = writeln!(
+        x,
+        "  <DefaultExperiment startTime=\"{}\" stopTime=\"{}\" stepSize=\"{}\"/>",
+        real(exp.start),
+        real(exp.stop),
+        real(exp.step)
+    );
+    x.push_str("  <ModelVariables>\n");
+    for (k, v) in VARIABLES.iter().enumerate() {
+        let (causality, variability, initial) = match (v.causality, v.start.ty()) {
+            (Causality::Parameter, _) => ("parameter", "fixed", Some("exact")),
+            (Causality::Input, _) => ("input", "discrete", None),
+            (Causality::Output, _) => ("output", "discrete", Some("calculated")),
+        };
+        let _ = write!(
+            x,
+            "    <!-- index {} -->\n    <ScalarVariable name=\"{}\" valueReference=\"{k}\" causality=\"{causality}\" variability=\"{variability}\"{} description=\"{}\">",
+            k + 1,
+            esc(v.name),
+            initial.map_or(String::new(), |i| format!(" initial=\"{i}\"")),
+            esc(v.description)
+        );
+        let start = if v.causality == Causality::Output {
+            String::new()
+        } else {
+            match v.start {
+                Start::Real(r) => format!(" start=\"{}\"", real(r)),
+                Start::Integer(i) => format!(" start=\"{i}\""),
+                Start::Boolean(b) => format!(" start=\"{b}\""),
+                Start::String(s) => format!(" start=\"{}\"", esc(s)),
+            }
+        };
+        let unit = if v.unit.is_empty() { String::new() } else { format!(" unit=\"{}\"", esc(v.unit)) };
+        let elem = match v.start.ty() {
+            Ty::Real => format!("<Real{unit}{start}/>"),
+            Ty::Integer => format!("<Integer{start}/>"),
+            Ty::Boolean => format!("<Boolean{start}/>"),
+            Ty::String => format!("<String{start}/>"),
+        };
+        let _ = writeln!(x, "{elem}</ScalarVariable>");
+    }
+    x.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
+    let outputs: Vec<usize> = VARIABLES.iter().enumerate().filter(|(_, v)| v.causality == Causality::Output).map(|(k, _)| k + 1).collect();
+    for k in &outputs {
+        let _ = writeln!(x, "      <Unknown index=\"{k}\"/>");
+    }
+    x.push_str("    </Outputs>\n    <InitialUnknowns>\n");
+    for k in &outputs {
+        let _ = writeln!(x, "      <Unknown index=\"{k}\"/>");
+    }
+    x.push_str("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
+    x
+}

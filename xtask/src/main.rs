@@ -1,0 +1,106 @@
+//! `cargo fmu`: build the executive's shared library and pack it, with the
+//! reference plan and the interface's documentation, as an FMI 2.0
+//! co-simulation FMU under `target/fmu/`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+use guidance_executive::model_description::{self, Experiment};
+use sim_host::campaign::Campaign;
+use sim_host::scenario::Scenario;
+use sim_host::uplink::Law;
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// The reference TG plan of the built-in scenario, as its binary frame.
+fn reference_plan() -> Result<(Vec<u8>, Experiment), String> {
+    let campaign = Campaign::new(Scenario::reference()).map_err(|e| e.to_string())?;
+    let plan = campaign.plan(Law::Tg).ok_or("no TG plan in the reference scenario")?;
+    let mut buf = vec![0u8; 1 << 17];
+    let bytes = plan.encode(&mut buf).map_err(|_| "plan frame exceeds 128 KiB".to_string())?.to_vec();
+    Ok((bytes, Experiment { start: plan.start.0, stop: plan.end.0, step: 3600.0 }))
+}
+
+/// The interface as an HTML page, from the variable table.
+fn documentation(version: &str) -> String {
+    let mut h = format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>guidance_executive</title></head><body>\n\
+<h1>guidance_executive (FMI {version} co-simulation)</h1>\n\
+<p>The on-board guidance executive: it runs the navigation timeline of the uplinked plan (resources/plan.gcpl), \
+takes navigation fixes or measurements, and commands the trajectory-correction maneuvers of target or differential guidance.</p>\n\
+<p>Time is TDB seconds past J2000. A step from t to t + h delivers a new measurement (meas.valid with a new meas.epoch), \
+then a new fix (fix.valid with a new fix.epoch), then advances the executive to t + h. A fix must be at the end of the \
+current OD arc (see next_cutoff); a refused input is logged, counted in count.refused_inputs and answered with a warning. \
+cmd.valid is true in the step that commanded a maneuver; cmd.* keep the last command. The FMU state (get/set, serialize) \
+holds the whole executive state.</p>\n<table border=\"1\"><tr><th>vr</th><th>name</th><th>causality</th><th>unit</th><th>description</th></tr>\n"
+    );
+    for (k, v) in guidance_executive::variables::VARIABLES.iter().enumerate() {
+        h.push_str(&format!(
+            "<tr><td>{k}</td><td>{}</td><td>{:?}</td><td>{}</td><td>{}</td></tr>\n",
+            v.name, v.causality, v.unit, v.description
+        ));
+    }
+    h.push_str("</table></body></html>\n");
+    h
+}
+
+fn pack(out: &Path, files: &[(String, Vec<u8>)]) -> Result<(), String> {
+    let f = std::fs::File::create(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut z = zip::ZipWriter::new(f);
+    let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    for (name, bytes) in files {
+        z.start_file(name.as_str(), opts).map_err(|e| e.to_string())?;
+        z.write_all(bytes).map_err(|e| e.to_string())?;
+    }
+    z.finish().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+fn fmu() -> Result<(), String> {
+    let root = workspace();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = Command::new(cargo)
+        .current_dir(&root)
+        .args(["build", "--profile", "fmu-release", "-q", "-p", "fmu", "--lib"])
+        .status()
+        .map_err(|e| e.to_string())?;
+    if !status.success() {
+        return Err("building the fmu library failed".into());
+    }
+    let lib_name = format!("lib{}.so", guidance_executive::MODEL_IDENTIFIER);
+    let lib = root.join("target/fmu-release").join(&lib_name);
+    let so = std::fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
+    let (plan, exp) = reference_plan()?;
+    let dir = root.join("target/fmu");
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let id = guidance_executive::MODEL_IDENTIFIER;
+    let files = vec![
+        ("modelDescription.xml".to_string(), model_description::fmi2(&exp).into_bytes()),
+        (format!("binaries/linux64/{id}.so"), so),
+        ("resources/plan.gcpl".to_string(), plan),
+        ("documentation/index.html".to_string(), documentation("2.0").into_bytes()),
+    ];
+    let out = dir.join(format!("{id}-fmi2.fmu"));
+    pack(&out, &files)?;
+    println!("{} ({} bytes)", out.display(), std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0));
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match std::env::args().nth(1).as_deref() {
+        Some("fmu") => match fmu() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("xtask fmu: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        _ => {
+            eprintln!("usage: cargo xtask fmu   (or: cargo fmu)");
+            ExitCode::FAILURE
+        }
+    }
+}
