@@ -23,9 +23,9 @@ if [ ${#missing[@]} -gt 0 ]; then
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
 fi
 
-if ! python3 -c "import oem, ccsds_ndm, numpy, scipy, pandas, pyarrow, matplotlib" 2>/dev/null; then
-  say "Python packages: oem, ccsds-ndm (OEM readers), numpy, scipy (reference statistics), pandas, pyarrow, matplotlib (the campaign figure script)"
-  python3 -m pip install --quiet --disable-pip-version-check oem ccsds-ndm numpy scipy pandas pyarrow matplotlib
+if ! python3 -c "import oem, ccsds_ndm, numpy, scipy, pandas, pyarrow, matplotlib, fmpy; assert fmpy.__version__ == '0.3.32'" 2>/dev/null; then
+  say "Python packages: oem, ccsds-ndm (OEM readers), numpy, scipy (reference statistics), pandas, pyarrow, matplotlib (campaign figures), fmpy 0.3.32 (FMU validation)"
+  python3 -m pip install --quiet --disable-pip-version-check oem ccsds-ndm numpy scipy pandas pyarrow matplotlib fmpy==0.3.32
 fi
 
 say "format"
@@ -40,6 +40,10 @@ say "lints (firmware, thumbv7em-none-eabihf)"
 (cd tests/firmware && cargo clippy --release --locked -- -D warnings)
 say "guidance-core builds for the target without test fixtures"
 cargo build -p guidance-core --release --locked --target thumbv7em-none-eabihf
+
+say "the FMU (cargo fmu), then fmpy validate on it"
+cargo fmu
+fmpy validate target/fmu/guidance_executive-fmi2.fmu
 
 say "tests (host, then the emulated targets)"
 # --nocapture shows the figures the target runs print (instructions,

@@ -1,0 +1,45 @@
+//! The packed FMU (`cargo fmu`, run by the test command first) under
+//! fmpy: it validates, and in co-simulation it commands the same
+//! maneuvers as the in-process executive on the same fixes, bit for bit;
+//! two instances at once, reset, saved and serialised states, an illegal
+//! call order and a corrupt plan are checked by `fmpy_check.py`.
+
+use guidance_core::exec::{Executive, Input, NavFix};
+use guidance_core::Epoch;
+use sim_host::campaign::Campaign;
+use sim_host::rng::Stream;
+use sim_host::scenario::Scenario;
+use sim_host::uplink::Law;
+use std::process::Command;
+
+#[test]
+fn fmpy_validates_and_flies_the_fmu_like_the_in_process_executive() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+    let fmu = format!("{root}/target/fmu/guidance_executive-fmi2.fmu");
+    assert!(std::path::Path::new(&fmu).exists(), "{fmu} missing: run `cargo fmu` first (./scripts/test-all.sh does)");
+    let campaign = Campaign::new(Scenario::reference()).unwrap();
+    let plan = campaign.plan(Law::Tg).unwrap().clone();
+    let mut exec = Executive::new(plan.clone()).unwrap();
+    // A fix at every cut-off: deviations of a few hundred km and tens of
+    // cm/s, drawn from a fixed stream.
+    let mut s = Stream::new(2030, 0);
+    let mut fixes = Vec::new();
+    let mut expected = Vec::new();
+    for slot in &plan.tcms {
+        let dx: [f64; 6] = core::array::from_fn(|k| if k < 3 { 300.0 * s.normal() } else { 3e-4 * s.normal() });
+        let fix = NavFix { epoch: slot.od_end, dx, var: [16.0, 16.0, 16.0, 1.6e-11, 1.6e-11, 1.6e-11] };
+        let out = exec.step(slot.od_end, &Input::Fix(fix)).unwrap();
+        let cmd = out.command.expect("a TCM at each cut-off");
+        fixes.push(serde_json::json!({ "epoch": fix.epoch.0, "dx": fix.dx, "var": fix.var }));
+        expected.push(serde_json::json!({ "tcm": cmd.tcm, "epoch": cmd.epoch.0, "dv_mps": cmd.dv.mps() }));
+    }
+    let _ = exec.step(Epoch(plan.end.0), &Input::Tick).unwrap();
+    let case = serde_json::json!({ "fmu": fmu, "start": plan.start.0, "stop": plan.end.0, "fixes": fixes, "expected": expected });
+    let path = std::env::temp_dir().join(format!("fmu-case-{}.json", std::process::id()));
+    std::fs::write(&path, case.to_string()).unwrap();
+    let out =
+        Command::new("python3").arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fmpy_check.py")).arg(&path).output().expect("python3 runs");
+    let _ = std::fs::remove_file(&path);
+    println!("{}", String::from_utf8_lossy(&out.stdout));
+    assert!(out.status.success(), "fmpy_check.py failed (./scripts/test-all.sh installs fmpy):\n{}", String::from_utf8_lossy(&out.stderr));
+}
