@@ -41,9 +41,10 @@ say "lints (firmware, thumbv7em-none-eabihf)"
 say "guidance-core builds for the target without test fixtures"
 cargo build -p guidance-core --release --locked --target thumbv7em-none-eabihf
 
-say "the FMU (cargo fmu), then fmpy validate on it"
+say "the FMUs (cargo fmu), then fmpy validate on them"
 cargo fmu
 fmpy validate target/fmu/guidance_executive-fmi2.fmu
+fmpy validate target/fmu/guidance_executive-fmi3.fmu
 
 say "tests (host, then the emulated targets)"
 # --nocapture shows the figures the target runs print (instructions,

@@ -79,7 +79,7 @@ impl core::fmt::Display for CallError {
 }
 
 /// The log sink: `(level, category, message)`.
-pub type Logger = Box<dyn Fn(Level, &str, &str)>;
+pub type Logger = std::rc::Rc<dyn Fn(Level, &str, &str)>;
 
 /// Everything a saved FMU state holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -2,12 +2,15 @@
 //! behind the FMI co-simulation interface.
 //!
 //! One table of variables ([`variables::VARIABLES`]) makes the instance
-//! storage ([`instance`]), the C ABI of FMI 2.0 ([`fmi2`]) and the model
-//! description ([`model_description`]). The shared library is named after
+//! storage ([`instance`]), the C ABIs of FMI 2.0 ([`fmi2`]) and FMI 3.0
+//! ([`fmi3`]), which share [`abi`], and both model descriptions
+//! ([`model_description`]); one shared library exports both ABIs. The shared library is named after
 //! the FMU's `modelIdentifier`, `guidance_executive`; `cargo fmu` packs it
 //! with the reference plan into `target/fmu/*.fmu`.
 
+pub mod abi;
 pub mod fmi2;
+pub mod fmi3;
 pub mod instance;
 pub mod model_description;
 pub mod variables;

@@ -1,5 +1,5 @@
-//! The packed FMU (`cargo fmu`, run by the test command first) under
-//! fmpy: it validates, and in co-simulation it commands the same
+//! The packed FMUs, FMI 2.0 and 3.0 (`cargo fmu`, run by the test command
+//! first), under fmpy: it validates, and in co-simulation it commands the same
 //! maneuvers as the in-process executive on the same fixes, bit for bit;
 //! two instances at once, reset, saved and serialised states, an illegal
 //! call order and a corrupt plan are checked by `fmpy_check.py`.
@@ -15,8 +15,10 @@ use std::process::Command;
 #[test]
 fn fmpy_validates_and_flies_the_fmu_like_the_in_process_executive() {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
-    let fmu = format!("{root}/target/fmu/guidance_executive-fmi2.fmu");
-    assert!(std::path::Path::new(&fmu).exists(), "{fmu} missing: run `cargo fmu` first (./scripts/test-all.sh does)");
+    let fmus: Vec<String> = ["2", "3"].iter().map(|v| format!("{root}/target/fmu/guidance_executive-fmi{v}.fmu")).collect();
+    for fmu in &fmus {
+        assert!(std::path::Path::new(fmu).exists(), "{fmu} missing: run `cargo fmu` first (./scripts/test-all.sh does)");
+    }
     let campaign = Campaign::new(Scenario::reference()).unwrap();
     let plan = campaign.plan(Law::Tg).unwrap().clone();
     let mut exec = Executive::new(plan.clone()).unwrap();
@@ -34,7 +36,7 @@ fn fmpy_validates_and_flies_the_fmu_like_the_in_process_executive() {
         expected.push(serde_json::json!({ "tcm": cmd.tcm, "epoch": cmd.epoch.0, "dv_mps": cmd.dv.mps() }));
     }
     let _ = exec.step(Epoch(plan.end.0), &Input::Tick).unwrap();
-    let case = serde_json::json!({ "fmu": fmu, "start": plan.start.0, "stop": plan.end.0, "fixes": fixes, "expected": expected });
+    let case = serde_json::json!({ "fmus": fmus, "start": plan.start.0, "stop": plan.end.0, "fixes": fixes, "expected": expected });
     let path = std::env::temp_dir().join(format!("fmu-case-{}.json", std::process::id()));
     std::fs::write(&path, case.to_string()).unwrap();
     let out =

@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
-"""The guidance-executive FMU under fmpy, against the in-process executive.
+"""The guidance-executive FMUs (FMI 2.0 and 3.0) under fmpy, against the
+in-process executive.
 
-Input: a JSON case written by tests/fmpy.rs: the FMU path, the fixes at
+Input: a JSON case written by tests/fmpy.rs: the FMU paths, the fixes at
 each cut-off, and the commands the in-process executive gave for them.
-Exit status 1 on the first disagreement."""
-import ctypes
+Exit status 1 after reporting every disagreement."""
 import json
 import os
 import shutil
@@ -13,12 +13,13 @@ import tempfile
 
 import numpy as np
 from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+from fmpy.fmi2 import FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free
+from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 case = json.load(open(sys.argv[1]))
-fmu = case["fmu"]
 fail = []
+messages = []
 
 
 def check(name, ok, detail=""):
@@ -27,161 +28,190 @@ def check(name, ok, detail=""):
         fail.append(name)
 
 
-# 1. validation
-problems = validate_fmu(fmu)
-check("validate_fmu finds no problem", problems == [], "; ".join(map(str, problems)))
-
-md = read_model_description(fmu)
-vr = {v.name: v.valueReference for v in md.modelVariables}
-expected = [(e["tcm"], e["epoch"], tuple(e["dv_mps"])) for e in case["expected"]]
-start, stop = case["start"], case["stop"]
-
-# 2. simulate_fmu with the fixes as input signals: each fix held from its
-# epoch on (a new fix.epoch is delivered once).
-names = ["fix.valid", "fix.epoch", "fix.dx", "fix.dy", "fix.dz", "fix.dvx", "fix.dvy", "fix.dvz",
-         "fix.var_x", "fix.var_y", "fix.var_z", "fix.var_vx", "fix.var_vy", "fix.var_vz"]
-dtype = [("time", np.double), ("fix.valid", np.bool_)] + [(n, np.double) for n in names[1:]]
-rows = [(start, False) + (0.0,) * 7 + (1.0,) * 6]
-for f in case["fixes"]:
-    rows.append((f["epoch"], True, f["epoch"], *f["dx"], *f["var"]))
-signals = np.array(rows, dtype=dtype)
-outputs = ["cmd.valid", "cmd.tcm", "cmd.epoch", "cmd.dv_x", "cmd.dv_y", "cmd.dv_z", "count.refused_inputs", "count.fixes"]
-res = simulate_fmu(fmu, start_time=start, stop_time=stop, output_interval=21600.0, input=signals, output=outputs)
-got = [(int(r["cmd.tcm"]), float(r["cmd.epoch"]), (float(r["cmd.dv_x"]), float(r["cmd.dv_y"]), float(r["cmd.dv_z"]))) for r in res if r["cmd.valid"]]
-check("simulate_fmu commands the in-process maneuvers bit for bit", got == expected, f"{got} vs {expected}")
-check("no input refused", int(res[-1]["count.refused_inputs"]) == 0 and int(res[-1]["count.fixes"]) == len(expected))
+def fmi2_logger(env, name, status, category, message, *args):
+    messages.append((status, category.decode() if category else "", message.decode() if message else ""))
 
 
-# 3. the low-level API: two instances at once, reset, FMU states.
-messages = []
-
-
-def logger(env, name, status, category, message, *args):
+def fmi3_logger(env, status, category, message):
     messages.append((status, category.decode() if category else "", message.decode() if message else ""))
 
 
 callbacks = fmi2CallbackFunctions()
-callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+callbacks.logger = fmi2CallbackLoggerTYPE(fmi2_logger)
 callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
 callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
 
-unzip = extract(fmu)
-R = lambda n: vr[n]  # noqa: E731
+FIX = ["fix.epoch", "fix.dx", "fix.dy", "fix.dz", "fix.dvx", "fix.dvy", "fix.dvz",
+       "fix.var_x", "fix.var_y", "fix.var_z", "fix.var_vx", "fix.var_vy", "fix.var_vz"]
 
 
-def new(name, directory=unzip):
-    s = FMU2Slave(guid=md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-    s.instantiate(callbacks=callbacks)
-    return s
+class Slave:
+    """One instance through fmpy's low-level API, the same calls for both
+    FMI versions."""
+
+    def __init__(self, md, unzip, name):
+        self.v3 = md.fmiVersion.startswith("3")
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        cls = FMU3Slave if self.v3 else FMU2Slave
+        self.s = cls(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        if self.v3:
+            self.s.instantiate(logMessage=fmi3_logger)
+        else:
+            self.s.instantiate(callbacks=callbacks)
+
+    def initialise(self, start):
+        if self.v3:
+            self.s.enterInitializationMode(startTime=start)
+        else:
+            self.s.setupExperiment(startTime=start)
+            self.s.enterInitializationMode()
+        self.s.exitInitializationMode()
+
+    def real(self, names):
+        vrs = [self.vr[n] for n in names]
+        return self.s.getFloat64(vrs) if self.v3 else self.s.getReal(vrs)
+
+    def step(self, t, h, fix=None):
+        """Step from t by h, delivering `fix` first; the command if one came."""
+        if fix is not None:
+            vals = [fix["epoch"], *fix["dx"], *fix["var"]]
+            vrs = [self.vr[n] for n in FIX]
+            (self.s.setFloat64 if self.v3 else self.s.setReal)(vrs, vals)
+            self.s.setBoolean([self.vr["fix.valid"]], [True])
+        self.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        if self.s.getBoolean([self.vr["cmd.valid"]])[0]:
+            tcm = (self.s.getInt32 if self.v3 else self.s.getInteger)([self.vr["cmd.tcm"]])[0]
+            v = self.real(["cmd.epoch", "cmd.dv_x", "cmd.dv_y", "cmd.dv_z"])
+            return (tcm, v[0], (v[1], v[2], v[3]))
+        return None
+
+    def steps(self, fixes, t, stop=None):
+        """From t to `stop` (or the last fix), stepping to each fix epoch
+        and delivering the fix with the step that starts there; yields each
+        step's command or None."""
+        for f in fixes:
+            if f["epoch"] > t:
+                yield self.step(t, f["epoch"] - t)
+                t = f["epoch"]
+            yield self.step(t, 600.0, f)
+            t += 600.0
+        if stop is not None and stop > t:
+            yield self.step(t, stop - t)
+
+    def fly(self, fixes, t, stop=None):
+        return [c for c in self.steps(fixes, t, stop) if c]
+
+    def time(self):
+        return self.real(["time"])[0]
+
+    def get_state(self):
+        return self.s.getFMUState() if self.v3 else self.s.getFMUstate()
+
+    def set_state(self, st):
+        (self.s.setFMUState if self.v3 else self.s.setFMUstate)(st)
+
+    def free_state(self, st):
+        (self.s.freeFMUState if self.v3 else self.s.freeFMUstate)(st)
+
+    def serialize(self, st):
+        return (self.s.serializeFMUState if self.v3 else self.s.serializeFMUstate)(st)
+
+    def deserialize(self, blob):
+        return (self.s.deserializeFMUState if self.v3 else self.s.deSerializeFMUstate)(blob)
 
 
-def initialise(s):
-    s.setupExperiment(startTime=start)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
+def check_fmu(fmu):
+    tag = os.path.basename(fmu)
+    problems = validate_fmu(fmu)
+    check(f"{tag}: validate_fmu finds no problem", problems == [], "; ".join(map(str, problems)))
+    md = read_model_description(fmu)
+    expected = [(e["tcm"], e["epoch"], tuple(e["dv_mps"])) for e in case["expected"]]
+    start, stop = case["start"], case["stop"]
 
+    # simulate_fmu with the fixes as input signals: each fix held from its
+    # epoch on (a new fix.epoch is delivered once).
+    dtype = [("time", np.double), ("fix.valid", np.bool_)] + [(n, np.double) for n in FIX]
+    rows = [(start, False) + (0.0,) * 7 + (1.0,) * 6]
+    for f in case["fixes"]:
+        rows.append((f["epoch"], True, f["epoch"], *f["dx"], *f["var"]))
+    outputs = ["cmd.valid", "cmd.tcm", "cmd.epoch", "cmd.dv_x", "cmd.dv_y", "cmd.dv_z", "count.refused_inputs", "count.fixes"]
+    res = simulate_fmu(fmu, start_time=start, stop_time=stop, output_interval=21600.0, input=np.array(rows, dtype=dtype), output=outputs)
+    got = [(int(r["cmd.tcm"]), float(r["cmd.epoch"]), (float(r["cmd.dv_x"]), float(r["cmd.dv_y"]), float(r["cmd.dv_z"]))) for r in res if r["cmd.valid"]]
+    check(f"{tag}: simulate_fmu commands the in-process maneuvers bit for bit", got == expected, f"{got} vs {expected}")
+    check(f"{tag}: no input refused", int(res[-1]["count.refused_inputs"]) == 0 and int(res[-1]["count.fixes"]) == len(expected))
 
-def step_to(s, t, h, fix=None):
-    """Step from t by h, delivering `fix` first; the command if one came."""
-    if fix is not None:
-        s.setReal([R(n) for n in names[1:]], [fix["epoch"], *fix["dx"], *fix["var"]])
-        s.setBoolean([R("fix.valid")], [True])
-    s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-    if s.getBoolean([R("cmd.valid")])[0]:
-        tcm = s.getInteger([R("cmd.tcm")])[0]
-        v = s.getReal([R("cmd.epoch"), R("cmd.dv_x"), R("cmd.dv_y"), R("cmd.dv_z")])
-        return (tcm, v[0], (v[1], v[2], v[3]))
-    return None
+    unzip = extract(fmu)
+    a, b = Slave(md, unzip, "a"), Slave(md, unzip, "b")
+    a.initialise(start)
+    b.initialise(start)
+    ca, cb = [], []
+    for x, y in zip(a.steps(case["fixes"], start, stop), b.steps(case["fixes"], start, stop)):
+        ca += [x] if x else []
+        cb += [y] if y else []
+    check(f"{tag}: two instances stepped alternately, each as the in-process executive", ca == expected and cb == expected, f"{ca} / {cb}")
 
+    a.s.reset()
+    a.initialise(start)
+    check(f"{tag}: reset then re-initialise flies the same", a.fly(case["fixes"], start, stop) == expected)
 
-def steps(s, fixes, t=None, to_stop=True):
-    """Step from time t (default start) to the stop (or the last fix),
-    stepping to each fix epoch and delivering the fix with the step that
-    starts there; yields each step's command or None."""
-    t = start if t is None else t
-    for f in fixes:
-        if f["epoch"] > t:
-            yield step_to(s, t, f["epoch"] - t)
-            t = f["epoch"]
-        yield step_to(s, t, 600.0, f)
-        t += 600.0
-    if to_stop and stop > t:
-        yield step_to(s, t, stop - t)
+    # Save after the second TCM, fly on, restore (saved and deserialised), fly on again.
+    a.s.reset()
+    a.initialise(start)
+    first, rest = case["fixes"][:2], case["fixes"][2:]
+    c1 = a.fly(first, start)
+    t_mid = a.time()
+    state = a.get_state()
+    blob = a.serialize(state)
+    c2 = a.fly(rest, t_mid, stop)
+    restored = a.deserialize(blob)
+    a.set_state(restored)
+    check(f"{tag}: time restored", a.time() == t_mid)
+    c3 = a.fly(rest, t_mid, stop)
+    a.set_state(state)
+    c4 = a.fly(rest, t_mid, stop)
+    check(f"{tag}: get/set FMU state restores identical behaviour", c1 + c4 == expected, f"{c1 + c4}")
+    check(f"{tag}: serialize/deserialize FMU state restores identical behaviour", c2 == c3 and c1 + c3 == expected, f"{c2} vs {c3}")
+    a.free_state(state)
+    a.free_state(restored)
+    check(f"{tag}: serialised state is small ({len(blob)} bytes)", 0 < len(blob) < 8192)
 
-
-def fly(s, fixes, t=None, to_stop=True):
-    return [c for c in steps(s, fixes, t, to_stop) if c]
-
-
-a, b = new("a"), new("b")
-initialise(a)
-initialise(b)
-# Two instances stepped alternately, each with its own state.
-ca, cb = [], []
-for x, y in zip(steps(a, case["fixes"]), steps(b, case["fixes"])):
-    ca += [x] if x else []
-    cb += [y] if y else []
-check("two instances at once, each as the in-process executive", ca == expected and cb == expected, f"{ca} / {cb}")
-
-a.reset()
-initialise(a)
-check("reset then re-initialise flies the same", fly(a, case["fixes"]) == expected)
-
-# Saved and serialised states: save after the second TCM, fly on, restore, fly on again.
-a.reset()
-initialise(a)
-first, rest = case["fixes"][:2], case["fixes"][2:]
-c1 = fly(a, first, to_stop=False)
-t_mid = a.getReal([R("time")])[0]
-state = a.getFMUstate()
-blob = a.serializeFMUstate(state)
-c2 = fly(a, rest, t=t_mid)
-restored = a.deSerializeFMUstate(blob)
-a.setFMUstate(restored)
-check("time restored", a.getReal([R("time")])[0] == t_mid)
-c3 = fly(a, rest, t=t_mid)
-a.setFMUstate(state)
-c4 = fly(a, rest, t=t_mid)
-check("get/set FMU state restores identical behaviour", c1 + c4 == expected, f"{c1 + c4}")
-check("serialize/deserialize FMU state restores identical behaviour", c2 == c3 and c1 + c3 == expected, f"{c2} vs {c3}")
-a.freeFMUstate(state)
-a.freeFMUstate(restored)
-check(f"serialised state is small ({len(blob)} bytes)", 0 < len(blob) < 8192)
-
-# An illegal call order is an error, logged, and the instance survives.
-messages.clear()
-a.reset()
-try:
-    a.doStep(currentCommunicationPoint=start, communicationStepSize=60.0)
-    check("doStep before initialisation is refused", False)
-except Exception:
-    check("doStep before initialisation is refused", True)
-check("the refusal is logged", any("doStep is not allowed" in m for _, _, m in messages), f"{messages}")
-initialise(a)
-check("the instance works after the refusal", fly(a, case["fixes"]) == expected)
-for s in (a, b):
-    s.terminate()
-    s.freeInstance()
-
-# A missing or corrupt plan fails instantiation with a logged message.
-for what, content in (("corrupt", b"GCPL\x00garbage"), ("missing", None)):
-    d = tempfile.mkdtemp()
-    shutil.copytree(unzip, d, dirs_exist_ok=True)
-    plan = os.path.join(d, "resources", "plan.gcpl")
-    if content is None:
-        os.remove(plan)
-    else:
-        open(plan, "wb").write(content)
+    # An illegal call order is an error, logged, and the instance survives.
     messages.clear()
+    a.s.reset()
     try:
-        new("bad", d)
-        check(f"a {what} plan fails instantiation", False)
+        a.s.doStep(currentCommunicationPoint=start, communicationStepSize=60.0)
+        check(f"{tag}: doStep before initialisation is refused", False)
     except Exception:
-        check(f"a {what} plan fails instantiation", True)
-    check(f"a {what} plan is logged", any("plan" in m for _, _, m in messages), f"{messages}")
-    shutil.rmtree(d, ignore_errors=True)
-shutil.rmtree(unzip, ignore_errors=True)
+        check(f"{tag}: doStep before initialisation is refused", True)
+    check(f"{tag}: the refusal is logged", any("doStep is not allowed" in m for _, _, m in messages), f"{messages}")
+    a.initialise(start)
+    check(f"{tag}: the instance works after the refusal", a.fly(case["fixes"], start, stop) == expected)
+    for s in (a, b):
+        s.s.terminate()
+        s.s.freeInstance()
 
+    # A missing or corrupt plan fails instantiation with a logged message.
+    for what, content in (("corrupt", b"GCPL\x00garbage"), ("missing", None)):
+        d = tempfile.mkdtemp()
+        shutil.copytree(unzip, d, dirs_exist_ok=True)
+        plan = os.path.join(d, "resources", "plan.gcpl")
+        if content is None:
+            os.remove(plan)
+        else:
+            open(plan, "wb").write(content)
+        messages.clear()
+        try:
+            Slave(md, d, "bad")
+            check(f"{tag}: a {what} plan fails instantiation", False)
+        except Exception:
+            check(f"{tag}: a {what} plan fails instantiation", True)
+        check(f"{tag}: a {what} plan is logged", any("plan" in m for _, _, m in messages), f"{messages}")
+        shutil.rmtree(d, ignore_errors=True)
+    shutil.rmtree(unzip, ignore_errors=True)
+
+
+for path in case["fmus"]:
+    check_fmu(path)
 if fail:
     print("failed:", ", ".join(fail))
     sys.exit(1)

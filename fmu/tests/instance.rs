@@ -1,7 +1,7 @@
 //! The version-independent instance: the call sequence, typed access that
 //! changes nothing when refused, resource URIs.
 
-use guidance_executive::fmi2::path_of_uri;
+use guidance_executive::abi::path_of_uri;
 use guidance_executive::instance::{Instance, Mode, Value};
 use guidance_executive::variables::{guid, vr, Ty, VARIABLES};
 use sim_host::campaign::Campaign;
@@ -30,7 +30,7 @@ fn value_references_are_table_indices_and_names_are_unique() {
 #[test]
 fn refused_calls_change_nothing() {
     let dir = resources();
-    let mut me = Instance::new("t", &dir, Box::new(|_, _, _| {})).unwrap();
+    let mut me = Instance::new("t", &dir, std::rc::Rc::new(|_, _, _| {})).unwrap();
     // Reading before initialisation, stepping before it: sequence errors.
     assert!(me.get(&[vr("status")], Ty::Integer).is_err());
     assert!(me.do_step(me.time(), 60.0).is_err());

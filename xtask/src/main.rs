@@ -1,6 +1,6 @@
 //! `cargo fmu`: build the executive's shared library and pack it, with the
-//! reference plan and the interface's documentation, as an FMI 2.0
-//! co-simulation FMU under `target/fmu/`.
+//! reference plan and the interface's documentation, as FMI 2.0 and FMI
+//! 3.0 co-simulation FMUs under `target/fmu/`.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -47,6 +47,9 @@ holds the whole executive state.</p>\n<table border=\"1\"><tr><th>vr</th><th>nam
     h
 }
 
+/// A model-description generator.
+type Describe = fn(&Experiment) -> String;
+
 fn pack(out: &Path, files: &[(String, Vec<u8>)]) -> Result<(), String> {
     let f = std::fs::File::create(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let mut z = zip::ZipWriter::new(f);
@@ -77,15 +80,21 @@ fn fmu() -> Result<(), String> {
     let dir = root.join("target/fmu");
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let id = guidance_executive::MODEL_IDENTIFIER;
-    let files = vec![
-        ("modelDescription.xml".to_string(), model_description::fmi2(&exp).into_bytes()),
-        (format!("binaries/linux64/{id}.so"), so),
-        ("resources/plan.gcpl".to_string(), plan),
-        ("documentation/index.html".to_string(), documentation("2.0").into_bytes()),
-    ];
-    let out = dir.join(format!("{id}-fmi2.fmu"));
-    pack(&out, &files)?;
-    println!("{} ({} bytes)", out.display(), std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0));
+    // One library exports both ABIs; each archive names its platform
+    // directory the way its standard does.
+    let versions: [(&str, &str, Describe); 2] =
+        [("2.0", "linux64", model_description::fmi2), ("3.0", "x86_64-linux", model_description::fmi3)];
+    for (version, platform, describe) in versions {
+        let files = vec![
+            ("modelDescription.xml".to_string(), describe(&exp).into_bytes()),
+            (format!("binaries/{platform}/{id}.so"), so.clone()),
+            ("resources/plan.gcpl".to_string(), plan.clone()),
+            ("documentation/index.html".to_string(), documentation(version).into_bytes()),
+        ];
+        let out = dir.join(format!("{id}-fmi{}.fmu", &version[..1]));
+        pack(&out, &files)?;
+        println!("{} ({} bytes)", out.display(), std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0));
+    }
     Ok(())
 }
 
