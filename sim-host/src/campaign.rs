@@ -13,9 +13,10 @@
 
 use crate::dynamics::Dynamics;
 use crate::ephemeris::{AnalyticEphemeris, Ephemeris};
+use crate::link::{FlightLink, InProcess};
 use crate::nominal::Nominal;
 use crate::propagate::Propagator;
-use crate::sample::{Draws, FlightLink, InProcess, Setup};
+use crate::sample::{Draws, Setup};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::store::{read_metadata, read_part, write_part, Layout, Record, StoreError};
 use crate::time::iso_tdb;
@@ -113,13 +114,13 @@ impl Shard {
     }
 }
 
-/// Makes the flight software for a law's plan: the in-process executive
-/// here; an FMU or a shared-memory process plugs in the same way.
-pub type LinkFactory<'a> = dyn Fn(Law, &Plan) -> Result<Box<dyn FlightLink + Send>, String> + Sync + 'a;
+/// Makes the flight software for a law's plan, once per worker thread and
+/// part (the link never moves between threads).
+pub type LinkFactory<'a> = dyn Fn(Law, &Plan) -> Result<Box<dyn FlightLink>, String> + Sync + 'a;
 
 /// The in-process executive.
-pub fn in_process(_law: Law, plan: &Plan) -> Result<Box<dyn FlightLink + Send>, String> {
-    Executive::new(plan.clone()).map(|e| Box::new(InProcess(e)) as Box<dyn FlightLink + Send>).map_err(|e| e.to_string())
+pub fn in_process(_law: Law, plan: &Plan) -> Result<Box<dyn FlightLink>, String> {
+    Executive::new(plan.clone()).map(|e| Box::new(InProcess(e)) as Box<dyn FlightLink>).map_err(|e| e.to_string())
 }
 
 /// A campaign's description, stored beside its parts as `campaign.json`.
@@ -266,7 +267,7 @@ impl Campaign {
     }
 
     /// Fly sample `i` with every law, `links` in the order of the laws.
-    pub fn fly(&self, links: &mut [Box<dyn FlightLink + Send>], i: u64) -> Vec<Record> {
+    pub fn fly(&self, links: &mut [Box<dyn FlightLink>], i: u64) -> Vec<Record> {
         let draws = Draws::new(self.manifest.scenario.seed, i);
         let k = self.manifest.tcms;
         let nf = self.manifest.flybys.len();
@@ -305,7 +306,7 @@ impl Campaign {
         self.manifest.layout()
     }
 
-    fn links(&self, make: &LinkFactory) -> Result<Vec<Box<dyn FlightLink + Send>>, CampaignError> {
+    fn links(&self, make: &LinkFactory) -> Result<Vec<Box<dyn FlightLink>>, CampaignError> {
         self.plans.iter().map(|(l, p)| make(*l, p).map_err(CampaignError::Link)).collect()
     }
 

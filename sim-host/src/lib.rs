@@ -10,8 +10,11 @@ pub mod campaign;
 pub mod dop853;
 pub mod dynamics;
 pub mod ephemeris;
+#[cfg(feature = "fmu-link")]
+pub mod fmu_link;
 pub mod jet;
 pub mod lambert;
+pub mod link;
 pub mod nominal;
 pub mod oem;
 pub mod propagate;

@@ -9,35 +9,14 @@
 
 use crate::body::Body;
 use crate::ephemeris::{Ephemeris, EphemerisError};
+use crate::link::{FlightLink, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::{Approach, Maneuver, PropagationError, Propagator};
 use crate::rng::Stream;
-use guidance_core::exec::{Executive, Input, NavFix, Output, StepError};
+use guidance_core::exec::{Input, NavFix};
 use guidance_core::plan::Plan;
 use guidance_core::{DeltaV, Epoch};
 use serde::{Deserialize, Serialize};
-
-/// The flight software as the simulator sees it: `step(epoch, input)`.
-/// The campaign talks only to this trait, so an FMU or a shared-memory
-/// process can stand in for the in-process executive.
-pub trait FlightLink {
-    /// Advance the flight software to `epoch` with `input`.
-    fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Output, StepError>;
-    /// Back to the initial state of the plan.
-    fn reset(&mut self);
-}
-
-/// The executive called in process.
-pub struct InProcess(pub Executive);
-
-impl FlightLink for InProcess {
-    fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Output, StepError> {
-        self.0.step(epoch, input)
-    }
-    fn reset(&mut self) {
-        self.0.reset();
-    }
-}
 
 /// 1σ of the error models.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -212,9 +191,9 @@ pub enum SampleError {
     /// The ephemeris failed.
     #[error("ephemeris: {0}")]
     Ephemeris(#[from] EphemerisError),
-    /// The executive refused a step.
-    #[error("executive: {0}")]
-    Step(#[from] StepError),
+    /// The flight software refused a step, or its link failed.
+    #[error("flight software {0}")]
+    Link(#[from] LinkError),
     /// A flyby was not found on the truth trajectory.
     #[error("flyby {0} not found on the truth trajectory")]
     FlybyLost(String),
@@ -239,7 +218,7 @@ pub struct Setup<'e> {
 impl Setup<'_> {
     /// Fly sample `draws` with `link` (reset first).
     pub fn fly(&self, link: &mut dyn FlightLink, index: u64, draws: &Draws) -> Result<SampleResult, SampleError> {
-        link.reset();
+        link.reset()?;
         let e = &self.errors;
         let n = self.nominal;
         let sig = [

@@ -6,9 +6,10 @@
 use guidance_core::exec::Executive;
 use sim_host::dynamics::Dynamics;
 use sim_host::ephemeris::AnalyticEphemeris;
+use sim_host::link::InProcess;
 use sim_host::nominal::Nominal;
 use sim_host::propagate::Propagator;
-use sim_host::sample::{executed, Draws, ErrorModel, InProcess, Setup};
+use sim_host::sample::{executed, Draws, ErrorModel, Setup};
 use sim_host::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
 
 fn nominal() -> Nominal {
