@@ -147,6 +147,7 @@ const CMD_TCM: u32 = vr("cmd.tcm");
 const CMD_EPOCH: u32 = vr("cmd.epoch");
 const CMD_DV: u32 = vr("cmd.dv_x");
 const CMD_DV_NORM: u32 = vr("cmd.dv");
+const CMD_DV_KMS: u32 = vr("cmd.dv_x_kms");
 const EST_EPOCH: u32 = vr("est.epoch");
 const EST_DX: u32 = vr("est.dx");
 const EST_SIGMA: u32 = vr("est.sigma_r");
@@ -429,6 +430,9 @@ impl Instance {
                 self.set_real(CMD_DV + k as u32, *v);
             }
             self.set_real(CMD_DV_NORM, (dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]).sqrt());
+            for (k, v) in cmd.dv.0.iter().enumerate() {
+                self.set_real(CMD_DV_KMS + k as u32, *v);
+            }
         }
     }
 

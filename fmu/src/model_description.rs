@@ -31,10 +31,24 @@ fn unit_definitions(out: &mut String) {
     out.push_str("  </UnitDefinitions>\n");
 }
 
-/// Units, log categories and the default experiment (the same elements
-/// in FMI 2.0 and 3.0).
-fn common_sections(x: &mut String, exp: &Experiment) {
+/// The FMI 3.0 type that carries `unit`: variables name their unit
+/// through `declaredType` (the standard's way, and the one every FMI 3.0
+/// reader knows).
+fn type_name(unit: &str) -> String {
+    format!("Float64_{}", unit.replace('/', "_per_"))
+}
+
+/// Units (with, for FMI 3.0, one Float64 type per unit), log categories
+/// and the default experiment.
+fn common_sections(x: &mut String, exp: &Experiment, type_definitions: bool) {
     unit_definitions(x);
+    if type_definitions {
+        x.push_str("  <TypeDefinitions>\n");
+        for (unit, ..) in UNITS {
+            let _ = writeln!(x, "    <Float64Type name=\"{}\" unit=\"{}\"/>", type_name(unit), esc(unit));
+        }
+        x.push_str("  </TypeDefinitions>\n");
+    }
     x.push_str("  <LogCategories>\n");
     for (name, what) in LOG_CATEGORIES {
         let _ = writeln!(x, "    <Category name=\"{name}\" description=\"{}\"/>", esc(what));
@@ -90,7 +104,7 @@ pub fn fmi2(exp: &Experiment) -> String {
 canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" canNotUseMemoryManagementFunctions=\"true\" \
 canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" providesDirectionalDerivative=\"false\"/>"
     );
-    common_sections(&mut x, exp);
+    common_sections(&mut x, exp, false);
     x.push_str("  <ModelVariables>\n");
     for (k, v) in VARIABLES.iter().enumerate() {
         let (causality, variability, initial) = match (v.causality, v.start.ty()) {
@@ -143,7 +157,7 @@ canGetAndSetFMUState=\"true\" canSerializeFMUState=\"true\" providesIntermediate
 canReturnEarlyAfterIntermediateUpdate=\"false\" hasEventMode=\"false\" maxOutputDerivativeOrder=\"0\" \
 providesDirectionalDerivatives=\"false\" providesAdjointDerivatives=\"false\"/>"
     );
-    common_sections(&mut x, exp);
+    common_sections(&mut x, exp, true);
     x.push_str("  <ModelVariables>\n");
     for (k, v) in VARIABLES.iter().enumerate() {
         let ty = match v.start.ty() {
@@ -158,7 +172,8 @@ providesDirectionalDerivatives=\"false\" providesAdjointDerivatives=\"false\"/>"
             Causality::Input => ("input", "discrete"),
             Causality::Output => ("output", "discrete"),
         };
-        let unit = if v.unit.is_empty() || v.start.ty() != Ty::Real { String::new() } else { format!(" unit=\"{}\"", esc(v.unit)) };
+        let unit =
+            if v.unit.is_empty() || v.start.ty() != Ty::Real { String::new() } else { format!(" declaredType=\"{}\"", type_name(v.unit)) };
         let head = format!(
             "    <{ty} name=\"{}\" valueReference=\"{k}\" causality=\"{causality}\" variability=\"{variability}\"{unit} description=\"{}\"",
             esc(v.name),

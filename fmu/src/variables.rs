@@ -94,7 +94,7 @@ const fn o(name: &'static str, unit: &'static str, description: &'static str, st
 use Start::{Boolean as B, Integer as I, Real as R, String as S};
 
 /// Every variable; the value reference is the index.
-pub const VARIABLES: [Variable; 53] = [
+pub const VARIABLES: [Variable; 56] = [
     // Parameters: the plan and what may override it.
     p("plan_file", "", "Plan frame (binary uplink) in resources/", S("plan.gcpl")),
     p("law", "", "Guidance law: 0 as the plan says, 1 target guidance, 2 differential guidance", I(0)),
@@ -135,6 +135,9 @@ pub const VARIABLES: [Variable; 53] = [
     o("cmd.dv_y", "m/s", "Last commanded impulse, y", R(0.0)),
     o("cmd.dv_z", "m/s", "Last commanded impulse, z", R(0.0)),
     o("cmd.dv", "m/s", "Magnitude of the last commanded impulse", R(0.0)),
+    o("cmd.dv_x_kms", "km/s", "The same impulse in km/s, x: the executive's own bits, for importers that fly it", R(0.0)),
+    o("cmd.dv_y_kms", "km/s", "The same impulse in km/s, y", R(0.0)),
+    o("cmd.dv_z_kms", "km/s", "The same impulse in km/s, z", R(0.0)),
     // Outputs: the estimate.
     o("est.epoch", "s", "Epoch of the estimate", R(0.0)),
     o("est.dx", "km", "Estimated deviation x", R(0.0)),
