@@ -17,6 +17,8 @@ rustup target list --installed | grep -qx thumbv7em-none-eabihf || rustup target
 missing=()
 command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
 command -v arm-none-eabi-size >/dev/null || missing+=(binutils-arm-none-eabi)
+# libclang: the rust-fmi importer behind sim-host's fmu-link feature generates its bindings with bindgen.
+ls /usr/lib/llvm-*/lib/libclang.so >/dev/null 2>&1 || missing+=(libclang-dev)
 if [ ${#missing[@]} -gt 0 ]; then
   say "Debian packages: ${missing[*]}"
   as_root apt-get update -qq
@@ -34,8 +36,8 @@ cargo fmt --all --check
 
 say "lints (host, all targets; flight code denies unwrap/expect/panic/indexing)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-say "lints (sim-host with the SPICE ephemeris feature)"
-cargo clippy -p sim-host --features spice --all-targets --locked -- -D warnings
+say "lints (sim-host with the SPICE ephemeris and FMU link features)"
+cargo clippy -p sim-host --features spice,fmu-link --all-targets --locked -- -D warnings
 say "lints (firmware, thumbv7em-none-eabihf)"
 (cd tests/firmware && cargo clippy --release --locked -- -D warnings)
 say "guidance-core builds for the target without test fixtures"
@@ -50,10 +52,13 @@ say "tests (host, then the emulated targets)"
 # --nocapture shows the figures the target runs print (instructions,
 # stack, flash per entry point and CPU).
 cargo test --workspace --locked -- --nocapture
+# A campaign through the FMI 3.0 FMU equals the in-process one.
+cargo test -p sim-host --features fmu-link --locked --test fmu_link
 # Compares with the user's kernels when SIM_HOST_SPK names them; says so otherwise.
 cargo test -p sim-host --features spice --locked --test spice -- --nocapture
 
 say "benchmarks compile"
 cargo bench --workspace --locked --no-run -q
+cargo bench -p sim-host --features fmu-link --locked --no-run -q
 
 say "all tests passed"

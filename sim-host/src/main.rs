@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 use guidance_core::plan::NavSource;
 use guidance_core::Epoch;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use sim_host::campaign::{Campaign, CampaignError, Manifest, Shard};
+use sim_host::campaign::{Campaign, CampaignError, LinkFactory, Manifest, Shard};
 use sim_host::dop853::Tolerances;
 use sim_host::dynamics::{Dynamics, ForceSettings};
 use sim_host::ephemeris::AnalyticEphemeris;
@@ -96,6 +96,10 @@ enum Command {
         /// Output directory, shared by all shards of a campaign.
         #[arg(long, default_value = "campaign-europa")]
         out: PathBuf,
+        /// The flight software: "inprocess" (the executive linked in) or
+        /// "fmu=PATH" (an FMI 3.0 FMU; needs the fmu-link feature).
+        #[arg(long, default_value = "inprocess")]
+        link: String,
     },
     /// Merge the finished parts of a campaign directory into
     /// summary.json and report.html.
@@ -267,7 +271,7 @@ fn run(cli: Cli) -> Result<(), String> {
             std::fs::write(&frame, bytes).map_err(|e| format!("{}: {e}", frame.display()))?;
             eprintln!("wrote {} and {} ({} bytes)", out.display(), frame.display(), bytes.len());
         }
-        Command::Campaign { scenario, samples, seed, laws, threads, shard, out } => {
+        Command::Campaign { scenario, samples, seed, laws, threads, shard, out, link } => {
             let mut sc = match &scenario {
                 Some(p) => Scenario::load(p).map_err(|e| e.to_string())?,
                 None => Scenario::reference(),
@@ -281,7 +285,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 Some(s) => Shard::parse(s, std::env::var("SLURM_ARRAY_TASK_ID").ok().as_deref()).map_err(|e| e.to_string())?,
                 None => Shard::ALL,
             };
-            run_campaign(sc, shard, threads, &out)?;
+            run_campaign(sc, shard, threads, &out, &link)?;
         }
         Command::Merge { dir } => {
             let m = Manifest::load(&dir).map_err(|e| e.to_string())?;
@@ -321,7 +325,7 @@ fn run(cli: Cli) -> Result<(), String> {
 }
 
 /// Fly the parts of `shard`, then merge if every part is done.
-fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path) -> Result<(), String> {
+fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path, link: &str) -> Result<(), String> {
     let t0 = Instant::now();
     let campaign = Campaign::new(sc).map_err(|e| e.to_string())?;
     let m = &campaign.manifest;
@@ -349,8 +353,8 @@ fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path) 
             .progress_chars("=> "),
     );
     let t1 = Instant::now();
-    let (flown, found) =
-        pool.install(|| campaign.run(out, shard, &sim_host::campaign::in_process, &|| bar.inc(1))).map_err(|e| e.to_string())?;
+    let factory = link_factory(&campaign, link)?;
+    let (flown, found) = pool.install(|| campaign.run(out, shard, factory.as_ref(), &|| bar.inc(1))).map_err(|e| e.to_string())?;
     bar.finish_and_clear();
     let secs = t1.elapsed().as_secs_f64();
     let n = campaign.shard_samples(shard);
@@ -373,6 +377,31 @@ fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path) 
         Err(e) => return Err(e.to_string()),
     }
     Ok(())
+}
+
+/// The flight-software link named by `--link`.
+fn link_factory(campaign: &Campaign, link: &str) -> Result<Box<LinkFactory<'static>>, String> {
+    if link == "inprocess" {
+        return Ok(Box::new(sim_host::campaign::in_process));
+    }
+    let Some(path) = link.strip_prefix("fmu=") else {
+        return Err(format!("--link {link}: expected \"inprocess\" or \"fmu=PATH\""));
+    };
+    fmu_factory(campaign, Path::new(path))
+}
+
+#[cfg(feature = "fmu-link")]
+fn fmu_factory(campaign: &Campaign, path: &Path) -> Result<Box<LinkFactory<'static>>, String> {
+    let plan = campaign.manifest.scenario.laws.first().and_then(|&l| campaign.plan(l)).ok_or("no law to fly")?;
+    let fmu = sim_host::fmu_link::FmuImport::load(path, plan)?;
+    Ok(Box::new(move |law, plan: &guidance_core::plan::Plan| {
+        fmu.link(law, plan).map(|l| Box::new(l) as Box<dyn sim_host::link::FlightLink>)
+    }))
+}
+
+#[cfg(not(feature = "fmu-link"))]
+fn fmu_factory(_campaign: &Campaign, path: &Path) -> Result<Box<LinkFactory<'static>>, String> {
+    Err(format!("--link fmu={}: this sim-host is built without the fmu-link feature (cargo build --features fmu-link)", path.display()))
 }
 
 /// The summary's headline table on stdout.

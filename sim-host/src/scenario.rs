@@ -241,6 +241,13 @@ impl Scenario {
                 return bad(key, v, "must be finite and > 0");
             }
         }
+        if t.cycle_days < t.cutoff_days + t.min_arc_days {
+            return bad(
+                "timeline.cycle_days",
+                t.cycle_days,
+                "must be at least cutoff_days + min_arc_days (each OD arc ends after the previous TCM)",
+            );
+        }
         if t.before_ca == BeforeCa::OdEnd && t.before_ca_days <= t.cutoff_days {
             return bad("timeline.before_ca_days", t.before_ca_days, "with before_ca = \"od_end\" it must exceed cutoff_days");
         }

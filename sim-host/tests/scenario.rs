@@ -43,6 +43,7 @@ fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
         ("bad-law", "laws = [\"pid\"]\n", &["pid", "tg"][..]),
         ("not-toml", "seed = = 3\n", &["line 1"][..]),
         ("negative-cycle", "[timeline]\ncycle_days = -7\n", &["timeline.cycle_days"][..]),
+        ("cycle-inside-cutoff", "[timeline]\ncycle_days = 2\n", &["timeline.cycle_days", "cutoff_days + min_arc_days"][..]),
     ] {
         let (err, made) = cli(name, toml);
         for w in wants {

@@ -1,0 +1,215 @@
+//! The flight software as an FMI 3.0 co-simulation FMU, imported with the
+//! `fmi` crate: a [`FlightLink`] the campaign drives exactly as it drives
+//! the in-process executive (`sim-host campaign --link fmu=PATH`).
+//!
+//! A step to epoch `t` with an input sets the FMU's `fix.*` or `meas.*`
+//! inputs and calls `doStep` from the FMU's time to `t`; the reply is read
+//! from `cmd.*` (the impulse in km/s, the executive's own bits) and
+//! `status`. A refused input shows as a new `count.refused_inputs`. The
+//! FMU must carry the campaign's plan (compared on loading); its law and
+//! DG weight are set per link from the law flown.
+
+use crate::link::{FlightLink, LinkError, Reply};
+use crate::uplink::Law;
+use fmi::fmi3::import::Fmi3Import;
+use fmi::fmi3::instance::InstanceCS;
+use fmi::fmi3::{CoSimulation, Common, Fmi3Model, GetSet};
+use fmi::traits::FmiImport;
+use guidance_core::exec::{Input, ManeuverCommand};
+use guidance_core::od::Observable;
+use guidance_core::plan::{GuidanceLaw, Plan};
+use guidance_core::{DeltaV, Epoch};
+use std::path::Path;
+use std::sync::Arc;
+
+/// Value references of the variables the link uses, by name from the
+/// FMU's model description.
+#[derive(Debug, Clone, Copy)]
+struct Refs {
+    law: u32,
+    dg_q: u32,
+    fix_valid: u32,
+    fix: [u32; 13],
+    meas_valid: u32,
+    meas_type: u32,
+    meas: [u32; 9],
+    cmd_valid: u32,
+    cmd_tcm: u32,
+    cmd: [u32; 4],
+    status: u32,
+    refused: u32,
+}
+
+const FIX: [&str; 13] = [
+    "fix.epoch",
+    "fix.dx",
+    "fix.dy",
+    "fix.dz",
+    "fix.dvx",
+    "fix.dvy",
+    "fix.dvz",
+    "fix.var_x",
+    "fix.var_y",
+    "fix.var_z",
+    "fix.var_vx",
+    "fix.var_vy",
+    "fix.var_vz",
+];
+const MEAS: [&str; 9] =
+    ["meas.epoch", "meas.value", "meas.sigma", "meas.obs_x", "meas.obs_y", "meas.obs_z", "meas.obs_vx", "meas.obs_vy", "meas.obs_vz"];
+const CMD: [&str; 4] = ["cmd.epoch", "cmd.dv_x_kms", "cmd.dv_y_kms", "cmd.dv_z_kms"];
+
+/// A loaded FMU, shared by the links of every worker thread.
+pub struct FmuImport {
+    import: Arc<Fmi3Import>,
+    refs: Refs,
+    plan: Plan,
+}
+
+fn link_err(what: &str) -> impl Fn(fmi::fmi3::Fmi3Error) -> LinkError + '_ {
+    move |e| LinkError::Link(format!("{what}: {e:?}"))
+}
+
+impl FmuImport {
+    /// Load the FMU at `path`: FMI 3.0, with every variable the link
+    /// uses, carrying `plan` (apart from its law) in `resources/plan.gcpl`.
+    pub fn load(path: &Path, plan: &Plan) -> Result<FmuImport, String> {
+        let name = path.display();
+        let version = fmi::import::peek_descr_path(path).map_err(|e| format!("{name}: {e}"))?.fmi_version;
+        if !version.starts_with("3.") {
+            return Err(format!("{name}: FMI {version} (the link imports FMI 3.0)"));
+        }
+        let import: Fmi3Import = fmi::import::from_path(path).map_err(|e| format!("{name}: {e}"))?;
+        let md = import.model_description();
+        let vars: Vec<(String, u32)> = md.model_variables.iter_abstract().map(|v| (v.name().to_string(), v.value_reference())).collect();
+        let find = |n: &str| vars.iter().find(|(m, _)| m == n).map(|(_, r)| *r).ok_or_else(|| format!("{name}: no variable {n:?}"));
+        let many = |names: &[&str]| names.iter().map(|n| find(n)).collect::<Result<Vec<u32>, String>>();
+        let fix: [u32; 13] = many(&FIX)?.try_into().map_err(|_| "fix variables".to_string())?;
+        let meas: [u32; 9] = many(&MEAS)?.try_into().map_err(|_| "meas variables".to_string())?;
+        let cmd: [u32; 4] = many(&CMD)?.try_into().map_err(|_| "cmd variables".to_string())?;
+        let refs = Refs {
+            law: find("law")?,
+            dg_q: find("dg_q")?,
+            fix_valid: find("fix.valid")?,
+            fix,
+            meas_valid: find("meas.valid")?,
+            meas_type: find("meas.type")?,
+            meas,
+            cmd_valid: find("cmd.valid")?,
+            cmd_tcm: find("cmd.tcm")?,
+            cmd,
+            status: find("status")?,
+            refused: find("count.refused_inputs")?,
+        };
+        let plan_path = import.resource_path().join("plan.gcpl");
+        let bytes = std::fs::read(&plan_path).map_err(|e| format!("{}: {e}", plan_path.display()))?;
+        let mut carried = Plan::decode(&bytes).map_err(|e| format!("{}: {e}", plan_path.display()))?;
+        carried.law = plan.law;
+        if carried != *plan {
+            return Err(format!("{name}: its plan is not this campaign's (other scenario or nominal); rebuild it with `cargo fmu`"));
+        }
+        Ok(FmuImport { import: Arc::new(import), refs, plan: plan.clone() })
+    }
+
+    /// A new instance flying `law`, initialised at the plan's start.
+    pub fn link(&self, law: Law, plan: &Plan) -> Result<FmuLink, String> {
+        if plan.tcms != self.plan.tcms || plan.rows != self.plan.rows {
+            return Err("the FMU carries another plan than the one asked for".into());
+        }
+        let inst = self.import.instantiate_cs("guidance_executive", false, false, false, false, &[]).map_err(|e| e.to_string())?;
+        let q = match plan.law {
+            GuidanceLaw::Differential { q_s2 } => q_s2,
+            GuidanceLaw::Target(_) => -1.0,
+        };
+        let mut link =
+            FmuLink { inst, refs: self.refs, law, q, start: plan.start.0, time: plan.start.0, refused: 0, _import: self.import.clone() };
+        link.initialise().map_err(|e| e.to_string())?;
+        Ok(link)
+    }
+}
+
+/// One FMU instance as a [`FlightLink`].
+pub struct FmuLink {
+    inst: InstanceCS,
+    refs: Refs,
+    law: Law,
+    q: f64,
+    start: f64,
+    time: f64,
+    refused: i32,
+    _import: Arc<Fmi3Import>,
+}
+
+impl FmuLink {
+    fn initialise(&mut self) -> Result<(), LinkError> {
+        let law = match self.law {
+            Law::Tg => 1,
+            Law::Dg => 2,
+        };
+        let r = self.refs;
+        self.inst.set_int32(&[r.law], &[law]).map_err(link_err("set law"))?;
+        self.inst.set_float64(&[r.dg_q], &[self.q]).map_err(link_err("set dg_q"))?;
+        self.inst.enter_initialization_mode(None, self.start, None).map_err(link_err("enter initialization"))?;
+        self.inst.exit_initialization_mode().map_err(link_err("exit initialization"))?;
+        self.time = self.start;
+        self.refused = 0;
+        Ok(())
+    }
+}
+
+impl FlightLink for FmuLink {
+    fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Reply, LinkError> {
+        let r = self.refs;
+        match input {
+            Input::Tick => {}
+            Input::Fix(f) => {
+                let mut v = [0.0; 13];
+                v[0] = f.epoch.0;
+                v[1..7].copy_from_slice(&f.dx);
+                v[7..].copy_from_slice(&f.var);
+                self.inst.set_float64(&r.fix, &v).map_err(link_err("set fix"))?;
+                self.inst.set_boolean(&[r.fix_valid], &[true]).map_err(link_err("set fix.valid"))?;
+            }
+            Input::Measurement(m) => {
+                let kind = match m.kind {
+                    Observable::Range => 1,
+                    Observable::RangeRate => 2,
+                    Observable::RightAscension => 3,
+                    Observable::Declination => 4,
+                };
+                let (o, w) = (m.observer.r, m.observer.v);
+                let v = [m.epoch.0, m.value, m.sigma, o[0], o[1], o[2], w[0], w[1], w[2]];
+                self.inst.set_float64(&r.meas, &v).map_err(link_err("set meas"))?;
+                self.inst.set_int32(&[r.meas_type], &[kind]).map_err(link_err("set meas.type"))?;
+                self.inst.set_boolean(&[r.meas_valid], &[true]).map_err(link_err("set meas.valid"))?;
+            }
+        }
+        let (mut event, mut terminate, mut early, mut last) = (false, false, false, 0.0);
+        self.inst
+            .do_step(self.time, epoch.0 - self.time, true, &mut event, &mut terminate, &mut early, &mut last)
+            .map_err(link_err("doStep"))?;
+        self.time = epoch.0;
+        let mut refused = [0];
+        self.inst.get_int32(&[r.refused], &mut refused).map_err(link_err("get count.refused_inputs"))?;
+        if refused[0] != self.refused {
+            self.refused = refused[0];
+            return Err(LinkError::Refused(format!("the FMU refused {input:?} at {} s (see its log)", epoch.0)));
+        }
+        let (mut valid, mut tcm, mut status, mut cmd) = ([false], [0], [0], [0.0; 4]);
+        self.inst.get_boolean(&[r.cmd_valid], &mut valid).map_err(link_err("get cmd.valid"))?;
+        self.inst.get_int32(&[r.cmd_tcm], &mut tcm).map_err(link_err("get cmd.tcm"))?;
+        self.inst.get_int32(&[r.status], &mut status).map_err(link_err("get status"))?;
+        self.inst.get_float64(&r.cmd, &mut cmd).map_err(link_err("get cmd"))?;
+        let command = valid[0].then(|| ManeuverCommand {
+            tcm: u8::try_from(tcm[0]).unwrap_or(u8::MAX),
+            epoch: Epoch(cmd[0]),
+            dv: DeltaV([cmd[1], cmd[2], cmd[3]]),
+        });
+        Ok(Reply { command, status: status[0] as u32 })
+    }
+
+    fn reset(&mut self) -> Result<(), LinkError> {
+        self.inst.reset().map_err(link_err("reset"))?;
+        self.initialise()
+    }
+}
