@@ -11,10 +11,10 @@ import shutil
 import sys
 import tempfile
 
-import numpy as np
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free
 from fmpy.fmi3 import FMU3Slave
+from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
 
 case = json.load(open(sys.argv[1]))
@@ -130,12 +130,19 @@ def check_fmu(fmu):
 
     # simulate_fmu with the fixes as input signals: each fix held from its
     # epoch on (a new fix.epoch is delivered once).
-    dtype = [("time", np.double), ("fix.valid", np.bool_)] + [(n, np.double) for n in FIX]
+    columns = ["time", "fix.valid"] + FIX
     rows = [(start, False) + (0.0,) * 7 + (1.0,) * 6]
     for f in case["fixes"]:
         rows.append((f["epoch"], True, f["epoch"], *f["dx"], *f["var"]))
+    # The fixes as an input file (CSV, fmpy's format), read back by fmpy.
+    csv = os.path.join(tempfile.mkdtemp(), "fixes.csv")
+    with open(csv, "w") as f:
+        f.write(",".join(columns) + "\n")
+        for r in rows:
+            f.write(",".join(str(int(v)) if isinstance(v, bool) else repr(float(v)) for v in r) + "\n")
     outputs = ["cmd.valid", "cmd.tcm", "cmd.epoch", "cmd.dv_x", "cmd.dv_y", "cmd.dv_z", "count.refused_inputs", "count.fixes"]
-    res = simulate_fmu(fmu, start_time=start, stop_time=stop, output_interval=21600.0, input=np.array(rows, dtype=dtype), output=outputs)
+    res = simulate_fmu(fmu, start_time=start, stop_time=stop, output_interval=21600.0, input=read_csv(csv), output=outputs)
+    shutil.rmtree(os.path.dirname(csv), ignore_errors=True)
     got = [(int(r["cmd.tcm"]), float(r["cmd.epoch"]), (float(r["cmd.dv_x"]), float(r["cmd.dv_y"]), float(r["cmd.dv_z"]))) for r in res if r["cmd.valid"]]
     check(f"{tag}: simulate_fmu commands the in-process maneuvers bit for bit", got == expected, f"{got} vs {expected}")
     check(f"{tag}: no input refused", int(res[-1]["count.refused_inputs"]) == 0 and int(res[-1]["count.fixes"]) == len(expected))

@@ -2,35 +2,34 @@
 //! command first) writes the same bytes as one flown with the in-process
 //! executive.
 
-use sim_host::campaign::{in_process, Campaign, Manifest, Shard};
+use sim_host::campaign::Campaign;
 use sim_host::fmu_link::FmuImport;
-use sim_host::link::FlightLink;
 use sim_host::scenario::Scenario;
-use sim_host::summary::Summary;
 use std::path::Path;
-
-fn fly(c: &Campaign, dir: &Path, make: &sim_host::campaign::LinkFactory) -> Vec<u8> {
-    let _ = std::fs::remove_dir_all(dir);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
-    pool.install(|| c.run(dir, Shard::ALL, make, &|| {})).unwrap();
-    let m = Manifest::load(dir).unwrap();
-    let records = m.read_all(dir).unwrap();
-    sim_host::report::write(dir, &Summary::of(&m, &records), &records, true).unwrap();
-    std::fs::read(dir.join("summary.json")).unwrap()
-}
+use std::process::Command;
 
 #[test]
 fn a_campaign_through_the_fmu_equals_the_in_process_one() {
     let fmu = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/fmu/guidance_executive-fmi3.fmu");
     assert!(Path::new(fmu).exists(), "{fmu} missing: run `cargo fmu` first (./scripts/test-all.sh does)");
-    let c = Campaign::new(Scenario { samples: 100, bootstrap: 500, ..Scenario::reference() }).unwrap();
-    let import = FmuImport::load(Path::new(fmu), c.plan(sim_host::uplink::Law::Tg).unwrap()).unwrap();
-    let via_fmu = move |law, plan: &guidance_core::plan::Plan| import.link(law, plan).map(|l| Box::new(l) as Box<dyn FlightLink>);
     let tmp = std::env::temp_dir();
     let (a, b) = (tmp.join(format!("fmu-link-{}", std::process::id())), tmp.join(format!("in-process-{}", std::process::id())));
-    let (sa, sb) = (fly(&c, &a, &via_fmu), fly(&c, &b, &in_process));
-    assert_eq!(sa, sb, "summary.json differs between the FMU and the in-process link");
-    for p in 0..c.manifest.parts {
+    // The CLI, as an analyst runs it: 100 samples per law on each link.
+    for (dir, link) in [(&a, format!("fmu={fmu}")), (&b, "inprocess".to_string())] {
+        let _ = std::fs::remove_dir_all(dir);
+        let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
+            .args(["campaign", "--samples", "100", "--threads", "2", "--link", &link, "--out"])
+            .arg(dir)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{link}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    assert_eq!(
+        std::fs::read(a.join("summary.json")).unwrap(),
+        std::fs::read(b.join("summary.json")).unwrap(),
+        "summary.json differs between the links"
+    );
+    for p in 0..2 {
         let name = format!("samples/part-{p:05}.parquet");
         assert_eq!(std::fs::read(a.join(&name)).unwrap(), std::fs::read(b.join(&name)).unwrap(), "{name}");
     }
