@@ -13,7 +13,7 @@
 
 use crate::dynamics::Dynamics;
 use crate::ephemeris::{AnalyticEphemeris, Ephemeris};
-use crate::link::{FlightLink, InProcess};
+use crate::link::{FlightLink, InProcess, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::Propagator;
 use crate::sample::{Draws, Setup};
@@ -274,7 +274,7 @@ impl Campaign {
         self.plans
             .iter()
             .zip(links.iter_mut())
-            .map(|((law, plan), link)| match self.setup(plan).fly(link.as_mut(), i, &draws) {
+            .map(|((law, plan), link)| match self.fly_one(plan, link.as_mut(), i, &draws) {
                 Ok(r) => Record {
                     sample: i,
                     law: *law,
@@ -301,6 +301,26 @@ impl Campaign {
             .collect()
     }
 
+    /// Fly one sample; if the link itself failed (not a refusal) and it
+    /// can restart, fly the sample again on the fresh flight software.
+    fn fly_one(
+        &self,
+        plan: &Plan,
+        link: &mut dyn FlightLink,
+        i: u64,
+        draws: &Draws,
+    ) -> Result<crate::sample::SampleResult, crate::sample::SampleError> {
+        match self.setup(plan).fly(link, i, draws) {
+            Err(crate::sample::SampleError::Link(LinkError::Link(why))) => {
+                eprintln!("sample {i}: {why}");
+                link.restart().map_err(crate::sample::SampleError::Link)?;
+                eprintln!("sample {i}: flight software restarted; flying the sample again");
+                self.setup(plan).fly(link, i, draws)
+            }
+            other => other,
+        }
+    }
+
     /// The record layout.
     pub fn layout(&self) -> Layout {
         self.manifest.layout()
@@ -311,23 +331,26 @@ impl Campaign {
     }
 
     /// Fly part `p` in parallel on the current rayon pool; records in
-    /// (sample, law) order. `tick` is called after each sample.
+    /// (sample, law) order. The part is cut into one run of consecutive
+    /// samples per thread, each flown on links made once for it (a link
+    /// may be a process). `tick` is called after each sample.
     pub fn run_part(&self, p: u64, make: &LinkFactory, tick: &(dyn Fn() + Sync)) -> Result<Vec<Record>, CampaignError> {
-        let per_sample: Vec<Result<Vec<Record>, CampaignError>> = self
-            .part_samples(p)
-            .into_par_iter()
-            .map_init(
-                || self.links(make),
-                |links, i| {
-                    let links = links.as_mut().map_err(|e| CampaignError::Link(e.to_string()))?;
-                    let r = self.fly(links, i);
+        let samples: Vec<u64> = self.part_samples(p).collect();
+        let chunk = samples.len().div_ceil(rayon::current_num_threads().max(1)).max(1);
+        let runs: Vec<Result<Vec<Record>, CampaignError>> = samples
+            .par_chunks(chunk)
+            .map(|run| {
+                let mut links = self.links(make)?;
+                let mut out = Vec::with_capacity(run.len() * self.plans.len());
+                for &i in run {
+                    out.extend(self.fly(&mut links, i));
                     tick();
-                    Ok(r)
-                },
-            )
+                }
+                Ok(out)
+            })
             .collect();
         let mut out = Vec::new();
-        for r in per_sample {
+        for r in runs {
             out.extend(r?);
         }
         Ok(out)

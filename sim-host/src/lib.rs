@@ -12,6 +12,8 @@ pub mod dynamics;
 pub mod ephemeris;
 #[cfg(feature = "fmu-link")]
 pub mod fmu_link;
+#[cfg(feature = "ipc-link")]
+pub mod ipc_link;
 pub mod jet;
 pub mod lambert;
 pub mod link;

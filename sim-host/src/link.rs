@@ -33,6 +33,11 @@ pub trait FlightLink {
     fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Reply, LinkError>;
     /// Back to the initial state of the plan.
     fn reset(&mut self) -> Result<(), LinkError>;
+    /// After a [`LinkError::Link`]: bring up fresh flight software, so
+    /// that the sample can be flown again. Links that cannot, refuse.
+    fn restart(&mut self) -> Result<(), LinkError> {
+        Err(LinkError::Link("this link cannot restart".into()))
+    }
 }
 
 /// The executive called in process.

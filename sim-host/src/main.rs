@@ -96,10 +96,18 @@ enum Command {
         /// Output directory, shared by all shards of a campaign.
         #[arg(long, default_value = "campaign-europa")]
         out: PathBuf,
-        /// The flight software: "inprocess" (the executive linked in) or
-        /// "fmu=PATH" (an FMI 3.0 FMU; needs the fmu-link feature).
+        /// The flight software: "inprocess" (the executive linked in),
+        /// "fmu=PATH" (an FMI 3.0 FMU; feature fmu-link) or "ipc" (hil-sim
+        /// processes over iceoryx2; feature ipc-link).
         #[arg(long, default_value = "inprocess")]
         link: String,
+        /// With --link ipc: restart a dead or hung flight process and fly
+        /// its sample again.
+        #[arg(long)]
+        restart: bool,
+        /// With --link ipc: longest wait for a reply, ms.
+        #[arg(long, default_value_t = 5000)]
+        link_timeout_ms: u64,
     },
     /// Merge the finished parts of a campaign directory into
     /// summary.json and report.html.
@@ -271,7 +279,7 @@ fn run(cli: Cli) -> Result<(), String> {
             std::fs::write(&frame, bytes).map_err(|e| format!("{}: {e}", frame.display()))?;
             eprintln!("wrote {} and {} ({} bytes)", out.display(), frame.display(), bytes.len());
         }
-        Command::Campaign { scenario, samples, seed, laws, threads, shard, out, link } => {
+        Command::Campaign { scenario, samples, seed, laws, threads, shard, out, link, restart, link_timeout_ms } => {
             let mut sc = match &scenario {
                 Some(p) => Scenario::load(p).map_err(|e| e.to_string())?,
                 None => Scenario::reference(),
@@ -285,6 +293,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 Some(s) => Shard::parse(s, std::env::var("SLURM_ARRAY_TASK_ID").ok().as_deref()).map_err(|e| e.to_string())?,
                 None => Shard::ALL,
             };
+            let link = LinkChoice { name: link, restart, timeout: std::time::Duration::from_millis(link_timeout_ms) };
             run_campaign(sc, shard, threads, &out, &link)?;
         }
         Command::Merge { dir } => {
@@ -325,7 +334,7 @@ fn run(cli: Cli) -> Result<(), String> {
 }
 
 /// Fly the parts of `shard`, then merge if every part is done.
-fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path, link: &str) -> Result<(), String> {
+fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path, link: &LinkChoice) -> Result<(), String> {
     let t0 = Instant::now();
     let campaign = Campaign::new(sc).map_err(|e| e.to_string())?;
     let m = &campaign.manifest;
@@ -379,15 +388,38 @@ fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path, 
     Ok(())
 }
 
+/// `--link` and its options.
+struct LinkChoice {
+    name: String,
+    restart: bool,
+    timeout: std::time::Duration,
+}
+
 /// The flight-software link named by `--link`.
-fn link_factory(campaign: &Campaign, link: &str) -> Result<Box<LinkFactory<'static>>, String> {
-    if link == "inprocess" {
+fn link_factory(campaign: &Campaign, link: &LinkChoice) -> Result<Box<LinkFactory<'static>>, String> {
+    if link.name == "inprocess" {
         return Ok(Box::new(sim_host::campaign::in_process));
     }
-    let Some(path) = link.strip_prefix("fmu=") else {
-        return Err(format!("--link {link}: expected \"inprocess\" or \"fmu=PATH\""));
+    if link.name == "ipc" {
+        return ipc_factory(link);
+    }
+    let Some(path) = link.name.strip_prefix("fmu=") else {
+        return Err(format!("--link {}: expected \"inprocess\", \"fmu=PATH\" or \"ipc\"", link.name));
     };
     fmu_factory(campaign, Path::new(path))
+}
+
+#[cfg(feature = "ipc-link")]
+fn ipc_factory(link: &LinkChoice) -> Result<Box<LinkFactory<'static>>, String> {
+    let settings = sim_host::ipc_link::IpcSettings::beside_current_exe(link.timeout, link.restart);
+    Ok(Box::new(move |_law, plan: &guidance_core::plan::Plan| {
+        sim_host::ipc_link::IpcLink::spawn(&settings, plan).map(|l| Box::new(l) as Box<dyn sim_host::link::FlightLink>)
+    }))
+}
+
+#[cfg(not(feature = "ipc-link"))]
+fn ipc_factory(_link: &LinkChoice) -> Result<Box<LinkFactory<'static>>, String> {
+    Err("--link ipc: this sim-host is built without the ipc-link feature (cargo build --features ipc-link)".into())
 }
 
 #[cfg(feature = "fmu-link")]

@@ -1,0 +1,228 @@
+//! The flight software as its own process (`hil-sim`), in lockstep over
+//! iceoryx2 shared memory: a [`FlightLink`] for `sim-host campaign --link
+//! ipc` (feature `ipc-link`).
+//!
+//! Each link spawns one flight process with the plan it flies, under a
+//! prefix of its own (`gc<pid>_<n>_`), so links, threads and parallel
+//! campaigns never meet. Every tick waits, blocking, for the reply; a
+//! flight process that dies is reported at once (its exit status), one
+//! that stays silent after `timeout` is reported as hung, both naming the
+//! tick. [`FlightLink::restart`] starts a fresh process so the campaign can
+//! fly the sample again.
+
+use crate::link::{FlightLink, LinkError, Reply};
+use guidance_core::exec::{Input, ManeuverCommand};
+use guidance_core::plan::Plan;
+use guidance_core::{DeltaV, Epoch};
+use hil_sim::{kind, outcome, Channel, Names, SimPorts, TickRequest, SCHEMA_VERSION};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+static LINKS: AtomicU64 = AtomicU64::new(0);
+
+/// How to start flight processes.
+#[derive(Debug, Clone)]
+pub struct IpcSettings {
+    /// The `hil-sim` binary.
+    pub binary: PathBuf,
+    /// Longest wait for a reply (and, for the flight process, for a tick).
+    pub timeout: Duration,
+    /// Restart a dead or hung flight process when the campaign asks.
+    pub restart: bool,
+}
+
+impl IpcSettings {
+    /// `hil-sim` beside the running executable (or `$HIL_SIM_BIN`).
+    pub fn beside_current_exe(timeout: Duration, restart: bool) -> IpcSettings {
+        let binary = std::env::var_os("HIL_SIM_BIN").map(PathBuf::from).unwrap_or_else(|| {
+            std::env::current_exe().ok().and_then(|p| p.parent().map(|d| d.join("hil-sim"))).unwrap_or_else(|| PathBuf::from("hil-sim"))
+        });
+        IpcSettings { binary, timeout, restart }
+    }
+}
+
+/// One flight process and the simulator's end of its link. Fields drop
+/// in order: ports, node, then the leftovers of the prefix.
+pub struct IpcLink {
+    settings: IpcSettings,
+    names: Names,
+    plan_file: PathBuf,
+    session: u64,
+    tick: u64,
+    ports: SimPorts,
+    channel: Channel,
+    child: Child,
+    _leftovers: Leftovers,
+}
+
+/// Removes, last, what a link leaves of its prefix: its plan file and the
+/// files of its prefix (in /dev/shm and under the root), never another
+/// prefix's, and the root's directories once they are empty.
+struct Leftovers {
+    names: Names,
+    plan_file: PathBuf,
+}
+
+impl Drop for Leftovers {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.plan_file);
+        for dir in [Path::new("/dev/shm"), Path::new(&self.names.root)] {
+            for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+                if entry.file_name().to_string_lossy().starts_with(&self.names.prefix) {
+                    let _ = std::fs::remove_file(entry.path());
+                }
+            }
+        }
+        // Empty directories only: other links of this process may live on.
+        for sub in ["services", "nodes", ""] {
+            let _ = std::fs::remove_dir(Path::new(&self.names.root).join(sub));
+        }
+    }
+}
+
+fn link_err(e: impl std::fmt::Display) -> LinkError {
+    LinkError::Link(e.to_string())
+}
+
+impl IpcLink {
+    /// Write `plan`, open the services and start the flight process.
+    pub fn spawn(settings: &IpcSettings, plan: &Plan) -> Result<IpcLink, String> {
+        let n = LINKS.fetch_add(1, Ordering::Relaxed);
+        let pid = std::process::id();
+        let names = Names { prefix: format!("gc{pid}_{n}_"), root: format!("/tmp/gc{pid}") };
+        std::fs::create_dir_all(&names.root).map_err(|e| format!("{}: {e}", names.root))?;
+        let plan_file = Path::new(&names.root).join(format!("plan-{n}.gcpl"));
+        let mut buf = vec![0u8; 1 << 17];
+        let bytes = plan.encode(&mut buf).map_err(|_| "plan frame exceeds 128 KiB".to_string())?;
+        std::fs::write(&plan_file, bytes).map_err(|e| format!("{}: {e}", plan_file.display()))?;
+        let channel = Channel::open(&names, "simulator")?;
+        let ports = channel.sim_ports()?;
+        let session = (u64::from(pid) << 32) | n;
+        let child = start(settings, &names, &plan_file, session)?;
+        let leftovers = Leftovers { names: names.clone(), plan_file: plan_file.clone() };
+        let mut link =
+            IpcLink { settings: settings.clone(), names, plan_file, session, tick: 0, ports, channel, child, _leftovers: leftovers };
+        link.await_server()?;
+        Ok(link)
+    }
+
+    fn await_server(&mut self) -> Result<(), String> {
+        let t0 = Instant::now();
+        while self.channel.servers() == 0 {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return Err(format!("flight process {} exited at start-up ({status})", self.settings.binary.display()));
+            }
+            if t0.elapsed() > self.settings.timeout {
+                return Err(format!("flight process did not connect within {:?}", self.settings.timeout));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Ok(())
+    }
+
+    /// The flight process's pid (for tests that kill it).
+    pub fn flight_pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Send `req` and wait, blocking, for its reply.
+    fn call(&mut self, mut req: TickRequest) -> Result<hil_sim::TickResponse, LinkError> {
+        self.tick += 1;
+        req.tick = self.tick;
+        let tick = self.tick;
+        let pending = self.ports.client.send_copy(req).map_err(|e| link_err(format!("tick {tick}: send: {e:?}")))?;
+        self.ports.wake_flight.notify().map_err(|e| link_err(format!("tick {tick}: notify: {e:?}")))?;
+        let t0 = Instant::now();
+        loop {
+            if let Some(resp) = pending.receive().map_err(|e| link_err(format!("tick {tick}: receive: {e:?}")))? {
+                let r = *resp;
+                if r.schema != SCHEMA_VERSION || r.session != self.session || r.tick != tick {
+                    return Err(link_err(format!("tick {tick}: reply of schema {}, session {}, tick {}", r.schema, r.session, r.tick)));
+                }
+                return Ok(r);
+            }
+            if let Ok(Some(status)) = self.child.try_wait() {
+                self.channel.cleanup_dead();
+                return Err(link_err(format!("the flight process died at tick {tick} ({status})")));
+            }
+            if t0.elapsed() > self.settings.timeout {
+                return Err(link_err(format!("the flight process is hung: no reply to tick {tick} within {:?}", self.settings.timeout)));
+            }
+            let _ = self.ports.woken.timed_wait(|_| {}, Duration::from_millis(20));
+        }
+    }
+
+    fn stop(&mut self) {
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let req = TickRequest::new(self.session, 0, kind::SHUTDOWN, Epoch(0.0));
+            let quick = Duration::from_millis(500);
+            let timeout = std::mem::replace(&mut self.settings.timeout, quick);
+            let _ = self.call(req);
+            self.settings.timeout = timeout;
+            let t0 = Instant::now();
+            while matches!(self.child.try_wait(), Ok(None)) && t0.elapsed() < quick {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+        self.channel.cleanup_dead();
+    }
+}
+
+fn start(settings: &IpcSettings, names: &Names, plan: &Path, session: u64) -> Result<Child, String> {
+    Command::new(&settings.binary)
+        .arg("--plan")
+        .arg(plan)
+        .args(["--prefix", &names.prefix, "--root", &names.root, "--session", &session.to_string()])
+        .args(["--timeout-ms", &(settings.timeout.as_millis().max(1000) * 2).to_string()])
+        .stdin(Stdio::null())
+        .spawn()
+        .map_err(|e| format!("{}: {e} (build it: cargo build --release -p hil-sim)", settings.binary.display()))
+}
+
+impl FlightLink for IpcLink {
+    fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Reply, LinkError> {
+        let r = self.call(TickRequest::step(self.session, 0, epoch, input))?;
+        match r.outcome {
+            outcome::OK => Ok(Reply {
+                command: (r.cmd_valid == 1).then(|| ManeuverCommand {
+                    tcm: u8::try_from(r.cmd_tcm).unwrap_or(u8::MAX),
+                    epoch: Epoch(r.cmd_epoch),
+                    dv: DeltaV(r.cmd_dv_kms),
+                }),
+                status: r.status,
+            }),
+            outcome::REFUSED => Err(LinkError::Refused(r.message().to_string())),
+            _ => Err(link_err(format!("tick {}: the flight process refused the message: {}", r.tick, r.message()))),
+        }
+    }
+
+    fn reset(&mut self) -> Result<(), LinkError> {
+        let r = self.call(TickRequest::new(self.session, 0, kind::RESET, Epoch(0.0)))?;
+        if r.outcome == outcome::OK {
+            Ok(())
+        } else {
+            Err(link_err(format!("reset: {}", r.message())))
+        }
+    }
+
+    fn restart(&mut self) -> Result<(), LinkError> {
+        if !self.settings.restart {
+            return Err(link_err("restart is not enabled (--restart)"));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        self.channel.cleanup_dead();
+        self.child = start(&self.settings, &self.names, &self.plan_file, self.session).map_err(link_err)?;
+        self.await_server().map_err(link_err)
+    }
+}
+
+impl Drop for IpcLink {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
