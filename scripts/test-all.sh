@@ -34,10 +34,13 @@ say "format"
 cargo fmt --all --check
 (cd tests/firmware && cargo fmt --check)
 
-say "lints (host, all targets; flight code denies unwrap/expect/panic/indexing)"
+# The optional sim-host features (SPICE ephemeris, FMU link, hil-sim link)
+# are built once, with the whole workspace.
+FEATURES=sim-host/spice,sim-host/fmu-link,sim-host/ipc-link
+
+say "lints (host, all targets, default features and all features; flight code denies unwrap/expect/panic/indexing)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
-say "lints (sim-host with the SPICE ephemeris and FMU link features)"
-cargo clippy -p sim-host --features spice,fmu-link --all-targets --locked -- -D warnings
+cargo clippy --workspace --all-targets --locked --features "$FEATURES" -- -D warnings
 say "lints (firmware, thumbv7em-none-eabihf)"
 (cd tests/firmware && cargo clippy --release --locked -- -D warnings)
 say "guidance-core builds for the target without test fixtures"
@@ -48,17 +51,13 @@ cargo fmu
 fmpy validate target/fmu/guidance_executive-fmi2.fmu
 fmpy validate target/fmu/guidance_executive-fmi3.fmu
 
-say "tests (host, then the emulated targets)"
+say "tests (host, the FMU and hil-sim links, the emulated targets)"
 # --nocapture shows the figures the target runs print (instructions,
-# stack, flash per entry point and CPU).
-cargo test --workspace --locked -- --nocapture
-# A campaign through the FMI 3.0 FMU equals the in-process one.
-cargo test -p sim-host --features fmu-link --locked --test fmu_link
-# Compares with the user's kernels when SIM_HOST_SPK names them; says so otherwise.
-cargo test -p sim-host --features spice --locked --test spice -- --nocapture
+# stack, flash per entry point and CPU); the SPICE comparison runs with
+# the user's kernels when SIM_HOST_SPK names them and says so otherwise.
+cargo test --workspace --locked --features "$FEATURES" -- --nocapture
 
-say "benchmarks compile"
-cargo bench --workspace --locked --no-run -q
-cargo bench -p sim-host --features fmu-link --locked --no-run -q
+# The benchmarks are type-checked by the all-targets lints above; running
+# them is `cargo bench` (see the README).
 
 say "all tests passed"

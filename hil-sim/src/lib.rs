@@ -282,6 +282,9 @@ impl Channel {
     /// overflow, no fire-and-forget.
     pub fn open(names: &Names, name: &str) -> Result<Channel, String> {
         std::fs::create_dir_all(&names.root).map_err(|e| format!("{}: {e}", names.root))?;
+        // The configuration is built here, not read: iceoryx2's notice that
+        // no config file was found is noise. Errors still show.
+        set_log_level(LogLevel::Error);
         let config = Channel::config(names)?;
         let node = NodeBuilder::new()
             .config(&config)

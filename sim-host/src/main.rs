@@ -389,6 +389,8 @@ fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path, 
 }
 
 /// `--link` and its options.
+// Without the ipc-link feature only `name` is read.
+#[cfg_attr(not(feature = "ipc-link"), allow(dead_code))]
 struct LinkChoice {
     name: String,
     restart: bool,
@@ -413,7 +415,16 @@ fn link_factory(campaign: &Campaign, link: &LinkChoice) -> Result<Box<LinkFactor
 fn ipc_factory(link: &LinkChoice) -> Result<Box<LinkFactory<'static>>, String> {
     let settings = sim_host::ipc_link::IpcSettings::beside_current_exe(link.timeout, link.restart);
     Ok(Box::new(move |_law, plan: &guidance_core::plan::Plan| {
-        sim_host::ipc_link::IpcLink::spawn(&settings, plan).map(|l| Box::new(l) as Box<dyn sim_host::link::FlightLink>)
+        let spawn = || sim_host::ipc_link::IpcLink::spawn(&settings, plan);
+        // With --restart a flight process lost at start-up is started again.
+        let link = match spawn() {
+            Err(e) if settings.restart => {
+                eprintln!("{e}; starting it again");
+                spawn()
+            }
+            other => other,
+        };
+        link.map(|l| Box::new(l) as Box<dyn sim_host::link::FlightLink>)
     }))
 }
 

@@ -1,0 +1,75 @@
+//! The flight process: it answers like the in-process executive, refuses
+//! foreign and malformed messages with a reason and lives on, and exits
+//! cleanly when told, when terminated and when the simulator falls silent.
+
+mod common;
+
+use common::Flight;
+use guidance_core::exec::{Executive, Input};
+use guidance_core::fixtures::{reference_fix, reference_plan};
+use guidance_core::plan::{GuidanceLaw, NavSource};
+use guidance_core::tg::TgSettings;
+use guidance_core::Epoch;
+use hil_sim::{kind, outcome, TickRequest, SCHEMA_VERSION};
+use std::time::{Duration, Instant};
+
+#[test]
+fn the_flight_process_commands_what_the_executive_commands() {
+    let f = Flight::start("same", 10_000);
+    let plan = reference_plan(GuidanceLaw::Target(TgSettings::default()), NavSource::GroundFix);
+    let fix = reference_fix(&plan);
+    let mut exec = Executive::new(plan).unwrap();
+    let want = exec.step(fix.epoch, &Input::Fix(fix)).unwrap();
+    let got = f.call(TickRequest { tick: 1, ..TickRequest::step(f.session, 1, fix.epoch, &Input::Fix(fix)) });
+    assert_eq!(got.outcome, outcome::OK, "{}", got.message());
+    assert_eq!((got.tick, got.session, got.schema), (1, f.session, SCHEMA_VERSION));
+    let cmd = want.command.unwrap();
+    assert_eq!((got.cmd_valid, got.cmd_tcm, got.cmd_epoch, got.cmd_dv_kms), (1, u32::from(cmd.tcm), cmd.epoch.0, cmd.dv.0));
+    assert_eq!(got.status, want.status);
+    // A refused input is a refusal with the executive's reason.
+    let late = f.call(TickRequest::step(f.session, 2, Epoch(fix.epoch.0 - 10.0), &Input::Tick));
+    assert_eq!(late.outcome, outcome::REFUSED);
+    assert!(late.message().contains("before the last step"), "{}", late.message());
+}
+
+#[test]
+fn foreign_and_malformed_messages_are_refused_and_the_process_lives_on() {
+    let mut f = Flight::start("bad", 10_000);
+    let good = TickRequest::new(f.session, 1, kind::RESET, Epoch(0.0));
+    for (req, why) in [
+        (TickRequest { schema: SCHEMA_VERSION + 1, ..good }, "schema 2"),
+        (TickRequest { session: f.session + 1, ..good }, "session 8"),
+        (TickRequest { kind: 77, ..good }, "request kind 77"),
+        (TickRequest { kind: kind::MEASUREMENT, meas_type: 9, ..good }, "measurement type 9"),
+    ] {
+        let r = f.call(req);
+        assert_eq!(r.outcome, outcome::MALFORMED, "{why}");
+        assert!(r.message().contains(why), "{:?} does not say {why:?}", r.message());
+    }
+    assert_eq!(f.call(good).outcome, outcome::OK);
+    assert_eq!(f.call(TickRequest::new(f.session, 2, kind::SHUTDOWN, Epoch(0.0))).outcome, outcome::OK);
+    assert_eq!(f.exit_code(Duration::from_secs(5)), Some(0));
+}
+
+#[test]
+fn a_silent_simulator_ends_the_flight_process_within_its_timeout() {
+    let mut f = Flight::start("silent", 600);
+    assert_eq!(f.call(TickRequest::new(f.session, 1, kind::RESET, Epoch(0.0))).outcome, outcome::OK);
+    let t0 = Instant::now();
+    // Measured: exits 0.6–0.8 s after the last tick (its timeout plus one
+    // 200 ms wait slice).
+    assert_eq!(f.exit_code(Duration::from_secs(5)), Some(3));
+    assert!(t0.elapsed() < Duration::from_secs(2), "{:?}", t0.elapsed());
+    // A new simulator and flight process on the same names start at once.
+    drop(f);
+    let g = Flight::start("silent", 10_000);
+    assert_eq!(g.call(TickRequest::new(g.session, 1, kind::RESET, Epoch(0.0))).outcome, outcome::OK);
+}
+
+#[test]
+fn sigterm_ends_the_flight_process_cleanly() {
+    let mut f = Flight::start("term", 10_000);
+    let pid = f.child.id().to_string();
+    assert!(std::process::Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    assert_eq!(f.exit_code(Duration::from_secs(5)), Some(0));
+}

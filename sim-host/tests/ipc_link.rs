@@ -1,0 +1,162 @@
+//! Campaigns through hil-sim flight processes over iceoryx2: the same
+//! bytes as in process; a flight process killed mid-campaign is reported
+//! naming the tick, or restarted; a killed simulator leaves flight
+//! processes that notice and exit; two campaigns at once do not meet.
+//!
+//! Needs the `hil-sim` binary beside `sim-host` (the workspace test build
+//! makes both).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_sim-host")
+}
+
+fn hil_sim() -> PathBuf {
+    Path::new(bin()).with_file_name("hil-sim")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ipc-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn campaign(out: &Path, samples: u64, extra: &[&str]) -> Command {
+    assert!(hil_sim().exists(), "{} missing (cargo build -p hil-sim)", hil_sim().display());
+    let mut c = Command::new(bin());
+    c.args(["campaign", "--threads", "2", "--samples", &samples.to_string(), "--out"]).arg(out).args(extra);
+    c
+}
+
+fn run(out: &Path, samples: u64, extra: &[&str]) -> Output {
+    campaign(out, samples, extra).output().unwrap()
+}
+
+fn summary(d: &Path) -> Vec<u8> {
+    std::fs::read(d.join("summary.json")).unwrap()
+}
+
+/// Flight processes whose command line names `prefix`, waiting up to 5 s
+/// for one (links come and go between parts).
+fn flights_some(prefix: &str) -> Vec<u32> {
+    let t0 = Instant::now();
+    loop {
+        let v = flights(prefix);
+        if !v.is_empty() || t0.elapsed() > Duration::from_secs(5) {
+            return v;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// Flight processes whose command line names `prefix`.
+fn flights(prefix: &str) -> Vec<u32> {
+    let out = Command::new("pgrep").args(["-f", "--", &format!("--prefix {prefix}")]).output().unwrap();
+    String::from_utf8_lossy(&out.stdout).lines().filter_map(|l| l.trim().parse().ok()).collect()
+}
+
+fn wait_for_parts(d: &Path, n: usize, child: &mut Child) {
+    let t0 = Instant::now();
+    let done = || {
+        std::fs::read_dir(d.join("samples"))
+            .map_or(0, |r| r.filter_map(Result::ok).filter(|e| !e.file_name().to_string_lossy().starts_with('.')).count())
+    };
+    while done() < n {
+        assert!(t0.elapsed() < Duration::from_secs(120), "no part after 120 s");
+        assert!(matches!(child.try_wait(), Ok(None)), "the campaign ended early");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn a_campaign_through_flight_processes_equals_the_in_process_one_and_two_run_at_once() {
+    let (a, b, c) = (dir("a"), dir("b"), dir("inproc"));
+    // Two campaigns at once, both through flight processes.
+    let ca = campaign(&a, 100, &["--link", "ipc"]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let cb = run(&b, 100, &["--link", "ipc"]);
+    let ea = ca.wait_with_output().unwrap();
+    assert!(ea.status.success() && cb.status.success(), "{}{}", String::from_utf8_lossy(&ea.stderr), String::from_utf8_lossy(&cb.stderr));
+    assert!(run(&c, 100, &[]).status.success());
+    assert_eq!(summary(&a), summary(&c), "ipc vs in process");
+    assert_eq!(summary(&b), summary(&c), "second ipc campaign vs in process");
+    for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn a_killed_flight_process_is_reported_or_restarted() {
+    let scenario = dir("scenario").with_extension("toml");
+    std::fs::write(&scenario, "part_size = 4\nbootstrap = 200\n").unwrap();
+    let sc = ["--scenario", scenario.to_str().unwrap()];
+    let reference = dir("ref");
+    assert!(run(&reference, 24, &sc).status.success());
+    for restart in [false, true] {
+        let d = dir(if restart { "restart" } else { "norestart" });
+        let mut args = vec!["--link", "ipc", "--link-timeout-ms", "2000"];
+        args.extend(sc);
+        if restart {
+            args.push("--restart");
+        }
+        // A kill that lands on a process already shutting down at a part
+        // boundary changes nothing; try again until one hits a live tick.
+        let mut hit = false;
+        for _attempt in 0..4 {
+            let _ = std::fs::remove_dir_all(&d);
+            let mut child = campaign(&d, 24, &args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+            wait_for_parts(&d, 1, &mut child);
+            let prefix = format!("gc{}_", child.id());
+            let victims = flights_some(&prefix);
+            assert!(!victims.is_empty(), "no flight process under {prefix}");
+            assert!(Command::new("kill").args(["-KILL", &victims[0].to_string()]).status().unwrap().success());
+            let out = child.wait_with_output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr).into_owned();
+            assert!(flights(&prefix).is_empty(), "flight processes left under {prefix}");
+            let noticed = err.contains("the flight process died at tick") || err.contains("exited at start-up (signal: 9");
+            if restart {
+                assert!(out.status.success(), "{err}");
+                assert_eq!(summary(&d), summary(&reference), "restarted campaign vs uninterrupted");
+            } else if out.status.success() {
+                assert_eq!(summary(&d), summary(&reference));
+            } else {
+                assert!(noticed, "{err}");
+                // Rerun: the finished parts are kept, the result is the
+                // uninterrupted one.
+                assert!(run(&d, 24, &args).status.success());
+                assert_eq!(summary(&d), summary(&reference));
+            }
+            if noticed {
+                hit = true;
+                break;
+            }
+        }
+        assert!(hit, "no kill reached a live flight process in 4 attempts");
+        let _ = std::fs::remove_dir_all(d);
+    }
+    let _ = std::fs::remove_dir_all(reference);
+    let _ = std::fs::remove_file(scenario);
+}
+
+#[test]
+fn flight_processes_of_a_killed_simulator_exit_within_their_timeout() {
+    let d = dir("simkill");
+    let mut child =
+        campaign(&d, 200, &["--link", "ipc", "--link-timeout-ms", "1000"]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    wait_for_parts(&d, 1, &mut child);
+    let prefix = format!("gc{}_", child.id());
+    assert!(!flights_some(&prefix).is_empty());
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    // Their timeout is twice the link's (2 s); measured: gone after 2.0–2.3 s.
+    let t0 = Instant::now();
+    while !flights(&prefix).is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(6), "flight processes still running under {prefix}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // A new simulator starts at once and finishes the campaign.
+    assert!(run(&d, 200, &["--link", "ipc"]).status.success());
+    let _ = std::fs::remove_dir_all(d);
+}
