@@ -150,12 +150,13 @@ fn flight_processes_of_a_killed_simulator_exit_within_their_timeout() {
     assert!(!flights_some(&prefix).is_empty());
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
-    // Their timeout is twice the link's (2 s); measured: gone after 2.0–2.3 s.
+    // Their timeout is twice the link's, 2 s, counted from their last tick.
     let t0 = Instant::now();
     while !flights(&prefix).is_empty() {
         assert!(t0.elapsed() < Duration::from_secs(6), "flight processes still running under {prefix}");
         std::thread::sleep(Duration::from_millis(50));
     }
+    println!("flight processes gone {:.2} s after the simulator was killed", t0.elapsed().as_secs_f64());
     // A new simulator starts at once and finishes the campaign.
     assert!(run(&d, 200, &["--link", "ipc"]).status.success());
     let _ = std::fs::remove_dir_all(d);
