@@ -158,7 +158,7 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> StoreError + '_ {
     move |source| StoreError::Io { path: path.to_path_buf(), source }
 }
 
-fn format(path: &Path) -> impl Fn(String) -> StoreError + '_ {
+fn format_err(path: &Path) -> impl Fn(String) -> StoreError + '_ {
     move |message| StoreError::Format { path: path.to_path_buf(), message }
 }
 
@@ -168,15 +168,16 @@ pub fn write_part(path: &Path, layout: &Layout, rows: &[Record], metadata: &[(&s
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let batch = layout.batch(rows).map_err(|e| format(path)(e.to_string()))?;
+    let bad = format_err(path);
+    let batch = layout.batch(rows).map_err(|e| bad(e.to_string()))?;
     let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).map_err(|e| format(path)(e.to_string()))?))
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).map_err(|e| bad(e.to_string()))?))
         .set_key_value_metadata(Some(metadata.iter().map(|(k, v)| KeyValue::new((*k).to_string(), v.clone())).collect()))
         .build();
     let file = File::create(&tmp).map_err(io(&tmp))?;
-    let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(|e| format(path)(e.to_string()))?;
-    w.write(&batch).map_err(|e| format(path)(e.to_string()))?;
-    let mut file = w.into_inner().map_err(|e| format(path)(e.to_string()))?;
+    let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(|e| bad(e.to_string()))?;
+    w.write(&batch).map_err(|e| bad(e.to_string()))?;
+    let mut file = w.into_inner().map_err(|e| bad(e.to_string()))?;
     file.flush().map_err(io(&tmp))?;
     file.sync_all().map_err(io(&tmp))?;
     drop(file);
@@ -188,14 +189,14 @@ pub fn write_part(path: &Path, layout: &Layout, rows: &[Record], metadata: &[(&s
 /// The key-value metadata of a part file.
 pub fn read_metadata(path: &Path) -> Result<Vec<(String, String)>, StoreError> {
     let file = File::open(path).map_err(io(path))?;
-    let b = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| format(path)(e.to_string()))?;
+    let b = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| format_err(path)(e.to_string()))?;
     let kv = b.metadata().file_metadata().key_value_metadata().cloned().unwrap_or_default();
     Ok(kv.into_iter().map(|k| (k.key, k.value.unwrap_or_default())).collect())
 }
 
 /// Read a part file written with `layout`.
 pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError> {
-    let bad = format(path);
+    let bad = format_err(path);
     let file = File::open(path).map_err(io(path))?;
     let reader = ParquetRecordBatchReaderBuilder::try_new(file).and_then(|b| b.build()).map_err(|e| bad(e.to_string()))?;
     let want = layout.schema();

@@ -28,8 +28,7 @@ pub struct Summary {
 pub struct LawSummary {
     /// Samples flown to the end.
     pub samples: usize,
-    /// Samples that failed (flyby lost, executive refusal), with the
-    /// first few reasons.
+    /// Samples that failed (flyby lost, flight software refusal).
     pub failed: usize,
     /// Up to five failure reasons, `"sample i: why"`.
     pub failures: Vec<String>,
