@@ -16,7 +16,7 @@ use crate::ephemeris::{AnalyticEphemeris, Ephemeris};
 use crate::link::{FlightLink, InProcess, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::Propagator;
-use crate::sample::{Draws, Setup};
+use crate::sample::{Draws, SampleError, SampleResult, Setup};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::store::{read_metadata, read_part, write_part, Layout, Record, StoreError};
 use crate::time::iso_tdb;
@@ -267,14 +267,18 @@ impl Campaign {
     }
 
     /// Fly sample `i` with every law, `links` in the order of the laws.
-    pub fn fly(&self, links: &mut [Box<dyn FlightLink>], i: u64) -> Vec<Record> {
+    /// Fly sample `i` with every law, `links` in the order of the laws. A
+    /// sample the physics or the flight software refuses is recorded as
+    /// failed; a link that fails (a dead or hung flight process) and
+    /// cannot restart stops the campaign with the link's error, naming
+    /// the tick.
+    pub fn fly(&self, links: &mut [Box<dyn FlightLink>], i: u64) -> Result<Vec<Record>, CampaignError> {
         let draws = Draws::new(self.manifest.scenario.seed, i);
         let k = self.manifest.tcms;
         let nf = self.manifest.flybys.len();
-        self.plans
-            .iter()
-            .zip(links.iter_mut())
-            .map(|((law, plan), link)| match self.fly_one(plan, link.as_mut(), i, &draws) {
+        let mut out = Vec::with_capacity(self.plans.len());
+        for ((law, plan), link) in self.plans.iter().zip(links.iter_mut()) {
+            out.push(match self.fly_one(plan, link.as_mut(), i, &draws)? {
                 Ok(r) => Record {
                     sample: i,
                     law: *law,
@@ -297,27 +301,30 @@ impl Campaign {
                     final_position_error_km: f64::NAN,
                     final_velocity_error_mps: f64::NAN,
                 },
-            })
-            .collect()
+            });
+        }
+        Ok(out)
     }
 
-    /// Fly one sample; if the link itself failed (not a refusal) and it
-    /// can restart, fly the sample again on the fresh flight software.
+    /// Fly one sample. If the link itself failed (not a refusal): restart
+    /// it and fly the sample again, or, if it cannot restart, fail the
+    /// campaign with the link's error.
     fn fly_one(
         &self,
         plan: &Plan,
         link: &mut dyn FlightLink,
         i: u64,
         draws: &Draws,
-    ) -> Result<crate::sample::SampleResult, crate::sample::SampleError> {
+    ) -> Result<Result<SampleResult, SampleError>, CampaignError> {
         match self.setup(plan).fly(link, i, draws) {
-            Err(crate::sample::SampleError::Link(LinkError::Link(why))) => {
-                eprintln!("sample {i}: {why}");
-                link.restart().map_err(crate::sample::SampleError::Link)?;
-                eprintln!("sample {i}: flight software restarted; flying the sample again");
-                self.setup(plan).fly(link, i, draws)
+            Err(SampleError::Link(LinkError::Link(why))) => {
+                if let Err(e) = link.restart() {
+                    return Err(CampaignError::Link(format!("sample {i}: {why} ({e})")));
+                }
+                eprintln!("sample {i}: {why}; flight software restarted, flying the sample again");
+                Ok(self.setup(plan).fly(link, i, draws))
             }
-            other => other,
+            other => Ok(other),
         }
     }
 
@@ -343,7 +350,7 @@ impl Campaign {
                 let mut links = self.links(make)?;
                 let mut out = Vec::with_capacity(run.len() * self.plans.len());
                 for &i in run {
-                    out.extend(self.fly(&mut links, i));
+                    out.extend(self.fly(&mut links, i)?);
                     tick();
                 }
                 Ok(out)

@@ -123,7 +123,7 @@ fn with_every_error_zero_every_tcm_is_zero_and_every_target_met() {
     let mut links: Vec<_> =
         [sim_host::uplink::Law::Tg, sim_host::uplink::Law::Dg].iter().map(|&l| in_process(l, c.plan(l).unwrap()).unwrap()).collect();
     for i in 0..2 {
-        for r in c.fly(&mut links, i) {
+        for r in c.fly(&mut links, i).unwrap() {
             assert!(r.error.is_empty(), "{}", r.error);
             // The truth is one propagation through every flyby, the
             // nominal leg by leg: the TCMs mop up the flybys'

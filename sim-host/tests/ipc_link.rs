@@ -116,6 +116,8 @@ fn a_killed_flight_process_is_reported_or_restarted() {
             let err = String::from_utf8_lossy(&out.stderr).into_owned();
             assert!(flights(&prefix).is_empty(), "flight processes left under {prefix}");
             let noticed = err.contains("the flight process died at tick") || err.contains("exited at start-up (signal: 9");
+            // A campaign never finishes on a dead link without saying so.
+            assert!(!out.status.success() || restart || !noticed, "{err}");
             if restart {
                 assert!(out.status.success(), "{err}");
                 assert_eq!(summary(&d), summary(&reference), "restarted campaign vs uninterrupted");

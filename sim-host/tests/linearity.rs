@@ -98,7 +98,7 @@ fn tg_with_perfect_knowledge_drives_its_targets_far_inside_the_uncontrolled_spre
     let e = c.manifest.flybys.iter().position(|f| f.label == "6E1").unwrap();
     let mut rms = 0.0;
     for i in 0..6 {
-        let r = c.fly(&mut links, i).remove(0);
+        let r = c.fly(&mut links, i).unwrap().remove(0);
         assert!(r.error.is_empty(), "{}", r.error);
         rms += r.flybys[e][1] * r.flybys[e][1] / 6.0;
     }
