@@ -11,7 +11,8 @@
 //!
 //! * During an arc the executive takes measurements (filtered on board,
 //!   [`NavSource::OnboardFilter`]) or the ground's fix at the arc end
-//!   ([`NavSource::GroundFix`]).
+//!   ([`NavSource::GroundFix`]). At the first measurement of an arc the
+//!   covariance is widened by the plan's `arc_prior_var`.
 //! * At the first step with `epoch ≥ od_end` (and `epoch < tₖ`) that is not
 //!   a measurement at `od_end` itself (a tick or a fix there, or any later
 //!   step) it propagates the estimate along the nominal chain to `tₖ`,
@@ -244,7 +245,7 @@ pub struct ExecState<const T: usize> {
 
 /// The executive with its plan (capacities as [`Plan`]).
 #[derive(Debug, Clone)]
-pub struct Executive<const T: usize = 12, const R: usize = 24, const K: usize = 64> {
+pub struct Executive<const T: usize = 12, const R: usize = 24, const K: usize = 256> {
     plan: Plan<T, R, K>,
     state: ExecState<T>,
     scratch: TgProblem<R, T>,
@@ -375,7 +376,11 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
             return Err(not_expected);
         }
         let node = self.plan.node_at(m.epoch).ok_or(StepError::NotANode { epoch: m.epoch })?;
+        let first_of_arc = s.nav.epoch < slot.od_start;
         self.propagate_to(s, node).map_err(StepError::Filter)?;
+        if first_of_arc {
+            s.nav.widen(&self.plan.arc_prior_var);
+        }
         let nominal = self.plan.nodes.get(node).map(|n| n.nominal).ok_or(StepError::NotANode { epoch: m.epoch })?;
         match s.nav.measure(&nominal, m, self.plan.gate_nis).map_err(StepError::Filter)? {
             UpdateOutcome::Accepted { .. } => {

@@ -104,6 +104,7 @@ pub fn reference_plan(law: GuidanceLaw, nav: NavSource) -> Plan {
         gate_nis: 25.0,
         process_noise_psd: 1e-18,
         prior_var: [25.0, 25.0, 25.0, 1e-10, 1e-10, 1e-10],
+        arc_prior_var: [0.0; 6],
         start: Epoch(t0),
         end: Epoch(end),
         tcms: heapless::Vec::new(),

@@ -208,6 +208,15 @@ impl NavState {
         }
     }
 
+    /// `P ← P + diag(var)`: widen the covariance by the variances `var`.
+    pub fn widen(&mut self, var: &[f64; 6]) {
+        for (i, (row, v)) in self.p.iter_mut().zip(var).enumerate() {
+            if let Some(pii) = row.get_mut(i) {
+                *pii += v;
+            }
+        }
+    }
+
     /// 1σ of each component, `√Pᵢᵢ`.
     pub fn sigmas(&self) -> [f64; 6] {
         let mut s = [0.0; 6];

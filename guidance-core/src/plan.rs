@@ -19,7 +19,7 @@ use core::fmt;
 use serde::{Deserialize, Serialize};
 
 /// Version of the plan format this software reads and writes.
-pub const PLAN_VERSION: u16 = 1;
+pub const PLAN_VERSION: u16 = 2;
 /// Leading bytes of a plan frame.
 pub const MAGIC: [u8; 4] = *b"GCPL";
 const HEADER: usize = 4 + 2 + 4;
@@ -120,7 +120,7 @@ pub struct Node {
 /// The uplinked plan with capacities `T` TCMs, `R` rows and events, `K`
 /// chain nodes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Plan<const T: usize = 12, const R: usize = 24, const K: usize = 64> {
+pub struct Plan<const T: usize = 12, const R: usize = 24, const K: usize = 256> {
     /// Format version, [`PLAN_VERSION`].
     pub version: u16,
     /// Guidance law.
@@ -133,6 +133,12 @@ pub struct Plan<const T: usize = 12, const R: usize = 24, const K: usize = 64> {
     pub process_noise_psd: f64,
     /// Prior variances of the filter at [`Plan::start`].
     pub prior_var: [f64; 6],
+    /// A priori variances added to the filter's covariance at the first
+    /// measurement of each OD arc (km², km²/s²; zeros: none). They stand
+    /// for what the linear filter does not model between arcs (flybys far
+    /// from the linearisation, maneuver execution), as each ground OD arc
+    /// starts from a loose a priori.
+    pub arc_prior_var: [f64; 6],
     /// Start of the phase.
     pub start: Epoch,
     /// End of the phase.
@@ -156,6 +162,7 @@ pub enum Field {
     GateNis,
     ProcessNoisePsd,
     PriorVar,
+    ArcPriorVar,
     Start,
     End,
     Tcms,
@@ -359,6 +366,11 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
                 return Err(BadValue { field: Field::PriorVar, index: idx(i) });
             }
         }
+        for (i, v) in self.arc_prior_var.iter().enumerate() {
+            if !(v.is_finite() && *v >= 0.0) {
+                return Err(BadValue { field: Field::ArcPriorVar, index: idx(i) });
+            }
+        }
         scalar(self.start.is_finite(), Field::Start)?;
         scalar(self.end.is_finite(), Field::End)?;
         if !(self.end > self.start) {
@@ -546,6 +558,7 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
             gate_nis: 0.0,
             process_noise_psd: 0.0,
             prior_var: [0.0; 6],
+            arc_prior_var: [0.0; 6],
             start: Epoch(0.0),
             end: Epoch(0.0),
             tcms: heapless::Vec::new(),
@@ -592,6 +605,7 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         self.gate_nis = r.take()?;
         self.process_noise_psd = r.take()?;
         self.prior_var = r.take()?;
+        self.arc_prior_var = r.take()?;
         self.start = r.take()?;
         self.end = r.take()?;
         r.list(&mut self.tcms)?;

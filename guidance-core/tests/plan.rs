@@ -69,8 +69,8 @@ fn frame_errors_are_typed() {
     magic[0] = b'X';
     assert_eq!(Plan::<12, 24, 64>::decode(&magic), Err(DecodeError::BadMagic));
     let mut version = bytes.clone();
-    version[4] = 2;
-    assert_eq!(Plan::<12, 24, 64>::decode(&version), Err(DecodeError::UnsupportedVersion { found: 2 }));
+    version[4] = 1;
+    assert_eq!(Plan::<12, 24, 64>::decode(&version), Err(DecodeError::UnsupportedVersion { found: 1 }));
     let mut flipped = bytes.clone();
     flipped[100] ^= 0x10;
     assert!(matches!(Plan::<12, 24, 64>::decode(&flipped), Err(DecodeError::CrcMismatch { .. })));
@@ -121,6 +121,8 @@ fn each_kind_of_corrupt_plan_names_its_field() {
     expect(BadValue { field: Field::Law, index: 0 }, |p| p.law = GuidanceLaw::Target(TgSettings { pivot_tol: 0.0, rank_tol: 1e-10 }));
     expect(BadValue { field: Field::ProcessNoisePsd, index: 0 }, |p| p.process_noise_psd = -1.0);
     expect(BadValue { field: Field::PriorVar, index: 4 }, |p| p.prior_var[4] = 0.0);
+    expect(BadValue { field: Field::ArcPriorVar, index: 2 }, |p| p.arc_prior_var[2] = -1.0);
+    expect(BadValue { field: Field::ArcPriorVar, index: 5 }, |p| p.arc_prior_var[5] = f64::NAN);
     expect(BadValue { field: Field::Start, index: 0 }, |p| p.start = Epoch(f64::NAN));
     expect(NotOrdered { field: Field::End, index: 0 }, |p| p.end = p.start);
     expect(Count { field: Field::Tcms, index: 0, found: 0, expected: 1 }, |p| p.tcms.clear());

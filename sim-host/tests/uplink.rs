@@ -86,7 +86,7 @@ fn plans_validate_and_round_trip_through_the_uplink_frame() {
         plan.validate().unwrap();
         let mut buf = vec![0u8; 1 << 17];
         let frame = plan.encode(&mut buf).unwrap();
-        assert_eq!(Plan::<12, 24, 64>::decode(frame).unwrap(), plan);
+        assert_eq!(Plan::decode(frame).unwrap(), plan);
         assert_eq!(plan.rows.len(), 4 * 2 + 1 + 6);
     }
 }
