@@ -25,9 +25,9 @@ if [ ${#missing[@]} -gt 0 ]; then
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
 fi
 
-if ! python3 -c "import oem, ccsds_ndm, numpy, scipy, pandas, pyarrow, matplotlib, fmpy; assert fmpy.__version__ == '0.3.32'" 2>/dev/null; then
-  say "Python packages: oem, ccsds-ndm (OEM readers), numpy, scipy (reference statistics), pandas, pyarrow, matplotlib (campaign figures), fmpy 0.3.32 (FMU validation)"
-  python3 -m pip install --quiet --disable-pip-version-check oem ccsds-ndm numpy scipy pandas pyarrow matplotlib fmpy==0.3.32
+if ! python3 -c "import oem, ccsds_ndm, numpy, scipy, pandas, pyarrow, matplotlib, astropy, fmpy; assert fmpy.__version__ == '0.3.32'" 2>/dev/null; then
+  say "Python packages: oem, ccsds-ndm (OEM readers), numpy, scipy (reference statistics), pandas, pyarrow, matplotlib (campaign figures), astropy (station elevations), fmpy 0.3.32 (FMU validation)"
+  python3 -m pip install --quiet --disable-pip-version-check oem ccsds-ndm numpy scipy pandas pyarrow matplotlib astropy fmpy==0.3.32
 fi
 
 say "format"
@@ -56,6 +56,11 @@ say "tests (host, the FMU and hil-sim links, the emulated targets)"
 # stack, flash per entry point and CPU); the SPICE comparison runs with
 # the user's kernels when SIM_HOST_SPK names them and says so otherwise.
 cargo test --workspace --locked --features "$FEATURES" -- --nocapture
+
+say "a campaign as a Slurm job array on a one-node cluster (installs slurm-wlm and munge)"
+# The sim-host the tests above built (test profile, same features).
+cargo build --profile test --locked -p sim-host --features "$FEATURES"
+scripts/slurm-test.sh target/debug/sim-host
 
 # The benchmarks are type-checked by the all-targets lints above; running
 # them is `cargo bench` (see the README).

@@ -11,18 +11,23 @@
 //! sharding, so a sharded campaign and an unsharded one write the same
 //! files, and the merged summary is computed from them alone.
 
+use crate::body::Body;
 use crate::dynamics::Dynamics;
 use crate::ephemeris::{AnalyticEphemeris, Ephemeris};
 use crate::link::{FlightLink, InProcess, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::Propagator;
-use crate::sample::{Draws, SampleError, SampleResult, Setup};
-use crate::scenario::{Scenario, ScenarioError};
-use crate::store::{read_metadata, read_part, write_part, Layout, Record, StoreError};
+use crate::sample::{Draws, SampleError, SampleResult, Setup, Tracking};
+use crate::scenario::{NavMode, Scenario, ScenarioError};
+use crate::store::{knowledge_row, law_name, read_metadata, read_part, write_part, Layout, Record, StoreError, KNOWLEDGE};
 use crate::time::iso_tdb;
-use crate::uplink::{build_plan, default_targets, timeline, Law, NominalFlow, Opportunity, Target, TargetQuantity, UplinkError};
+use crate::tracking::{Schedule, TrackingSettings};
+use crate::uplink::{
+    build_plan, default_targets, timeline, Law, NominalFlow, Opportunity, Target, TargetQuantity, UplinkError, UplinkSettings,
+};
 use guidance_core::exec::Executive;
 use guidance_core::plan::Plan;
+use guidance_core::Epoch;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -78,8 +83,46 @@ pub enum CampaignError {
         first: u64,
     },
     /// A bad `--shard`.
-    #[error("shard {0}: expected K/N with 0 ≤ K < N")]
+    #[error("shard {0}: expected K/N with 0 ≤ K < N (\"/N\" takes K from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX)")]
     Shard(String),
+    /// A sample of the campaign is in no part.
+    #[error("{dir}: sample {sample} ({law}) is missing from part {part}")]
+    MissingSample {
+        /// Directory.
+        dir: PathBuf,
+        /// The sample.
+        sample: u64,
+        /// Its law.
+        law: &'static str,
+        /// The part that should hold it.
+        part: u64,
+    },
+    /// A sample stored twice, or in a part that is not its own.
+    #[error("{dir}: sample {sample} ({law}) is stored {count} times (parts {parts:?}); it belongs to part {part} only")]
+    DuplicateSample {
+        /// Directory.
+        dir: PathBuf,
+        /// The sample.
+        sample: u64,
+        /// Its law.
+        law: &'static str,
+        /// How many records it has.
+        count: usize,
+        /// The parts holding it.
+        parts: Vec<u64>,
+        /// The part that should hold it.
+        part: u64,
+    },
+    /// A record that is not of this campaign (sample index or law).
+    #[error("{path}: holds sample {sample} ({law}), which this campaign does not fly")]
+    ForeignSample {
+        /// The part file.
+        path: PathBuf,
+        /// The sample.
+        sample: u64,
+        /// Its law.
+        law: &'static str,
+    },
     /// The flight software could not be set up.
     #[error("flight link: {0}")]
     Link(String),
@@ -101,7 +144,14 @@ impl Shard {
     /// The whole campaign.
     pub const ALL: Shard = Shard { index: 0, count: 1 };
 
-    /// `"K/N"`, or `"/N"` with K from `SLURM_ARRAY_TASK_ID`.
+    /// The shard index a batch scheduler gives this task: Slurm's
+    /// `SLURM_ARRAY_TASK_ID` (a job array `--array=0-(N-1)`), else
+    /// Kubernetes' `JOB_COMPLETION_INDEX` (an Indexed Job).
+    pub fn index_from_env() -> Option<String> {
+        ["SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"].iter().find_map(|v| std::env::var(v).ok())
+    }
+
+    /// `"K/N"`, or `"/N"` with K from `env_index` ([`Shard::index_from_env`]).
     pub fn parse(s: &str, env_index: Option<&str>) -> Result<Shard, CampaignError> {
         let bad = || CampaignError::Shard(s.to_string());
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
@@ -174,10 +224,32 @@ pub struct FlybyRow {
 pub struct Campaign {
     /// The manifest.
     pub manifest: Manifest,
+    /// With the filter in the loop: the tracking schedule.
+    pub schedule: Option<Schedule>,
     nominal: Nominal,
     plans: Vec<(Law, Plan)>,
     end_state: [f64; 6],
     eph: AnalyticEphemeris,
+}
+
+/// The tracking schedule of the timeline of `settings` along the nominal:
+/// every candidate epoch of every arc at which the nominal is visible; the
+/// camera looks at the moon of the flyby the arc prepares.
+fn tracking_schedule(
+    n: &Nominal,
+    eph: &AnalyticEphemeris,
+    settings: &UplinkSettings,
+    tracking: &TrackingSettings,
+) -> Result<Schedule, CampaignError> {
+    let arcs: Vec<(Epoch, Epoch, Body)> = timeline(n, settings)
+        .iter()
+        .map(|o| (o.od_start, o.od_end, n.events.iter().find(|e| e.label == o.before).map_or(Body::Europa, |e| e.body)))
+        .collect();
+    let candidates = Schedule::candidates(tracking, &arcs);
+    let epochs: Vec<Epoch> = candidates.iter().map(|c| c.epoch).collect();
+    let states = NominalFlow::new(n, eph)?.states(&epochs)?;
+    Schedule::along(tracking, eph, candidates, &states)
+        .map_err(|e| CampaignError::Nominal { path: "ephemeris".into(), message: e.to_string() })
 }
 
 /// FNV-1a, 64 bit, of `bytes`, as hex.
@@ -203,7 +275,12 @@ impl Campaign {
         let nominal = load_nominal(&scenario)?;
         scenario.validate(&nominal)?;
         let eph = AnalyticEphemeris;
-        let settings = scenario.uplink()?;
+        let mut settings = scenario.uplink()?;
+        let schedule = match scenario.nav {
+            NavMode::Surrogate => None,
+            NavMode::Filter => Some(tracking_schedule(&nominal, &eph, &settings, &scenario.tracking)?),
+        };
+        settings.measurement_epochs = schedule.as_ref().map(|s| s.slots.iter().map(|x| x.epoch).collect());
         let mut plans = Vec::new();
         for &law in &scenario.laws {
             plans.push((law, build_plan(&nominal, &eph, law, &settings)?.0));
@@ -241,7 +318,7 @@ impl Campaign {
             parts: scenario.samples.div_ceil(scenario.part_size),
             scenario,
         };
-        Ok(Campaign { manifest, nominal, plans, end_state, eph })
+        Ok(Campaign { manifest, schedule, nominal, plans, end_state, eph })
     }
 
     /// The plan flown with `law`.
@@ -251,8 +328,7 @@ impl Campaign {
 
     /// Samples of part `p`.
     pub fn part_samples(&self, p: u64) -> std::ops::Range<u64> {
-        let s = &self.manifest.scenario;
-        (p * s.part_size).min(s.samples)..((p + 1) * s.part_size).min(s.samples)
+        self.manifest.part_samples(p)
     }
 
     fn setup<'a>(&'a self, plan: &'a Plan) -> Setup<'a> {
@@ -263,6 +339,11 @@ impl Campaign {
             ephemeris: &self.eph as &dyn Ephemeris,
             errors: self.manifest.scenario.errors(),
             end_state: self.end_state,
+            tracking: self.schedule.as_ref().map(|schedule| Tracking {
+                settings: &self.manifest.scenario.tracking,
+                schedule,
+                seed: self.manifest.scenario.seed,
+            }),
         }
     }
 
@@ -289,6 +370,8 @@ impl Campaign {
                     flybys: r.flybys.iter().map(|f| [f.epoch_s, f.altitude_km, f.latitude_deg]).collect(),
                     final_position_error_km: r.final_position_error_km,
                     final_velocity_error_mps: r.final_velocity_error_mps,
+                    knowledge: r.arc_ends.iter().map(knowledge_row).collect(),
+                    tracking: [r.tracking.used, r.tracking.rejected, r.tracking.outliers_planted, r.tracking.outliers_rejected],
                 },
                 Err(e) => Record {
                     sample: i,
@@ -300,6 +383,8 @@ impl Campaign {
                     flybys: vec![[f64::NAN; 3]; nf],
                     final_position_error_km: f64::NAN,
                     final_velocity_error_mps: f64::NAN,
+                    knowledge: vec![[f64::NAN; KNOWLEDGE]; k],
+                    tracking: [0; 4],
                 },
             });
         }
@@ -391,15 +476,31 @@ impl Campaign {
     }
 }
 
+/// The state of a campaign directory's parts ([`Manifest::status`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PartsStatus {
+    /// Parts stored complete, of this campaign.
+    pub done: Vec<u64>,
+    /// Parts not stored (or stored by another campaign, or unreadable).
+    pub missing: Vec<u64>,
+    /// Temporaries of a writer that did not finish: (part, file). A rerun
+    /// of the part's shard removes them.
+    pub stale: Vec<(u64, PathBuf)>,
+}
+
+/// The temporaries a writer of the part file `path` left (`.NAME.tmp-PID`).
+fn leftovers(path: &Path) -> Vec<PathBuf> {
+    let (Some(dir), Some(name)) = (path.parent(), path.file_name()) else { return Vec::new() };
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    let entries = std::fs::read_dir(dir).into_iter().flatten().flatten();
+    entries.filter(|e| e.file_name().to_string_lossy().starts_with(&prefix)).map(|e| e.path()).collect()
+}
+
 /// Remove the temporaries a killed run left for the part file `path`
 /// (only this part's: other shards may be writing theirs).
 fn remove_leftovers(path: &Path) {
-    let (Some(dir), Some(name)) = (path.parent(), path.file_name()) else { return };
-    let prefix = format!(".{}.tmp-", name.to_string_lossy());
-    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-        if e.file_name().to_string_lossy().starts_with(&prefix) {
-            let _ = std::fs::remove_file(e.path());
-        }
+    for t in leftovers(path) {
+        let _ = std::fs::remove_file(t);
     }
 }
 
@@ -416,6 +517,12 @@ impl Manifest {
     /// The record layout.
     pub fn layout(&self) -> Layout {
         Layout { tcms: self.tcms, flybys: self.flybys.iter().map(|f| f.label.clone()).collect() }
+    }
+
+    /// Samples of part `p`.
+    pub fn part_samples(&self, p: u64) -> std::ops::Range<u64> {
+        let s = &self.scenario;
+        (p * s.part_size).min(s.samples)..((p + 1) * s.part_size).min(s.samples)
     }
 
     /// Write `dir/campaign.json`, or check that the one there is ours.
@@ -473,10 +580,55 @@ impl Manifest {
                     expected: self.fingerprint.clone(),
                 });
             }
-            all.extend(read_part(&path, &layout)?);
+            all.extend(read_part(&path, &layout)?.into_iter().map(|r| (p, r)));
         }
+        self.check_samples(dir, &all)?;
+        let mut all: Vec<Record> = all.into_iter().map(|(_, r)| r).collect();
         all.sort_by_key(|r| (r.sample, r.law));
         Ok(all)
+    }
+
+    /// Every (sample, law) of the campaign is stored exactly once, in its
+    /// own part; `records` are (part, record).
+    fn check_samples(&self, dir: &Path, records: &[(u64, Record)]) -> Result<(), CampaignError> {
+        let s = &self.scenario;
+        let laws = &s.laws;
+        let mut seen: Vec<Vec<u64>> = vec![Vec::new(); (s.samples as usize) * laws.len()];
+        for (p, r) in records {
+            let slot = laws.iter().position(|l| *l == r.law).filter(|_| r.sample < s.samples);
+            let Some(l) = slot else {
+                return Err(CampaignError::ForeignSample { path: part_path(dir, *p), sample: r.sample, law: law_name(r.law) });
+            };
+            if let Some(v) = seen.get_mut(r.sample as usize * laws.len() + l) {
+                v.push(*p);
+            }
+        }
+        for (j, parts) in seen.into_iter().enumerate() {
+            let (sample, law) = ((j / laws.len()) as u64, laws.get(j % laws.len()).copied().map_or("?", law_name));
+            let part = sample / s.part_size;
+            match parts.as_slice() {
+                [q] if *q == part => {}
+                [] => return Err(CampaignError::MissingSample { dir: dir.to_path_buf(), sample, law, part }),
+                _ => return Err(CampaignError::DuplicateSample { dir: dir.to_path_buf(), sample, law, count: parts.len(), parts, part }),
+            }
+        }
+        Ok(())
+    }
+
+    /// Which parts of the campaign in `dir` are done, missing, or have a
+    /// temporary left by a killed writer (stale).
+    pub fn status(&self, dir: &Path) -> PartsStatus {
+        let mut st = PartsStatus::default();
+        for p in 0..self.parts {
+            let path = part_path(dir, p);
+            if self.part_done(&path, p) {
+                st.done.push(p);
+            } else {
+                st.missing.push(p);
+            }
+            st.stale.extend(leftovers(&path).into_iter().map(|t| (p, t)));
+        }
+        st
     }
 }
 

@@ -205,7 +205,7 @@ impl FlightLink for FmuLink {
             epoch: Epoch(cmd[0]),
             dv: DeltaV([cmd[1], cmd[2], cmd[3]]),
         });
-        Ok(Reply { command, status: status[0] as u32 })
+        Ok(Reply { command, status: status[0] as u32, estimate: None })
     }
 
     fn reset(&mut self) -> Result<(), LinkError> {

@@ -194,6 +194,7 @@ impl FlightLink for IpcLink {
                     dv: DeltaV(r.cmd_dv_kms),
                 }),
                 status: r.status,
+                estimate: None,
             }),
             outcome::REFUSED => Err(LinkError::Refused(r.message().to_string())),
             _ => Err(link_err(format!("tick {}: the flight process refused the message: {}", r.tick, r.message()))),

@@ -15,6 +15,7 @@ pub mod fmu_link;
 #[cfg(feature = "ipc-link")]
 pub mod ipc_link;
 pub mod jet;
+pub mod knowledge;
 pub mod lambert;
 pub mod link;
 pub mod nominal;
@@ -30,4 +31,5 @@ pub mod stats;
 pub mod store;
 pub mod summary;
 pub mod time;
+pub mod tracking;
 pub mod uplink;

@@ -5,6 +5,7 @@
 //! over shared memory plugs in the same way.
 
 use guidance_core::exec::{Executive, Input, ManeuverCommand};
+use guidance_core::od::NavState;
 use guidance_core::Epoch;
 
 /// What the flight software answers to a step: what crosses any link.
@@ -14,6 +15,9 @@ pub struct Reply {
     pub command: Option<ManeuverCommand>,
     /// The executive's status word ([`guidance_core::exec::status`]).
     pub status: u32,
+    /// The on-board estimate and its full covariance, when the link
+    /// carries them (in process: always; the FMU and ipc links: not).
+    pub estimate: Option<NavState>,
 }
 
 /// A step that did not go through.
@@ -46,7 +50,7 @@ pub struct InProcess(pub Executive);
 impl FlightLink for InProcess {
     fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Reply, LinkError> {
         let out = self.0.step(epoch, input).map_err(|e| LinkError::Refused(e.to_string()))?;
-        Ok(Reply { command: out.command, status: out.status })
+        Ok(Reply { command: out.command, status: out.status, estimate: Some(out.estimate) })
     }
     fn reset(&mut self) -> Result<(), LinkError> {
         self.0.reset();

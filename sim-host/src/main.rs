@@ -11,7 +11,7 @@ use sim_host::ephemeris::AnalyticEphemeris;
 use sim_host::nominal::{Design, Nominal, Shooting, TourSpec};
 use sim_host::propagate::Propagator;
 use sim_host::report;
-use sim_host::scenario::Scenario;
+use sim_host::scenario::{NavMode, Scenario};
 use sim_host::summary::Summary;
 use sim_host::time::{iso_tdb, parse_epoch};
 use sim_host::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
@@ -87,12 +87,31 @@ enum Command {
         /// Laws to fly, e.g. tg,dg (overrides the scenario).
         #[arg(long, value_enum, value_delimiter = ',')]
         laws: Option<Vec<Law>>,
+        /// Navigation: the OD surrogate, or the on-board filter fed by
+        /// simulated tracking (overrides the scenario).
+        #[arg(long, value_enum)]
+        nav: Option<NavMode>,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
-        /// Run slice K of N ("K/N"; "/N" takes K from SLURM_ARRAY_TASK_ID).
+        /// Run slice K of N ("K/N"; "/N" takes K from SLURM_ARRAY_TASK_ID,
+        /// else JOB_COMPLETION_INDEX).
         #[arg(long)]
         shard: Option<String>,
+        /// Instead of running: write a Slurm batch script that runs this
+        /// campaign as a job array of N tasks (N from --shard, default 1),
+        /// one task per shard, --threads CPUs each (default 1).
+        #[arg(long, value_name = "FILE")]
+        emit_sbatch: Option<PathBuf>,
+        /// With --emit-sbatch: wall-time limit of one task.
+        #[arg(long, default_value = "01:00:00")]
+        sbatch_time: String,
+        /// With --emit-sbatch: memory of one task.
+        #[arg(long, default_value = "2G")]
+        sbatch_mem: String,
+        /// With --emit-sbatch: the partition (default: the cluster's).
+        #[arg(long)]
+        sbatch_partition: Option<String>,
         /// Output directory, shared by all shards of a campaign.
         #[arg(long, default_value = "campaign-europa")]
         out: PathBuf,
@@ -114,6 +133,16 @@ enum Command {
     Merge {
         /// The campaign's --out directory.
         dir: PathBuf,
+    },
+    /// Say which parts of a campaign directory are done, missing or stale
+    /// (a temporary left by a killed task), per shard with --shards. Exit
+    /// status 0 when every part is done, 3 when some are not.
+    Status {
+        /// The campaign's --out directory.
+        dir: PathBuf,
+        /// Map the parts to the shards of a K/N run.
+        #[arg(long)]
+        shards: Option<u64>,
     },
     /// Redraw report.html of a campaign directory from its parts.
     Report {
@@ -195,7 +224,7 @@ fn oem_epochs(n: &Nominal) -> Vec<Epoch> {
     v.into_iter().map(Epoch).collect()
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli) -> Result<ExitCode, String> {
     let eph = AnalyticEphemeris;
     match cli.command {
         Command::Nominal { design, min_eu1, file, out, oem } => {
@@ -279,7 +308,23 @@ fn run(cli: Cli) -> Result<(), String> {
             std::fs::write(&frame, bytes).map_err(|e| format!("{}: {e}", frame.display()))?;
             eprintln!("wrote {} and {} ({} bytes)", out.display(), frame.display(), bytes.len());
         }
-        Command::Campaign { scenario, samples, seed, laws, threads, shard, out, link, restart, link_timeout_ms } => {
+        Command::Campaign {
+            scenario,
+            samples,
+            seed,
+            laws,
+            nav,
+            threads,
+            shard,
+            emit_sbatch,
+            sbatch_time,
+            sbatch_mem,
+            sbatch_partition,
+            out,
+            link,
+            restart,
+            link_timeout_ms,
+        } => {
             let mut sc = match &scenario {
                 Some(p) => Scenario::load(p).map_err(|e| e.to_string())?,
                 None => Scenario::reference(),
@@ -289,12 +334,65 @@ fn run(cli: Cli) -> Result<(), String> {
             if let Some(l) = laws {
                 sc.laws = l;
             }
+            sc.nav = nav.unwrap_or(sc.nav);
+            if let Some(file) = emit_sbatch {
+                let count = match &shard {
+                    Some(s) => Shard::parse(s, Some("0")).map_err(|e| e.to_string())?.count,
+                    None => 1,
+                };
+                let job = SbatchJob {
+                    scenario: scenario.as_deref(),
+                    tasks: count,
+                    threads: threads.unwrap_or(1),
+                    time: &sbatch_time,
+                    mem: &sbatch_mem,
+                    partition: sbatch_partition.as_deref(),
+                    out: &out,
+                    link: &link,
+                };
+                return emit_sbatch_script(&sc, &job, &file).map(|()| ExitCode::SUCCESS);
+            }
             let shard = match &shard {
-                Some(s) => Shard::parse(s, std::env::var("SLURM_ARRAY_TASK_ID").ok().as_deref()).map_err(|e| e.to_string())?,
+                Some(s) => Shard::parse(s, Shard::index_from_env().as_deref()).map_err(|e| e.to_string())?,
                 None => Shard::ALL,
             };
             let link = LinkChoice { name: link, restart, timeout: std::time::Duration::from_millis(link_timeout_ms) };
             run_campaign(sc, shard, threads, &out, &link)?;
+        }
+        Command::Status { dir, shards } => {
+            let m = Manifest::load(&dir).map_err(|e| e.to_string())?;
+            let st = m.status(&dir);
+            println!(
+                "{}: campaign {} ({}), {} parts of {} samples: {} done, {} missing, {} stale temporaries",
+                dir.display(),
+                m.scenario.name,
+                m.fingerprint,
+                m.parts,
+                m.scenario.part_size,
+                st.done.len(),
+                st.missing.len(),
+                st.stale.len()
+            );
+            if let Some(n) = shards.filter(|&n| n > 0) {
+                for k in 0..n {
+                    let mine = |v: &[u64]| v.iter().filter(|&&p| p % n == k).count();
+                    let stale = st.stale.iter().filter(|(p, _)| p % n == k).count();
+                    let state = match (mine(&st.done), mine(&st.missing), stale) {
+                        (0, 0, _) => "empty",
+                        (_, 0, _) => "done",
+                        (_, _, 0) => "missing",
+                        _ => "stale",
+                    };
+                    println!("shard {k}/{n}: {state} ({} of {} parts done)", mine(&st.done), mine(&st.done) + mine(&st.missing));
+                }
+            }
+            for p in &st.missing {
+                println!("part {p}: missing (samples {:?})", m.part_samples(*p));
+            }
+            for (p, t) in &st.stale {
+                println!("part {p}: stale temporary {}", t.display());
+            }
+            return Ok(if st.missing.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(3) });
         }
         Command::Merge { dir } => {
             let m = Manifest::load(&dir).map_err(|e| e.to_string())?;
@@ -330,7 +428,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
         }
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Fly the parts of `shard`, then merge if every part is done.
@@ -447,6 +545,82 @@ fn fmu_factory(_campaign: &Campaign, path: &Path) -> Result<Box<LinkFactory<'sta
     Err(format!("--link fmu={}: this sim-host is built without the fmu-link feature (cargo build --features fmu-link)", path.display()))
 }
 
+/// What `--emit-sbatch` needs besides the scenario.
+struct SbatchJob<'a> {
+    scenario: Option<&'a Path>,
+    tasks: u64,
+    threads: usize,
+    time: &'a str,
+    mem: &'a str,
+    partition: Option<&'a str>,
+    out: &'a Path,
+    link: &'a str,
+}
+
+/// Write a Slurm batch script that flies the campaign `sc` as a job array
+/// of `job.tasks` tasks, task K running shard K/N into `job.out`; the task
+/// that stores the last part writes the summary. Paths are made absolute
+/// (a task runs where Slurm starts it) and every scenario override is
+/// spelled out, so the script is the whole description of the run.
+fn emit_sbatch_script(sc: &Scenario, job: &SbatchJob, file: &Path) -> Result<(), String> {
+    let abs = |p: &Path| std::path::absolute(p).map_err(|e| format!("{}: {e}", p.display()));
+    let exe = std::env::current_exe().map_err(|e| format!("the sim-host executable: {e}"))?;
+    let out = abs(job.out)?;
+    let logs = out.join("slurm");
+    std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
+    let quote = |s: &str| format!("'{}'", s.replace('\'', "'\\''"));
+    let path_arg = |p: &Path| quote(&p.to_string_lossy());
+    let laws: Vec<&str> = sc.laws.iter().map(|&l| sim_host::store::law_name(l)).collect();
+    let mut cmd = vec![path_arg(&exe), "campaign".into()];
+    if let Some(p) = job.scenario {
+        cmd.extend(["--scenario".into(), path_arg(&abs(p)?)]);
+    }
+    cmd.extend(["--samples".into(), sc.samples.to_string(), "--seed".into(), sc.seed.to_string()]);
+    let nav = if sc.nav == NavMode::Filter { "filter" } else { "surrogate" };
+    cmd.extend(["--laws".into(), laws.join(","), "--nav".into(), nav.into(), "--out".into(), path_arg(&out)]);
+    cmd.extend(["--shard".into(), format!("/{}", job.tasks), "--threads".into(), "\"${SLURM_CPUS_PER_TASK}\"".into()]);
+    cmd.extend(["--link".into(), quote(job.link)]);
+    let partition = job.partition.map_or(String::new(), |p| format!("#SBATCH --partition={p}\n"));
+    let script = format!(
+        "#!/bin/bash\n\
+         # Campaign {name}: {samples} samples x {nlaws} laws, seed {seed}, as a Slurm job array\n\
+         # of {n} tasks; task K flies shard K/{n} (the parts p = K mod {n}) into\n\
+         # {out}.\n\
+         # Submit:   sbatch {file}\n\
+         # A task that was cancelled or failed is flown again by resubmitting its index\n\
+         # (sbatch --array=K {file}); finished parts are skipped. The task that stores\n\
+         # the last part writes summary.json; else: sim-host merge {out}.\n\
+         # Progress: sim-host status {out} --shards {n}\n\
+         #SBATCH --job-name=gc-{name}\n\
+         #SBATCH --array=0-{last}\n\
+         #SBATCH --ntasks=1\n\
+         #SBATCH --cpus-per-task={threads}\n\
+         #SBATCH --mem={mem}\n\
+         #SBATCH --time={time}\n\
+         {partition}\
+         #SBATCH --output={logs}/%A_%a.log\n\
+         #SBATCH --open-mode=append\n\
+         set -euo pipefail\n\
+         exec {cmd}\n",
+        name = sc.name.chars().map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '-' }).collect::<String>(),
+        samples = sc.samples,
+        nlaws = sc.laws.len(),
+        seed = sc.seed,
+        n = job.tasks,
+        last = job.tasks.saturating_sub(1),
+        out = out.display(),
+        file = file.display(),
+        threads = job.threads.max(1),
+        mem = job.mem,
+        time = job.time,
+        logs = logs.display(),
+        cmd = cmd.join(" "),
+    );
+    std::fs::write(file, script).map_err(|e| format!("{}: {e}", file.display()))?;
+    eprintln!("wrote {}: {} array tasks; submit with: sbatch {}", file.display(), job.tasks, file.display());
+    Ok(())
+}
+
 /// The summary's headline table on stdout.
 fn print_summary(s: &Summary) {
     println!("{}", report::text_table(s));
@@ -454,7 +628,7 @@ fn print_summary(s: &Summary) {
 
 fn main() -> ExitCode {
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("sim-host: {e}");
             ExitCode::FAILURE

@@ -118,6 +118,56 @@ pub fn text_table(s: &Summary) -> String {
             100.0 * p.tg_cheaper_fraction
         );
     }
+    t.push_str(&knowledge_table(s));
+    t
+}
+
+/// Knowledge at each arc end: mean NEES against its 95 % bounds, RMS
+/// position error against the mean 1σ (RTN), and the line-of-sight 1σ.
+fn knowledge_table(s: &Summary) -> String {
+    let mut t = String::from(
+        "
+
+knowledge at arc end      NEES [95 % bounds]          RMS error / mean 1σ, km: R, T, N          1σ along / across the line of sight, km, mm/s",
+    );
+    for (k, l) in s.laws.iter().rev() {
+        for (a, q) in l.knowledge.iter().enumerate() {
+            let _ = write!(
+                t,
+                "
+{} TCM {}: {:>12.2} [{:.2}, {:.2}]   {:>8.2}/{:<8.2} {:>8.2}/{:<8.2} {:>8.2}/{:<8.2}   {:.2}, {:.2}, {:.2}; {:.3}, {:.3}, {:.3}",
+                law_label(k),
+                a + 1,
+                q.nees_mean,
+                q.nees_bounds[0],
+                q.nees_bounds[1],
+                q.err_rms_km[0],
+                q.sigma_km[0],
+                q.err_rms_km[1],
+                q.sigma_km[1],
+                q.err_rms_km[2],
+                q.sigma_km[2],
+                q.los_sigma_km[0],
+                q.los_sigma_km[1],
+                q.los_sigma_km[2],
+                q.los_sigma_mps[0] * 1e3,
+                q.los_sigma_mps[1] * 1e3,
+                q.los_sigma_mps[2] * 1e3,
+            );
+        }
+        let m = &l.tracking;
+        let _ = write!(
+            t,
+            "
+{} measurements per sample: {:.1} used, {:.2} rejected; outliers planted {}, rejected {}, other rejections {}",
+            law_label(k),
+            m.used_mean,
+            m.rejected_mean,
+            m.outliers_planted,
+            m.outliers_rejected,
+            m.false_rejections
+        );
+    }
     t
 }
 

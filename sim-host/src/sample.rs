@@ -9,11 +9,14 @@
 
 use crate::body::Body;
 use crate::ephemeris::{Ephemeris, EphemerisError};
+use crate::knowledge::{line_of_sight, rtn, ArcEnd, Knowledge, KnowledgePoint};
 use crate::link::{FlightLink, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::{Approach, Maneuver, PropagationError, Propagator};
 use crate::rng::Stream;
-use guidance_core::exec::{Input, NavFix};
+use crate::tracking::{Schedule, TrackingNoise, TrackingSettings};
+use guidance_core::exec::{status, Input, NavFix};
+use guidance_core::od::NavState;
 use guidance_core::plan::Plan;
 use guidance_core::{DeltaV, Epoch};
 use serde::{Deserialize, Serialize};
@@ -169,6 +172,36 @@ pub struct SampleResult {
     pub final_velocity_error_mps: f64,
     /// The executive's status word after each cut-off.
     pub status: Vec<u32>,
+    /// Knowledge at each arc end (the surrogate's error and covariance, or
+    /// the filter's estimate against the truth).
+    pub arc_ends: Vec<ArcEnd>,
+    /// With the filter: knowledge after every measurement epoch and arc end.
+    pub history: Vec<KnowledgePoint>,
+    /// With the filter: what the tracking did.
+    pub tracking: TrackingCounts,
+}
+
+/// Measurement counts of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct TrackingCounts {
+    /// Measurements used by the filter.
+    pub used: u32,
+    /// Measurements the gate rejected.
+    pub rejected: u32,
+    /// Outliers planted by the simulator.
+    pub outliers_planted: u32,
+    /// Planted outliers the gate rejected.
+    pub outliers_rejected: u32,
+}
+
+/// The tracking a filter-in-the-loop sample flies with.
+pub struct Tracking<'e> {
+    /// Its figures.
+    pub settings: &'e TrackingSettings,
+    /// The schedule the plan's nodes were built on.
+    pub schedule: &'e Schedule,
+    /// The campaign seed (the tracking stream is `(seed, sample)`'s own).
+    pub seed: u64,
 }
 
 /// A flyby's errors on the truth trajectory.
@@ -213,6 +246,13 @@ pub struct Setup<'e> {
     pub errors: ErrorModel,
     /// The nominal state at the end of the phase.
     pub end_state: [f64; 6],
+    /// With the filter in the loop: the tracking; `None`: the surrogate.
+    pub tracking: Option<Tracking<'e>>,
+}
+
+/// `δx̂ − δx` of `est` against the truth `x` about the nominal `nominal`.
+fn estimate_error(est: &NavState, x: &[f64; 6], nominal: &[f64; 6]) -> [f64; 6] {
+    core::array::from_fn(|i| est.dx[i] - (x[i] - nominal[i]))
 }
 
 impl Setup<'_> {
@@ -244,27 +284,84 @@ impl Setup<'_> {
         let specs = crate::nominal::approach_specs(&n.spec, 5e4);
         let mut approaches: Vec<Approach> = Vec::new();
         let mut t = n.spec.start;
-        let mut fly_to = |x: &mut [f64; 6], t: &mut Epoch, to: Epoch, extra: Option<Maneuver>| -> Result<(), SampleError> {
-            let mut mans = vec![eu1];
-            mans.extend(extra);
-            let mans: Vec<Maneuver> = mans.into_iter().filter(|m| m.epoch.0 > t.0 && m.epoch.0 <= to.0).collect();
-            let tr = self.prop.propagate(*t, x, &[to], &mans, &specs, false)?;
-            approaches.extend(tr.approaches);
-            *x = tr.samples[0].state;
-            *t = to;
-            Ok(())
-        };
+        // Fly to the last of `to` (in order), returning the state at each.
+        let mut fly_through =
+            |x: &mut [f64; 6], t: &mut Epoch, to: &[Epoch], extra: Option<Maneuver>| -> Result<Vec<[f64; 6]>, SampleError> {
+                let end = to.last().copied().unwrap_or(*t);
+                let mut mans = vec![eu1];
+                mans.extend(extra);
+                let mans: Vec<Maneuver> = mans.into_iter().filter(|m| m.epoch.0 > t.0 && m.epoch.0 <= end.0).collect();
+                let tr = self.prop.propagate(*t, x, to, &mans, &specs, false)?;
+                approaches.extend(tr.approaches);
+                let states: Vec<[f64; 6]> = tr.samples.iter().map(|s| s.state).collect();
+                *x = states.last().copied().unwrap_or(*x);
+                *t = end;
+                Ok(states)
+            };
+        let nominal_at = |epoch: Epoch| self.plan.node_at(epoch).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal);
+        let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
+        let mut counts = TrackingCounts::default();
+        let mut history = Vec::new();
+        let mut arc_ends = Vec::new();
         let mut tcm_dv = Vec::new();
         let mut status = Vec::new();
         for (k, slot) in self.plan.tcms.iter().enumerate() {
-            fly_to(&mut x, &mut t, slot.od_end, None)?;
-            let node = self.plan.node_at(slot.od_end).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal).unwrap_or(x);
-            let earth = self.ephemeris.state(Body::Earth, slot.od_end)?;
-            let err = od_error(&x, &earth, e, &draws.od[k % SLOTS]);
-            let var = [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms]
-                .map(|s| (s * s).max(1e-18));
-            let fix = NavFix { epoch: slot.od_end, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
-            let out = link.step(slot.od_end, &Input::Fix(fix))?;
+            let earth = |epoch| self.ephemeris.state(Body::Earth, epoch);
+            let out = if let (Some(tr), Some(noise)) = (&self.tracking, noise.as_mut()) {
+                // The filter in the loop: every scheduled measurement of the
+                // arc, then a tick at the cut-off closes it.
+                let slots: Vec<_> = tr.schedule.slots.iter().filter(|s| s.arc == k).collect();
+                let mut epochs: Vec<Epoch> = slots.iter().map(|s| s.epoch).collect();
+                epochs.push(slot.od_end);
+                let states = fly_through(&mut x, &mut t, &epochs, None)?;
+                for (sl, xs) in slots.iter().zip(&states) {
+                    let mut last = None;
+                    for made in noise.measure(tr.settings, self.ephemeris, sl, xs)? {
+                        let reply = link.step(sl.epoch, &Input::Measurement(made.measurement))?;
+                        let rejected = reply.status & status::REJECTED != 0;
+                        counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
+                        counts.rejected += u32::from(rejected);
+                        counts.outliers_planted += u32::from(made.outlier);
+                        counts.outliers_rejected += u32::from(made.outlier && rejected);
+                        last = Some(reply);
+                    }
+                    if let (Some(est), Some(nom)) = (last.and_then(|r| r.estimate), nominal_at(sl.epoch)) {
+                        let rtn = Knowledge::on(&rtn(&nom), &estimate_error(&est, xs, &nom), &est.p);
+                        history.push(KnowledgePoint { epoch_s: sl.epoch.0, arc: k, arc_end: false, rtn });
+                    }
+                }
+                let out = link.step(slot.od_end, &Input::Tick)?;
+                let end = match (out.estimate, nominal_at(slot.od_end)) {
+                    (Some(est), Some(nom)) if est.epoch == slot.od_end => {
+                        let e = estimate_error(&est, &x, &nom);
+                        let end = ArcEnd {
+                            rtn: Knowledge::on(&rtn(&nom), &e, &est.p),
+                            los: Knowledge::on(&line_of_sight(&nom, &earth(slot.od_end)?), &e, &est.p),
+                        };
+                        history.push(KnowledgePoint { epoch_s: slot.od_end.0, arc: k, arc_end: true, rtn: end.rtn });
+                        end
+                    }
+                    _ => ArcEnd::UNKNOWN,
+                };
+                arc_ends.push(end);
+                out
+            } else {
+                fly_through(&mut x, &mut t, &[slot.od_end], None)?;
+                let node = nominal_at(slot.od_end).unwrap_or(x);
+                let earth = earth(slot.od_end)?;
+                let err = od_error(&x, &earth, e, &draws.od[k % SLOTS]);
+                let sd =
+                    [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
+                let var = sd.map(|s| (s * s).max(1e-18));
+                let fix = NavFix { epoch: slot.od_end, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
+                // The surrogate's own covariance: diagonal on the line-of-sight axes.
+                let los = line_of_sight(&x, &earth);
+                let a = |i: usize, j: usize| los[i % 3][j % 3] * f64::from(u8::from(i / 3 == j / 3));
+                let p: [[f64; 6]; 6] = core::array::from_fn(|i| core::array::from_fn(|j| (0..6).map(|m| a(m, i) * var[m] * a(m, j)).sum()));
+                let e6: [f64; 6] = core::array::from_fn(|i| err[i]);
+                arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &e6, &p), los: Knowledge::on(&los, &e6, &p) });
+                link.step(slot.od_end, &Input::Fix(fix))?
+            };
             status.push(out.status);
             let dv = out.command.map_or(DeltaV::ZERO, |c| c.dv);
             tcm_dv.push(dv.mps());
@@ -273,9 +370,9 @@ impl Setup<'_> {
                 epoch: slot.epoch,
                 dv_kms: executed(&dv.0, e.tcm_magnitude * z[0], e.tcm_pointing_deg * d2r * z[1], e.tcm_pointing_deg * d2r * z[2]),
             };
-            fly_to(&mut x, &mut t, slot.epoch, Some(burn))?;
+            fly_through(&mut x, &mut t, &[slot.epoch], Some(burn))?;
         }
-        fly_to(&mut x, &mut t, n.spec.end, None)?;
+        fly_through(&mut x, &mut t, &[n.spec.end], None)?;
         let mut flybys = Vec::new();
         for ev in &n.events {
             let ca = approaches
@@ -303,6 +400,9 @@ impl Setup<'_> {
             final_position_error_km: (0..3).map(|k| (x[k] - self.end_state[k]).powi(2)).sum::<f64>().sqrt(),
             final_velocity_error_mps: 1e3 * (3..6).map(|k| (x[k] - self.end_state[k]).powi(2)).sum::<f64>().sqrt(),
             status,
+            arc_ends,
+            history,
+            tracking: counts,
         })
     }
 }

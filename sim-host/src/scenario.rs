@@ -10,7 +10,9 @@
 
 use crate::nominal::Nominal;
 use crate::sample::ErrorModel;
+use crate::tracking::TrackingSettings;
 use crate::uplink::{check_targets, BeforeCa, Law, Target, UplinkSettings};
+use guidance_core::plan::NavSource;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -41,6 +43,45 @@ pub struct Scenario {
     pub targets: Vec<String>,
     /// Bootstrap resamples for the percentile confidence intervals.
     pub bootstrap: usize,
+    /// Navigation: `"surrogate"` (the OD error model at each cut-off) or
+    /// `"filter"` (the on-board filter fed by simulated tracking).
+    pub nav: NavMode,
+    /// Tracking, with `nav = "filter"`.
+    pub tracking: TrackingSettings,
+    /// The on-board filter, with `nav = "filter"`.
+    pub filter: FilterSettings,
+}
+
+/// Where the navigation fix at each cut-off comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum NavMode {
+    /// The true deviation plus the OD surrogate's Gaussian error.
+    #[default]
+    Surrogate,
+    /// The executive's filter, fed with range, range-rate (and camera)
+    /// measurements of the truth during each arc.
+    Filter,
+}
+
+/// The on-board filter's tuning (analyst units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilterSettings {
+    /// Gate on a measurement's normalised innovation squared `ν²/S`.
+    pub gate_nis: f64,
+    /// White-acceleration process noise PSD, km²/s³.
+    pub process_noise_km2_s3: f64,
+    /// A priori 1σ added at each arc's first measurement: position, km.
+    pub arc_prior_position_km: f64,
+    /// The same for velocity, m/s.
+    pub arc_prior_velocity_mps: f64,
+}
+
+impl Default for FilterSettings {
+    fn default() -> Self {
+        FilterSettings { gate_nis: 25.0, process_noise_km2_s3: 1e-14, arc_prior_position_km: 100.0, arc_prior_velocity_mps: 1.0 }
+    }
 }
 
 /// 1σ of every error source (scenario-juice-europa.md, "Uncertainties").
@@ -102,6 +143,9 @@ impl Default for Scenario {
             timeline: Timeline::default(),
             targets: ["5G5.altitude", "6E1.altitude", "6E1.latitude", "7E2.altitude", "8C1.altitude"].map(String::from).to_vec(),
             bootstrap: 2000,
+            nav: NavMode::Surrogate,
+            tracking: TrackingSettings::default(),
+            filter: FilterSettings::default(),
         }
     }
 }
@@ -263,6 +307,20 @@ impl Scenario {
         if self.bootstrap < 100 {
             return bad("bootstrap", self.bootstrap as f64, "needs ≥ 100 resamples");
         }
+        if let Err((key, value, why)) = self.tracking.check() {
+            return Err(ScenarioError::Value { key: format!("tracking.{key}"), value: value.to_string(), why });
+        }
+        let f = &self.filter;
+        for (key, v, ok) in [
+            ("filter.gate_nis", f.gate_nis, f.gate_nis > 0.0),
+            ("filter.process_noise_km2_s3", f.process_noise_km2_s3, f.process_noise_km2_s3 >= 0.0),
+            ("filter.arc_prior_position_km", f.arc_prior_position_km, f.arc_prior_position_km >= 0.0),
+            ("filter.arc_prior_velocity_mps", f.arc_prior_velocity_mps, f.arc_prior_velocity_mps >= 0.0),
+        ] {
+            if !(v.is_finite() && ok) {
+                return bad(key, v, "must be finite and ≥ 0 (the gate > 0)");
+            }
+        }
         let targets = self.parsed_targets()?;
         check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))
     }
@@ -300,7 +358,28 @@ impl Scenario {
             cycle_days: t.cycle_days,
             min_arc_days: t.min_arc_days,
             targets: Some(self.parsed_targets()?),
-            ..UplinkSettings::default()
+            ..self.navigation()
         })
+    }
+
+    /// The plan's navigation settings: ground fixes, or the filter with
+    /// the start's prior from the initial dispersion (floored at 1 m and
+    /// 1 µm/s so that it stays positive) and the arc a priori.
+    fn navigation(&self) -> UplinkSettings {
+        let d = UplinkSettings::default();
+        if self.nav == NavMode::Surrogate {
+            return d;
+        }
+        let (e, f) = (&self.errors, &self.filter);
+        let (p, v) = (e.initial_position_km.max(1e-3), (e.initial_velocity_mps * 1e-3).max(1e-9));
+        let (ap, av) = (f.arc_prior_position_km, f.arc_prior_velocity_mps * 1e-3);
+        UplinkSettings {
+            nav: NavSource::OnboardFilter,
+            gate_nis: f.gate_nis,
+            process_noise_psd: f.process_noise_km2_s3,
+            prior_var: [p * p, p * p, p * p, v * v, v * v, v * v],
+            arc_prior_var: [ap * ap, ap * ap, ap * ap, av * av, av * av, av * av],
+            ..d
+        }
     }
 }

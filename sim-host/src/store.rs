@@ -18,6 +18,15 @@
 //! | `L_latitude_deg` | f64 | C/A latitude − nominal, degrees |
 //! | `final_position_error_km` | f64 | ‖r − r_nominal‖ at the phase end, km |
 //! | `final_velocity_error_mps` | f64 | ‖v − v_nominal‖ at the phase end, m/s |
+//! | `tcmK_nees` | f64 | NEES `eᵀP⁻¹e` of the fix at arc K's end (χ²(6) if consistent) |
+//! | `tcmK_err_{r,t,n}_km`, `_sig_` | f64 | its position error and 1σ, radial / along / cross-track of the nominal, km |
+//! | `tcmK_err_{r,t,n}_mps`, `_sig_` | f64 | the same for velocity, m/s |
+//! | `tcmK_los_sig_{l,a,c}_km`, `_mps` | f64 | 1σ on the Earth line-of-sight / along / cross axes (the surrogate's frame) |
+//! | `meas_used`, `meas_rejected` | u32 | measurements the filter used, and the gate rejected |
+//! | `outliers_planted`, `outliers_rejected` | u32 | outliers the simulator planted, and those the gate rejected |
+//!
+//! With the surrogate the knowledge columns hold the surrogate's error and
+//! covariance and the measurement counts are 0.
 //!
 //! Failed samples carry NaN in every number. The file's key-value
 //! metadata holds `campaign` (the campaign's fingerprint) and `part`.
@@ -56,6 +65,50 @@ pub struct Record {
     pub final_position_error_km: f64,
     /// Final velocity error, m/s.
     pub final_velocity_error_mps: f64,
+    /// Knowledge at each arc end, [`KNOWLEDGE_COLUMNS`] in order.
+    pub knowledge: Vec<[f64; KNOWLEDGE]>,
+    /// Measurements used, rejected, outliers planted, outliers rejected.
+    pub tracking: [u32; 4],
+}
+
+/// Knowledge numbers per arc end.
+pub const KNOWLEDGE: usize = 19;
+
+/// Column suffixes of the knowledge numbers of an arc end.
+pub const KNOWLEDGE_COLUMNS: [&str; KNOWLEDGE] = [
+    "nees",
+    "err_r_km",
+    "err_t_km",
+    "err_n_km",
+    "sig_r_km",
+    "sig_t_km",
+    "sig_n_km",
+    "err_r_mps",
+    "err_t_mps",
+    "err_n_mps",
+    "sig_r_mps",
+    "sig_t_mps",
+    "sig_n_mps",
+    "los_sig_l_km",
+    "los_sig_a_km",
+    "los_sig_c_km",
+    "los_sig_l_mps",
+    "los_sig_a_mps",
+    "los_sig_c_mps",
+];
+
+/// Columns of the measurement counts.
+pub const TRACKING_COLUMNS: [&str; 4] = ["meas_used", "meas_rejected", "outliers_planted", "outliers_rejected"];
+
+/// An arc end's knowledge as [`KNOWLEDGE_COLUMNS`].
+pub fn knowledge_row(a: &crate::knowledge::ArcEnd) -> [f64; KNOWLEDGE] {
+    let (r, l) = (&a.rtn, &a.los);
+    let mut v = [0.0; KNOWLEDGE];
+    let parts = [&[r.nees][..], &r.err_km, &r.sigma_km, &r.err_mps, &r.sigma_mps, &l.sigma_km, &l.sigma_mps];
+    for (slot, x) in v.iter_mut().zip(parts.iter().flat_map(|p| p.iter())) {
+        *slot = *x;
+    }
+    v
 }
 
 /// The shape of a campaign's records: TCM count and flyby labels.
@@ -108,6 +161,10 @@ impl Layout {
         }
         c.push(("final_position_error_km".into(), DataType::Float64));
         c.push(("final_velocity_error_mps".into(), DataType::Float64));
+        for k in 1..=self.tcms {
+            c.extend(KNOWLEDGE_COLUMNS.iter().map(|q| (format!("tcm{k}_{q}"), DataType::Float64)));
+        }
+        c.extend(TRACKING_COLUMNS.iter().map(|q| (q.to_string(), DataType::UInt32)));
         c
     }
 
@@ -142,6 +199,14 @@ impl Layout {
         }
         cols.push(f(&|r| r.final_position_error_km));
         cols.push(f(&|r| r.final_velocity_error_mps));
+        for k in 0..self.tcms {
+            for q in 0..KNOWLEDGE {
+                cols.push(f(&|r| r.knowledge.get(k).map_or(f64::NAN, |v| v[q])));
+            }
+        }
+        for q in 0..4 {
+            cols.push(Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.tracking[q]))));
+        }
         RecordBatch::try_new(Arc::new(self.schema()), cols)
     }
 }
@@ -231,6 +296,21 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
                 flybys.push([f64s(c)?.value(r), f64s(c + 1)?.value(r), f64s(c + 2)?.value(r)]);
                 c += 3;
             }
+            let (fp, fv) = (f64s(c)?.value(r), f64s(c + 1)?.value(r));
+            c += 2;
+            let mut knowledge = Vec::with_capacity(layout.tcms);
+            for _ in 0..layout.tcms {
+                let mut v = [0.0; KNOWLEDGE];
+                for (q, slot) in v.iter_mut().enumerate() {
+                    *slot = f64s(c + q)?.value(r);
+                }
+                knowledge.push(v);
+                c += KNOWLEDGE;
+            }
+            let mut tracking = [0u32; 4];
+            for (q, slot) in tracking.iter_mut().enumerate() {
+                *slot = u32s(c + q)?.value(r);
+            }
             out.push(Record {
                 sample: sample.value(r),
                 law,
@@ -239,8 +319,10 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
                 tcm_dv_mps,
                 tcm_status,
                 flybys,
-                final_position_error_km: f64s(c)?.value(r),
-                final_velocity_error_mps: f64s(c + 1)?.value(r),
+                final_position_error_km: fp,
+                final_velocity_error_mps: fv,
+                knowledge,
+                tracking,
             });
         }
     }

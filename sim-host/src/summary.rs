@@ -43,6 +43,78 @@ pub struct LawSummary {
     pub final_position_error_km: Spread,
     /// Velocity error at the phase end, m/s.
     pub final_velocity_error_mps: Spread,
+    /// Navigation knowledge at each arc end, in timeline order.
+    pub knowledge: Vec<ArcKnowledge>,
+    /// Measurements per sample (zeros with the surrogate).
+    pub tracking: TrackingSummary,
+}
+
+/// Knowledge at one arc end over the samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArcKnowledge {
+    /// Mean NEES over the samples (6 for a consistent filter).
+    pub nees_mean: f64,
+    /// The 95 % interval of the mean NEES of a consistent filter, χ²(6N)/N.
+    pub nees_bounds: [f64; 2],
+    /// RMS position error, radial / along / cross-track, km.
+    pub err_rms_km: [f64; 3],
+    /// Mean position 1σ of the estimate, radial / along / cross-track, km.
+    pub sigma_km: [f64; 3],
+    /// RMS velocity error, m/s.
+    pub err_rms_mps: [f64; 3],
+    /// Mean velocity 1σ, m/s.
+    pub sigma_mps: [f64; 3],
+    /// Mean position 1σ on the Earth line-of-sight / along / cross axes, km.
+    pub los_sigma_km: [f64; 3],
+    /// The same for velocity, m/s.
+    pub los_sigma_mps: [f64; 3],
+}
+
+/// Measurement counts over the samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackingSummary {
+    /// Mean measurements used per sample.
+    pub used_mean: f64,
+    /// Mean measurements rejected by the gate per sample.
+    pub rejected_mean: f64,
+    /// Outliers planted, all samples.
+    pub outliers_planted: u64,
+    /// Planted outliers the gate rejected, all samples.
+    pub outliers_rejected: u64,
+    /// Measurements rejected that were not planted outliers, all samples.
+    pub false_rejections: u64,
+}
+
+fn arc_knowledge(ok: &[&&Record], k: usize) -> ArcKnowledge {
+    let col = |q: usize| -> Vec<f64> { ok.iter().map(|r| r.knowledge.get(k).map_or(f64::NAN, |v| v[q])).collect() };
+    let rms = |q: usize| {
+        let v = col(q);
+        (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    let mean = |q: usize| crate::stats::mean(&col(q));
+    let (lo, hi) = crate::knowledge::nees_bounds(6.0, ok.len().max(1));
+    ArcKnowledge {
+        nees_mean: mean(0),
+        nees_bounds: [lo, hi],
+        err_rms_km: [rms(1), rms(2), rms(3)],
+        sigma_km: [mean(4), mean(5), mean(6)],
+        err_rms_mps: [rms(7), rms(8), rms(9)],
+        sigma_mps: [mean(10), mean(11), mean(12)],
+        los_sigma_km: [mean(13), mean(14), mean(15)],
+        los_sigma_mps: [mean(16), mean(17), mean(18)],
+    }
+}
+
+fn tracking_summary(ok: &[&&Record]) -> TrackingSummary {
+    let sum = |q: usize| ok.iter().map(|r| u64::from(r.tracking[q])).sum::<u64>();
+    let n = ok.len().max(1) as f64;
+    TrackingSummary {
+        used_mean: sum(0) as f64 / n,
+        rejected_mean: sum(1) as f64 / n,
+        outliers_planted: sum(2),
+        outliers_rejected: sum(3),
+        false_rejections: sum(1) - sum(3),
+    }
 }
 
 /// The paired comparison on samples both laws flew.
@@ -91,6 +163,8 @@ fn law_summary(m: &Manifest, rows: &[&Record]) -> LawSummary {
         targets,
         final_position_error_km: Spread::of(&fin),
         final_velocity_error_mps: Spread::of(&fin_v),
+        knowledge: (0..m.tcms).map(|k| arc_knowledge(&ok, k)).collect(),
+        tracking: tracking_summary(&ok),
     }
 }
 

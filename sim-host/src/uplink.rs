@@ -123,6 +123,13 @@ pub struct UplinkSettings {
     pub gate_nis: f64,
     /// Filter prior variances at the start (km², km²/s²).
     pub prior_var: [f64; 6],
+    /// Variances added at each OD arc's first measurement (km², km²/s²).
+    #[serde(default)]
+    pub arc_prior_var: [f64; 6],
+    /// The epochs of the tracking schedule: with the on-board filter, the
+    /// arcs' chain nodes (instead of the `measurement_step_days` grid).
+    #[serde(skip)]
+    pub measurement_epochs: Option<Vec<Epoch>>,
     /// White-acceleration process noise PSD, km²/s³.
     pub process_noise_psd: f64,
 }
@@ -166,6 +173,8 @@ impl Default for UplinkSettings {
             nav: NavSource::GroundFix,
             gate_nis: 25.0,
             prior_var: [25.0, 25.0, 25.0, 1e-10, 1e-10, 1e-10],
+            arc_prior_var: [0.0; 6],
+            measurement_epochs: None,
             process_noise_psd: 0.0,
         }
     }
@@ -391,6 +400,20 @@ fn node_epochs(start: Epoch, opps: &[Opportunity], step_s: f64) -> Vec<f64> {
     v
 }
 
+/// The chain node epochs for a tracking schedule: the start, every
+/// measurement epoch, every arc end and TCM epoch.
+fn schedule_node_epochs(start: Epoch, opps: &[Opportunity], measurements: &[Epoch]) -> Vec<f64> {
+    let mut v = vec![start.0];
+    v.extend(measurements.iter().map(|e| e.0));
+    for o in opps {
+        v.push(o.od_end.0);
+        v.push(o.tcm.0);
+    }
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
 /// Every target names an event of `n`.
 pub fn check_targets(n: &Nominal, targets: &[Target]) -> Result<(), UplinkError> {
     for t in targets {
@@ -422,6 +445,7 @@ pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings
         gate_nis: s.gate_nis,
         process_noise_psd: s.process_noise_psd,
         prior_var: s.prior_var,
+        arc_prior_var: s.arc_prior_var,
         start: n.spec.start,
         end: n.spec.end,
         tcms: heapless::Vec::new(),
@@ -496,7 +520,10 @@ pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings
         }
         let _ = plan.rows.push(TargetRowSpec { event, kind, weight, sens });
     }
-    let epochs = node_epochs(n.spec.start, &opps, s.measurement_step_days * DAY_S);
+    let epochs = match &s.measurement_epochs {
+        Some(m) => schedule_node_epochs(n.spec.start, &opps, m),
+        None => node_epochs(n.spec.start, &opps, s.measurement_step_days * DAY_S),
+    };
     if epochs.len() > plan.nodes.capacity() {
         return Err(cap("chain nodes", epochs.len(), plan.nodes.capacity()));
     }

@@ -142,3 +142,145 @@ fn with_every_error_zero_every_tcm_is_zero_and_every_target_met() {
         }
     }
 }
+
+/// Rewrite part `p` of `dir` with `rows`, under the part's own metadata.
+fn rewrite_part(c: &Campaign, dir: &Path, p: u64, rows: &[sim_host::store::Record]) {
+    let meta = [("campaign", c.manifest.fingerprint.clone()), ("part", p.to_string())];
+    sim_host::store::write_part(&part_path(dir, p), &c.layout(), rows, &meta).unwrap();
+}
+
+#[test]
+fn merge_refuses_a_missing_or_duplicated_sample_and_names_it() {
+    let c = Campaign::new(small(6, 2)).unwrap();
+    let dir = tmp("holes");
+    run(&c, &dir, Shard::ALL, 1);
+    let m = Manifest::load(&dir).unwrap();
+    let layout = c.layout();
+    let read = |p| sim_host::store::read_part(&part_path(&dir, p), &layout).unwrap();
+    let (p0, p1) = (read(0), read(1));
+    assert_eq!(m.read_all(&dir).unwrap().len(), 12);
+    // Part 1 without its last record (sample 3, dg).
+    rewrite_part(&c, &dir, 1, &p1[..3]);
+    let e = m.read_all(&dir).unwrap_err().to_string();
+    assert!(e.contains("sample 3 (dg) is missing from part 1"), "{e}");
+    // Part 1 with sample 2 (tg) twice.
+    rewrite_part(&c, &dir, 1, &[p1.clone(), vec![p1[0].clone()]].concat());
+    let e = m.read_all(&dir).unwrap_err().to_string();
+    assert!(e.contains("sample 2 (tg) is stored 2 times (parts [1, 1])"), "{e}");
+    // Part 2 also holding sample 0 (tg) of part 0.
+    rewrite_part(&c, &dir, 1, &p1);
+    let p2 = read(2);
+    rewrite_part(&c, &dir, 2, &[p2.clone(), vec![p0[0].clone()]].concat());
+    let e = m.read_all(&dir).unwrap_err().to_string();
+    assert!(e.contains("sample 0 (tg) is stored 2 times (parts [0, 2]); it belongs to part 0 only"), "{e}");
+    // A sample the campaign does not fly.
+    let mut alien = p0[0].clone();
+    alien.sample = 6;
+    rewrite_part(&c, &dir, 2, &[p2.clone(), vec![alien]].concat());
+    let e = m.read_all(&dir).unwrap_err().to_string();
+    assert!(e.contains("part-00002.parquet: holds sample 6 (tg), which this campaign does not fly"), "{e}");
+    // Restored, the campaign merges again.
+    rewrite_part(&c, &dir, 2, &p2);
+    assert_eq!(m.read_all(&dir).unwrap().len(), 12);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn status_names_done_missing_and_stale_parts() {
+    let c = Campaign::new(small(6, 2)).unwrap();
+    let dir = tmp("status");
+    run(&c, &dir, Shard { index: 1, count: 3 }, 1);
+    // A writer of part 2 killed mid-write.
+    let stale = dir.join("samples").join(".part-00002.parquet.tmp-999999");
+    std::fs::write(&stale, b"half a parquet file").unwrap();
+    let m = Manifest::load(&dir).unwrap();
+    let st = m.status(&dir);
+    assert_eq!((st.done.as_slice(), st.missing.as_slice()), (&[1][..], &[0, 2][..]));
+    assert_eq!(st.stale, vec![(2, stale.clone())]);
+    // The CLI says the same and exits 3 (incomplete).
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["status", "--shards", "3"]).arg(&dir).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(3), "{text}");
+    for line in ["1 done, 2 missing, 1 stale", "shard 0/3: missing (0 of 1 parts done)", "shard 1/3: done", "shard 2/3: stale"] {
+        assert!(text.contains(line), "{line:?} not in:\n{text}");
+    }
+    // Flying shard 2 removes the temporary; then every part is done.
+    run(&c, &dir, Shard { index: 2, count: 3 }, 1);
+    run(&c, &dir, Shard { index: 0, count: 3 }, 1);
+    let st = m.status(&dir);
+    assert_eq!((st.done.len(), st.missing.len(), st.stale.len()), (3, 0, 0));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn the_shard_index_comes_from_the_scheduler_when_not_given() {
+    assert_eq!(Shard::parse("/4", Some("3")).unwrap(), Shard { index: 3, count: 4 });
+    assert_eq!(Shard::parse("2/4", Some("3")).unwrap(), Shard { index: 2, count: 4 });
+    for bad in ["/4", "4/4", "x/4", "1/0"] {
+        let e = Shard::parse(bad, None).unwrap_err().to_string();
+        assert!(e.contains("SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX"), "{e}");
+    }
+}
+
+#[test]
+fn emit_sbatch_writes_a_job_array_of_the_campaign() {
+    let dir = tmp("sbatch");
+    let script = dir.with_extension("sbatch");
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
+        .args(["campaign", "--samples", "120", "--seed", "5", "--shard", "/6", "--threads", "2", "--emit-sbatch"])
+        .arg(&script)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&script).unwrap();
+    for line in ["#SBATCH --array=0-5\n", "#SBATCH --cpus-per-task=2\n", "--samples 120 --seed 5 --laws tg,dg", "--shard /6"] {
+        assert!(text.contains(line), "{line:?} not in:\n{text}");
+    }
+    assert!(text.contains(&format!("#SBATCH --output={}/slurm/%A_%a.log", dir.display())), "{text}");
+    // Slurm does not create the log directory; the emitter does. Nothing flown.
+    assert!(dir.join("slurm").is_dir() && !dir.join("campaign.json").exists());
+    // bash accepts the script.
+    assert!(Command::new("bash").arg("-n").arg(&script).status().unwrap().success());
+    let _ = std::fs::remove_dir_all(dir);
+    let _ = std::fs::remove_file(script);
+}
+
+#[test]
+fn with_the_filter_in_the_loop_outliers_are_gated_and_the_bits_hold() {
+    use sim_host::scenario::NavMode;
+    use sim_host::tracking::TrackingSettings;
+    // 200σ: the process noise that covers the linearisation about the
+    // nominal (1e-14 km²/s³) makes √S of a range-rate ≈ 17σ after 20 min,
+    // so a 20σ outlier passes the gate; see the notes.
+    let tracking = TrackingSettings { outlier_probability: 0.02, outlier_sigmas: 200.0, ..TrackingSettings::default() };
+    let c = Campaign::new(Scenario { nav: NavMode::Filter, tracking, ..small(6, 2) }).unwrap();
+    let (a, s) = (tmp("filter-one"), tmp("filter-shards"));
+    run(&c, &a, Shard::ALL, 1);
+    for k in 0..3 {
+        run(&c, &s, Shard { index: k, count: 3 }, 2);
+    }
+    assert_eq!(merge(&a), merge(&s), "summary.json differs between one run and 3 merged shards");
+    assert_eq!(parts(&a, 3), parts(&s, 3));
+    let m = Manifest::load(&a).unwrap();
+    let summary = Summary::of(&m, &m.read_all(&a).unwrap());
+    for (law, l) in &summary.laws {
+        let t = &l.tracking;
+        println!("{law}: {t:?}");
+        assert_eq!(l.failed, 0, "{:?}", l.failures);
+        assert!(t.used_mean > 150.0, "{law}: {t:?}");
+        // The gate (ν²/S ≤ 25) rejects those met when the filter is
+        // settled; at an arc's first measurements (a priori of 100 km,
+        // 1 m/s) √S can exceed an outlier and it passes.
+        assert!(t.outliers_planted >= 10, "{law}: {t:?}");
+        assert!(t.outliers_rejected as f64 >= 0.8 * t.outliers_planted as f64, "{law}: {t:?}");
+        assert!(t.false_rejections as f64 <= 0.01 * t.used_mean * l.samples as f64, "{law}: {t:?}");
+        for (k, q) in l.knowledge.iter().enumerate() {
+            assert!(q.nees_mean.is_finite() && q.sigma_km.iter().all(|s| *s > 0.0), "{law} arc {k}: {q:?}");
+        }
+    }
+    for d in [a, s] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

@@ -29,6 +29,7 @@ fn with_no_errors_every_tcm_is_zero_and_every_target_met() {
         ephemeris: &eph,
         errors: ErrorModel::NONE,
         end_state: end,
+        tracking: None,
     };
     let mut link = InProcess(Executive::new(plan.clone()).unwrap());
     let r = setup.fly(&mut link, 0, &Draws::new(1, 0)).unwrap();
