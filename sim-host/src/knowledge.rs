@@ -74,19 +74,6 @@ impl Knowledge {
         Knowledge { err_km: [f64::NAN; 3], sigma_km: [f64::NAN; 3], err_mps: [f64::NAN; 3], sigma_mps: [f64::NAN; 3], nees: f64::NAN };
 }
 
-/// Knowledge at one epoch of a sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct KnowledgePoint {
-    /// Epoch, TDB s past J2000.
-    pub epoch_s: f64,
-    /// The arc (TCM index).
-    pub arc: usize,
-    /// The arc end (after the cut-off), not a measurement.
-    pub arc_end: bool,
-    /// On the RTN axes of the nominal.
-    pub rtn: Knowledge,
-}
-
 /// At an arc end, both frames.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ArcEnd {

@@ -9,7 +9,7 @@
 
 use crate::body::Body;
 use crate::ephemeris::{Ephemeris, EphemerisError};
-use crate::knowledge::{line_of_sight, rtn, ArcEnd, Knowledge, KnowledgePoint};
+use crate::knowledge::{line_of_sight, rtn, ArcEnd, Knowledge};
 use crate::link::{FlightLink, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::{Approach, Maneuver, PropagationError, Propagator};
@@ -175,8 +175,6 @@ pub struct SampleResult {
     /// Knowledge at each arc end (the surrogate's error and covariance, or
     /// the filter's estimate against the truth).
     pub arc_ends: Vec<ArcEnd>,
-    /// With the filter: knowledge after every measurement epoch and arc end.
-    pub history: Vec<KnowledgePoint>,
     /// With the filter: what the tracking did.
     pub tracking: TrackingCounts,
 }
@@ -301,7 +299,6 @@ impl Setup<'_> {
         let nominal_at = |epoch: Epoch| self.plan.node_at(epoch).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal);
         let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
         let mut counts = TrackingCounts::default();
-        let mut history = Vec::new();
         let mut arc_ends = Vec::new();
         let mut tcm_dv = Vec::new();
         let mut status = Vec::new();
@@ -315,7 +312,6 @@ impl Setup<'_> {
                 epochs.push(slot.od_end);
                 let states = fly_through(&mut x, &mut t, &epochs, None)?;
                 for (sl, xs) in slots.iter().zip(&states) {
-                    let mut last = None;
                     for made in noise.measure(tr.settings, self.ephemeris, sl, xs)? {
                         let reply = link.step(sl.epoch, &Input::Measurement(made.measurement))?;
                         let rejected = reply.status & status::REJECTED != 0;
@@ -323,23 +319,16 @@ impl Setup<'_> {
                         counts.rejected += u32::from(rejected);
                         counts.outliers_planted += u32::from(made.outlier);
                         counts.outliers_rejected += u32::from(made.outlier && rejected);
-                        last = Some(reply);
-                    }
-                    if let (Some(est), Some(nom)) = (last.and_then(|r| r.estimate), nominal_at(sl.epoch)) {
-                        let rtn = Knowledge::on(&rtn(&nom), &estimate_error(&est, xs, &nom), &est.p);
-                        history.push(KnowledgePoint { epoch_s: sl.epoch.0, arc: k, arc_end: false, rtn });
                     }
                 }
                 let out = link.step(slot.od_end, &Input::Tick)?;
                 let end = match (out.estimate, nominal_at(slot.od_end)) {
                     (Some(est), Some(nom)) if est.epoch == slot.od_end => {
                         let e = estimate_error(&est, &x, &nom);
-                        let end = ArcEnd {
+                        ArcEnd {
                             rtn: Knowledge::on(&rtn(&nom), &e, &est.p),
                             los: Knowledge::on(&line_of_sight(&nom, &earth(slot.od_end)?), &e, &est.p),
-                        };
-                        history.push(KnowledgePoint { epoch_s: slot.od_end.0, arc: k, arc_end: true, rtn: end.rtn });
-                        end
+                        }
                     }
                     _ => ArcEnd::UNKNOWN,
                 };
@@ -401,7 +390,6 @@ impl Setup<'_> {
             final_velocity_error_mps: 1e3 * (3..6).map(|k| (x[k] - self.end_state[k]).powi(2)).sum::<f64>().sqrt(),
             status,
             arc_ends,
-            history,
             tracking: counts,
         })
     }

@@ -311,14 +311,14 @@ impl Scenario {
             return Err(ScenarioError::Value { key: format!("tracking.{key}"), value: value.to_string(), why });
         }
         let f = &self.filter;
-        for (key, v, ok) in [
-            ("filter.gate_nis", f.gate_nis, f.gate_nis > 0.0),
-            ("filter.process_noise_km2_s3", f.process_noise_km2_s3, f.process_noise_km2_s3 >= 0.0),
-            ("filter.arc_prior_position_km", f.arc_prior_position_km, f.arc_prior_position_km >= 0.0),
-            ("filter.arc_prior_velocity_mps", f.arc_prior_velocity_mps, f.arc_prior_velocity_mps >= 0.0),
+        for (key, v, ok, why) in [
+            ("filter.gate_nis", f.gate_nis, f.gate_nis > 0.0, "must be finite and > 0"),
+            ("filter.process_noise_km2_s3", f.process_noise_km2_s3, f.process_noise_km2_s3 >= 0.0, "must be finite and ≥ 0"),
+            ("filter.arc_prior_position_km", f.arc_prior_position_km, f.arc_prior_position_km >= 0.0, "a 1σ must be finite and ≥ 0"),
+            ("filter.arc_prior_velocity_mps", f.arc_prior_velocity_mps, f.arc_prior_velocity_mps >= 0.0, "a 1σ must be finite and ≥ 0"),
         ] {
             if !(v.is_finite() && ok) {
-                return bad(key, v, "must be finite and ≥ 0 (the gate > 0)");
+                return bad(key, v, why);
             }
         }
         let targets = self.parsed_targets()?;

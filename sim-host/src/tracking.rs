@@ -80,23 +80,16 @@ impl Station {
         [phi.cos() * lam.cos(), phi.cos() * lam.sin(), phi.sin()]
     }
 
-    /// Geocentric state on ICRF axes at `epoch`, km and km/s:
-    /// `r = Pᵀ R₃(−θ) r_fixed`, `v = Pᵀ (ω ẑ × R₃(−θ) r_fixed)`.
-    pub fn geocentric_state(&self, epoch: Epoch) -> [f64; 6] {
+    /// Geocentric state on ICRF axes at `epoch`, km and km/s, and the local
+    /// vertical: with `M = Pᵀ R₃(−θ)` (Earth-fixed → ICRF),
+    /// `r = M r_fixed`, `v = M (ω ẑ × r_fixed)` (R₃ turns about ẑ, so the
+    /// cross product may be taken on the fixed axes), `up = M up_fixed`.
+    pub fn geocentric_state(&self, epoch: Epoch) -> ([f64; 6], [f64; 3]) {
         let m = earth_fixed_to_icrf(epoch);
         let rf = self.fixed_position_km();
         let r = mul(&m, &rf);
-        // ω ẑ × r on the axes of date, then to ICRF (ω relative to inertial
-        // space accounts for the precession of the axes of date).
-        let rod = rot3(-gmst_rad(epoch), &rf);
-        let vod = [-EARTH_ROTATION_RADS * rod[1], EARTH_ROTATION_RADS * rod[0], 0.0];
-        let v = mul_t(&precession(epoch), &vod);
-        [r[0], r[1], r[2], v[0], v[1], v[2]]
-    }
-
-    /// The local vertical on ICRF axes at `epoch`.
-    pub fn up(&self, epoch: Epoch) -> [f64; 3] {
-        mul(&earth_fixed_to_icrf(epoch), &self.fixed_up())
+        let v = mul(&m, &[-EARTH_ROTATION_RADS * rf[1], EARTH_ROTATION_RADS * rf[0], 0.0]);
+        ([r[0], r[1], r[2], v[0], v[1], v[2]], mul(&m, &self.fixed_up()))
     }
 }
 
@@ -131,24 +124,15 @@ pub fn precession(epoch: Epoch) -> [[f64; 3]; 3] {
 
 /// The rotation from Earth-fixed to ICRF axes: `Pᵀ R₃(−θ)`.
 fn earth_fixed_to_icrf(epoch: Epoch) -> [[f64; 3]; 3] {
-    let (c, s) = (gmst_rad(epoch).cos(), gmst_rad(epoch).sin());
+    let theta = gmst_rad(epoch);
+    let (c, s) = (theta.cos(), theta.sin());
     let r3 = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
     let p = precession(epoch);
     core::array::from_fn(|i| core::array::from_fn(|j| (0..3).map(|k| p[k][i] * r3[k][j]).sum()))
 }
 
-/// `v` rotated by `a` about z (the frame turned by `−a`).
-fn rot3(a: f64, v: &[f64; 3]) -> [f64; 3] {
-    let (c, s) = (a.cos(), a.sin());
-    [c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]]
-}
-
 fn mul(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
     core::array::from_fn(|i| (0..3).map(|k| m[i][k] * v[k]).sum())
-}
-
-fn mul_t(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
-    core::array::from_fn(|i| (0..3).map(|k| m[k][i] * v[k]).sum())
 }
 
 fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -273,10 +257,9 @@ pub struct Geometry {
 pub fn geometry(eph: &dyn Ephemeris, station: &Station, epoch: Epoch, x: &[f64; 6]) -> Result<Geometry, EphemerisError> {
     let earth = eph.state(Body::Earth, epoch)?;
     let sun = eph.state(Body::Sun, epoch)?;
-    let g = station.geocentric_state(epoch);
+    let (g, up) = station.geocentric_state(epoch);
     let st: [f64; 6] = core::array::from_fn(|k| earth[k] + g[k]);
     let los = [x[0] - st[0], x[1] - st[1], x[2] - st[2]];
-    let up = station.up(epoch);
     let elevation_deg = (dot(&los, &up) / norm(&los)).clamp(-1.0, 1.0).asin().to_degrees();
     let to_sun = [sun[0] - earth[0], sun[1] - earth[1], sun[2] - earth[2]];
     let to_probe = [x[0] - earth[0], x[1] - earth[1], x[2] - earth[2]];

@@ -44,6 +44,15 @@ fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
         ("not-toml", "seed = = 3\n", &["line 1"][..]),
         ("negative-cycle", "[timeline]\ncycle_days = -7\n", &["timeline.cycle_days"][..]),
         ("cycle-inside-cutoff", "[timeline]\ncycle_days = 2\n", &["timeline.cycle_days", "cutoff_days + min_arc_days"][..]),
+        ("negative-range-sigma", "[tracking]\nrange_sigma_m = -130\n", &["tracking.range_sigma_m", "> 0"][..]),
+        (
+            "bad-station",
+            "[tracking.station]\nname = \"x\"\nlatitude_deg = 95\nlongitude_deg = 0\nheight_m = 0\n",
+            &["tracking.station.latitude_deg", "95"][..],
+        ),
+        ("no-measurement", "[tracking]\nground = false\n", &["tracking.ground", "no measurement"][..]),
+        ("zero-gate", "[filter]\ngate_nis = 0\n", &["filter.gate_nis", "> 0"][..]),
+        ("bad-nav", "nav = \"kalman\"\n", &["kalman", "surrogate"][..]),
     ] {
         let (err, made) = cli(name, toml);
         for w in wants {

@@ -19,12 +19,12 @@ fn nominal_states(epochs: &[Epoch]) -> Vec<[f64; 6]> {
 fn the_station_moves_with_the_earth_rotation() {
     let s = Station::malargue();
     let t = Epoch(968_000_000.0);
-    let x = s.geocentric_state(t);
+    let (x, _) = s.geocentric_state(t);
     // Fourth-order central difference over ±10, ±20 s: truncation
     // (ωh)⁴/30 ≈ 1e-14 relative; rounding of the sidereal angle (2e-11 rad
     // at 4e6°) ≈ 1.5e-8 km/s. Bound 3e-8 km/s (1e-7 relative).
     let h = 10.0;
-    let at = |d: f64| s.geocentric_state(Epoch(t.0 + d));
+    let at = |d: f64| s.geocentric_state(Epoch(t.0 + d)).0;
     let (m2, m1, p1, p2) = (at(-2.0 * h), at(-h), at(h), at(2.0 * h));
     for k in 0..3 {
         let fd = (m2[k] - 8.0 * m1[k] + 8.0 * p1[k] - p2[k]) / (12.0 * h);
