@@ -58,8 +58,9 @@ say "tests (host, the FMU and hil-sim links, the emulated targets)"
 cargo test --workspace --locked --features "$FEATURES" -- --nocapture
 
 say "a campaign as a Slurm job array on a one-node cluster (installs slurm-wlm and munge)"
-# The sim-host the tests above built (test profile, same features).
-cargo build --profile test --locked -p sim-host --features "$FEATURES"
+# The sim-host the workspace tests above built (test profile, workspace
+# features): building it alone with -p would resolve other features and
+# compile its dependencies again.
 scripts/slurm-test.sh target/debug/sim-host
 
 # The benchmarks are type-checked by the all-targets lints above; running
