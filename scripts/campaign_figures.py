@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """Redraw a campaign's figures from its parquet parts with pandas and
 matplotlib: PDF and CDF of the stochastic delta-v per law (with a gamma
-fit), a histogram of every flyby error, the dispersion at each flyby.
+fit), a histogram of every flyby error, the dispersion at each flyby; with
+the filter in the loop, the knowledge history (RMS error and 3 sigma per RTN
+axis, mean NEES) recomputed from the `hist_*` columns, also written as
+knowledge.csv.
 
     python3 scripts/campaign_figures.py campaign-europa [--out DIR]
 
@@ -92,7 +95,44 @@ def main():
         axes[0][i].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(os.path.join(out, "dispersion.png"), dpi=110)
-    print(f"{len(df)} rows ({', '.join(laws)}) -> {out}/dv.png, flyby_errors.png, dispersion.png")
+    written = ["dv.png", "flyby_errors.png", "dispersion.png"]
+    if "hist_nees" in df.columns:
+        knowledge(df, summary, laws, out)
+        written += ["knowledge.png", "knowledge.csv"]
+    print(f"{len(df)} rows ({', '.join(laws)}) -> {out}/{', '.join(written)}")
+
+
+def knowledge(df, summary, laws, out):
+    """RMS over the samples, per history epoch, of each hist_ quantity
+    (NaN where no estimate), the mean NEES; a figure and a CSV."""
+    days = np.array([h["day"] for h in summary["campaign"]["history"]])
+    arcs = np.array([h["arc"] for h in summary["campaign"]["history"]])
+    rows = []
+    fig, axes = plt.subplots(len(laws), 3, figsize=(14, 3.6 * len(laws)), squeeze=False)
+    for i, law in enumerate(laws):
+        d = df[df["law"] == law]
+        get = lambda q: np.stack(d[f"hist_{q}"].to_numpy()).astype(float)  # noqa: E731
+        nees = get("nees")
+        ok = np.isfinite(nees)
+        rms = lambda q: np.sqrt(np.nansum(np.where(ok, get(q), np.nan) ** 2, axis=0) / ok.sum(axis=0))  # noqa: E731
+        table = {"day": days, "arc": arcs, "law": law, "samples": ok.sum(axis=0)}
+        table["nees_mean"] = np.nansum(np.where(ok, nees, np.nan), axis=0) / ok.sum(axis=0)
+        for a in "rtn":
+            for u in ("km", "mps"):
+                table[f"err_rms_{a}_{u}"] = rms(f"err_{a}_{u}")
+                table[f"sigma_{a}_{u}"] = rms(f"sig_{a}_{u}")
+        rows.append(pd.DataFrame(table))
+        for j, (a, c) in enumerate(zip("rtn", ("tab:blue", "tab:green", "tab:purple"))):
+            ax = axes[i][j]
+            for arc in np.unique(arcs):
+                m = arcs == arc
+                ax.semilogy(days[m], table[f"err_rms_{a}_km"][m], color=c, label="RMS error" if arc == 0 else None)
+                ax.semilogy(days[m], 3 * table[f"sigma_{a}_km"][m], "--", color=c, label="3σ" if arc == 0 else None)
+            ax.set(title=f"{law.upper()} {a.upper()} position knowledge", xlabel="days from the phase start", ylabel="km")
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "knowledge.png"), dpi=110)
+    pd.concat(rows).to_csv(os.path.join(out, "knowledge.csv"), index=False)
 
 
 if __name__ == "__main__":

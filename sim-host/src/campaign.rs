@@ -19,7 +19,9 @@ use crate::nominal::Nominal;
 use crate::propagate::Propagator;
 use crate::sample::{Draws, SampleError, SampleResult, Setup, Tracking};
 use crate::scenario::{NavMode, Scenario, ScenarioError};
-use crate::store::{knowledge_row, law_name, read_metadata, read_part, write_part, Layout, Record, StoreError, KNOWLEDGE};
+use crate::store::{
+    history_row, knowledge_row, law_name, read_metadata, read_part, write_part, Layout, Record, StoreError, HISTORY, KNOWLEDGE,
+};
 use crate::time::iso_tdb;
 use crate::tracking::{Schedule, TrackingSettings};
 use crate::uplink::{
@@ -188,6 +190,21 @@ pub struct Manifest {
     pub flybys: Vec<FlybyRow>,
     /// Parts of `part_size` samples.
     pub parts: u64,
+    /// With the filter: the epochs of the knowledge history (the slots of
+    /// the tracking schedule); empty with the surrogate.
+    #[serde(default)]
+    pub history: Vec<HistoryEpoch>,
+}
+
+/// An epoch of the knowledge history.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HistoryEpoch {
+    /// TDB.
+    pub epoch_tdb: String,
+    /// Days from the phase start.
+    pub day: f64,
+    /// The OD arc (TCM index, from 0).
+    pub arc: usize,
 }
 
 /// A row of the timeline table.
@@ -316,6 +333,12 @@ impl Campaign {
                 })
                 .collect(),
             parts: scenario.samples.div_ceil(scenario.part_size),
+            history: schedule.as_ref().map_or_else(Vec::new, |s| {
+                s.slots
+                    .iter()
+                    .map(|x| HistoryEpoch { epoch_tdb: iso_tdb(x.epoch), day: (x.epoch.0 - nominal.spec.start.0) / 86_400.0, arc: x.arc })
+                    .collect()
+            }),
             scenario,
         };
         Ok(Campaign { manifest, schedule, nominal, plans, end_state, eph })
@@ -372,6 +395,7 @@ impl Campaign {
                     final_velocity_error_mps: r.final_velocity_error_mps,
                     knowledge: r.arc_ends.iter().map(knowledge_row).collect(),
                     tracking: [r.tracking.used, r.tracking.rejected, r.tracking.outliers_planted, r.tracking.outliers_rejected],
+                    history: r.history.iter().map(history_row).collect(),
                 },
                 Err(e) => Record {
                     sample: i,
@@ -385,6 +409,7 @@ impl Campaign {
                     final_velocity_error_mps: f64::NAN,
                     knowledge: vec![[f64::NAN; KNOWLEDGE]; k],
                     tracking: [0; 4],
+                    history: vec![[f32::NAN; HISTORY]; self.manifest.history.len()],
                 },
             });
         }
@@ -516,7 +541,7 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CampaignError + '_ {
 impl Manifest {
     /// The record layout.
     pub fn layout(&self) -> Layout {
-        Layout { tcms: self.tcms, flybys: self.flybys.iter().map(|f| f.label.clone()).collect() }
+        Layout { tcms: self.tcms, flybys: self.flybys.iter().map(|f| f.label.clone()).collect(), history: self.history.len() }
     }
 
     /// Samples of part `p`.

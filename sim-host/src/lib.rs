@@ -7,6 +7,7 @@
 
 pub mod body;
 pub mod campaign;
+pub mod compare;
 pub mod dop853;
 pub mod dynamics;
 pub mod ephemeris;

@@ -149,6 +149,16 @@ enum Command {
         /// The campaign's --out directory.
         dir: PathBuf,
     },
+    /// Campaigns side by side (e.g. the surrogate and the filter in the
+    /// loop on the same scenario): print the table, write it as HTML.
+    Compare {
+        /// Campaign directories with a summary.json.
+        #[arg(required = true, num_args = 2..)]
+        dirs: Vec<PathBuf>,
+        /// HTML output.
+        #[arg(long, default_value = "compare.html")]
+        out: PathBuf,
+    },
     /// Propagate a state in the full model; JSON to stdout or --out.
     Propagate {
         /// Start epoch, ISO (TDB unless a scale is given).
@@ -407,6 +417,19 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             let records = m.read_all(&dir).map_err(|e| e.to_string())?;
             report::write(&dir, &Summary::of(&m, &records), &records, false).map_err(|e| e.to_string())?;
             eprintln!("wrote {}", dir.join("report.html").display());
+        }
+        Command::Compare { dirs, out } => {
+            let mut c = Vec::new();
+            for d in &dirs {
+                let path = d.join("summary.json");
+                let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+                let summary: Summary = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+                let name = d.file_name().map_or_else(|| d.display().to_string(), |n| n.to_string_lossy().into_owned());
+                c.push(sim_host::compare::Compared { label: name, summary });
+            }
+            println!("{}", sim_host::compare::text(&c));
+            std::fs::write(&out, sim_host::compare::html(&c)).map_err(|e| format!("{}: {e}", out.display()))?;
+            eprintln!("wrote {}", out.display());
         }
         Command::Propagate { from, to, state, stm, tol, out } => {
             let (t0, t1) = (parse_epoch(&from).map_err(|e| e.to_string())?, parse_epoch(&to).map_err(|e| e.to_string())?);

@@ -7,7 +7,7 @@
 use crate::campaign::{write_atomic, CampaignError, FlybyRow};
 use crate::stats::{kde_cdf, kde_pdf, silverman, sorted, Cost, Spread};
 use crate::store::Record;
-use crate::summary::{LawSummary, Summary, QUANTITIES};
+use crate::summary::{HistoryPoint, LawSummary, Summary, QUANTITIES};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -217,15 +217,25 @@ fn figure(title: &str, x_label: &str, y_label: &str, series: &[Series], scatter:
             chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(WHITE.mix(0.0)).draw()?;
             for s in series {
                 let c = s.color;
-                let pts = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite());
-                let ann = if scatter {
-                    chart.draw_series(pts.map(|p| Circle::new(p, 2, c.mix(0.5).filled())))?
-                } else if s.dashed {
-                    chart.draw_series(DashedLineSeries::new(pts, 6, 4, c.stroke_width(2)))?
+                let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+                // A line breaks where a point is not finite.
+                let runs: Vec<Vec<(f64, f64)>> = if scatter {
+                    vec![s.points.iter().filter(finite).copied().collect()]
                 } else {
-                    chart.draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+                    s.points.split(|p| !finite(&p)).filter(|r| !r.is_empty()).map(<[_]>::to_vec).collect()
                 };
-                ann.label(s.name.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                for (i, run) in runs.into_iter().enumerate() {
+                    let ann = if scatter {
+                        chart.draw_series(run.into_iter().map(|p| Circle::new(p, 2, c.mix(0.5).filled())))?
+                    } else if s.dashed {
+                        chart.draw_series(DashedLineSeries::new(run, 6, 4, c.stroke_width(2)))?
+                    } else {
+                        chart.draw_series(LineSeries::new(run, c.stroke_width(2)))?
+                    };
+                    if i == 0 {
+                        ann.label(s.name.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                    }
+                }
             }
             chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
             root.present()?;
@@ -358,6 +368,73 @@ fn dispersion(s: &Summary, records: &[Record], e: usize) -> String {
     figure(&format!("{label} dispersion at C/A"), "C/A epoch error, s", "altitude error, km", &series, true)
 }
 
+/// Colours of the radial, along-track and cross-track axes.
+const AXIS_COLORS: [RGBColor; 3] = [RGBColor(31, 119, 180), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+
+/// `log₁₀ x`, NaN where `x` is not positive.
+fn log10(x: f64) -> f64 {
+    if x > 0.0 {
+        x.log10()
+    } else {
+        f64::NAN
+    }
+}
+
+/// `(day, log₁₀ f(point))` over the knowledge history, broken (a NaN
+/// point) between OD arcs.
+fn over_history(m: &crate::campaign::Manifest, points: &[HistoryPoint], f: impl Fn(&HistoryPoint) -> f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    for (i, (e, p)) in m.history.iter().zip(points).enumerate() {
+        if i > 0 && m.history[i - 1].arc != e.arc {
+            out.push((f64::NAN, f64::NAN));
+        }
+        out.push((e.day, log10(f(p))));
+    }
+    out
+}
+
+/// The knowledge history of one law: RMS error (solid) and RMS 3σ
+/// (dashed) per RTN axis over the timeline, position (`velocity` false,
+/// km) or velocity (m/s), on a log₁₀ scale.
+fn knowledge_figure(s: &Summary, key: &str, l: &LawSummary, velocity: bool) -> String {
+    let mut series = Vec::new();
+    for (a, name) in ["R", "T", "N"].into_iter().enumerate() {
+        type Triple = fn(&HistoryPoint) -> [f64; 3];
+        let (err, sig): (Triple, Triple) = if velocity { (|p| p.err_rms_mps, |p| p.sigma_mps) } else { (|p| p.err_rms_km, |p| p.sigma_km) };
+        let points = over_history(&s.campaign, &l.knowledge_history, |p| err(p)[a]);
+        series.push(Series { name: format!("{name} RMS error"), color: AXIS_COLORS[a], points, dashed: false });
+        let points = over_history(&s.campaign, &l.knowledge_history, |p| 3.0 * sig(p)[a]);
+        series.push(Series { name: format!("{name} 3σ"), color: AXIS_COLORS[a], points, dashed: true });
+    }
+    let (what, unit) = if velocity { ("velocity", "m/s") } else { ("position", "km") };
+    figure(&format!("{} {what} knowledge, RTN", law_label(key)), "days from the phase start", &format!("log₁₀ {unit}"), &series, false)
+}
+
+/// Mean NEES over the timeline for every law, with the 95 % bounds of a
+/// consistent filter at each arc end (log₁₀ scale).
+fn nees_figure(s: &Summary) -> String {
+    let m = &s.campaign;
+    let mut series: Vec<Series> = s
+        .laws
+        .iter()
+        .rev()
+        .map(|(key, l)| Series {
+            name: format!("{} mean NEES", law_label(key)),
+            color: color(key),
+            points: over_history(m, &l.knowledge_history, |p| p.nees_mean),
+            dashed: false,
+        })
+        .collect();
+    if let (Some(first), Some(last), Some(k)) =
+        (m.history.first(), m.history.last(), s.laws.values().next().and_then(|l| l.knowledge.first()))
+    {
+        let [lo, hi] = k.nees_bounds.map(log10);
+        let points = vec![(first.day, lo), (last.day, lo), (f64::NAN, f64::NAN), (first.day, hi), (last.day, hi)];
+        series.push(Series { name: "95 % bounds, χ²(6N)/N".into(), color: BLACK, points, dashed: true });
+    }
+    figure("Filter consistency: mean NEES (6 if consistent)", "days from the phase start", "log₁₀ NEES", &series, false)
+}
+
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
@@ -484,6 +561,14 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
     h.push_str("</div>\n<h2>Dispersion at each flyby</h2>\n<div class=\"figs\">");
     for e in 0..m.flybys.len() {
         h.push_str(&dispersion(s, records, e));
+    }
+    if !m.history.is_empty() {
+        h.push_str("</div>\n<h2>Navigation knowledge (filter in the loop)</h2>\n<p>After each tracking slot: the RMS over the samples of the estimate's true error and of the filter's 1σ × 3, radial / along-track / cross-track of the nominal; a consistent filter has its error inside 3σ and a mean NEES inside the bounds.</p>\n<div class=\"figs\">");
+        h.push_str(&nees_figure(s));
+        for (key, l) in &laws {
+            h.push_str(&knowledge_figure(s, key, l, false));
+            h.push_str(&knowledge_figure(s, key, l, true));
+        }
     }
     h.push_str("</div>\n<p>Per-sample data: <code>samples/part-*.parquet</code>; <code>scripts/campaign_figures.py</code> redraws these figures with pandas and matplotlib.</p>\n</body></html>\n");
     h

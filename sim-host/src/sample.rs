@@ -175,6 +175,10 @@ pub struct SampleResult {
     /// Knowledge at each arc end (the surrogate's error and covariance, or
     /// the filter's estimate against the truth).
     pub arc_ends: Vec<ArcEnd>,
+    /// With the filter: the knowledge (RTN) after the measurements of each
+    /// slot of the tracking schedule, in schedule order; unknown where no
+    /// measurement was made (the truth not visible) or no estimate came back.
+    pub history: Vec<Knowledge>,
     /// With the filter: what the tracking did.
     pub tracking: TrackingCounts,
 }
@@ -300,6 +304,7 @@ impl Setup<'_> {
         let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
         let mut counts = TrackingCounts::default();
         let mut arc_ends = Vec::new();
+        let mut history = Vec::new();
         let mut tcm_dv = Vec::new();
         let mut status = Vec::new();
         for (k, slot) in self.plan.tcms.iter().enumerate() {
@@ -312,6 +317,7 @@ impl Setup<'_> {
                 epochs.push(slot.od_end);
                 let states = fly_through(&mut x, &mut t, &epochs, None)?;
                 for (sl, xs) in slots.iter().zip(&states) {
+                    let mut last = None;
                     for made in noise.measure(tr.settings, self.ephemeris, sl, xs)? {
                         let reply = link.step(sl.epoch, &Input::Measurement(made.measurement))?;
                         let rejected = reply.status & status::REJECTED != 0;
@@ -319,7 +325,14 @@ impl Setup<'_> {
                         counts.rejected += u32::from(rejected);
                         counts.outliers_planted += u32::from(made.outlier);
                         counts.outliers_rejected += u32::from(made.outlier && rejected);
+                        last = reply.estimate;
                     }
+                    history.push(match (last, nominal_at(sl.epoch)) {
+                        (Some(est), Some(nom)) if est.epoch == sl.epoch => {
+                            Knowledge::on(&rtn(&nom), &estimate_error(&est, xs, &nom), &est.p)
+                        }
+                        _ => Knowledge::UNKNOWN,
+                    });
                 }
                 let out = link.step(slot.od_end, &Input::Tick)?;
                 let end = match (out.estimate, nominal_at(slot.od_end)) {
@@ -390,6 +403,7 @@ impl Setup<'_> {
             final_velocity_error_mps: 1e3 * (3..6).map(|k| (x[k] - self.end_state[k]).powi(2)).sum::<f64>().sqrt(),
             status,
             arc_ends,
+            history,
             tracking: counts,
         })
     }

@@ -24,6 +24,7 @@
 //! | `tcmK_los_sig_{l,a,c}_km`, `_mps` | f64 | 1σ on the Earth line-of-sight / along / cross axes (the surrogate's frame) |
 //! | `meas_used`, `meas_rejected` | u32 | measurements the filter used, and the gate rejected |
 //! | `outliers_planted`, `outliers_rejected` | u32 | outliers the simulator planted, and those the gate rejected |
+//! | `hist_{q}` | list of f32 | with the filter: the first 13 knowledge numbers (`nees`, `err_r_km` … `sig_n_mps`) after each slot of the tracking schedule, in the order of `campaign.json`'s `history` |
 //!
 //! With the surrogate the knowledge columns hold the surrogate's error and
 //! covariance and the measurement counts are 0.
@@ -32,7 +33,8 @@
 //! metadata holds `campaign` (the campaign's fingerprint) and `part`.
 
 use crate::uplink::Law;
-use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
+use arrow_array::types::Float32Type;
+use arrow_array::{Array, ArrayRef, Float32Array, Float64Array, ListArray, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
@@ -69,6 +71,29 @@ pub struct Record {
     pub knowledge: Vec<[f64; KNOWLEDGE]>,
     /// Measurements used, rejected, outliers planted, outliers rejected.
     pub tracking: [u32; 4],
+    /// With the filter: the knowledge after each schedule slot, the first
+    /// [`HISTORY`] of [`KNOWLEDGE_COLUMNS`] (f32: a plot's precision).
+    pub history: Vec<[f32; HISTORY]>,
+}
+
+/// Knowledge numbers per history point: NEES, then the RTN errors and 1σ
+/// of position and velocity ([`KNOWLEDGE_COLUMNS`]`[..HISTORY]`).
+pub const HISTORY: usize = 13;
+
+/// A knowledge point as its first [`HISTORY`] numbers: NEES, position
+/// error and 1σ, velocity error and 1σ.
+fn numbers(k: &crate::knowledge::Knowledge) -> [f64; HISTORY] {
+    let mut v = [0.0; HISTORY];
+    let parts = [&[k.nees][..], &k.err_km, &k.sigma_km, &k.err_mps, &k.sigma_mps];
+    for (slot, x) in v.iter_mut().zip(parts.iter().flat_map(|p| p.iter())) {
+        *slot = *x;
+    }
+    v
+}
+
+/// A history point, [`KNOWLEDGE_COLUMNS`]`[..HISTORY]`.
+pub fn history_row(k: &crate::knowledge::Knowledge) -> [f32; HISTORY] {
+    numbers(k).map(|x| x as f32)
 }
 
 /// Knowledge numbers per arc end.
@@ -100,12 +125,12 @@ pub const KNOWLEDGE_COLUMNS: [&str; KNOWLEDGE] = [
 /// Columns of the measurement counts.
 pub const TRACKING_COLUMNS: [&str; 4] = ["meas_used", "meas_rejected", "outliers_planted", "outliers_rejected"];
 
-/// An arc end's knowledge as [`KNOWLEDGE_COLUMNS`].
+/// An arc end's knowledge as [`KNOWLEDGE_COLUMNS`]: the RTN numbers,
+/// then the line-of-sight 1σ.
 pub fn knowledge_row(a: &crate::knowledge::ArcEnd) -> [f64; KNOWLEDGE] {
-    let (r, l) = (&a.rtn, &a.los);
+    let l = &a.los;
     let mut v = [0.0; KNOWLEDGE];
-    let parts = [&[r.nees][..], &r.err_km, &r.sigma_km, &r.err_mps, &r.sigma_mps, &l.sigma_km, &l.sigma_mps];
-    for (slot, x) in v.iter_mut().zip(parts.iter().flat_map(|p| p.iter())) {
+    for (slot, x) in v.iter_mut().zip(numbers(&a.rtn).iter().chain(&l.sigma_km).chain(&l.sigma_mps)) {
         *slot = *x;
     }
     v
@@ -118,6 +143,8 @@ pub struct Layout {
     pub tcms: usize,
     /// Flyby labels in order.
     pub flybys: Vec<String>,
+    /// History points per record (0: no history columns).
+    pub history: usize,
 }
 
 /// A parquet file that cannot be read as a part of this campaign.
@@ -165,6 +192,10 @@ impl Layout {
             c.extend(KNOWLEDGE_COLUMNS.iter().map(|q| (format!("tcm{k}_{q}"), DataType::Float64)));
         }
         c.extend(TRACKING_COLUMNS.iter().map(|q| (q.to_string(), DataType::UInt32)));
+        if self.history > 0 {
+            let item = Arc::new(Field::new_list_field(DataType::Float32, false));
+            c.extend(KNOWLEDGE_COLUMNS[..HISTORY].iter().map(|q| (format!("hist_{q}"), DataType::List(item.clone()))));
+        }
         c
     }
 
@@ -206,6 +237,17 @@ impl Layout {
         }
         for q in 0..4 {
             cols.push(Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.tracking[q]))));
+        }
+        if self.history > 0 {
+            for q in 0..HISTORY {
+                let lists = rows
+                    .iter()
+                    .map(|r| Some((0..self.history).map(|i| Some(r.history.get(i).map_or(f32::NAN, |v| v[q]))).collect::<Vec<_>>()));
+                let a = ListArray::from_iter_primitive::<Float32Type, _, _>(lists);
+                let item = Arc::new(Field::new_list_field(DataType::Float32, false));
+                let (_, offsets, values, nulls) = a.into_parts();
+                cols.push(Arc::new(ListArray::try_new(item, offsets, values, nulls)?));
+            }
         }
         RecordBatch::try_new(Arc::new(self.schema()), cols)
     }
@@ -311,6 +353,22 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
             for (q, slot) in tracking.iter_mut().enumerate() {
                 *slot = u32s(c + q)?.value(r);
             }
+            c += 4;
+            let mut history = vec![[0.0f32; HISTORY]; layout.history];
+            if layout.history > 0 {
+                for q in 0..HISTORY {
+                    let list =
+                        col(c + q).as_any().downcast_ref::<ListArray>().ok_or_else(|| bad(format!("column {}: not a list", c + q)))?;
+                    let item = list.value(r);
+                    let v = item.as_any().downcast_ref::<Float32Array>().ok_or_else(|| bad(format!("column {}: not f32", c + q)))?;
+                    if v.len() != layout.history {
+                        return Err(bad(format!("row {r}: {} history points, the campaign has {}", v.len(), layout.history)));
+                    }
+                    for (h, x) in history.iter_mut().zip(v.values().iter()) {
+                        h[q] = *x;
+                    }
+                }
+            }
             out.push(Record {
                 sample: sample.value(r),
                 law,
@@ -323,6 +381,7 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
                 final_velocity_error_mps: fv,
                 knowledge,
                 tracking,
+                history,
             });
         }
     }

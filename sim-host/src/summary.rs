@@ -47,6 +47,46 @@ pub struct LawSummary {
     pub knowledge: Vec<ArcKnowledge>,
     /// Measurements per sample (zeros with the surrogate).
     pub tracking: TrackingSummary,
+    /// With the filter: the knowledge after each slot of the tracking
+    /// schedule (`campaign.history` gives the epochs).
+    pub knowledge_history: Vec<HistoryPoint>,
+}
+
+/// The knowledge at one epoch of the history over the samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HistoryPoint {
+    /// Samples with an estimate there.
+    pub samples: usize,
+    /// Mean NEES.
+    pub nees_mean: f64,
+    /// RMS position error, radial / along / cross-track, km.
+    pub err_rms_km: [f64; 3],
+    /// RMS of the position 1σ, km.
+    pub sigma_km: [f64; 3],
+    /// RMS velocity error, m/s.
+    pub err_rms_mps: [f64; 3],
+    /// RMS of the velocity 1σ, m/s.
+    pub sigma_mps: [f64; 3],
+}
+
+/// `√(mean x²)` of the finite `v`.
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.filter(|x| x.is_finite()).fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    (s / n as f64).sqrt()
+}
+
+fn history_point(ok: &[&&Record], i: usize) -> HistoryPoint {
+    let at: Vec<&[f32; crate::store::HISTORY]> = ok.iter().filter_map(|r| r.history.get(i)).filter(|h| h[0].is_finite()).collect();
+    let q = |j: usize| rms(at.iter().map(|h| f64::from(h[j])));
+    let nees: Vec<f64> = at.iter().map(|h| f64::from(h[0])).collect();
+    HistoryPoint {
+        samples: at.len(),
+        nees_mean: crate::stats::mean(&nees),
+        err_rms_km: [q(1), q(2), q(3)],
+        sigma_km: [q(4), q(5), q(6)],
+        err_rms_mps: [q(7), q(8), q(9)],
+        sigma_mps: [q(10), q(11), q(12)],
+    }
 }
 
 /// Knowledge at one arc end over the samples.
@@ -165,6 +205,7 @@ fn law_summary(m: &Manifest, rows: &[&Record]) -> LawSummary {
         final_velocity_error_mps: Spread::of(&fin_v),
         knowledge: (0..m.tcms).map(|k| arc_knowledge(&ok, k)).collect(),
         tracking: tracking_summary(&ok),
+        knowledge_history: (0..m.history.len()).map(|i| history_point(&ok, i)).collect(),
     }
 }
 

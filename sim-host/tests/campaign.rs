@@ -279,8 +279,78 @@ fn with_the_filter_in_the_loop_outliers_are_gated_and_the_bits_hold() {
         for (k, q) in l.knowledge.iter().enumerate() {
             assert!(q.nees_mean.is_finite() && q.sigma_km.iter().all(|s| *s > 0.0), "{law} arc {k}: {q:?}");
         }
+        // A knowledge point after every slot of the schedule.
+        assert_eq!(l.knowledge_history.len(), c.schedule.as_ref().unwrap().slots.len());
+        assert!(l.knowledge_history.iter().all(|p| p.samples == l.samples), "every slot of the nominal's schedule is visible");
     }
+    assert_eq!(m.history.len(), c.schedule.as_ref().unwrap().slots.len());
+    // The history recomputed with pandas/numpy from the parts' list columns
+    // (scripts/campaign_figures.py writes knowledge.csv) is the summary's.
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/campaign_figures.py");
+    let out = Command::new("python3").arg(script).arg(&a).output().expect("python3 runs");
+    assert!(out.status.success(), "campaign_figures.py:\n{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(a.join("figures").join("knowledge.csv")).unwrap();
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let mut compared = 0;
+    for (row, line) in lines.enumerate() {
+        let v: Vec<&str> = line.split(',').collect();
+        let law = v[col("law")];
+        let i = row % m.history.len();
+        let p = &summary.laws[law].knowledge_history[i];
+        let num = |name: &str| v[col(name)].parse::<f64>().unwrap();
+        let ours = [p.nees_mean, p.err_rms_km[0], p.err_rms_km[2], p.sigma_km[1], p.err_rms_mps[1], p.sigma_mps[2]];
+        let theirs =
+            [num("nees_mean"), num("err_rms_r_km"), num("err_rms_n_km"), num("sigma_t_km"), num("err_rms_t_mps"), num("sigma_n_mps")];
+        for (o, t) in ours.iter().zip(theirs) {
+            assert!((o - t).abs() <= 1e-9 * o.abs(), "{law} history point {i}: {o} against pandas {t}");
+            compared += 1;
+        }
+        assert!((num("day") - m.history[i].day).abs() < 1e-9);
+    }
+    assert_eq!(compared, 6 * 2 * m.history.len());
     for d in [a, s] {
         let _ = std::fs::remove_dir_all(d);
     }
+}
+
+#[test]
+fn compare_puts_the_surrogate_and_the_filter_side_by_side() {
+    use sim_host::scenario::NavMode;
+    let (s, f) = (tmp("cmp-surrogate"), tmp("cmp-filter"));
+    for (dir, nav) in [(&s, NavMode::Surrogate), (&f, NavMode::Filter)] {
+        run(&Campaign::new(Scenario { nav, ..small(4, 2) }).unwrap(), dir, Shard::ALL, 2);
+        merge(dir);
+    }
+    let html = s.with_extension("html");
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).arg("compare").arg(&s).arg(&f).arg("--out").arg(&html).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    let lines: Vec<&str> = text.lines().collect();
+    let row = |label: &str| lines.iter().find(|l| l.starts_with(label)).unwrap_or_else(|| panic!("no row {label}:\n{text}")).to_string();
+    assert!(row("navigation").split_whitespace().eq(["navigation", "surrogate", "surrogate", "filter", "filter"]));
+    // Every column's 95th percentile and arc-1 NEES are its summary's, in
+    // column order (surrogate TG, DG, filter TG, DG).
+    let (p95, nees) = (row("Δv 95th"), row("arc 1 mean NEES"));
+    for dir in [&s, &f] {
+        let m = Manifest::load(dir).unwrap();
+        let summary = Summary::of(&m, &m.read_all(dir).unwrap());
+        for law in ["tg", "dg"] {
+            let l = &summary.laws[law];
+            let d = &l.dv_total_mps;
+            assert!(p95.contains(&format!("{:.1} [{:.1}, {:.1}]", d.p95, d.p95_ci[0], d.p95_ci[1])), "{law}: {p95}");
+            let k = &l.knowledge[0];
+            assert!(nees.contains(&format!("{:.2} [{:.2}, {:.2}]", k.nees_mean, k.nees_bounds[0], k.nees_bounds[1])), "{law}: {nees}");
+        }
+    }
+    assert!(std::fs::read_to_string(&html).unwrap().contains("<th>"));
+    // A directory without a summary is named.
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).arg("compare").arg(&s).arg(s.join("nowhere")).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("nowhere/summary.json"));
+    for d in [s, f] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+    let _ = std::fs::remove_file(html);
 }

@@ -1,0 +1,154 @@
+//! Campaigns side by side: the summaries of several campaign directories
+//! (typically the same scenario flown with the OD surrogate and with the
+//! filter in the loop) in one table, a column per campaign and law: the
+//! stochastic Δv, the targeted flyby errors, the end-of-phase error, and
+//! the knowledge at each arc end. As text (the CLI prints it) and as a
+//! self-contained `compare.html`.
+
+use crate::summary::{LawSummary, Summary};
+use std::fmt::Write as _;
+
+/// One compared campaign: a label and its summary.
+pub struct Compared {
+    /// Column label, e.g. the directory and its navigation.
+    pub label: String,
+    /// Its `summary.json`.
+    pub summary: Summary,
+}
+
+/// A table: column headers, then rows of (label, a cell per column).
+struct Table {
+    columns: Vec<String>,
+    rows: Vec<(String, Vec<String>)>,
+}
+
+type Cell = dyn Fn(&Summary, &LawSummary) -> String;
+
+impl Table {
+    fn new(c: &[Compared]) -> Table {
+        let columns =
+            c.iter().flat_map(|x| x.summary.laws.keys().rev().map(move |k| format!("{} {}", x.label, k.to_uppercase()))).collect();
+        Table { columns, rows: Vec::new() }
+    }
+
+    fn row(&mut self, c: &[Compared], label: impl Into<String>, cell: &Cell) {
+        let cells = c.iter().flat_map(|x| x.summary.laws.values().rev().map(|l| cell(&x.summary, l))).collect();
+        self.rows.push((label.into(), cells));
+    }
+
+    fn text(&self) -> String {
+        let w = self.columns.iter().chain(self.rows.iter().flat_map(|r| r.1.iter())).map(|s| s.chars().count()).max().unwrap_or(0) + 2;
+        let lw = self.rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0) + 2;
+        let pad = |s: &str, n: usize| format!("{}{s}", " ".repeat(n.saturating_sub(s.chars().count())));
+        let mut t = " ".repeat(lw);
+        for c in &self.columns {
+            t.push_str(&pad(c, w));
+        }
+        for (label, cells) in &self.rows {
+            let _ = write!(t, "\n{label}{}", " ".repeat(lw.saturating_sub(label.chars().count())));
+            for c in cells {
+                t.push_str(&pad(c, w));
+            }
+        }
+        t
+    }
+
+    fn html(&self) -> String {
+        let mut h = String::from("<table><tr><th></th>");
+        for c in &self.columns {
+            let _ = write!(h, "<th>{}</th>", esc(c));
+        }
+        h.push_str("</tr>\n");
+        for (label, cells) in &self.rows {
+            let _ = write!(h, "<tr><td>{}</td>", esc(label));
+            for c in cells {
+                let _ = write!(h, "<td>{}</td>", esc(c));
+            }
+            h.push_str("</tr>\n");
+        }
+        h + "</table>\n"
+    }
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// Euclidean norm of an RTN triple.
+fn norm(v: &[f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+fn table(c: &[Compared]) -> Table {
+    let mut t = Table::new(c);
+    t.row(c, "navigation", &|s, _| format!("{:?}", s.campaign.scenario.nav).to_lowercase());
+    t.row(c, "samples (failed)", &|_, l| format!("{} ({})", l.samples, l.failed));
+    t.row(c, "Δv mean ± σ, m/s", &|_, l| format!("{:.2} ± {:.2}", l.dv_total_mps.mean, l.dv_total_mps.std));
+    t.row(c, "Δv 50th percentile, m/s", &|_, l| format!("{:.2}", l.dv_total_mps.p50));
+    t.row(c, "Δv 95th [95 % CI], m/s", &|_, l| {
+        let d = &l.dv_total_mps;
+        format!("{:.1} [{:.1}, {:.1}]", d.p95, d.p95_ci[0], d.p95_ci[1])
+    });
+    t.row(c, "Δv 99th percentile, m/s", &|_, l| format!("{:.2}", l.dv_total_mps.p99));
+    // The targeted quantities of the first campaign, in flyby order.
+    let first = c.first().map(|x| &x.summary.campaign);
+    for f in first.map(|m| m.flybys.as_slice()).unwrap_or_default() {
+        for (q, on) in [("altitude_km", f.altitude_targeted), ("latitude_deg", f.latitude_targeted)] {
+            if on {
+                let key = format!("{}.{q}", f.label);
+                let k = key.clone();
+                t.row(c, format!("{key} mean ± σ"), &move |_, l| {
+                    l.targets.get(&k).map_or("—".into(), |v| format!("{:.3} ± {:.3}", v.mean, v.std))
+                });
+            }
+        }
+    }
+    t.row(c, "final position error, km", &|_, l| format!("{:.1} ± {:.1}", l.final_position_error_km.mean, l.final_position_error_km.std));
+    let arcs = c.iter().map(|x| x.summary.campaign.tcms).max().unwrap_or(0);
+    for a in 0..arcs {
+        t.row(c, format!("arc {} ‖RMS error‖ / ‖1σ‖, km", a + 1), &move |_, l| {
+            l.knowledge.get(a).map_or("—".into(), |k| format!("{:.2} / {:.2}", norm(&k.err_rms_km), norm(&k.sigma_km)))
+        });
+        t.row(c, format!("arc {} 1σ on the line of sight l/a/c, km", a + 1), &move |_, l| {
+            l.knowledge
+                .get(a)
+                .map_or("—".into(), |k| format!("{:.2}/{:.1}/{:.1}", k.los_sigma_km[0], k.los_sigma_km[1], k.los_sigma_km[2]))
+        });
+        t.row(c, format!("arc {} mean NEES [95 % bounds]", a + 1), &move |_, l| {
+            l.knowledge.get(a).map_or("—".into(), |k| format!("{:.2} [{:.2}, {:.2}]", k.nees_mean, k.nees_bounds[0], k.nees_bounds[1]))
+        });
+    }
+    t.row(c, "measurements used / rejected per sample", &|_, l| format!("{:.1} / {:.2}", l.tracking.used_mean, l.tracking.rejected_mean));
+    t
+}
+
+/// The side-by-side table as text.
+pub fn text(c: &[Compared]) -> String {
+    table(c).text()
+}
+
+/// The side-by-side table as a self-contained HTML page.
+pub fn html(c: &[Compared]) -> String {
+    let mut h = String::from(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>Campaigns side by side</title><style>\
+body{font-family:sans-serif;max-width:1400px;margin:auto;padding:1em}table{border-collapse:collapse;margin:1em 0}\
+td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}td:first-child{text-align:left}\
+</style></head><body>\n<h1>Campaigns side by side</h1>\n<ul>\n",
+    );
+    for x in c {
+        let m = &x.summary.campaign;
+        let _ = writeln!(
+            h,
+            "<li>{}: {} ({}), {} samples, seed {}, campaign {}</li>",
+            esc(&x.label),
+            esc(&m.scenario.name),
+            format!("{:?}", m.scenario.nav).to_lowercase(),
+            m.scenario.samples,
+            m.scenario.seed,
+            m.fingerprint
+        );
+    }
+    h.push_str("</ul>\n<p>Knowledge rows: RMS over the samples of the estimate's true error at each arc end and the mean 1σ of its covariance (the surrogate's own covariance, or the filter's), norms of the radial / along / cross-track triples; NEES of a consistent filter lies in its bounds.</p>\n");
+    h.push_str(&table(c).html());
+    h + "</body></html>\n"
+}
