@@ -86,6 +86,12 @@ fn run(a: Args) -> Result<ExitCode, (u8, String)> {
     let plan = Plan::decode(&bytes).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
     let mut exec = Executive::new(plan).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
     let ch = Channel::open(&a.names, "flight").map_err(|e| (4, e))?;
+    // iceoryx2 installs its SIGTERM/SIGINT handlers at the first query,
+    // not when the node is made: query before the server appears, so a
+    // simulator that sees the server may already terminate the process.
+    if ch.terminated() {
+        return Ok(ExitCode::SUCCESS);
+    }
     let ports = ch.flight_ports().map_err(|e| (4, e))?;
     let mut last = Instant::now();
     loop {
