@@ -2,7 +2,9 @@
 //! dispersion, the 6E1 altitude and C/A-epoch errors predicted before the
 //! first TCM by its rows (`B₀ δx`) are the nonlinear ones to first order;
 //! and target guidance with perfect knowledge drives the targets it
-//! controls far inside their uncontrolled spread.
+//! controls far inside their uncontrolled spread; and the chain of the
+//! filter's STMs over the first OD arc misses the truth at second order,
+//! which is what bounds a filter linear about the nominal.
 
 use guidance_core::plan::RowKind;
 use guidance_core::Epoch;
@@ -107,4 +109,62 @@ fn tg_with_perfect_knowledge_drives_its_targets_far_inside_the_uncontrolled_spre
     // Measured: 2.2 km against 2206 km (the rest is the linearisation's
     // second order at the last TCM, 3 days out).
     assert!(rms < 1e-2 * uncontrolled, "{rms} km against {uncontrolled} km uncontrolled");
+}
+
+#[test]
+fn over_the_first_arc_the_filter_chain_misses_the_truth_at_second_order() {
+    use sim_host::scenario::NavMode;
+    // The plan of a filter campaign: a node (nominal state, STM from the
+    // previous node) at every measurement epoch.
+    let c = Campaign::new(Scenario { nav: NavMode::Filter, laws: vec![Law::Dg], ..Scenario::reference() }).unwrap();
+    let plan = c.plan(Law::Dg).unwrap();
+    let n = sim_host::nominal::builtin().unwrap();
+    let eph = AnalyticEphemeris;
+    let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
+    let specs = sim_host::nominal::approach_specs(&n.spec, 5e4);
+    let arc = &plan.tcms[0];
+    let nodes: Vec<_> = plan.nodes.iter().filter(|nd| nd.epoch.0 >= arc.od_start.0 && nd.epoch.0 <= arc.od_end.0).collect();
+    let epochs: Vec<Epoch> = nodes.iter().map(|nd| nd.epoch).collect();
+    // Worst miss over the arc (position km, line-of-sight velocity km/s) of
+    // Φ-chained deviations against the truth flown from the start
+    // dispersed by `scale` × the reference 1σ, and the deviation at the arc start.
+    let miss = |scale: f64| -> (f64, f64, f64) {
+        let mut s = Stream::new(23, 0);
+        let sigma = [5.0, 5.0, 5.0, 1e-5, 1e-5, 1e-5];
+        let x0: [f64; 6] = core::array::from_fn(|k| n.start_state[k] + scale * sigma[k] * s.normal());
+        let truth = prop.propagate(n.spec.start, &x0, &epochs, &[], &specs, false).unwrap();
+        let mut dx: [f64; 6] = core::array::from_fn(|k| truth.samples[0].state[k] - nodes[0].nominal[k]);
+        let start = dot(&dx[..3], &dx[..3]).sqrt();
+        let (mut pos, mut los) = (0.0f64, 0.0f64);
+        for (nd, tr) in nodes.iter().zip(&truth.samples).skip(1) {
+            let m = nd.stm.0;
+            dx = core::array::from_fn(|a| (0..6).map(|b| m[a][b] * dx[b]).sum());
+            let x = tr.state;
+            let e: Vec<f64> = (0..6).map(|k| x[k] - nd.nominal[k] - dx[k]).collect();
+            let earth = eph.state(Body::Earth, nd.epoch).unwrap();
+            let u: Vec<f64> = (0..3).map(|k| x[k] - earth[k]).collect();
+            pos = pos.max(dot(&e[..3], &e[..3]).sqrt());
+            los = los.max((dot(&e[3..], &u) / dot(&u, &u).sqrt()).abs());
+        }
+        (start, pos, los)
+    };
+    let (s1, p1, v1) = miss(1.0);
+    let (s2, p2, v2) = miss(0.1);
+    println!(
+        "arc 1 ({:.1} h, {} nodes): deviation {s1:.0} km → worst miss {p1:.3} km, {:.4} mm/s along the line of sight; \
+         deviation {s2:.0} km → {p2:.5} km, {:.5} mm/s",
+        (arc.od_end.0 - arc.od_start.0) / 3600.0,
+        nodes.len(),
+        v1 * 1e6,
+        v2 * 1e6
+    );
+    // Second order: ten times the deviation, a hundred times the miss.
+    // Measured: 3 500 km → 0.068 km, 2.79 mm/s; 352 km → 6.9e-4 km, 0.028 mm/s.
+    assert!((s1 / s2 - 10.0).abs() < 0.5, "{s1} {s2}");
+    for (big, small) in [(p1, p2), (v1, v2)] {
+        assert!((70.0..130.0).contains(&(big / small)), "{big} / {small}");
+    }
+    // At the reference dispersion the miss is 15 Doppler σ (0.2 mm/s), at a
+    // tenth of it a seventh of one.
+    assert!(v1 > 5.0 * 2e-7 && v2 < 0.5 * 2e-7, "{v1} {v2}");
 }
