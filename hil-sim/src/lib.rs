@@ -24,7 +24,7 @@ use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 
 /// Version of the message layout; a peer with another one is refused.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// What a request asks.
 pub mod kind {
@@ -90,7 +90,7 @@ pub const MESSAGE_BYTES: usize = 160;
 
 /// Flight → simulator: the reply to one tick.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("GuidanceTickResponseV1")]
+#[type_name("GuidanceTickResponseV2")]
 #[repr(C)]
 pub struct TickResponse {
     /// Session id of the request.
@@ -113,6 +113,12 @@ pub struct TickResponse {
     pub cmd_epoch: f64,
     /// Its impulse, km/s (the executive's bits).
     pub cmd_dv_kms: [f64; 3],
+    /// Epoch of the executive's estimate after the tick.
+    pub est_epoch: f64,
+    /// Its deviation from the nominal, km and km/s.
+    pub est_dx: [f64; 6],
+    /// Its covariance, row-major, km², km²/s, km²/s².
+    pub est_p: [[f64; 6]; 6],
     /// Bytes used in `message`.
     pub message_len: u32,
     /// Why, when not OK (UTF-8).
@@ -210,6 +216,9 @@ impl TickResponse {
             reserved: 0,
             cmd_epoch: 0.0,
             cmd_dv_kms: [0.0; 3],
+            est_epoch: 0.0,
+            est_dx: [0.0; 6],
+            est_p: [[0.0; 6]; 6],
             message_len: n as u32,
             message,
         }

@@ -69,6 +69,9 @@ fn answer(exec: &mut Executive, session: u64, req: &TickRequest) -> TickResponse
         Ok(out) => {
             let mut r = TickResponse::to(req, outcome::OK, "");
             r.status = out.status;
+            r.est_epoch = out.estimate.epoch.0;
+            r.est_dx = out.estimate.dx;
+            r.est_p = out.estimate.p;
             if let Some(c) = out.command {
                 r.cmd_valid = 1;
                 r.cmd_tcm = u32::from(c.tcm);

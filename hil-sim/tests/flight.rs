@@ -26,6 +26,7 @@ fn the_flight_process_commands_what_the_executive_commands() {
     let cmd = want.command.unwrap();
     assert_eq!((got.cmd_valid, got.cmd_tcm, got.cmd_epoch, got.cmd_dv_kms), (1, u32::from(cmd.tcm), cmd.epoch.0, cmd.dv.0));
     assert_eq!(got.status, want.status);
+    assert_eq!((got.est_epoch, got.est_dx, got.est_p), (want.estimate.epoch.0, want.estimate.dx, want.estimate.p));
     // A refused input is a refusal with the executive's reason.
     let late = f.call(TickRequest::step(f.session, 2, Epoch(fix.epoch.0 - 10.0), &Input::Tick));
     assert_eq!(late.outcome, outcome::REFUSED);
@@ -36,8 +37,9 @@ fn the_flight_process_commands_what_the_executive_commands() {
 fn foreign_and_malformed_messages_are_refused_and_the_process_lives_on() {
     let mut f = Flight::start("bad", 10_000);
     let good = TickRequest::new(f.session, 1, kind::RESET, Epoch(0.0));
+    let foreign = format!("schema {}", SCHEMA_VERSION + 1);
     for (req, why) in [
-        (TickRequest { schema: SCHEMA_VERSION + 1, ..good }, "schema 2"),
+        (TickRequest { schema: SCHEMA_VERSION + 1, ..good }, foreign.as_str()),
         (TickRequest { session: f.session + 1, ..good }, "session 8"),
         (TickRequest { kind: 77, ..good }, "request kind 77"),
         (TickRequest { kind: kind::MEASUREMENT, meas_type: 9, ..good }, "measurement type 9"),

@@ -12,6 +12,7 @@
 
 use crate::link::{FlightLink, LinkError, Reply};
 use guidance_core::exec::{Input, ManeuverCommand};
+use guidance_core::od::NavState;
 use guidance_core::plan::Plan;
 use guidance_core::{DeltaV, Epoch};
 use hil_sim::{kind, outcome, Channel, Names, SimPorts, TickRequest, SCHEMA_VERSION};
@@ -194,7 +195,7 @@ impl FlightLink for IpcLink {
                     dv: DeltaV(r.cmd_dv_kms),
                 }),
                 status: r.status,
-                estimate: None,
+                estimate: Some(NavState { epoch: Epoch(r.est_epoch), dx: r.est_dx, p: r.est_p }),
             }),
             outcome::REFUSED => Err(LinkError::Refused(r.message().to_string())),
             _ => Err(link_err(format!("tick {}: the flight process refused the message: {}", r.tick, r.message()))),

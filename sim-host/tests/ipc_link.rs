@@ -1,5 +1,6 @@
 //! Campaigns through hil-sim flight processes over iceoryx2: the same
-//! bytes as in process; a flight process killed mid-campaign is reported
+//! bytes as in process, with the surrogate and with the filter in the
+//! loop (its estimate and covariance cross the link); a flight process killed mid-campaign is reported
 //! naming the tick, or restarted; a killed simulator leaves flight
 //! processes that notice and exit; two campaigns at once do not meet.
 //!
@@ -83,6 +84,26 @@ fn a_campaign_through_flight_processes_equals_the_in_process_one_and_two_run_at_
     assert_eq!(summary(&a), summary(&c), "ipc vs in process");
     assert_eq!(summary(&b), summary(&c), "second ipc campaign vs in process");
     for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn with_the_filter_in_the_loop_the_knowledge_through_flight_processes_is_the_in_process_one() {
+    let (a, c) = (dir("filter"), dir("filter-inproc"));
+    let ea = run(&a, 12, &["--link", "ipc", "--nav", "filter"]);
+    assert!(ea.status.success(), "{}", String::from_utf8_lossy(&ea.stderr));
+    assert!(run(&c, 12, &["--nav", "filter"]).status.success());
+    // The knowledge came through (NaN, stored as null, when it does not).
+    let s: serde_json::Value = serde_json::from_slice(&summary(&a)).unwrap();
+    for law in ["tg", "dg"] {
+        assert!(s[law]["knowledge"][0]["nees_mean"].as_f64().is_some_and(|v| v > 0.0), "{law}: {}", s[law]["knowledge"][0]);
+        assert!(s[law]["knowledge_history"][10]["sigma_km"][2].as_f64().is_some_and(|v| v > 0.0), "{law}: history");
+    }
+    assert_eq!(summary(&a), summary(&c), "ipc vs in process, filter in the loop");
+    let part = |d: &Path| std::fs::read(d.join("samples").join("part-00000.parquet")).unwrap();
+    assert_eq!(part(&a), part(&c), "the knowledge history columns differ");
+    for d in [a, c] {
         let _ = std::fs::remove_dir_all(d);
     }
 }
