@@ -14,7 +14,7 @@
 use crate::variables::{vr, Causality, Start, Ty, VARIABLES};
 use guidance_core::exec::{ExecState, Executive, Input, NavFix, Output};
 use guidance_core::od::{Measurement, Observable, Observer};
-use guidance_core::plan::{GuidanceLaw, Plan};
+use guidance_core::plan::{GuidanceLaw, NavSource, Plan};
 use guidance_core::tg::TgSettings;
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
@@ -89,13 +89,13 @@ pub struct Snapshot {
     exec: Option<ExecState<12>>,
     time: f64,
     last_fix: Option<f64>,
-    last_meas: Option<f64>,
+    last_meas: Option<(f64, i32)>,
     plan_file: String,
     plan_crc: u32,
 }
 
 /// Magic of a serialised FMU state.
-const STATE_MAGIC: &[u8; 8] = b"GCFMUST1";
+const STATE_MAGIC: &[u8; 8] = b"GCFMUST2";
 
 /// One instance.
 pub struct Instance {
@@ -110,7 +110,8 @@ pub struct Instance {
     exec: Option<Box<Executive>>,
     time: f64,
     last_fix: Option<f64>,
-    last_meas: Option<f64>,
+    /// Epoch and type of the last measurement delivered.
+    last_meas: Option<(f64, i32)>,
     logger: Logger,
     /// Log informational messages too.
     pub debug_logging: bool,
@@ -151,6 +152,8 @@ const CMD_DV_KMS: u32 = vr("cmd.dv_x_kms");
 const EST_EPOCH: u32 = vr("est.epoch");
 const EST_DX: u32 = vr("est.dx");
 const EST_SIGMA: u32 = vr("est.sigma_r");
+/// The first of the 21 covariance outputs (upper triangle, row by row).
+const EST_P: u32 = vr("est.P11");
 const STATUS: u32 = vr("status");
 const NEXT_CUTOFF: u32 = vr("next_cutoff");
 const COUNT_USED: u32 = vr("count.measurements_used");
@@ -413,6 +416,10 @@ impl Instance {
             self.set_real(EST_DX + k as u32, nav.dx[k]);
         }
         self.set_real(EST_SIGMA, (nav.p[0][0] + nav.p[1][1] + nav.p[2][2]).sqrt());
+        let upper = (0..6).flat_map(|i| (i..6).map(move |j| (i, j)));
+        for (k, (i, j)) in upper.enumerate() {
+            self.set_real(EST_P + k as u32, nav.p[i][j]);
+        }
         self.set_real(NEXT_CUTOFF, next);
         let counts = [c.measurements_used, c.measurements_rejected, c.fixes, c.commands, c.solve_failures];
         for (k, n) in counts.iter().enumerate() {
@@ -454,8 +461,11 @@ impl Instance {
         }
         let refused_before = self.integer(COUNT_REFUSED);
         let mut inputs = Vec::new();
-        if self.boolean(MEAS_VALID) && self.last_meas != Some(self.real(MEAS_EPOCH)) {
-            self.last_meas = Some(self.real(MEAS_EPOCH));
+        // A measurement is new when its epoch or its type is (range and
+        // range rate share their epochs).
+        let meas = (self.real(MEAS_EPOCH), self.integer(MEAS_TYPE));
+        if self.boolean(MEAS_VALID) && self.last_meas != Some(meas) {
+            self.last_meas = Some(meas);
             let kind = match self.integer(MEAS_TYPE) {
                 1 => Some(Observable::Range),
                 2 => Some(Observable::RangeRate),
@@ -481,11 +491,12 @@ impl Instance {
             self.last_fix = Some(self.real(FIX_EPOCH));
             inputs.push(Input::Fix(NavFix { epoch: Epoch(self.real(FIX_EPOCH)), dx: self.reals(FIX_DX), var: self.reals(FIX_VAR) }));
         }
-        // A step that ends on the cut-off without its fix leaves the arc
-        // open: the master delivers the fix "at the cut-off" with the step
-        // that starts there.
-        let on_cutoff = self.exec.as_ref().and_then(|e| e.next_cutoff()) == Some(epoch);
-        if inputs.is_empty() && !on_cutoff {
+        // With ground fixes, a step that ends on the cut-off without its fix
+        // leaves the arc open: the master delivers the fix "at the cut-off"
+        // with the step that starts there. With the on-board filter the
+        // tick at the cut-off closes the arc on the filter's estimate.
+        let awaits_fix = self.exec.as_ref().is_some_and(|e| e.plan().nav == NavSource::GroundFix && e.next_cutoff() == Some(epoch));
+        if inputs.is_empty() && !awaits_fix {
             inputs.push(Input::Tick);
         }
         let mut last = None;

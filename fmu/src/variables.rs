@@ -71,13 +71,14 @@ pub struct Variable {
 }
 
 /// Units with their SI base-unit exponents (kg, m, s) and factor.
-pub const UNITS: [(&str, [i32; 3], f64); 7] = [
+pub const UNITS: [(&str, [i32; 3], f64); 8] = [
     ("s", [0, 0, 1], 1.0),
     ("s2", [0, 0, 2], 1.0),
     ("km", [0, 1, 0], 1000.0),
     ("km/s", [0, 1, -1], 1000.0),
     ("m/s", [0, 1, -1], 1.0),
     ("km2", [0, 2, 0], 1e6),
+    ("km2/s", [0, 2, -1], 1e6),
     ("km2/s2", [0, 2, -2], 1e6),
 ];
 
@@ -94,7 +95,7 @@ const fn o(name: &'static str, unit: &'static str, description: &'static str, st
 use Start::{Boolean as B, Integer as I, Real as R, String as S};
 
 /// Every variable; the value reference is the index.
-pub const VARIABLES: [Variable; 56] = [
+pub const VARIABLES: [Variable; 77] = [
     // Parameters: the plan and what may override it.
     p("plan_file", "", "Plan frame (binary uplink) in resources/", S("plan.gcpl")),
     p("law", "", "Guidance law: 0 as the plan says, 1 target guidance, 2 differential guidance", I(0)),
@@ -116,7 +117,7 @@ pub const VARIABLES: [Variable; 56] = [
     i("fix.var_vy", "km2/s2", "Variance of fix.dvy", R(1e-12)),
     i("fix.var_vz", "km2/s2", "Variance of fix.dvz", R(1e-12)),
     // Inputs: one tracking or optical measurement.
-    i("meas.valid", "", "A measurement is present (delivered once per new meas.epoch)", B(false)),
+    i("meas.valid", "", "A measurement is present (delivered once per new meas.epoch or meas.type)", B(false)),
     i("meas.type", "", "1 range (km), 2 range rate (km/s), 3 right ascension (rad), 4 declination (rad)", I(1)),
     i("meas.epoch", "s", "Measurement epoch, TDB s past J2000 (a node of the plan)", R(0.0)),
     i("meas.value", "", "Measured value, km, km/s or rad by meas.type", R(0.0)),
@@ -147,6 +148,28 @@ pub const VARIABLES: [Variable; 56] = [
     o("est.dvy", "km/s", "Estimated velocity deviation y", R(0.0)),
     o("est.dvz", "km/s", "Estimated velocity deviation z", R(0.0)),
     o("est.sigma_r", "km", "Position 1-sigma, sqrt(trace P_rr)", R(0.0)),
+    // The estimate's covariance, upper triangle, row by row.
+    o("est.P11", "km2", "Covariance of the estimate, element (x, x)", R(0.0)),
+    o("est.P12", "km2", "Covariance of the estimate, element (x, y)", R(0.0)),
+    o("est.P13", "km2", "Covariance of the estimate, element (x, z)", R(0.0)),
+    o("est.P14", "km2/s", "Covariance of the estimate, element (x, vx)", R(0.0)),
+    o("est.P15", "km2/s", "Covariance of the estimate, element (x, vy)", R(0.0)),
+    o("est.P16", "km2/s", "Covariance of the estimate, element (x, vz)", R(0.0)),
+    o("est.P22", "km2", "Covariance of the estimate, element (y, y)", R(0.0)),
+    o("est.P23", "km2", "Covariance of the estimate, element (y, z)", R(0.0)),
+    o("est.P24", "km2/s", "Covariance of the estimate, element (y, vx)", R(0.0)),
+    o("est.P25", "km2/s", "Covariance of the estimate, element (y, vy)", R(0.0)),
+    o("est.P26", "km2/s", "Covariance of the estimate, element (y, vz)", R(0.0)),
+    o("est.P33", "km2", "Covariance of the estimate, element (z, z)", R(0.0)),
+    o("est.P34", "km2/s", "Covariance of the estimate, element (z, vx)", R(0.0)),
+    o("est.P35", "km2/s", "Covariance of the estimate, element (z, vy)", R(0.0)),
+    o("est.P36", "km2/s", "Covariance of the estimate, element (z, vz)", R(0.0)),
+    o("est.P44", "km2/s2", "Covariance of the estimate, element (vx, vx)", R(0.0)),
+    o("est.P45", "km2/s2", "Covariance of the estimate, element (vx, vy)", R(0.0)),
+    o("est.P46", "km2/s2", "Covariance of the estimate, element (vx, vz)", R(0.0)),
+    o("est.P55", "km2/s2", "Covariance of the estimate, element (vy, vy)", R(0.0)),
+    o("est.P56", "km2/s2", "Covariance of the estimate, element (vy, vz)", R(0.0)),
+    o("est.P66", "km2/s2", "Covariance of the estimate, element (vz, vz)", R(0.0)),
     // Outputs: status and counters.
     o("status", "", "Status bits of the last step (guidance_core::exec::status)", I(0)),
     o("next_cutoff", "s", "Epoch of the next OD cut-off, or the plan end when the timeline is done", R(0.0)),

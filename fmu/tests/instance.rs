@@ -1,5 +1,6 @@
 //! The version-independent instance: the call sequence, typed access that
-//! changes nothing when refused, resource URIs.
+//! changes nothing when refused, resource URIs, and with the filter plan
+//! the same command and covariance as the executive itself.
 
 use guidance_executive::abi::path_of_uri;
 use guidance_executive::instance::{Instance, Mode, Value};
@@ -61,4 +62,72 @@ fn resource_uris_decode_to_paths() {
     assert_eq!(path_of_uri("file:/tmp/x").unwrap(), std::path::PathBuf::from("/tmp/x"));
     assert_eq!(path_of_uri("file://localhost/tmp/x").unwrap(), std::path::PathBuf::from("/tmp/x"));
     assert!(path_of_uri("http://example.org/x").is_none());
+}
+
+#[test]
+fn with_the_filter_plan_every_measurement_counts_and_the_cutoff_step_closes_the_arc() {
+    use guidance_core::exec::{Executive, Input};
+    use guidance_core::od::{Measurement, Observable, Observer};
+    use sim_host::scenario::NavMode;
+    // The plan `cargo fmu` packs as plan-filter.gcpl.
+    let c = Campaign::new(Scenario { samples: 1, nav: NavMode::Filter, ..Scenario::reference() }).unwrap();
+    let plan = c.plan(Law::Tg).unwrap().clone();
+    let dir = std::env::temp_dir().join(format!("fmu-resources-filter-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut buf = vec![0u8; 1 << 17];
+    std::fs::write(dir.join("plan-filter.gcpl"), plan.encode(&mut buf).unwrap()).unwrap();
+    let ground = Campaign::new(Scenario { samples: 1, ..Scenario::reference() }).unwrap().plan(Law::Tg).unwrap().clone();
+    std::fs::write(dir.join("plan.gcpl"), ground.encode(&mut buf).unwrap()).unwrap();
+    let mut me = Instance::new("t", &dir, std::rc::Rc::new(|_, _, _| {})).unwrap();
+    me.enter_initialization().unwrap();
+    me.set(&[vr("plan_file")], vec![Value::String("plan-filter.gcpl".into())]).unwrap();
+    me.exit_initialization().unwrap();
+    // A range and a range rate at the arc's first node, 0.1 σ off the
+    // nominal's values, from an observer 6e8 km away.
+    let arc = plan.tcms[0];
+    let node = plan.nodes.iter().find(|n| n.epoch.0 >= arc.od_start.0).unwrap();
+    let obs = Observer { r: [5e8, 3e8, 1e8], v: [10.0, 25.0, 11.0] };
+    let made: Vec<Measurement> = [(Observable::Range, 0.13), (Observable::RangeRate, 2e-7)]
+        .map(|(kind, sigma)| {
+            let (h, _) = kind.model(&node.nominal, &obs).unwrap();
+            Measurement { epoch: node.epoch, kind, value: h + 0.1 * sigma, sigma, observer: obs }
+        })
+        .to_vec();
+    let mut exec = Executive::new(plan.clone()).unwrap();
+    for m in &made {
+        let kind = if m.kind == Observable::Range { 1 } else { 2 };
+        let o = m.observer;
+        let reals = [m.epoch.0, m.value, m.sigma, o.r[0], o.r[1], o.r[2], o.v[0], o.v[1], o.v[2]];
+        let names = [
+            "meas.epoch",
+            "meas.value",
+            "meas.sigma",
+            "meas.obs_x",
+            "meas.obs_y",
+            "meas.obs_z",
+            "meas.obs_vx",
+            "meas.obs_vy",
+            "meas.obs_vz",
+        ];
+        me.set(&names.map(vr), reals.iter().map(|v| Value::Real(*v)).collect()).unwrap();
+        me.set(&[vr("meas.type"), vr("meas.valid")], vec![Value::Integer(kind), Value::Boolean(true)]).unwrap();
+        me.do_step(me.time(), m.epoch.0 - me.time()).unwrap();
+        exec.step(m.epoch, &Input::Measurement(*m)).unwrap();
+    }
+    // Both measurements were used (they share their epoch).
+    assert_eq!(me.get(&[vr("count.measurements_used")], Ty::Integer).unwrap(), vec![Value::Integer(2)]);
+    // The step that ends on the cut-off closes the arc and commands TCM 1.
+    me.set(&[vr("meas.valid")], vec![Value::Boolean(false)]).unwrap();
+    me.do_step(me.time(), arc.od_end.0 - me.time()).unwrap();
+    let want = exec.step(arc.od_end, &Input::Tick).unwrap();
+    let cmd = want.command.unwrap();
+    assert_eq!(me.get(&[vr("cmd.valid")], Ty::Boolean).unwrap(), vec![Value::Boolean(true)]);
+    let dv = me.get(&["cmd.dv_x_kms", "cmd.dv_y_kms", "cmd.dv_z_kms"].map(vr), Ty::Real).unwrap();
+    assert_eq!(dv, cmd.dv.0.map(Value::Real).to_vec());
+    // The covariance outputs are the executive's, upper triangle by rows.
+    let names: Vec<String> = (0..6).flat_map(|i| (i..6).map(move |j| format!("est.P{}{}", i + 1, j + 1))).collect();
+    let p = me.get(&names.iter().map(|n| vr(n)).collect::<Vec<_>>(), Ty::Real).unwrap();
+    let want_p: Vec<Value> = (0..6).flat_map(|i| (i..6).map(move |j| (i, j))).map(|(i, j)| Value::Real(want.estimate.p[i][j])).collect();
+    assert_eq!(p, want_p);
+    let _ = std::fs::remove_dir_all(dir);
 }

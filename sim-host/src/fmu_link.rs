@@ -4,10 +4,12 @@
 //!
 //! A step to epoch `t` with an input sets the FMU's `fix.*` or `meas.*`
 //! inputs and calls `doStep` from the FMU's time to `t`; the reply is read
-//! from `cmd.*` (the impulse in km/s, the executive's own bits) and
-//! `status`. A refused input shows as a new `count.refused_inputs`. The
-//! FMU must carry the campaign's plan (compared on loading); its law and
-//! DG weight are set per link from the law flown.
+//! from `cmd.*` (the impulse in km/s, the executive's own bits), `status`
+//! and the estimate (`est.epoch`, `est.dx` … `est.dvz`, the covariance
+//! `est.Pij`). A refused input shows as a new `count.refused_inputs`. The
+//! FMU must carry the campaign's plan among its resources (`plan.gcpl`,
+//! `plan-filter.gcpl`; compared on loading, the one found is set as
+//! `plan_file`); its law and DG weight are set per link from the law flown.
 
 use crate::link::{FlightLink, LinkError, Reply};
 use crate::uplink::Law;
@@ -16,7 +18,7 @@ use fmi::fmi3::instance::InstanceCS;
 use fmi::fmi3::{CoSimulation, Common, Fmi3Model, GetSet};
 use fmi::traits::FmiImport;
 use guidance_core::exec::{Input, ManeuverCommand};
-use guidance_core::od::Observable;
+use guidance_core::od::{NavState, Observable};
 use guidance_core::plan::{GuidanceLaw, Plan};
 use guidance_core::{DeltaV, Epoch};
 use std::path::Path;
@@ -38,6 +40,19 @@ struct Refs {
     cmd: [u32; 4],
     status: u32,
     refused: u32,
+    plan_file: u32,
+    est: [u32; 7],
+    est_p: [u32; 21],
+}
+
+const EST: [&str; 7] = ["est.epoch", "est.dx", "est.dy", "est.dz", "est.dvx", "est.dvy", "est.dvz"];
+
+/// The plan resources a `cargo fmu` archive carries.
+const PLAN_FILES: [&str; 2] = ["plan.gcpl", "plan-filter.gcpl"];
+
+/// `(i, j)` of the 21 covariance outputs `est.P{i+1}{j+1}`, `i ≤ j`.
+fn upper() -> impl Iterator<Item = (usize, usize)> {
+    (0..6).flat_map(|i| (i..6).map(move |j| (i, j)))
 }
 
 const FIX: [&str; 13] = [
@@ -64,6 +79,7 @@ pub struct FmuImport {
     import: Arc<Fmi3Import>,
     refs: Refs,
     plan: Plan,
+    plan_file: std::ffi::CString,
 }
 
 fn link_err(what: &str) -> impl Fn(fmi::fmi3::Fmi3Error) -> LinkError + '_ {
@@ -87,6 +103,9 @@ impl FmuImport {
         let fix: [u32; 13] = many(&FIX)?.try_into().map_err(|_| "fix variables".to_string())?;
         let meas: [u32; 9] = many(&MEAS)?.try_into().map_err(|_| "meas variables".to_string())?;
         let cmd: [u32; 4] = many(&CMD)?.try_into().map_err(|_| "cmd variables".to_string())?;
+        let est_names: Vec<String> = upper().map(|(i, j)| format!("est.P{}{}", i + 1, j + 1)).collect();
+        let est_p: [u32; 21] =
+            many(&est_names.iter().map(String::as_str).collect::<Vec<_>>())?.try_into().map_err(|_| "est.P variables".to_string())?;
         let refs = Refs {
             law: find("law")?,
             dg_q: find("dg_q")?,
@@ -100,15 +119,30 @@ impl FmuImport {
             cmd,
             status: find("status")?,
             refused: find("count.refused_inputs")?,
+            plan_file: find("plan_file")?,
+            est: many(&EST)?.try_into().map_err(|_| "est variables".to_string())?,
+            est_p,
         };
-        let plan_path = import.resource_path().join("plan.gcpl");
-        let bytes = std::fs::read(&plan_path).map_err(|e| format!("{}: {e}", plan_path.display()))?;
-        let mut carried = Plan::decode(&bytes).map_err(|e| format!("{}: {e}", plan_path.display()))?;
-        carried.law = plan.law;
-        if carried != *plan {
-            return Err(format!("{name}: its plan is not this campaign's (other scenario or nominal); rebuild it with `cargo fmu`"));
+        // The resource that carries this campaign's plan (its law is set per link).
+        let mut found = None;
+        for file in PLAN_FILES {
+            let path = import.resource_path().join(file);
+            let Ok(bytes) = std::fs::read(&path) else { continue };
+            let mut carried = Plan::decode(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+            carried.law = plan.law;
+            if carried == *plan {
+                found = Some(file);
+                break;
+            }
         }
-        Ok(FmuImport { import: Arc::new(import), refs, plan: plan.clone() })
+        let Some(file) = found else {
+            return Err(format!(
+                "{name}: none of its plans ({}) is this campaign's (other scenario or nominal); rebuild it with `cargo fmu`",
+                PLAN_FILES.join(", ")
+            ));
+        };
+        let plan_file = std::ffi::CString::new(file).map_err(|e| e.to_string())?;
+        Ok(FmuImport { import: Arc::new(import), refs, plan: plan.clone(), plan_file })
     }
 
     /// A new instance flying `law`, initialised at the plan's start.
@@ -121,8 +155,17 @@ impl FmuImport {
             GuidanceLaw::Differential { q_s2 } => q_s2,
             GuidanceLaw::Target(_) => -1.0,
         };
-        let mut link =
-            FmuLink { inst, refs: self.refs, law, q, start: plan.start.0, time: plan.start.0, refused: 0, _import: self.import.clone() };
+        let mut link = FmuLink {
+            inst,
+            refs: self.refs,
+            law,
+            q,
+            plan_file: self.plan_file.clone(),
+            start: plan.start.0,
+            time: plan.start.0,
+            refused: 0,
+            _import: self.import.clone(),
+        };
         link.initialise().map_err(|e| e.to_string())?;
         Ok(link)
     }
@@ -134,6 +177,7 @@ pub struct FmuLink {
     refs: Refs,
     law: Law,
     q: f64,
+    plan_file: std::ffi::CString,
     start: f64,
     time: f64,
     refused: i32,
@@ -149,6 +193,7 @@ impl FmuLink {
         let r = self.refs;
         self.inst.set_int32(&[r.law], &[law]).map_err(link_err("set law"))?;
         self.inst.set_float64(&[r.dg_q], &[self.q]).map_err(link_err("set dg_q"))?;
+        self.inst.set_string(&[r.plan_file], core::slice::from_ref(&self.plan_file)).map_err(link_err("set plan_file"))?;
         self.inst.enter_initialization_mode(None, self.start, None).map_err(link_err("enter initialization"))?;
         self.inst.exit_initialization_mode().map_err(link_err("exit initialization"))?;
         self.time = self.start;
@@ -205,7 +250,16 @@ impl FlightLink for FmuLink {
             epoch: Epoch(cmd[0]),
             dv: DeltaV([cmd[1], cmd[2], cmd[3]]),
         });
-        Ok(Reply { command, status: status[0] as u32, estimate: None })
+        let (mut est, mut est_p) = ([0.0; 7], [0.0; 21]);
+        self.inst.get_float64(&r.est, &mut est).map_err(link_err("get est"))?;
+        self.inst.get_float64(&r.est_p, &mut est_p).map_err(link_err("get est.P"))?;
+        let mut p = [[0.0; 6]; 6];
+        for ((i, j), v) in upper().zip(est_p) {
+            p[i][j] = v;
+            p[j][i] = v;
+        }
+        let estimate = NavState { epoch: Epoch(est[0]), dx: [est[1], est[2], est[3], est[4], est[5], est[6]], p };
+        Ok(Reply { command, status: status[0] as u32, estimate: Some(estimate) })
     }
 
     fn reset(&mut self) -> Result<(), LinkError> {

@@ -1,6 +1,8 @@
 //! `cargo fmu`: build the executive's shared library and pack it, with the
-//! reference plan and the interface's documentation, as FMI 2.0 and FMI
-//! 3.0 co-simulation FMUs under `target/fmu/`.
+//! reference plans (`resources/plan.gcpl`, ground fixes; `plan-filter.gcpl`,
+//! the on-board filter fed by tracking, chosen with the `plan_file`
+//! parameter) and the interface's documentation, as FMI 2.0 and FMI 3.0
+//! co-simulation FMUs under `target/fmu/`.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -8,16 +10,17 @@ use std::process::{Command, ExitCode};
 
 use guidance_executive::model_description::{self, Experiment};
 use sim_host::campaign::Campaign;
-use sim_host::scenario::Scenario;
+use sim_host::scenario::{NavMode, Scenario};
 use sim_host::uplink::Law;
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
-/// The reference TG plan of the built-in scenario, as its binary frame.
-fn reference_plan() -> Result<(Vec<u8>, Experiment), String> {
-    let campaign = Campaign::new(Scenario::reference()).map_err(|e| e.to_string())?;
+/// The reference TG plan of the built-in scenario flown with `nav`, as
+/// its binary frame.
+fn reference_plan(nav: NavMode) -> Result<(Vec<u8>, Experiment), String> {
+    let campaign = Campaign::new(Scenario { nav, ..Scenario::reference() }).map_err(|e| e.to_string())?;
     let plan = campaign.plan(Law::Tg).ok_or("no TG plan in the reference scenario")?;
     let mut buf = vec![0u8; 1 << 17];
     let bytes = plan.encode(&mut buf).map_err(|_| "plan frame exceeds 128 KiB".to_string())?.to_vec();
@@ -29,11 +32,14 @@ fn documentation(version: &str) -> String {
     let mut h = format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>guidance_executive</title></head><body>\n\
 <h1>guidance_executive (FMI {version} co-simulation)</h1>\n\
-<p>The on-board guidance executive: it runs the navigation timeline of the uplinked plan (resources/plan.gcpl), \
+<p>The on-board guidance executive: it runs the navigation timeline of the uplinked plan (resources/plan.gcpl, fed by \
+navigation fixes; resources/plan-filter.gcpl, its own filter fed by tracking measurements: set plan_file), \
 takes navigation fixes or measurements, and commands the trajectory-correction maneuvers of target or differential guidance.</p>\n\
-<p>Time is TDB seconds past J2000. A step from t to t + h delivers a new measurement (meas.valid with a new meas.epoch), \
-then a new fix (fix.valid with a new fix.epoch), then advances the executive to t + h. A fix must be at the end of the \
-current OD arc (see next_cutoff); a refused input is logged, counted in count.refused_inputs and answered with a warning. \
+<p>Time is TDB seconds past J2000. A step from t to t + h delivers a new measurement (meas.valid with a new meas.epoch \
+or meas.type), then a new fix (fix.valid with a new fix.epoch), then advances the executive to t + h. A fix must be at the end of the \
+current OD arc (see next_cutoff); with ground fixes a step that ends on the cut-off without its fix leaves the arc open, with \
+the on-board filter (plan-filter.gcpl) that step closes the arc. The estimate and its covariance (est.P11 … est.P66, upper \
+triangle) are outputs. A refused input is logged, counted in count.refused_inputs and answered with a warning. \
 cmd.valid is true in the step that commanded a maneuver; cmd.* keep the last command. The FMU state (get/set, serialize) \
 holds the whole executive state.</p>\n<table border=\"1\"><tr><th>vr</th><th>name</th><th>causality</th><th>unit</th><th>description</th></tr>\n"
     );
@@ -76,7 +82,8 @@ fn fmu() -> Result<(), String> {
     let lib_name = format!("lib{}.so", guidance_executive::MODEL_IDENTIFIER);
     let lib = root.join("target/fmu-release").join(&lib_name);
     let so = std::fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
-    let (plan, exp) = reference_plan()?;
+    let (plan, exp) = reference_plan(NavMode::Surrogate)?;
+    let (filter_plan, _) = reference_plan(NavMode::Filter)?;
     let dir = root.join("target/fmu");
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let id = guidance_executive::MODEL_IDENTIFIER;
@@ -89,6 +96,7 @@ fn fmu() -> Result<(), String> {
             ("modelDescription.xml".to_string(), describe(&exp).into_bytes()),
             (format!("binaries/{platform}/{id}.so"), so.clone()),
             ("resources/plan.gcpl".to_string(), plan.clone()),
+            ("resources/plan-filter.gcpl".to_string(), filter_plan.clone()),
             ("documentation/index.html".to_string(), documentation(version).into_bytes()),
         ];
         let out = dir.join(format!("{id}-fmi{}.fmu", &version[..1]));
