@@ -562,8 +562,41 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
     for e in 0..m.flybys.len() {
         h.push_str(&dispersion(s, records, e));
     }
+    h.push_str("</div>\n<h2>Navigation knowledge at each cut-off</h2>\n<p>The estimate handed to guidance (the surrogate's, or the filter's) against the truth: mean NEES against the 95 % bounds of a consistent estimate, RMS error / mean 1σ per RTN axis, and 1σ on the Earth line-of-sight axes (the surrogate's frame).</p>\n<table><tr><th>arc</th>");
+    for (k, _) in &laws {
+        let _ = write!(h, "<th>{0} NEES [bounds]</th><th>{0} R, T, N km: RMS error / 1σ</th><th>{0} 1σ l, a, c, km</th>", law_label(k));
+    }
+    h.push_str("</tr>\n");
+    for a in 0..m.tcms {
+        let _ = write!(h, "<tr><td>{}</td>", a + 1);
+        for (_, l) in &laws {
+            match l.knowledge.get(a) {
+                Some(q) => {
+                    let _ = write!(
+                        h,
+                        "<td>{:.2} [{:.2}, {:.2}]</td><td>{:.2} / {:.2}, {:.2} / {:.2}, {:.2} / {:.2}</td><td>{:.2}, {:.1}, {:.1}</td>",
+                        q.nees_mean,
+                        q.nees_bounds[0],
+                        q.nees_bounds[1],
+                        q.err_rms_km[0],
+                        q.sigma_km[0],
+                        q.err_rms_km[1],
+                        q.sigma_km[1],
+                        q.err_rms_km[2],
+                        q.sigma_km[2],
+                        q.los_sigma_km[0],
+                        q.los_sigma_km[1],
+                        q.los_sigma_km[2]
+                    );
+                }
+                None => h.push_str("<td></td><td></td><td></td>"),
+            }
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("</table>\n<div class=\"figs\">");
     if !m.history.is_empty() {
-        h.push_str("</div>\n<h2>Navigation knowledge (filter in the loop)</h2>\n<p>After each tracking slot: the RMS over the samples of the estimate's true error and of the filter's 1σ × 3, radial / along-track / cross-track of the nominal; a consistent filter has its error inside 3σ and a mean NEES inside the bounds.</p>\n<div class=\"figs\">");
+        h.push_str("</div>\n<h2>Navigation knowledge over the timeline (filter in the loop)</h2>\n<p>After each tracking slot: the RMS over the samples of the estimate's true error and of the filter's 1σ × 3, radial / along-track / cross-track of the nominal; a consistent filter has its error inside 3σ and a mean NEES inside the bounds.</p>\n<div class=\"figs\">");
         h.push_str(&nees_figure(s));
         for (key, l) in &laws {
             h.push_str(&knowledge_figure(s, key, l, false));

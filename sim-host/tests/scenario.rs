@@ -1,5 +1,6 @@
-//! Scenario files: the shipped one is the reference; bad ones fail with a
-//! message naming the key, before any sample runs.
+//! Scenario files: the shipped reference is the default, every shipped
+//! file builds its campaign; bad ones fail with a message naming the key,
+//! before any sample runs.
 
 use sim_host::campaign::Campaign;
 use sim_host::scenario::{Scenario, REFERENCE_TOML};
@@ -13,6 +14,26 @@ fn the_shipped_file_is_the_default_scenario() {
     let c = Campaign::new(Scenario::reference()).unwrap();
     assert_eq!(c.manifest.tcms, 5);
     assert_eq!(c.manifest.flybys.iter().map(|f| f.label.as_str()).collect::<Vec<_>>(), ["5G5", "6E1", "7E2", "8C1"]);
+}
+
+#[test]
+fn every_shipped_scenario_file_loads_and_builds_its_campaign() {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(&data).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let c = Campaign::new(s).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert_eq!(c.manifest.tcms, 5, "{}", path.display());
+            names.push(path.file_name().unwrap().to_string_lossy().into_owned());
+        }
+    }
+    names.sort();
+    assert_eq!(
+        names,
+        ["europa-filter-camera.toml", "europa-latitude-targets.toml", "europa-reference.toml", "europa-small-dispersion.toml"]
+    );
 }
 
 /// Run the CLI on `toml`; its stderr, and whether it made the output dir.
