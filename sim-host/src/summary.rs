@@ -69,7 +69,7 @@ pub struct HistoryPoint {
     pub sigma_mps: [f64; 3],
 }
 
-/// `√(mean x²)` of the finite `v`.
+/// `√(mean x²)` of the finite values of `v`.
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.filter(|x| x.is_finite()).fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
     (s / n as f64).sqrt()
@@ -127,10 +127,7 @@ pub struct TrackingSummary {
 
 fn arc_knowledge(ok: &[&&Record], k: usize) -> ArcKnowledge {
     let col = |q: usize| -> Vec<f64> { ok.iter().map(|r| r.knowledge.get(k).map_or(f64::NAN, |v| v[q])).collect() };
-    let rms = |q: usize| {
-        let v = col(q);
-        (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
-    };
+    let rms = |q: usize| rms(col(q).into_iter());
     let mean = |q: usize| crate::stats::mean(&col(q));
     let (lo, hi) = crate::knowledge::nees_bounds(6.0, ok.len().max(1));
     ArcKnowledge {
