@@ -308,6 +308,11 @@ impl Campaign {
         let targeted = |l: &str, q| targets.iter().any(|t| t.event == l && t.quantity == q);
         let mut ident = serde_json::to_vec(&scenario).unwrap_or_default();
         ident.extend(serde_json::to_vec(&nominal).unwrap_or_default());
+        // Filter campaigns store a knowledge history: parts of a build
+        // without it are another layout, so another campaign.
+        if let Some(s) = &schedule {
+            ident.extend(format!("knowledge history of {} slots", s.slots.len()).bytes());
+        }
         let manifest = Manifest {
             fingerprint: fingerprint(&ident),
             tcms: opps.len(),
