@@ -375,7 +375,6 @@ impl Campaign {
         }
     }
 
-    /// Fly sample `i` with every law, `links` in the order of the laws.
     /// Fly sample `i` with every law, `links` in the order of the laws. A
     /// sample the physics or the flight software refuses is recorded as
     /// failed; a link that fails (a dead or hung flight process) and

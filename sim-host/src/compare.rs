@@ -2,9 +2,10 @@
 //! (typically the same scenario flown with the OD surrogate and with the
 //! filter in the loop) in one table, a column per campaign and law: the
 //! stochastic Δv, the targeted flyby errors, the end-of-phase error, and
-//! the knowledge at each arc end. As text (the CLI prints it) and as a
+//! the knowledge at each arc end ([`knowledge_cells`]). As text (the CLI prints it) and as a
 //! self-contained `compare.html`.
 
+use crate::report::{knowledge_cells, KNOWLEDGE_HEADS};
 use crate::summary::{LawSummary, Summary};
 use std::fmt::Write as _;
 
@@ -74,14 +75,9 @@ fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
-/// Euclidean norm of an RTN triple.
-fn norm(v: &[f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-}
-
 fn table(c: &[Compared]) -> Table {
     let mut t = Table::new(c);
-    t.row(c, "navigation", &|s, _| format!("{:?}", s.campaign.scenario.nav).to_lowercase());
+    t.row(c, "navigation", &|s, _| s.campaign.scenario.nav.name().into());
     t.row(c, "samples (failed)", &|_, l| format!("{} ({})", l.samples, l.failed));
     t.row(c, "Δv mean ± σ, m/s", &|_, l| format!("{:.2} ± {:.2}", l.dv_total_mps.mean, l.dv_total_mps.std));
     t.row(c, "Δv 50th percentile, m/s", &|_, l| format!("{:.2}", l.dv_total_mps.p50));
@@ -106,17 +102,11 @@ fn table(c: &[Compared]) -> Table {
     t.row(c, "final position error, km", &|_, l| format!("{:.1} ± {:.1}", l.final_position_error_km.mean, l.final_position_error_km.std));
     let arcs = c.iter().map(|x| x.summary.campaign.tcms).max().unwrap_or(0);
     for a in 0..arcs {
-        t.row(c, format!("arc {} ‖RMS error‖ / ‖1σ‖, km", a + 1), &move |_, l| {
-            l.knowledge.get(a).map_or("—".into(), |k| format!("{:.2} / {:.2}", norm(&k.err_rms_km), norm(&k.sigma_km)))
-        });
-        t.row(c, format!("arc {} 1σ on the line of sight l/a/c, km", a + 1), &move |_, l| {
-            l.knowledge
-                .get(a)
-                .map_or("—".into(), |k| format!("{:.2}/{:.1}/{:.1}", k.los_sigma_km[0], k.los_sigma_km[1], k.los_sigma_km[2]))
-        });
-        t.row(c, format!("arc {} mean NEES [95 % bounds]", a + 1), &move |_, l| {
-            l.knowledge.get(a).map_or("—".into(), |k| format!("{:.2} [{:.2}, {:.2}]", k.nees_mean, k.nees_bounds[0], k.nees_bounds[1]))
-        });
+        for (cell, head) in KNOWLEDGE_HEADS.iter().enumerate() {
+            t.row(c, format!("arc {} {head}", a + 1), &move |_, l| {
+                l.knowledge.get(a).map_or("—".into(), |k| knowledge_cells(k)[cell].clone())
+            });
+        }
     }
     t.row(c, "measurements used / rejected per sample", &|_, l| format!("{:.1} / {:.2}", l.tracking.used_mean, l.tracking.rejected_mean));
     t
@@ -142,13 +132,13 @@ td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}
             "<li>{}: {} ({}), {} samples, seed {}, campaign {}</li>",
             esc(&x.label),
             esc(&m.scenario.name),
-            format!("{:?}", m.scenario.nav).to_lowercase(),
+            m.scenario.nav.name(),
             m.scenario.samples,
             m.scenario.seed,
             m.fingerprint
         );
     }
-    h.push_str("</ul>\n<p>Knowledge rows: RMS over the samples of the estimate's true error at each arc end and the mean 1σ of its covariance (the surrogate's own covariance, or the filter's), norms of the radial / along / cross-track triples; NEES of a consistent filter lies in its bounds.</p>\n");
+    h.push_str("</ul>\n<p>Knowledge rows: RMS over the samples of the estimate's true error at each arc end and the mean 1σ of its covariance (the surrogate's own covariance, or the filter's), per radial / along / cross-track axis, and the 1σ on the Earth line-of-sight axes; NEES of a consistent filter lies in its bounds.</p>\n");
     h.push_str(&table(c).html());
     h + "</body></html>\n"
 }

@@ -17,6 +17,7 @@
 use crate::body::{Body, J2_JUPITER, MOONS, R_JUPITER_KM};
 use crate::dop853::Ode;
 use crate::ephemeris::{Ephemeris, EphemerisError, DAY_S};
+use crate::vec3::dot;
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
 
@@ -61,10 +62,6 @@ struct Perturbers {
     mu: [f64; 5],
     r: [[f64; 3]; 5],
     n: usize,
-}
-
-fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 impl<'e> Dynamics<'e> {

@@ -5,6 +5,8 @@
 //! variable `z` found by bisection (the time of flight increases
 //! monotonically with `z` on the zero-revolution branch).
 
+use crate::vec3::{cross, dot};
+
 /// Stumpff `C(z) = (1 − cos √z)/z` and `S(z) = (√z − sin √z)/√z³`, with
 /// their hyperbolic and series forms.
 fn stumpff(z: f64) -> (f64, f64) {
@@ -17,14 +19,6 @@ fn stumpff(z: f64) -> (f64, f64) {
     } else {
         (0.5 - z / 24.0 + z * z / 720.0, 1.0 / 6.0 - z / 120.0 + z * z / 5040.0)
     }
-}
-
-fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Why Lambert's problem has no answer here.

@@ -34,3 +34,4 @@ pub mod summary;
 pub mod time;
 pub mod tracking;
 pub mod uplink;
+pub mod vec3;

@@ -15,8 +15,8 @@ pub struct Reply {
     pub command: Option<ManeuverCommand>,
     /// The executive's status word ([`guidance_core::exec::status`]).
     pub status: u32,
-    /// The on-board estimate and its full covariance, when the link
-    /// carries them (in process: always; the FMU and ipc links: not).
+    /// The on-board estimate and its full covariance (every link carries
+    /// them: in process, the FMU's `est.*` outputs, the ipc response).
     pub estimate: Option<NavState>,
 }
 

@@ -599,8 +599,7 @@ fn emit_sbatch_script(sc: &Scenario, job: &SbatchJob, file: &Path) -> Result<(),
         cmd.extend(["--scenario".into(), path_arg(&abs(p)?)]);
     }
     cmd.extend(["--samples".into(), sc.samples.to_string(), "--seed".into(), sc.seed.to_string()]);
-    let nav = if sc.nav == NavMode::Filter { "filter" } else { "surrogate" };
-    cmd.extend(["--laws".into(), laws.join(","), "--nav".into(), nav.into(), "--out".into(), path_arg(&out)]);
+    cmd.extend(["--laws".into(), laws.join(","), "--nav".into(), sc.nav.name().into(), "--out".into(), path_arg(&out)]);
     cmd.extend(["--shard".into(), format!("/{}", job.tasks), "--threads".into(), "\"${SLURM_CPUS_PER_TASK}\"".into()]);
     cmd.extend(["--link".into(), quote(job.link)]);
     let partition = job.partition.map_or(String::new(), |p| format!("#SBATCH --partition={p}\n"));

@@ -22,22 +22,11 @@ use crate::dynamics::{Dynamics, ForceSettings};
 use crate::ephemeris::{Ephemeris, EphemerisError, DAY_S};
 use crate::lambert::{lambert, LambertError};
 use crate::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
+use crate::vec3::{cross, dot, unit, V3};
 use guidance_core::Epoch;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-type V3 = [f64; 3];
-
-fn dot(a: &V3, b: &V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: &V3, b: &V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-fn unit(a: &V3) -> V3 {
-    let n = dot(a, a).sqrt();
-    [a[0] / n, a[1] / n, a[2] / n]
-}
 fn add(a: &V3, b: &V3, s: f64) -> V3 {
     [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
 }

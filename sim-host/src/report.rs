@@ -7,7 +7,7 @@
 use crate::campaign::{write_atomic, CampaignError, FlybyRow};
 use crate::stats::{kde_cdf, kde_pdf, silverman, sorted, Cost, Spread};
 use crate::store::Record;
-use crate::summary::{HistoryPoint, LawSummary, Summary, QUANTITIES};
+use crate::summary::{ArcKnowledge, HistoryPoint, LawSummary, Summary, QUANTITIES};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -122,44 +122,33 @@ pub fn text_table(s: &Summary) -> String {
     t
 }
 
-/// Knowledge at each arc end: mean NEES against its 95 % bounds, RMS
-/// position error against the mean 1σ (RTN), and the line-of-sight 1σ.
-fn knowledge_table(s: &Summary) -> String {
-    let mut t = String::from(
-        "
+/// The knowledge at one arc end as three cells: mean NEES [95 % bounds];
+/// RMS error / mean 1σ, radial, along- and cross-track, km; 1σ on the
+/// Earth line-of-sight, along and across axes, km and mm/s.
+pub fn knowledge_cells(q: &ArcKnowledge) -> [String; 3] {
+    let (e, s, l, v) = (q.err_rms_km, q.sigma_km, q.los_sigma_km, q.los_sigma_mps.map(|x| x * 1e3));
+    [
+        format!("{:.2} [{:.2}, {:.2}]", q.nees_mean, q.nees_bounds[0], q.nees_bounds[1]),
+        format!("{:.2}/{:.2}, {:.2}/{:.2}, {:.2}/{:.2}", e[0], s[0], e[1], s[1], e[2], s[2]),
+        format!("{:.2}, {:.1}, {:.1} km; {:.3}, {:.3}, {:.3} mm/s", l[0], l[1], l[2], v[0], v[1], v[2]),
+    ]
+}
 
-knowledge at arc end      NEES [95 % bounds]          RMS error / mean 1σ, km: R, T, N          1σ along / across the line of sight, km, mm/s",
-    );
+/// Column heads of [`knowledge_cells`].
+pub const KNOWLEDGE_HEADS: [&str; 3] = ["mean NEES [95 % bounds]", "RMS error / 1σ, km: R, T, N", "1σ on the line of sight, along, across"];
+
+/// Knowledge at each arc end ([`knowledge_cells`]) and the measurement counts.
+fn knowledge_table(s: &Summary) -> String {
+    let mut t = format!("\n\n{:<16}{:<26}{:<48}{}", "knowledge", KNOWLEDGE_HEADS[0], KNOWLEDGE_HEADS[1], KNOWLEDGE_HEADS[2]);
     for (k, l) in s.laws.iter().rev() {
         for (a, q) in l.knowledge.iter().enumerate() {
-            let _ = write!(
-                t,
-                "
-{} TCM {}: {:>12.2} [{:.2}, {:.2}]   {:>8.2}/{:<8.2} {:>8.2}/{:<8.2} {:>8.2}/{:<8.2}   {:.2}, {:.2}, {:.2}; {:.3}, {:.3}, {:.3}",
-                law_label(k),
-                a + 1,
-                q.nees_mean,
-                q.nees_bounds[0],
-                q.nees_bounds[1],
-                q.err_rms_km[0],
-                q.sigma_km[0],
-                q.err_rms_km[1],
-                q.sigma_km[1],
-                q.err_rms_km[2],
-                q.sigma_km[2],
-                q.los_sigma_km[0],
-                q.los_sigma_km[1],
-                q.los_sigma_km[2],
-                q.los_sigma_mps[0] * 1e3,
-                q.los_sigma_mps[1] * 1e3,
-                q.los_sigma_mps[2] * 1e3,
-            );
+            let [nees, rtn, los] = knowledge_cells(q);
+            let _ = write!(t, "\n{:<16}{nees:<26}{rtn:<48}{los}", format!("{} TCM {}:", law_label(k), a + 1));
         }
         let m = &l.tracking;
         let _ = write!(
             t,
-            "
-{} measurements per sample: {:.1} used, {:.2} rejected; outliers planted {}, rejected {}, other rejections {}",
+            "\n{} measurements per sample: {:.1} used, {:.2} rejected; outliers planted {}, rejected {}, other rejections {}",
             law_label(k),
             m.used_mean,
             m.rejected_mean,
@@ -564,32 +553,17 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
     }
     h.push_str("</div>\n<h2>Navigation knowledge at each cut-off</h2>\n<p>The estimate handed to guidance (the surrogate's, or the filter's) against the truth: mean NEES against the 95 % bounds of a consistent estimate, RMS error / mean 1σ per RTN axis, and 1σ on the Earth line-of-sight axes (the surrogate's frame).</p>\n<table><tr><th>arc</th>");
     for (k, _) in &laws {
-        let _ = write!(h, "<th>{0} NEES [bounds]</th><th>{0} R, T, N km: RMS error / 1σ</th><th>{0} 1σ l, a, c, km</th>", law_label(k));
+        for head in KNOWLEDGE_HEADS {
+            let _ = write!(h, "<th>{} {head}</th>", law_label(k));
+        }
     }
     h.push_str("</tr>\n");
     for a in 0..m.tcms {
         let _ = write!(h, "<tr><td>{}</td>", a + 1);
         for (_, l) in &laws {
-            match l.knowledge.get(a) {
-                Some(q) => {
-                    let _ = write!(
-                        h,
-                        "<td>{:.2} [{:.2}, {:.2}]</td><td>{:.2} / {:.2}, {:.2} / {:.2}, {:.2} / {:.2}</td><td>{:.2}, {:.1}, {:.1}</td>",
-                        q.nees_mean,
-                        q.nees_bounds[0],
-                        q.nees_bounds[1],
-                        q.err_rms_km[0],
-                        q.sigma_km[0],
-                        q.err_rms_km[1],
-                        q.sigma_km[1],
-                        q.err_rms_km[2],
-                        q.sigma_km[2],
-                        q.los_sigma_km[0],
-                        q.los_sigma_km[1],
-                        q.los_sigma_km[2]
-                    );
-                }
-                None => h.push_str("<td></td><td></td><td></td>"),
+            let cells = l.knowledge.get(a).map_or_else(|| [String::new(), String::new(), String::new()], knowledge_cells);
+            for c in cells {
+                let _ = write!(h, "<td>{}</td>", esc(&c));
             }
         }
         h.push_str("</tr>\n");

@@ -9,12 +9,13 @@
 
 use crate::body::Body;
 use crate::ephemeris::{Ephemeris, EphemerisError};
-use crate::knowledge::{line_of_sight, rtn, ArcEnd, Knowledge};
+use crate::knowledge::{line_of_sight, rtn, ArcEnd, Axes, Knowledge};
 use crate::link::{FlightLink, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::{Approach, Maneuver, PropagationError, Propagator};
 use crate::rng::Stream;
 use crate::tracking::{Schedule, TrackingNoise, TrackingSettings};
+use crate::vec3::{cross, unit};
 use guidance_core::exec::{status, Input, NavFix};
 use guidance_core::od::NavState;
 use guidance_core::plan::Plan;
@@ -105,15 +106,6 @@ impl Draws {
     }
 }
 
-fn unit(a: &[f64; 3]) -> [f64; 3] {
-    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-    [a[0] / n, a[1] / n, a[2] / n]
-}
-
-fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
 /// `Δv` executed with magnitude error `m` (fraction) and pointing angles
 /// `p1`, `p2` (rad) about two axes orthogonal to it (methods.md §4), the
 /// nonlinear model: with `ê₁ ⟂ Δv̂` and `ê₂ = Δv̂ × ê₁`, the direction
@@ -134,24 +126,24 @@ pub fn executed(dv: &[f64; 3], m: f64, p1: f64, p2: f64) -> [f64; 3] {
     [mag * d2[0], mag * d2[1], mag * d2[2]]
 }
 
-/// The OD error `R σ ⊙ ξ` in the Earth line-of-sight frame at the
-/// spacecraft state `x`: radial along `r − r_Earth`, along-track the
-/// velocity's part across it, cross-track completing the triad.
-fn od_error(x: &[f64; 6], earth: &[f64; 6], e: &ErrorModel, xi: &[f64; 6]) -> [f64; 6] {
-    let u = unit(&[x[0] - earth[0], x[1] - earth[1], x[2] - earth[2]]);
-    let v = [x[3], x[4], x[5]];
-    let vu = v[0] * u[0] + v[1] * u[1] + v[2] * u[2];
-    let a = unit(&[v[0] - vu * u[0], v[1] - vu * u[1], v[2] - vu * u[2]]);
-    let c = cross(&u, &a);
-    let (sr, st) = ([e.od_radial_km, e.od_transverse_km, e.od_transverse_km], [e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms]);
-    let axes = [u, a, c];
-    core::array::from_fn(|k| {
-        if k < 3 {
-            (0..3).map(|i| axes[i][k] * sr[i] * xi[i]).sum()
-        } else {
-            (0..3).map(|i| axes[i][k - 3] * st[i] * xi[3 + i]).sum()
-        }
-    })
+/// The OD surrogate on the Earth line-of-sight axes `los` (rows: radial
+/// along `r − r_Earth`, along-track the velocity's part across it,
+/// cross-track; [`line_of_sight`]), per position and velocity block: the
+/// error `Aᵀ (σ ⊙ ξ)` of 1σ `sd` and draws `ξ`, and the covariance
+/// `Aᵀ diag(var) A`.
+fn od_surrogate(los: &Axes, sd: &[f64; 6], var: &[f64; 6], xi: &[f64; 6]) -> ([f64; 6], [[f64; 6]; 6]) {
+    let err = core::array::from_fn(|k| (0..3).map(|i| los[i][k % 3] * sd[k / 3 * 3 + i] * xi[k / 3 * 3 + i]).sum());
+    let p = core::array::from_fn(|i| {
+        core::array::from_fn(|j| {
+            let b = i / 3;
+            if b == j / 3 {
+                (0..3).map(|m| los[m][i % 3] * var[3 * b + m] * los[m][j % 3]).sum()
+            } else {
+                0.0
+            }
+        })
+    });
+    (err, p)
 }
 
 /// What one sample measured.
@@ -351,17 +343,13 @@ impl Setup<'_> {
                 fly_through(&mut x, &mut t, &[slot.od_end], None)?;
                 let node = nominal_at(slot.od_end).unwrap_or(x);
                 let earth = earth(slot.od_end)?;
-                let err = od_error(&x, &earth, e, &draws.od[k % SLOTS]);
                 let sd =
                     [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
                 let var = sd.map(|s| (s * s).max(1e-18));
-                let fix = NavFix { epoch: slot.od_end, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
-                // The surrogate's own covariance: diagonal on the line-of-sight axes.
                 let los = line_of_sight(&x, &earth);
-                let a = |i: usize, j: usize| los[i % 3][j % 3] * f64::from(u8::from(i / 3 == j / 3));
-                let p: [[f64; 6]; 6] = core::array::from_fn(|i| core::array::from_fn(|j| (0..6).map(|m| a(m, i) * var[m] * a(m, j)).sum()));
-                let e6: [f64; 6] = core::array::from_fn(|i| err[i]);
-                arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &e6, &p), los: Knowledge::on(&los, &e6, &p) });
+                let (err, p) = od_surrogate(&los, &sd, &var, &draws.od[k % SLOTS]);
+                let fix = NavFix { epoch: slot.od_end, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
+                arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
                 link.step(slot.od_end, &Input::Fix(fix))?
             };
             status.push(out.status);

@@ -64,6 +64,16 @@ pub enum NavMode {
     Filter,
 }
 
+impl NavMode {
+    /// Its name in scenario files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            NavMode::Surrogate => "surrogate",
+            NavMode::Filter => "filter",
+        }
+    }
+}
+
 /// The on-board filter's tuning (analyst units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -168,6 +168,11 @@ pub enum StoreError {
     },
 }
 
+/// The item of a `hist_*` list column: f32, never null.
+fn history_item() -> Arc<Field> {
+    Arc::new(Field::new_list_field(DataType::Float32, false))
+}
+
 const FLYBY_QUANTITIES: [&str; 3] = ["epoch_s", "altitude_km", "latitude_deg"];
 
 impl Layout {
@@ -193,8 +198,7 @@ impl Layout {
         }
         c.extend(TRACKING_COLUMNS.iter().map(|q| (q.to_string(), DataType::UInt32)));
         if self.history > 0 {
-            let item = Arc::new(Field::new_list_field(DataType::Float32, false));
-            c.extend(KNOWLEDGE_COLUMNS[..HISTORY].iter().map(|q| (format!("hist_{q}"), DataType::List(item.clone()))));
+            c.extend(KNOWLEDGE_COLUMNS[..HISTORY].iter().map(|q| (format!("hist_{q}"), DataType::List(history_item()))));
         }
         c
     }
@@ -243,10 +247,8 @@ impl Layout {
                 let lists = rows
                     .iter()
                     .map(|r| Some((0..self.history).map(|i| Some(r.history.get(i).map_or(f32::NAN, |v| v[q]))).collect::<Vec<_>>()));
-                let a = ListArray::from_iter_primitive::<Float32Type, _, _>(lists);
-                let item = Arc::new(Field::new_list_field(DataType::Float32, false));
-                let (_, offsets, values, nulls) = a.into_parts();
-                cols.push(Arc::new(ListArray::try_new(item, offsets, values, nulls)?));
+                let (_, offsets, values, nulls) = ListArray::from_iter_primitive::<Float32Type, _, _>(lists).into_parts();
+                cols.push(Arc::new(ListArray::try_new(history_item(), offsets, values, nulls)?));
             }
         }
         RecordBatch::try_new(Arc::new(self.schema()), cols)

@@ -26,6 +26,7 @@
 use crate::body::Body;
 use crate::ephemeris::{Ephemeris, EphemerisError};
 use crate::rng::Stream;
+use crate::vec3::{dot, norm};
 use guidance_core::od::{Measurement, Observable, Observer};
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
@@ -133,14 +134,6 @@ fn earth_fixed_to_icrf(epoch: Epoch) -> [[f64; 3]; 3] {
 
 fn mul(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
     core::array::from_fn(|i| (0..3).map(|k| m[i][k] * v[k]).sum())
-}
-
-fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn norm(a: &[f64; 3]) -> f64 {
-    dot(a, a).sqrt()
 }
 
 /// The figures of the tracking (methods.md §3 defaults), in analyst units.

@@ -382,29 +382,24 @@ fn flyby_gradients(x: &[f64; 6], b: &[f64; 6], z: &[f64; 3]) -> ([f64; 6], [f64;
     (trigger, altitude, [g[0], g[1], g[2], 0.0, 0.0, 0.0])
 }
 
-/// A chain node epoch list: the start, measurement epochs every
-/// `step` inside each arc, every arc end and every TCM.
-fn node_epochs(start: Epoch, opps: &[Opportunity], step_s: f64) -> Vec<f64> {
-    let mut v = vec![start.0];
+/// Measurement epochs every `step_s` inside each arc, from its start.
+fn measurement_grid(opps: &[Opportunity], step_s: f64) -> Vec<f64> {
+    let mut v = Vec::new();
     for o in opps {
         let mut t = o.od_start.0;
         while t < o.od_end.0 {
             v.push(t);
             t += step_s;
         }
-        v.push(o.od_end.0);
-        v.push(o.tcm.0);
     }
-    v.sort_by(f64::total_cmp);
-    v.dedup();
     v
 }
 
-/// The chain node epochs for a tracking schedule: the start, every
-/// measurement epoch, every arc end and TCM epoch.
-fn schedule_node_epochs(start: Epoch, opps: &[Opportunity], measurements: &[Epoch]) -> Vec<f64> {
+/// The chain node epochs: the start, every measurement epoch, every arc
+/// end and every TCM, sorted, each once.
+fn node_epochs(start: Epoch, opps: &[Opportunity], measurements: &[f64]) -> Vec<f64> {
     let mut v = vec![start.0];
-    v.extend(measurements.iter().map(|e| e.0));
+    v.extend_from_slice(measurements);
     for o in opps {
         v.push(o.od_end.0);
         v.push(o.tcm.0);
@@ -520,10 +515,11 @@ pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings
         }
         let _ = plan.rows.push(TargetRowSpec { event, kind, weight, sens });
     }
-    let epochs = match &s.measurement_epochs {
-        Some(m) => schedule_node_epochs(n.spec.start, &opps, m),
-        None => node_epochs(n.spec.start, &opps, s.measurement_step_days * DAY_S),
+    let measurements = match &s.measurement_epochs {
+        Some(m) => m.iter().map(|e| e.0).collect(),
+        None => measurement_grid(&opps, s.measurement_step_days * DAY_S),
     };
+    let epochs = node_epochs(n.spec.start, &opps, &measurements);
     if epochs.len() > plan.nodes.capacity() {
         return Err(cap("chain nodes", epochs.len(), plan.nodes.capacity()));
     }
