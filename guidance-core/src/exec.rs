@@ -15,11 +15,16 @@
 //!   covariance is widened by the plan's `arc_prior_var`.
 //! * At the first step with `epoch ≥ od_end` (and `epoch < tₖ`) that is not
 //!   a measurement at `od_end` itself (a tick or a fix there, or any later
-//!   step) it propagates the estimate along the nominal chain to `tₖ`,
+//!   step) it propagates the estimate along the chain to `tₖ`,
 //!   solves the plan's law and emits the command (epoch `tₖ`, Δv
 //!   inertial). A failed solve commands nothing and says so in the status
 //!   word.
 //! * A step that reaches `tₖ` with the TCM not computed marks it missed.
+//!
+//! * The chain's legs are the plan's (the nominal's STMs) until the ground
+//!   re-centres a stretch of them on its reference
+//!   ([`Executive::update_reference`], [`crate::reference`]); they are not
+//!   part of [`ExecState`], and [`Executive::reset`] brings back the plan's.
 //!
 //! A step whose epoch or input is bad returns a typed error and leaves the
 //! state exactly as it was: all work is done on a copy that is committed
@@ -28,6 +33,7 @@
 use crate::dg;
 use crate::od::{self, Measurement, NavState, OdError, UpdateOutcome};
 use crate::plan::{GuidanceLaw, NavSource, Plan, PlanError, TcmSlot};
+use crate::reference::{Leg, ReferenceError, ReferenceUpdate};
 use crate::tg::{self, SolveCase, SolveMethod, TgError, TgProblem};
 use crate::types::{DeltaV, Epoch, StateDev};
 use core::fmt;
@@ -249,6 +255,15 @@ pub struct Executive<const T: usize = 12, const R: usize = 24, const K: usize = 
     plan: Plan<T, R, K>,
     state: ExecState<T>,
     scratch: TgProblem<R, T>,
+    /// The chain's legs as last re-centred ([`crate::reference`]).
+    legs: heapless::Vec<Leg, K>,
+    /// The covariance the last update adds, and the node where.
+    noise: Option<(u16, [[f64; 6]; 6])>,
+}
+
+/// The plan's own legs: the nominal STMs, no jumps.
+fn plan_legs<const T: usize, const R: usize, const K: usize>(plan: &Plan<T, R, K>) -> heapless::Vec<Leg, K> {
+    plan.nodes.iter().map(|n| Leg::nominal(n.stm)).collect()
 }
 
 impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
@@ -268,7 +283,8 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
             outcomes,
             counters: Counters::default(),
         };
-        Ok(Executive { plan, state, scratch: TgProblem { rows: heapless::Vec::new(), tcms: 0 } })
+        let legs = plan_legs(&plan);
+        Ok(Executive { plan, state, scratch: TgProblem { rows: heapless::Vec::new(), tcms: 0 }, legs, noise: None })
     }
 
     /// The plan flown.
@@ -281,13 +297,37 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
         &self.state
     }
 
-    /// Restore a state saved with [`Executive::state`] (same plan).
+    /// Restore a state saved with [`Executive::state`] (same plan); the
+    /// chain's legs stay as they are.
     pub fn restore(&mut self, state: ExecState<T>) {
         self.state = state;
     }
 
-    /// Back to the initial state.
+    /// Re-centre the chain's legs `update.first …` on the ground's
+    /// reference ([`crate::reference`]); the estimate, its epoch and the
+    /// timeline are untouched. A bad update changes nothing.
+    pub fn update_reference(&mut self, update: &ReferenceUpdate<K>) -> Result<(), ReferenceError> {
+        update.check(self.plan.nodes.len())?;
+        for (leg, new) in self.legs.iter_mut().skip(usize::from(update.first)).zip(&update.legs) {
+            *leg = *new;
+        }
+        self.noise = Some((update.noise_node, update.noise));
+        Ok(())
+    }
+
+    /// The chain's legs as the filter propagates along them now.
+    pub fn legs(&self) -> &[Leg] {
+        &self.legs
+    }
+
+    fn chain(&self) -> Chain<'_, T, R, K> {
+        Chain { plan: &self.plan, legs: &self.legs, noise: self.noise.as_ref() }
+    }
+
+    /// Back to the initial state and the plan's own chain.
     pub fn reset(&mut self) {
+        self.legs = plan_legs(&self.plan);
+        self.noise = None;
         let n = self.plan.tcms.len();
         self.state.last_step = None;
         self.state.nav = NavState::with_variances(self.plan.start, [0.0; 6], self.plan.prior_var);
@@ -397,7 +437,7 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
     /// Time-update `s.nav` along the chain to node `target`, adding each
     /// commanded impulse at its TCM node.
     fn propagate_to(&self, s: &mut ExecState<T>, target: usize) -> Result<(), OdError> {
-        propagate_nav(&self.plan, &s.outcomes, &mut s.nav, usize::from(s.node), target)?;
+        self.chain().propagate(&s.outcomes, &mut s.nav, usize::from(s.node), target)?;
         s.node = u16::try_from(target).unwrap_or(u16::MAX);
         Ok(())
     }
@@ -464,7 +504,7 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
             }
         }
         let mut nav = s.nav;
-        if let Err(e) = propagate_nav(&self.plan, &s.outcomes, &mut nav, usize::from(s.node), at_tcm) {
+        if let Err(e) = self.chain().propagate(&s.outcomes, &mut nav, usize::from(s.node), at_tcm) {
             return fail(e);
         }
         let dx = nav.dx;
@@ -496,26 +536,37 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
     }
 }
 
-/// Propagate `nav` from chain node `from` to node `to` (no-op when
-/// `to ≤ from`), with the plan's process noise, adding at each TCM node the
-/// impulse commanded there.
-fn propagate_nav<const T: usize, const R: usize, const K: usize>(
-    plan: &Plan<T, R, K>,
-    outcomes: &[TcmOutcome],
-    nav: &mut NavState,
-    from: usize,
-    to: usize,
-) -> Result<(), OdError> {
-    for node in plan.nodes.iter().take(to.saturating_add(1)).skip(from.saturating_add(1)) {
-        let q = od::process_noise(plan.process_noise_psd, nav.epoch.seconds_to(node.epoch));
-        nav.propagate(node.epoch, &node.stm.matrix(), &q)?;
-        for (slot, outcome) in plan.tcms.iter().zip(outcomes) {
-            if let (true, TcmOutcome::Commanded(dv)) = (slot.epoch == node.epoch, outcome) {
-                for (x, d) in nav.dx.iter_mut().skip(3).zip(dv.0) {
-                    *x += d;
+/// What the filter's time update runs along: the plan's nodes and TCMs,
+/// the legs as re-centred, and the update's added covariance.
+struct Chain<'a, const T: usize, const R: usize, const K: usize> {
+    plan: &'a Plan<T, R, K>,
+    legs: &'a [Leg],
+    noise: Option<&'a (u16, [[f64; 6]; 6])>,
+}
+
+impl<const T: usize, const R: usize, const K: usize> Chain<'_, T, R, K> {
+    /// Propagate `nav` from chain node `from` to node `to` (no-op when
+    /// `to ≤ from`) leg by leg, `δx ← Φ δx + j`, `P ← Φ P Φᵀ + Q_psd (+ Q_update
+    /// at its node)`, adding at each TCM node the impulse commanded there.
+    fn propagate(&self, outcomes: &[TcmOutcome], nav: &mut NavState, from: usize, to: usize) -> Result<(), OdError> {
+        const NONE: [[f64; 6]; 6] = [[0.0; 6]; 6];
+        let nodes = self.plan.nodes.iter().zip(self.legs).enumerate();
+        for (n, (node, leg)) in nodes.take(to.saturating_add(1)).skip(from.saturating_add(1)) {
+            let q = od::process_noise(self.plan.process_noise_psd, nav.epoch.seconds_to(node.epoch));
+            nav.propagate(node.epoch, &leg.stm.matrix(), &q)?;
+            let added = match self.noise {
+                Some((at, q)) if usize::from(*at) == n => q,
+                _ => &NONE,
+            };
+            nav.shift(&leg.jump, added);
+            for (slot, outcome) in self.plan.tcms.iter().zip(outcomes) {
+                if let (true, TcmOutcome::Commanded(dv)) = (slot.epoch == node.epoch, outcome) {
+                    for (x, d) in nav.dx.iter_mut().skip(3).zip(dv.0) {
+                        *x += d;
+                    }
                 }
             }
         }
+        Ok(())
     }
-    Ok(())
 }

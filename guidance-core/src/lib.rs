@@ -12,6 +12,7 @@
 //! | [`dg`] | differential guidance, the classic TCM law | methods.md §1 |
 //! | [`od`] | linear orbit-determination filter and measurement models | methods.md §3 |
 //! | [`plan`] | the uplinked plan, its validation and its encodings | architecture.md |
+//! | [`reference`](mod@reference) | the filter's linearisation: the chain's legs, re-centred by the ground | methods.md §3 |
 //! | [`exec`] | the executive: the navigation timeline as a state machine | architecture.md |
 //!
 //! The state is the deviation from the nominal trajectory, `δx = x − x*`,
@@ -36,6 +37,7 @@ pub mod dg;
 pub mod exec;
 pub mod od;
 pub mod plan;
+pub mod reference;
 pub mod tg;
 pub mod types;
 

@@ -217,6 +217,19 @@ impl NavState {
         }
     }
 
+    /// `δx ← δx + j`, `P ← P + Q`: the jump and the added covariance of a
+    /// re-centred leg ([`crate::reference`]).
+    pub fn shift(&mut self, jump: &StateDev, q: &[[f64; 6]; 6]) {
+        for (d, j) in self.dx.iter_mut().zip(jump) {
+            *d += j;
+        }
+        for (row, qrow) in self.p.iter_mut().zip(q) {
+            for (v, qv) in row.iter_mut().zip(qrow) {
+                *v += qv;
+            }
+        }
+    }
+
     /// 1σ of each component, `√Pᵢᵢ`.
     pub fn sigmas(&self) -> [f64; 6] {
         let mut s = [0.0; 6];

@@ -1,0 +1,140 @@
+//! The reference the filter's time update is linearised about, and the
+//! ground's updates that re-centre it on the estimate.
+//!
+//! The plan's chain linearises the flow about the nominal `x*`:
+//! `δx(n) = Φ*(n) δx(n−1)` over leg `n` (chain node `n−1` → `n`). Far from
+//! the nominal (a dispersed flyby puts the truth thousands of km off) that
+//! misses the truth at second order in `δx`. The ground re-centres: it
+//! flies a reference `x_r` through the current estimate and uplinks, for
+//! each leg, the STM `Φ_r(n)` along the reference and the jump
+//!
+//! ```text
+//!   j(n) = (x_r(n) − x*(n)) − Φ_r(n) (x_r⁺(n−1) − x*(n−1))
+//! ```
+//!
+//! (`x_r⁺` after any impulse at node `n−1`; `x_r(n)` before the impulse at
+//! node `n`). The executive then time-updates
+//!
+//! ```text
+//!   δx(n) = Φ_r(n) δx(n−1) + j(n),     P(n) = Φ_r(n) P(n−1) Φ_r(n)ᵀ + Q
+//! ```
+//!
+//! which is the flow linearised about `x_r`,
+//! `x(n) ≈ x_r(n) + Φ_r(n) (x(n−1) − x_r⁺(n−1))`, written for the
+//! deviation from the nominal: the guidance, the fixes and the outputs keep
+//! their meaning. The plan's own legs are `Φ_r = Φ*`, `j = 0`.
+//!
+//! An update also carries one covariance that the ground adds at one node:
+//! the execution errors of maneuvers between the anchor and that node,
+//! mapped to it (`Φ G Σ Gᵀ Φᵀ`), which the linear chain cannot know.
+
+use crate::types::{StateDev, Stm};
+use core::fmt;
+use serde::{Deserialize, Serialize};
+
+/// One leg of the chain: node `n−1` → node `n`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Leg {
+    /// `Φ_r(n)`, the STM along the reference over the leg.
+    pub stm: Stm,
+    /// `j(n)`, km and km/s.
+    pub jump: StateDev,
+}
+
+impl Leg {
+    /// The plan's leg: the nominal's STM, no jump.
+    pub const fn nominal(stm: Stm) -> Leg {
+        Leg { stm, jump: [0.0; 6] }
+    }
+
+    /// `true` when every number is finite.
+    pub fn is_finite(&self) -> bool {
+        self.stm.is_finite() && self.jump.iter().all(|v| v.is_finite())
+    }
+}
+
+/// A re-centred stretch of the chain, as the ground uplinks it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReferenceUpdate<const K: usize> {
+    /// Chain node at which the first leg ends (≥ 1).
+    pub first: u16,
+    /// Legs ending at nodes `first`, `first + 1`, …
+    pub legs: heapless::Vec<Leg, K>,
+    /// Node at whose arrival [`ReferenceUpdate::noise`] is added; must end
+    /// one of the legs.
+    pub noise_node: u16,
+    /// Covariance added there, km², km²/s, km²/s² (symmetric, diagonal
+    /// ≥ 0; zeros: none).
+    pub noise: [[f64; 6]; 6],
+}
+
+/// Why an update was refused; the executive's reference is unchanged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ReferenceError {
+    /// No legs, or a first leg ending at node 0 (the start has none).
+    Empty,
+    /// The legs run past the chain.
+    PastChain {
+        /// Node the last leg would end at.
+        last: u16,
+        /// Nodes in the chain.
+        nodes: u16,
+    },
+    /// A leg with a NaN or an infinity.
+    NonFiniteLeg {
+        /// Node the leg ends at.
+        node: u16,
+    },
+    /// The noise is not finite, not symmetric, has a negative variance,
+    /// or its node ends no leg of the update.
+    BadNoise,
+}
+
+impl fmt::Display for ReferenceError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ReferenceError::Empty => write!(f, "reference update has no leg after the start"),
+            ReferenceError::PastChain { last, nodes } => {
+                write!(f, "reference update ends at node {last}, the chain has {nodes} nodes")
+            }
+            ReferenceError::NonFiniteLeg { node } => write!(f, "reference leg to node {node} is not finite"),
+            ReferenceError::BadNoise => {
+                write!(f, "reference noise is not a finite symmetric covariance at a node of the update")
+            }
+        }
+    }
+}
+
+impl core::error::Error for ReferenceError {}
+
+impl<const K: usize> ReferenceUpdate<K> {
+    /// Check the update against a chain of `nodes` nodes.
+    pub fn check(&self, nodes: usize) -> Result<(), ReferenceError> {
+        if self.first == 0 || self.legs.is_empty() {
+            return Err(ReferenceError::Empty);
+        }
+        let last = usize::from(self.first).saturating_add(self.legs.len()).saturating_sub(1);
+        if last >= nodes {
+            let clip = |v: usize| u16::try_from(v).unwrap_or(u16::MAX);
+            return Err(ReferenceError::PastChain { last: clip(last), nodes: clip(nodes) });
+        }
+        for (n, leg) in (self.first..).zip(&self.legs) {
+            if !leg.is_finite() {
+                return Err(ReferenceError::NonFiniteLeg { node: n });
+            }
+        }
+        let q = &self.noise;
+        let finite = q.iter().flatten().all(|v| v.is_finite());
+        let symmetric = (0..6).all(|i| (0..6).all(|j| cell(q, i, j) == cell(q, j, i)));
+        let variances = (0..6).all(|i| cell(q, i, i) >= 0.0);
+        let at_leg = self.noise_node >= self.first && usize::from(self.noise_node) <= last;
+        if !(finite && symmetric && variances && at_leg) {
+            return Err(ReferenceError::BadNoise);
+        }
+        Ok(())
+    }
+}
+
+fn cell(q: &[[f64; 6]; 6], i: usize, j: usize) -> f64 {
+    q.get(i).and_then(|r| r.get(j)).copied().unwrap_or(f64::NAN)
+}
