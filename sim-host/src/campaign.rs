@@ -371,6 +371,7 @@ impl Campaign {
                 settings: &self.manifest.scenario.tracking,
                 schedule,
                 seed: self.manifest.scenario.seed,
+                recentre_passes: self.manifest.scenario.filter.recentre_passes,
             }),
         }
     }

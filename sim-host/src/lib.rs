@@ -22,6 +22,7 @@ pub mod link;
 pub mod nominal;
 pub mod oem;
 pub mod propagate;
+pub mod recentre;
 pub mod report;
 pub mod rng;
 pub mod sample;

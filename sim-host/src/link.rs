@@ -4,9 +4,15 @@
 //! (`fmu_link`, feature `fmu-link`) another, and a flight-software process
 //! over shared memory plugs in the same way.
 
-use guidance_core::exec::{Executive, Input, ManeuverCommand};
+use guidance_core::exec::{ExecState, Executive, Input, ManeuverCommand};
 use guidance_core::od::NavState;
+use guidance_core::reference::ReferenceUpdate;
 use guidance_core::Epoch;
+
+/// The executive's state as a link saves and restores it.
+pub type Snapshot = ExecState<12>;
+/// A reference update at the plan's chain capacity.
+pub type Update = ReferenceUpdate<256>;
 
 /// What the flight software answers to a step: what crosses any link.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,6 +48,20 @@ pub trait FlightLink {
     fn restart(&mut self) -> Result<(), LinkError> {
         Err(LinkError::Link("this link cannot restart".into()))
     }
+    /// Uplink a re-centred stretch of the filter's chain
+    /// ([`guidance_core::reference`]). Links that do not carry it refuse.
+    fn update_reference(&mut self, _update: &Update) -> Result<(), LinkError> {
+        Err(LinkError::Link("this link carries no reference update".into()))
+    }
+    /// The flight software's state, to fly an OD arc again from it.
+    fn save(&mut self) -> Result<Snapshot, LinkError> {
+        Err(LinkError::Link("this link cannot save the flight software's state".into()))
+    }
+    /// Back to a state from [`FlightLink::save`]; the chain's legs stay as
+    /// last updated.
+    fn load(&mut self, _state: &Snapshot) -> Result<(), LinkError> {
+        Err(LinkError::Link("this link cannot restore the flight software's state".into()))
+    }
 }
 
 /// The executive called in process.
@@ -54,6 +74,16 @@ impl FlightLink for InProcess {
     }
     fn reset(&mut self) -> Result<(), LinkError> {
         self.0.reset();
+        Ok(())
+    }
+    fn update_reference(&mut self, update: &Update) -> Result<(), LinkError> {
+        self.0.update_reference(update).map_err(|e| LinkError::Refused(e.to_string()))
+    }
+    fn save(&mut self) -> Result<Snapshot, LinkError> {
+        Ok(self.0.state().clone())
+    }
+    fn load(&mut self, state: &Snapshot) -> Result<(), LinkError> {
+        self.0.restore(state.clone());
         Ok(())
     }
 }

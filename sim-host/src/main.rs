@@ -91,6 +91,10 @@ enum Command {
         /// simulated tracking (overrides the scenario).
         #[arg(long, value_enum)]
         nav: Option<NavMode>,
+        /// With the filter: ground re-centring passes per OD arc, 0 for
+        /// the plan's nominal chain (overrides filter.recentre_passes).
+        #[arg(long, value_name = "N")]
+        recentre_passes: Option<u32>,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -324,6 +328,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             seed,
             laws,
             nav,
+            recentre_passes,
             threads,
             shard,
             emit_sbatch,
@@ -345,6 +350,8 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 sc.laws = l;
             }
             sc.nav = nav.unwrap_or(sc.nav);
+            sc.filter.recentre_passes = recentre_passes.unwrap_or(sc.filter.recentre_passes);
+            sc.check_recentre_passes().map_err(|e| e.to_string())?;
             if let Some(file) = emit_sbatch {
                 let count = match &shard {
                     Some(s) => Shard::parse(s, Some("0")).map_err(|e| e.to_string())?.count,
@@ -523,6 +530,13 @@ fn link_factory(campaign: &Campaign, link: &LinkChoice) -> Result<Box<LinkFactor
     if link.name == "inprocess" {
         return Ok(Box::new(sim_host::campaign::in_process));
     }
+    let sc = &campaign.manifest.scenario;
+    if sc.nav == NavMode::Filter && sc.filter.recentre_passes > 0 {
+        return Err(format!(
+            "--link {}: this link carries no reference update; fly the filter on the nominal chain (--recentre-passes 0) or in process",
+            link.name
+        ));
+    }
     if link.name == "ipc" {
         return ipc_factory(link);
     }
@@ -599,7 +613,8 @@ fn emit_sbatch_script(sc: &Scenario, job: &SbatchJob, file: &Path) -> Result<(),
         cmd.extend(["--scenario".into(), path_arg(&abs(p)?)]);
     }
     cmd.extend(["--samples".into(), sc.samples.to_string(), "--seed".into(), sc.seed.to_string()]);
-    cmd.extend(["--laws".into(), laws.join(","), "--nav".into(), sc.nav.name().into(), "--out".into(), path_arg(&out)]);
+    cmd.extend(["--laws".into(), laws.join(","), "--nav".into(), sc.nav.name().into()]);
+    cmd.extend(["--recentre-passes".into(), sc.filter.recentre_passes.to_string(), "--out".into(), path_arg(&out)]);
     cmd.extend(["--shard".into(), format!("/{}", job.tasks), "--threads".into(), "\"${SLURM_CPUS_PER_TASK}\"".into()]);
     cmd.extend(["--link".into(), quote(job.link)]);
     let partition = job.partition.map_or(String::new(), |p| format!("#SBATCH --partition={p}\n"));

@@ -13,8 +13,9 @@ use crate::knowledge::{line_of_sight, rtn, ArcEnd, Axes, Knowledge};
 use crate::link::{FlightLink, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::{Approach, Maneuver, PropagationError, Propagator};
+use crate::recentre::{Burn, Ground, RecentreError};
 use crate::rng::Stream;
-use crate::tracking::{Schedule, TrackingNoise, TrackingSettings};
+use crate::tracking::{Made, Schedule, TrackingNoise, TrackingSettings};
 use crate::vec3::{cross, unit};
 use guidance_core::exec::{status, Input, NavFix};
 use guidance_core::od::NavState;
@@ -196,6 +197,9 @@ pub struct Tracking<'e> {
     pub schedule: &'e Schedule,
     /// The campaign seed (the tracking stream is `(seed, sample)`'s own).
     pub seed: u64,
+    /// Ground re-centring passes per arc (0: the plan's nominal chain;
+    /// [`crate::recentre`]).
+    pub recentre_passes: u32,
 }
 
 /// A flyby's errors on the truth trajectory.
@@ -224,6 +228,9 @@ pub enum SampleError {
     /// A flyby was not found on the truth trajectory.
     #[error("flyby {0} not found on the truth trajectory")]
     FlybyLost(String),
+    /// The ground could not re-centre the filter's reference.
+    #[error("re-centring: {0}")]
+    Recentre(#[from] RecentreError),
 }
 
 /// Everything a sample needs that does not change between samples.
@@ -250,6 +257,48 @@ fn estimate_error(est: &NavState, x: &[f64; 6], nominal: &[f64; 6]) -> [f64; 6] 
 }
 
 impl Setup<'_> {
+    /// Re-centre the filter's reference for the arc ahead
+    /// ([`crate::recentre`]): from the anchor `(node, estimated state)`
+    /// to node `to`, then `passes − 1` times: fly the arc's measurements
+    /// `data` from the anchor's saved state, move the anchor so that the
+    /// reference passes through the solution, and re-centre on it. The
+    /// flight software is left at the anchor's state on the last reference,
+    /// ready to take the arc's data for good.
+    #[allow(clippy::too_many_arguments)]
+    fn recentre(
+        &self,
+        link: &mut dyn FlightLink,
+        ground: &Ground,
+        (from, x_from): (usize, &[f64; 6]),
+        to: usize,
+        data: &[(Epoch, heapless::Vec<Made, { Schedule::PER_SLOT }>)],
+        passes: u32,
+        burns: &[Burn],
+    ) -> Result<(), SampleError> {
+        let saved = link.save()?;
+        let mut reference = ground.fly(from, x_from, to, burns)?;
+        for pass in 1..=passes {
+            link.load(&saved)?;
+            link.update_reference(&reference.update)?;
+            if pass == passes {
+                break;
+            }
+            let mut last = None;
+            for (epoch, made) in data {
+                for m in made {
+                    last = link.step(*epoch, &Input::Measurement(m.measurement))?.estimate.or(last);
+                }
+            }
+            let Some(est) = last else { break };
+            let Some(m) = self.plan.node_at(est.epoch) else { break };
+            let nom = self.plan.nodes[m].nominal;
+            let x_m: [f64; 6] = core::array::from_fn(|i| nom[i] + est.dx[i]);
+            let Some(x_pivot) = reference.step(m, &x_m) else { break };
+            reference = reference.refly(ground, &x_pivot, burns)?;
+        }
+        Ok(())
+    }
+
     /// Fly sample `draws` with `link` (reset first).
     pub fn fly(&self, link: &mut dyn FlightLink, index: u64, draws: &Draws) -> Result<SampleResult, SampleError> {
         link.reset()?;
@@ -294,6 +343,12 @@ impl Setup<'_> {
             };
         let nominal_at = |epoch: Epoch| self.plan.node_at(epoch).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal);
         let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
+        let ground = Ground { prop: &self.prop, plan: self.plan };
+        // What the ground knows of the maneuvers: the nominal EU1 and every
+        // commanded TCM, with their execution 1σ; and the anchor of the
+        // next arc's reference (node, estimated state).
+        let mut burns = vec![Burn { maneuver: n.maneuver, magnitude: e.eu1_magnitude, pointing_rad: e.eu1_pointing_deg * d2r }];
+        let mut anchor = (0, self.plan.nodes.first().map_or(n.start_state, |nd| nd.nominal));
         let mut counts = TrackingCounts::default();
         let mut arc_ends = Vec::new();
         let mut history = Vec::new();
@@ -308,9 +363,17 @@ impl Setup<'_> {
                 let mut epochs: Vec<Epoch> = slots.iter().map(|s| s.epoch).collect();
                 epochs.push(slot.od_end);
                 let states = fly_through(&mut x, &mut t, &epochs, None)?;
+                let mut arc_data = Vec::with_capacity(slots.len());
                 for (sl, xs) in slots.iter().zip(&states) {
+                    arc_data.push((sl.epoch, noise.measure(tr.settings, self.ephemeris, sl, xs)?));
+                }
+                if tr.recentre_passes > 0 {
+                    let to = self.plan.node_at(slot.epoch).unwrap_or(anchor.0);
+                    self.recentre(link, &ground, (anchor.0, &anchor.1), to, &arc_data, tr.recentre_passes, &burns)?;
+                }
+                for ((sl, xs), (_, made)) in slots.iter().zip(&states).zip(arc_data) {
                     let mut last = None;
-                    for made in noise.measure(tr.settings, self.ephemeris, sl, xs)? {
+                    for made in made {
                         let reply = link.step(sl.epoch, &Input::Measurement(made.measurement))?;
                         let rejected = reply.status & status::REJECTED != 0;
                         counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
@@ -329,6 +392,9 @@ impl Setup<'_> {
                 let out = link.step(slot.od_end, &Input::Tick)?;
                 let end = match (out.estimate, nominal_at(slot.od_end)) {
                     (Some(est), Some(nom)) if est.epoch == slot.od_end => {
+                        if let Some(node) = self.plan.node_at(slot.od_end) {
+                            anchor = (node, core::array::from_fn(|i| nom[i] + est.dx[i]));
+                        }
                         let e = estimate_error(&est, &x, &nom);
                         ArcEnd {
                             rtn: Knowledge::on(&rtn(&nom), &e, &est.p),
@@ -355,6 +421,11 @@ impl Setup<'_> {
             status.push(out.status);
             let dv = out.command.map_or(DeltaV::ZERO, |c| c.dv);
             tcm_dv.push(dv.mps());
+            burns.push(Burn {
+                maneuver: Maneuver { epoch: slot.epoch, dv_kms: dv.0 },
+                magnitude: e.tcm_magnitude,
+                pointing_rad: e.tcm_pointing_deg * d2r,
+            });
             let z = &draws.tcm[k % SLOTS];
             let burn = Maneuver {
                 epoch: slot.epoch,

@@ -74,6 +74,9 @@ impl NavMode {
     }
 }
 
+/// Most re-centring passes per OD arc a scenario may ask for.
+pub const MAX_RECENTRE_PASSES: u32 = 8;
+
 /// The on-board filter's tuning (analyst units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -86,11 +89,22 @@ pub struct FilterSettings {
     pub arc_prior_position_km: f64,
     /// The same for velocity, m/s.
     pub arc_prior_velocity_mps: f64,
+    /// Ground re-centring of the filter's reference per OD arc
+    /// (`sample::recentre`): 0 flies the plan's nominal chain; `p ≥ 1`
+    /// re-centres on the arc's anchor estimate, then `p − 1` times on the
+    /// arc's own solution, each time flying the arc's data again.
+    pub recentre_passes: u32,
 }
 
 impl Default for FilterSettings {
     fn default() -> Self {
-        FilterSettings { gate_nis: 25.0, process_noise_km2_s3: 1e-14, arc_prior_position_km: 100.0, arc_prior_velocity_mps: 1.0 }
+        FilterSettings {
+            gate_nis: 25.0,
+            process_noise_km2_s3: 1e-14,
+            arc_prior_position_km: 100.0,
+            arc_prior_velocity_mps: 1.0,
+            recentre_passes: 0,
+        }
     }
 }
 
@@ -331,8 +345,19 @@ impl Scenario {
                 return bad(key, v, why);
             }
         }
+        self.check_recentre_passes()?;
         let targets = self.parsed_targets()?;
         check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))
+    }
+
+    /// `filter.recentre_passes` within [`MAX_RECENTRE_PASSES`].
+    pub fn check_recentre_passes(&self) -> Result<(), ScenarioError> {
+        let n = self.filter.recentre_passes;
+        if n > MAX_RECENTRE_PASSES {
+            let why = "at most 8 passes per arc";
+            return Err(ScenarioError::Value { key: "filter.recentre_passes".into(), value: n.to_string(), why });
+        }
+        Ok(())
     }
 
     fn parsed_targets(&self) -> Result<Vec<Target>, ScenarioError> {

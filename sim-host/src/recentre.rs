@@ -1,0 +1,260 @@
+//! The ground's re-centring of the on-board filter's reference
+//! ([`guidance_core::reference`]), arc by arc.
+//!
+//! For OD arc `k` the anchor is the filter's solution at the previous
+//! cut-off (the phase start for the first arc). [`Ground::fly`] flies a
+//! reference from an anchor state through the chain nodes up to the arc's
+//! TCM, with the TCMs commanded so far and the nominal's own maneuvers
+//! (EU1), and turns it into the legs the executive propagates along: per
+//! leg the STM along the reference and the jump
+//! `j(n) = (x_r(n) − x*(n)) − Φ_r(n) (x_r⁺(n−1) − x*(n−1))`. The update also
+//! carries the maneuvers' execution covariance, `|Δv|² (σ_m² d̂d̂ᵀ +
+//! σ_p² (I − d̂d̂ᵀ))` (the linearisation of `sample::executed`), mapped
+//! to the end of the leg they lie in.
+//!
+//! After the arc's data the filter's solution `x̂(m)` at its last
+//! measurement node is taken back to the anchor epoch along the
+//! linearisation that produced it ([`Reference::step`]):
+//! `x_a ← x_a + Φ_r(a, m)⁻¹ (x̂(m) − x_r(m))`, and the arc's data are
+//! filtered again about the reference from that anchor. Without process
+//! noise the filter's solution is the linearised MAP estimate of the
+//! anchor state (prior and data) mapped to `m`, so this is one
+//! Gauss–Newton iteration on the arc (an iterated linearised filter): the
+//! linearisation error falls with the square of the distance between
+//! reference and truth, from thousands of km after an uncontrolled flyby
+//! to the size of the estimate error. (Flying `x̂(m)` back in the full
+//! dynamics instead would not be: where the data leave a direction to the
+//! prior, a small error at `m` can map back to hundreds of km across a
+//! flyby.)
+
+use crate::link::Update;
+use crate::propagate::{Maneuver, PropagationError, Propagator};
+use guidance_core::plan::Plan;
+use guidance_core::reference::Leg;
+use guidance_core::{Epoch, Stm};
+
+/// A maneuver of the reference and its execution 1σ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Burn {
+    /// Epoch and Δv (km/s).
+    pub maneuver: Maneuver,
+    /// Magnitude 1σ, fraction.
+    pub magnitude: f64,
+    /// Pointing 1σ per axis, rad.
+    pub pointing_rad: f64,
+}
+
+impl Burn {
+    /// `true` when its execution is uncertain.
+    pub fn is_uncertain(&self) -> bool {
+        (self.magnitude > 0.0 || self.pointing_rad > 0.0) && self.maneuver.dv_kms.iter().any(|v| *v != 0.0)
+    }
+
+    /// Execution covariance of the Δv, km²/s² (3×3).
+    pub fn covariance(&self) -> [[f64; 3]; 3] {
+        let dv = self.maneuver.dv_kms;
+        let n2: f64 = dv.iter().map(|v| v * v).sum();
+        let (sm, sp) = (self.magnitude * self.magnitude, self.pointing_rad * self.pointing_rad);
+        core::array::from_fn(|i| {
+            core::array::from_fn(|j| {
+                let along = dv[i] * dv[j];
+                let eye = if i == j { n2 } else { 0.0 };
+                sm * along + sp * (eye - along)
+            })
+        })
+    }
+}
+
+/// Why the reference could not be flown.
+#[derive(Debug, thiserror::Error)]
+pub enum RecentreError {
+    /// The propagation failed.
+    #[error("reference propagation: {0}")]
+    Propagation(#[from] PropagationError),
+    /// The node range is empty or outside the chain.
+    #[error("reference from node {from} to node {to}: not a stretch of the {nodes}-node chain")]
+    Range {
+        /// Anchor node.
+        from: usize,
+        /// Last node.
+        to: usize,
+        /// Chain length.
+        nodes: usize,
+    },
+    /// Maneuvers with execution errors fall in more than one leg: their
+    /// covariance could not be added at one node without skipping the
+    /// measurements between them.
+    #[error("uncertain maneuvers in legs to nodes {first} and {second}: one update adds its noise at one node")]
+    SpreadBurns {
+        /// First leg with a maneuver.
+        first: usize,
+        /// A later one.
+        second: usize,
+    },
+    /// More legs than an update holds.
+    #[error("{0} legs exceed the update capacity")]
+    Capacity(usize),
+}
+
+/// A reference flown from an anchor: the update for the executive, and
+/// the reference's states at the nodes it ends (before any impulse there).
+pub struct Reference {
+    /// The anchor node.
+    pub from: usize,
+    /// The anchor state.
+    pub anchor: [f64; 6],
+    /// The legs to nodes `from + 1 ..`, as uplinked.
+    pub update: Update,
+    /// `x_r(n)` at nodes `from + 1 ..`.
+    pub states: Vec<[f64; 6]>,
+}
+
+impl Reference {
+    /// The node whose state the iterations move: the anchor, or, when the
+    /// update adds maneuver execution noise, the node where it does.
+    /// Between the anchor and that node the truth differs from any
+    /// reference by the execution errors, which no anchor state explains;
+    /// after it the reference is free flight up to the arc's TCM.
+    pub fn pivot(&self) -> usize {
+        let noisy = self.update.noise.iter().flatten().any(|v| *v != 0.0);
+        if noisy {
+            usize::from(self.update.noise_node)
+        } else {
+            self.from
+        }
+    }
+
+    fn state_at(&self, node: usize) -> Option<[f64; 6]> {
+        match node.checked_sub(self.from + 1) {
+            None => (node == self.from).then_some(self.anchor),
+            Some(k) => self.states.get(k).copied(),
+        }
+    }
+
+    /// The Gauss–Newton step: the state at the [`Reference::pivot`] `p`
+    /// whose linearised flow passes through `x_m` at node `m > p`,
+    /// `x_r(p) + Φ_r(p, m)⁻¹ (x_m − x_r(m))`, with `Φ_r(p, m)` the product
+    /// of the legs; `None` for a node the reference does not reach or a
+    /// singular `Φ`.
+    pub fn step(&self, m: usize, x_m: &[f64; 6]) -> Option<[f64; 6]> {
+        let p = self.pivot();
+        let (x_p, x_r) = (self.state_at(p)?, self.state_at(m)?);
+        let legs = self.update.legs.iter().skip(p - self.from).take(m.checked_sub(p)?);
+        let phi = legs.fold(nalgebra::Matrix6::identity(), |acc, leg| leg.stm.matrix() * acc);
+        let r = nalgebra::Vector6::from_fn(|i, _| x_m[i] - x_r[i]);
+        let d = phi.lu().solve(&r)?;
+        Some(core::array::from_fn(|i| x_p[i] + d[i]))
+    }
+
+    /// The same reference up to the pivot, flown again from `x_pivot`
+    /// there to its last node; the noise stays the one up to the pivot.
+    pub fn refly(&self, ground: &Ground, x_pivot: &[f64; 6], burns: &[Burn]) -> Result<Reference, RecentreError> {
+        let p = self.pivot();
+        let to = self.from + self.states.len();
+        let after = ground.fly(p, x_pivot, to, burns)?;
+        let kept = p - self.from;
+        let mut update = self.update.clone();
+        update.legs.truncate(kept);
+        for leg in after.update.legs {
+            update.legs.push(leg).map_err(|_| RecentreError::Capacity(to - self.from))?;
+        }
+        let mut states = self.states[..kept].to_vec();
+        states.extend(after.states);
+        let anchor = if kept == 0 { *x_pivot } else { self.anchor };
+        Ok(Reference { from: self.from, anchor, update, states })
+    }
+}
+
+/// What the ground needs to re-centre.
+pub struct Ground<'a> {
+    /// The ground's propagator (the truth's force model).
+    pub prop: &'a Propagator<'a>,
+    /// The plan whose chain is re-centred.
+    pub plan: &'a Plan,
+}
+
+type Mat6 = [[f64; 6]; 6];
+
+fn mul(a: &Mat6, b: &Mat6) -> Mat6 {
+    core::array::from_fn(|i| core::array::from_fn(|j| (0..6).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+fn transpose(a: &Mat6) -> Mat6 {
+    core::array::from_fn(|i| core::array::from_fn(|j| a[j][i]))
+}
+
+impl Ground<'_> {
+    fn nodes(&self, from: usize, to: usize) -> Result<&[guidance_core::plan::Node], RecentreError> {
+        let nodes = &self.plan.nodes;
+        if from >= to || to >= nodes.len() {
+            return Err(RecentreError::Range { from, to, nodes: nodes.len() });
+        }
+        Ok(&nodes[from..=to])
+    }
+
+    /// The legs ending at nodes `from + 1 ..= to` along the reference from
+    /// `x_from` at node `from`, with `burns` applied at their epochs (a
+    /// burn at a node's epoch belongs to the leg leaving it).
+    pub fn fly(&self, from: usize, x_from: &[f64; 6], to: usize, burns: &[Burn]) -> Result<Reference, RecentreError> {
+        let nodes = self.nodes(from, to)?;
+        let mut legs = heapless::Vec::new();
+        let mut states = Vec::with_capacity(to - from);
+        let mut x = *x_from;
+        let mut added: Mat6 = [[0.0; 6]; 6];
+        let mut noise_node: Option<usize> = None;
+        for (n, pair) in (from + 1..).zip(nodes.windows(2)) {
+            let (t0, t1) = (pair[0].epoch, pair[1].epoch);
+            let mine: Vec<&Burn> = burns.iter().filter(|b| b.maneuver.epoch.0 >= t0.0 && b.maneuver.epoch.0 < t1.0).collect();
+            let uncertain = mine.iter().any(|b| b.is_uncertain());
+            if uncertain {
+                if let Some(first) = noise_node {
+                    return Err(RecentreError::SpreadBurns { first, second: n });
+                }
+                noise_node = Some(n);
+            }
+            let start_offset: [f64; 6] = core::array::from_fn(|i| x[i] - pair[0].nominal[i] + burn_at(&mine, t0, i));
+            let mut phi = Stm::IDENTITY.0;
+            let mut noise: Mat6 = [[0.0; 6]; 6];
+            let mut t = t0;
+            let mut stops: Vec<Epoch> = mine.iter().map(|b| b.maneuver.epoch).filter(|e| e.0 > t0.0).collect();
+            stops.push(t1);
+            for stop in stops {
+                for b in mine.iter().filter(|b| b.maneuver.epoch == t) {
+                    let c = b.covariance();
+                    for (i, row) in c.iter().enumerate() {
+                        for (j, v) in row.iter().enumerate() {
+                            noise[3 + i][3 + j] += v;
+                        }
+                        x[3 + i] += b.maneuver.dv_kms[i];
+                    }
+                }
+                let seg = self.prop.propagate(t, &x, &[stop], &[], &[], true)?;
+                let s = seg.samples.last().copied().ok_or(PropagationError::EpochBehind(stop.0))?;
+                let step = s.stm.unwrap_or(Stm::IDENTITY).0;
+                phi = mul(&step, &phi);
+                noise = mul(&mul(&step, &noise), &transpose(&step));
+                x = s.state;
+                t = stop;
+            }
+            let jump = core::array::from_fn(|i| x[i] - pair[1].nominal[i] - (0..6).map(|k| phi[i][k] * start_offset[k]).sum::<f64>());
+            legs.push(Leg { stm: Stm(phi), jump }).map_err(|_| RecentreError::Capacity(to - from))?;
+            states.push(x);
+            if uncertain {
+                added = noise;
+            }
+        }
+        // Symmetrise what rounding left of Φ Q Φᵀ.
+        let noise = core::array::from_fn(|i| core::array::from_fn(|j| 0.5 * (added[i][j] + added[j][i])));
+        let clip = |v: usize| u16::try_from(v).unwrap_or(u16::MAX);
+        let update = Update { first: clip(from + 1), legs, noise_node: clip(noise_node.unwrap_or(from + 1)), noise };
+        Ok(Reference { from, anchor: *x_from, update, states })
+    }
+}
+
+/// Component `i` of the Δv of the burns at `t` (velocity components only).
+fn burn_at(burns: &[&Burn], t: Epoch, i: usize) -> f64 {
+    if i < 3 {
+        return 0.0;
+    }
+    burns.iter().filter(|b| b.maneuver.epoch == t).map(|b| b.maneuver.dv_kms[i - 3]).sum()
+}

@@ -1,0 +1,202 @@
+//! The ground's re-centring (`recentre.rs`) against the truth: legs flown
+//! near it carry its deviation from the nominal to second order in the
+//! reference's offset, through 5G5, two TCMs, 6E1 and EU1; the
+//! Gauss–Newton step recovers the truth's anchor; the execution covariance
+//! of a burn is the spread of `sample::executed`.
+
+use guidance_core::plan::Plan;
+use guidance_core::Epoch;
+use sim_host::body::Body;
+use sim_host::campaign::Campaign;
+use sim_host::dynamics::Dynamics;
+use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris};
+use sim_host::propagate::{Maneuver, Propagator};
+use sim_host::recentre::{Burn, Ground};
+use sim_host::rng::Stream;
+use sim_host::scenario::{NavMode, Scenario};
+use sim_host::uplink::Law;
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn filter_plan() -> Plan {
+    let c = Campaign::new(Scenario { nav: NavMode::Filter, laws: vec![Law::Dg], ..Scenario::reference() }).unwrap();
+    c.plan(Law::Dg).unwrap().clone()
+}
+
+/// The reference's offset at the start: `scale` × (5 km, 0.01 m/s) along
+/// a fixed direction.
+fn offset(scale: f64) -> [f64; 6] {
+    let d = [0.6, -0.48, 0.64, 0.8, 0.36, -0.48];
+    core::array::from_fn(|k| scale * d[k] * if k < 3 { 5.0 } else { 1e-5 })
+}
+
+struct Flight {
+    plan: Plan,
+    burns: Vec<Burn>,
+    /// Node of the third TCM: the stretch covers 5G5, TCMs 1 and 2, 6E1, EU1.
+    to: usize,
+    x0: [f64; 6],
+    /// The truth at nodes `0..=to` (after the burn at a TCM node).
+    truth: Vec<[f64; 6]>,
+}
+
+fn flight() -> Flight {
+    let plan = filter_plan();
+    let n = sim_host::nominal::builtin().unwrap();
+    let eph = AnalyticEphemeris;
+    let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
+    let to = plan.node_at(plan.tcms[2].epoch).unwrap();
+    let tcm =
+        |k: usize, dv: [f64; 3]| Burn { maneuver: Maneuver { epoch: plan.tcms[k].epoch, dv_kms: dv }, magnitude: 0.0, pointing_rad: 0.0 };
+    let burns = vec![
+        tcm(0, [4e-6, -3e-6, 2e-6]),
+        tcm(1, [-1e-6, 2e-6, 5e-7]),
+        Burn { maneuver: n.maneuver, magnitude: 0.01, pointing_rad: 0.5f64.to_radians() },
+    ];
+    let mut s = Stream::new(31, 0);
+    let sigma = [5.0, 5.0, 5.0, 1e-5, 1e-5, 1e-5];
+    let x0: [f64; 6] = core::array::from_fn(|k| n.start_state[k] + sigma[k] * s.normal());
+    let epochs: Vec<Epoch> = plan.nodes[1..=to].iter().map(|nd| nd.epoch).collect();
+    let mans: Vec<Maneuver> = burns.iter().map(|b| b.maneuver).collect();
+    let tr = prop.propagate(n.spec.start, &x0, &epochs, &mans, &[], false).unwrap();
+    let mut truth = vec![x0];
+    truth.extend(tr.samples.iter().map(|s| s.state));
+    assert_eq!(truth.len(), to + 1);
+    Flight { plan, burns, to, x0, truth }
+}
+
+/// Worst miss over the stretch (position km, velocity along the Earth line
+/// of sight km/s) of `δx(n) = Φ(n) δx(n−1) + j(n)` (plus each TCM's Δv at
+/// its node, as the executive adds it) from the truth's deviation at the
+/// start, along legs flown from the start offset by `scale`.
+fn chain_miss(f: &Flight, scale: f64) -> (f64, f64) {
+    let n = sim_host::nominal::builtin().unwrap();
+    let eph = AnalyticEphemeris;
+    let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
+    let ground = Ground { prop: &prop, plan: &f.plan };
+    let e = offset(scale);
+    let start: [f64; 6] = core::array::from_fn(|k| f.x0[k] + e[k]);
+    let r = ground.fly(0, &start, f.to, &f.burns).unwrap();
+    let mut dx: [f64; 6] = core::array::from_fn(|k| f.x0[k] - f.plan.nodes[0].nominal[k]);
+    let (mut pos, mut los) = (0.0f64, 0.0f64);
+    for (k, leg) in r.update.legs.iter().enumerate() {
+        let node = &f.plan.nodes[k + 1];
+        dx = core::array::from_fn(|a| (0..6).map(|b| leg.stm.0[a][b] * dx[b]).sum::<f64>() + leg.jump[a]);
+        for b in f.burns.iter().filter(|b| b.maneuver.epoch == node.epoch) {
+            for i in 0..3 {
+                dx[3 + i] += b.maneuver.dv_kms[i];
+            }
+        }
+        let x = f.truth[k + 1];
+        let miss: Vec<f64> = (0..6).map(|i| x[i] - node.nominal[i] - dx[i]).collect();
+        let earth = eph.state(Body::Earth, node.epoch).unwrap();
+        let u: Vec<f64> = (0..3).map(|i| x[i] - earth[i]).collect();
+        pos = pos.max(dot(&miss[..3], &miss[..3]).sqrt());
+        los = los.max((dot(&miss[3..], &u) / dot(&u, &u).sqrt()).abs());
+    }
+    (pos, los)
+}
+
+#[test]
+fn legs_flown_near_the_truth_carry_its_deviation_to_second_order() {
+    let f = flight();
+    let dev = |k: usize| -> f64 {
+        let x = f.truth[k];
+        let nom = f.plan.nodes[k].nominal;
+        (0..3).map(|i| (x[i] - nom[i]).powi(2)).sum::<f64>().sqrt()
+    };
+    let worst_dev = (0..=f.to).map(dev).fold(0.0, f64::max);
+    let (p0, v0) = chain_miss(&f, 0.0);
+    let (p1, v1) = chain_miss(&f, 0.02);
+    let (p2, v2) = chain_miss(&f, 0.002);
+    println!(
+        "{} legs, truth up to {worst_dev:.0} km off the nominal; worst miss along legs flown from the truth's start {p0:.2e} km, \
+         {:.2e} mm/s; from 0.02 × (5 km, 1 cm/s) off {p1:.3e} km, {:.3e} mm/s; 0.002 × off {p2:.3e} km, {:.3e} mm/s",
+        f.to,
+        v0 * 1e6,
+        v1 * 1e6,
+        v2 * 1e6
+    );
+    // The truth is thousands of km off the nominal, where the nominal chain
+    // misses by metres per second (linearity.rs).
+    assert!(worst_dev > 1000.0, "{worst_dev}");
+    // Legs flown from the truth's own start: only the integrator's
+    // step sequences differ (the TCMs and EU1 are in the right legs).
+    assert!(p0 < 1e-3 && v0 < 1e-10, "{p0} km, {v0} km/s");
+    // Second order in the reference's offset: a tenth of it, a hundredth
+    // of the miss.
+    for (big, small) in [(p1, p2), (v1, v2)] {
+        assert!((70.0..130.0).contains(&(big / small)), "{big} / {small}");
+    }
+}
+
+#[test]
+fn a_gauss_newton_step_brings_the_reference_onto_the_truth() {
+    let f = flight();
+    let n = sim_host::nominal::builtin().unwrap();
+    let eph = AnalyticEphemeris;
+    let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
+    let ground = Ground { prop: &prop, plan: &f.plan };
+    // Up to the second arc's end (before 6E1): the step is taken at the
+    // anchor, the start, through 5G5 and TCM 1.
+    let before = &f.burns[..2];
+    let m = f.plan.node_at(f.plan.tcms[1].od_end).unwrap();
+    let miss_at_m = |r: &sim_host::recentre::Reference| -> f64 {
+        let x = r.states[m - 1];
+        (0..3).map(|k| (x[k] - f.truth[m][k]).powi(2)).sum::<f64>().sqrt()
+    };
+    let mut ratios = Vec::new();
+    for scale in [0.02, 0.002] {
+        let e = offset(scale);
+        let start: [f64; 6] = core::array::from_fn(|k| f.x0[k] + e[k]);
+        let r = ground.fly(0, &start, m, before).unwrap();
+        assert_eq!(r.pivot(), 0);
+        let anchor = r.step(m, &f.truth[m]).unwrap();
+        let again = r.refly(&ground, &anchor, before).unwrap();
+        let (was, now) = (miss_at_m(&r), miss_at_m(&again));
+        println!("start offset {scale} × (5 km, 1 cm/s): reference {was:.3} km off the truth at node {m}, {now:.3e} km after one step");
+        ratios.push(now / was);
+    }
+    // Measured: 158 km → 0.011 km and 15.8 km → 0.0012 km. The second
+    // order is below what is left of the STM's precision (its ~1e-10
+    // relative error times the condition of Φ through 5G5, ~1e6): one step
+    // removes all but 1e-4 of the miss, whatever its size.
+    assert!(ratios.iter().all(|r| *r < 1e-3), "{ratios:?}");
+}
+
+#[test]
+fn a_burns_execution_covariance_is_the_spread_of_its_executed_impulse() {
+    let b = Burn {
+        maneuver: Maneuver { epoch: Epoch(0.0), dv_kms: [0.012, -0.015, 0.004] },
+        magnitude: 0.01,
+        pointing_rad: 0.5f64.to_radians(),
+    };
+    let c = b.covariance();
+    let mut s = Stream::new(3, 1);
+    let n = 40_000;
+    let mut m = [[0.0; 3]; 3];
+    for _ in 0..n {
+        let d = sim_host::sample::executed(
+            &b.maneuver.dv_kms,
+            b.magnitude * s.normal(),
+            b.pointing_rad * s.normal(),
+            b.pointing_rad * s.normal(),
+        );
+        let e: Vec<f64> = (0..3).map(|i| d[i] - b.maneuver.dv_kms[i]).collect();
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] += e[i] * e[j] / n as f64;
+            }
+        }
+    }
+    // Sampling error of a covariance element: ≈ √(2/n) = 0.7 % of the
+    // diagonal scale; 4 % allows 5σ.
+    let scale = (0..3).map(|i| c[i][i]).fold(0.0, f64::max);
+    for i in 0..3 {
+        for j in 0..3 {
+            assert!((m[i][j] - c[i][j]).abs() < 0.04 * scale, "[{i}][{j}]: sampled {:e}, model {:e}", m[i][j], c[i][j]);
+        }
+    }
+}
