@@ -26,6 +26,15 @@
 //! dynamics instead would not be: where the data leave a direction to the
 //! prior, a small error at `m` can map back to hundreds of km across a
 //! flyby.)
+//!
+//! What no linearisation holds is the curvature of the flow over the
+//! uncertainty that is left: a flyby maps a few km of unobserved
+//! cross-track error before it into a bent, non-Gaussian spread after it,
+//! and a filter that ignores the bend is too confident along the thinnest
+//! directions of its covariance. [`Ground::curvature`] measures the
+//! second-order remainder of the flow over the gap before the arc's data by
+//! the unscented transform, and the update adds its covariance where the
+//! data begin.
 
 use crate::link::Update;
 use crate::propagate::{Maneuver, PropagationError, Propagator};
@@ -146,6 +155,37 @@ impl Reference {
         Some(core::array::from_fn(|i| x_p[i] + d[i]))
     }
 
+    /// `Φ_r(a, m)⁻¹ P(m) Φ_r(a, m)⁻ᵀ`: the covariance of the anchor state
+    /// that the filter's covariance `p_m` at node `m` implies, with no
+    /// process noise in between (the smoothed covariance of a linear
+    /// filter); its negative eigenvalues (rounding through an
+    /// ill-conditioned `Φ`) are set to zero. `None` for a node the reference
+    /// does not reach or a singular `Φ`.
+    pub fn smoothed(&self, m: usize, p_m: &Mat6) -> Option<Mat6> {
+        let k = m.checked_sub(self.from).filter(|&k| k >= 1 && k <= self.states.len())?;
+        let phi = self.update.legs.iter().take(k).fold(nalgebra::Matrix6::identity(), |acc, leg| leg.stm.matrix() * acc);
+        let inv = phi.try_inverse()?;
+        let s = inv * nalgebra::Matrix6::from_fn(|i, j| p_m[i][j]) * inv.transpose();
+        Some(positive_part(&(0.5 * (s + s.transpose()))))
+    }
+
+    /// Add the covariance `q` at node `n`, where the update's maneuver
+    /// noise (if any) already is.
+    pub fn add_noise(&mut self, n: usize, q: &Mat6) -> Result<(), RecentreError> {
+        let u = &mut self.update;
+        let noisy = u.noise.iter().flatten().any(|v| *v != 0.0);
+        if noisy && usize::from(u.noise_node) != n {
+            return Err(RecentreError::SpreadBurns { first: usize::from(u.noise_node), second: n });
+        }
+        u.noise_node = u16::try_from(n).unwrap_or(u16::MAX);
+        for (row, qrow) in u.noise.iter_mut().zip(q) {
+            for (v, qv) in row.iter_mut().zip(qrow) {
+                *v += qv;
+            }
+        }
+        Ok(())
+    }
+
     /// The same reference up to the pivot, flown again from `x_pivot`
     /// there to its last node; the noise stays the one up to the pivot.
     pub fn refly(&self, ground: &Ground, x_pivot: &[f64; 6], burns: &[Burn]) -> Result<Reference, RecentreError> {
@@ -249,6 +289,49 @@ impl Ground<'_> {
         let update = Update { first: clip(from + 1), legs, noise_node: clip(noise_node.unwrap_or(from + 1)), noise };
         Ok(Reference { from, anchor: *x_from, update, states })
     }
+}
+
+impl Ground<'_> {
+    /// The covariance of the flow's second-order remainder over the gap
+    /// from the reference's anchor to node `gap_end`, for an anchor error
+    /// of covariance `spread = Σ λᵢ vᵢ vᵢᵀ`, by the unscented transform:
+    /// the 12 sigma points `Xᵢ = x_a ± √(6 λᵢ) vᵢ` (weights 1/12, which
+    /// reproduce `spread` exactly) flown in the full dynamics with `burns`,
+    /// their remainders `rᵢ = f(Xᵢ) − x_r(gap_end) − Φ_r (Xᵢ − x_a)`, and
+    /// `Q = Σ (rᵢ − r̄)(rᵢ − r̄)ᵀ / 12`, symmetric and ≥ 0 by construction
+    /// (Julier & Uhlmann, Proc. IEEE 92(3), 2004). For a quadratic flow
+    /// the pairs `±` share one remainder `½ T[Xᵢ − x_a]²`.
+    pub fn curvature(&self, reference: &Reference, spread: &Mat6, gap_end: usize, burns: &[Burn]) -> Result<Mat6, RecentreError> {
+        let from = reference.from;
+        let nodes = self.nodes(from, gap_end)?;
+        let k = gap_end - from;
+        let (t0, t1) = (nodes[0].epoch, nodes[k].epoch);
+        let mans: Vec<Maneuver> = burns.iter().map(|b| b.maneuver).filter(|m| m.epoch.0 >= t0.0 && m.epoch.0 < t1.0).collect();
+        let phi = reference.update.legs.iter().take(k).fold(nalgebra::Matrix6::identity(), |acc, leg| leg.stm.matrix() * acc);
+        let y0 = reference.states.get(k - 1).copied().ok_or(RecentreError::Range { from, to: gap_end, nodes: self.plan.nodes.len() })?;
+        let eig = nalgebra::Matrix6::from_fn(|i, j| 0.5 * (spread[i][j] + spread[j][i])).symmetric_eigen();
+        let mut rs = Vec::with_capacity(12);
+        for (i, lambda) in eig.eigenvalues.iter().enumerate() {
+            let a = (6.0 * lambda.max(0.0)).sqrt();
+            for sign in [1.0, -1.0] {
+                let dx = eig.eigenvectors.column(i) * (sign * a);
+                let x: [f64; 6] = core::array::from_fn(|j| reference.anchor[j] + dx[j]);
+                let y = self.prop.propagate(t0, &x, &[t1], &mans, &[], false)?.samples.last().map_or(x, |s| s.state);
+                let lin = phi * dx;
+                rs.push(nalgebra::Vector6::from_fn(|j, _| y[j] - y0[j] - lin[j]));
+            }
+        }
+        let mean = rs.iter().sum::<nalgebra::Vector6<f64>>() / rs.len() as f64;
+        let q = rs.iter().map(|r| (r - mean) * (r - mean).transpose()).sum::<nalgebra::Matrix6<f64>>() / rs.len() as f64;
+        Ok(core::array::from_fn(|i| core::array::from_fn(|j| 0.5 * (q[(i, j)] + q[(j, i)]))))
+    }
+}
+
+/// `V max(Λ, 0) Vᵀ` of a symmetric matrix.
+fn positive_part(m: &nalgebra::Matrix6<f64>) -> Mat6 {
+    let e = m.symmetric_eigen();
+    let c = e.eigenvectors * nalgebra::Matrix6::from_diagonal(&e.eigenvalues.map(|v| v.max(0.0))) * e.eigenvectors.transpose();
+    core::array::from_fn(|i| core::array::from_fn(|j| c[(i, j)]))
 }
 
 /// Component `i` of the Δv of the burns at `t` (velocity components only).

@@ -260,10 +260,11 @@ impl Setup<'_> {
     /// Re-centre the filter's reference for the arc ahead
     /// ([`crate::recentre`]): from the anchor `(node, estimated state)`
     /// to node `to`, then `passes − 1` times: fly the arc's measurements
-    /// `data` from the anchor's saved state, move the anchor so that the
-    /// reference passes through the solution, and re-centre on it. The
-    /// flight software is left at the anchor's state on the last reference,
-    /// ready to take the arc's data for good.
+    /// `data` from the anchor's saved state, move the pivot so that the
+    /// reference passes through the solution, and re-centre on it; last,
+    /// add the flow's curvature over the gap before the data. The flight
+    /// software is left at the anchor's state on the last reference, ready
+    /// to take the arc's data for good.
     #[allow(clippy::too_many_arguments)]
     fn recentre(
         &self,
@@ -277,12 +278,13 @@ impl Setup<'_> {
     ) -> Result<(), SampleError> {
         let saved = link.save()?;
         let mut reference = ground.fly(from, x_from, to, burns)?;
-        for pass in 1..=passes {
+        // The anchor error the flow's curvature acts on: the anchor's own
+        // covariance, or, once an iteration linearises through the gap
+        // about the arc's solution, the smoothed one.
+        let mut spread = saved.nav.p;
+        for _ in 1..passes {
             link.load(&saved)?;
             link.update_reference(&reference.update)?;
-            if pass == passes {
-                break;
-            }
             let mut last = None;
             for (epoch, made) in data {
                 for m in made {
@@ -294,8 +296,18 @@ impl Setup<'_> {
             let nom = self.plan.nodes[m].nominal;
             let x_m: [f64; 6] = core::array::from_fn(|i| nom[i] + est.dx[i]);
             let Some(x_pivot) = reference.step(m, &x_m) else { break };
+            if reference.pivot() == from {
+                spread = reference.smoothed(m, &est.p).unwrap_or(spread);
+            }
             reference = reference.refly(ground, &x_pivot, burns)?;
         }
+        let first = data.first().and_then(|(epoch, _)| self.plan.node_at(*epoch)).filter(|&g| g > from);
+        if let Some(g) = first {
+            let q = ground.curvature(&reference, &spread, g, burns)?;
+            reference.add_noise(g, &q)?;
+        }
+        link.load(&saved)?;
+        link.update_reference(&reference.update)?;
         Ok(())
     }
 
