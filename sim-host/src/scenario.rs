@@ -100,10 +100,10 @@ impl Default for FilterSettings {
     fn default() -> Self {
         FilterSettings {
             gate_nis: 25.0,
-            process_noise_km2_s3: 1e-14,
-            arc_prior_position_km: 100.0,
-            arc_prior_velocity_mps: 1.0,
-            recentre_passes: 0,
+            process_noise_km2_s3: 1e-27,
+            arc_prior_position_km: 0.0,
+            arc_prior_velocity_mps: 0.0,
+            recentre_passes: 3,
         }
     }
 }

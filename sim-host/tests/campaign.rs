@@ -251,10 +251,9 @@ fn emit_sbatch_writes_a_job_array_of_the_campaign() {
 fn with_the_filter_in_the_loop_outliers_are_gated_and_the_bits_hold() {
     use sim_host::scenario::NavMode;
     use sim_host::tracking::TrackingSettings;
-    // 200σ: the process noise that covers the linearisation about the
-    // nominal (1e-14 km²/s³) makes √S of a range-rate ≈ 17σ after 20 min,
-    // so a 20σ outlier passes the gate; see the notes.
-    let tracking = TrackingSettings { outlier_probability: 0.02, outlier_sigmas: 200.0, ..TrackingSettings::default() };
+    // 20σ outliers in 2 % of the measurements. Each arc's data are flown
+    // three times (the re-centring passes); the outliers with them.
+    let tracking = TrackingSettings { outlier_probability: 0.02, outlier_sigmas: 20.0, ..TrackingSettings::default() };
     let c = Campaign::new(Scenario { nav: NavMode::Filter, tracking, ..small(6, 2) }).unwrap();
     let (a, s) = (tmp("filter-one"), tmp("filter-shards"));
     run(&c, &a, Shard::ALL, 1);
@@ -270,11 +269,9 @@ fn with_the_filter_in_the_loop_outliers_are_gated_and_the_bits_hold() {
         println!("{law}: {t:?}");
         assert_eq!(l.failed, 0, "{:?}", l.failures);
         assert!(t.used_mean > 150.0, "{law}: {t:?}");
-        // The gate (ν²/S ≤ 25) rejects those met when the filter is
-        // settled; at an arc's first measurements (a priori of 100 km,
-        // 1 m/s) √S can exceed an outlier and it passes.
+        // The gate (ν²/S ≤ 25) rejects every one (measured: 27 of 27).
         assert!(t.outliers_planted >= 10, "{law}: {t:?}");
-        assert!(t.outliers_rejected as f64 >= 0.8 * t.outliers_planted as f64, "{law}: {t:?}");
+        assert_eq!(t.outliers_rejected, t.outliers_planted, "{law}: {t:?}");
         assert!(t.false_rejections as f64 <= 0.01 * t.used_mean * l.samples as f64, "{law}: {t:?}");
         for (k, q) in l.knowledge.iter().enumerate() {
             assert!(q.nees_mean.is_finite() && q.sigma_km.iter().all(|s| *s > 0.0), "{law} arc {k}: {q:?}");
@@ -353,4 +350,23 @@ fn compare_puts_the_surrogate_and_the_filter_side_by_side() {
         let _ = std::fs::remove_dir_all(d);
     }
     let _ = std::fs::remove_file(html);
+}
+
+#[test]
+fn a_link_without_reference_updates_refuses_a_recentred_filter_by_name() {
+    let dir = tmp("recentre-link");
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
+        .args(["campaign", "--samples", "2", "--nav", "filter", "--link", "ipc", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("--link ipc") && err.contains("no reference update") && err.contains("--recentre-passes 0"), "{err}");
+    assert!(!dir.join("campaign.json").exists(), "nothing is flown");
+    let bad =
+        Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["campaign", "--recentre-passes", "9", "--out"]).arg(&dir).output().unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("filter.recentre_passes") && err.contains('9'), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
 }

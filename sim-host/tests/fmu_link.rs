@@ -52,7 +52,8 @@ fn a_campaign_through_the_fmu_equals_the_in_process_one() {
 
 #[test]
 fn with_the_filter_in_the_loop_the_fmu_gives_the_in_process_knowledge() {
-    through_the_fmu_and_in_process("filter", "12", &["--nav", "filter"]);
+    // The FMU carries no reference update: the filter on the plan's chain.
+    through_the_fmu_and_in_process("filter", "12", &["--nav", "filter", "--recentre-passes", "0"]);
 }
 
 #[test]

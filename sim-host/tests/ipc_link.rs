@@ -91,9 +91,10 @@ fn a_campaign_through_flight_processes_equals_the_in_process_one_and_two_run_at_
 #[test]
 fn with_the_filter_in_the_loop_the_knowledge_through_flight_processes_is_the_in_process_one() {
     let (a, c) = (dir("filter"), dir("filter-inproc"));
-    let ea = run(&a, 12, &["--link", "ipc", "--nav", "filter"]);
+    // The ipc link carries no reference update: the filter on the plan's chain.
+    let ea = run(&a, 12, &["--link", "ipc", "--nav", "filter", "--recentre-passes", "0"]);
     assert!(ea.status.success(), "{}", String::from_utf8_lossy(&ea.stderr));
-    assert!(run(&c, 12, &["--nav", "filter"]).status.success());
+    assert!(run(&c, 12, &["--nav", "filter", "--recentre-passes", "0"]).status.success());
     // The knowledge came through (NaN, stored as null, when it does not).
     let s: serde_json::Value = serde_json::from_slice(&summary(&a)).unwrap();
     for law in ["tg", "dg"] {

@@ -2,12 +2,14 @@
 //! near it carry its deviation from the nominal to second order in the
 //! reference's offset, through 5G5, two TCMs, 6E1 and EU1; the
 //! Gauss–Newton step recovers the truth's anchor; the execution covariance
-//! of a burn is the spread of `sample::executed`.
+//! of a burn is the spread of `sample::executed`; the curvature term is
+//! of second order; and on the reference campaign the re-centred filter's
+//! mean NEES at every arc end is inside its χ² bounds.
 
 use guidance_core::plan::Plan;
 use guidance_core::Epoch;
 use sim_host::body::Body;
-use sim_host::campaign::Campaign;
+use sim_host::campaign::{in_process, Campaign};
 use sim_host::dynamics::Dynamics;
 use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris};
 use sim_host::propagate::{Maneuver, Propagator};
@@ -167,6 +169,30 @@ fn a_gauss_newton_step_brings_the_reference_onto_the_truth() {
 }
 
 #[test]
+fn the_curvature_covariance_is_of_second_order_in_the_spread() {
+    let f = flight();
+    let n = sim_host::nominal::builtin().unwrap();
+    let eph = AnalyticEphemeris;
+    let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
+    let ground = Ground { prop: &prop, plan: &f.plan };
+    // The gap from the start through 5G5 to the first arc's first node.
+    let trace = |from: usize, gap_end: usize, sd: f64| -> f64 {
+        let r = ground.fly(from, &f.truth[from], gap_end, &f.burns[..2]).unwrap();
+        let var = [sd * sd * 25.0, sd * sd * 25.0, sd * sd * 25.0, sd * sd * 1e-10, sd * sd * 1e-10, sd * sd * 1e-10];
+        let spread = core::array::from_fn(|i| core::array::from_fn(|j| if i == j { var[i] } else { 0.0 }));
+        let q = ground.curvature(&r, &spread, gap_end, &f.burns[..2]).unwrap();
+        (0..3).map(|i| q[i][i]).sum::<f64>()
+    };
+    let first = f.plan.nodes.iter().position(|nd| nd.epoch >= f.plan.tcms[0].od_start).unwrap();
+    let (big, small) = (trace(0, first, 1.0), trace(0, first, 0.5));
+    println!("through 5G5 from (5 km, 1 cm/s): curvature 1σ {:.1} km; at half the spread {:.2} km", big.sqrt(), small.sqrt());
+    // The remainder is quadratic in the anchor error, its covariance
+    // quartic: half the spread, a sixteenth.
+    assert!((12.0..20.0).contains(&(big / small)), "{big} / {small}");
+    assert!(big.sqrt() > 1.0, "5G5 bends a 5 km spread by more than a km: {}", big.sqrt());
+}
+
+#[test]
 fn a_burns_execution_covariance_is_the_spread_of_its_executed_impulse() {
     let b = Burn {
         maneuver: Maneuver { epoch: Epoch(0.0), dv_kms: [0.012, -0.015, 0.004] },
@@ -197,6 +223,40 @@ fn a_burns_execution_covariance_is_the_spread_of_its_executed_impulse() {
     for i in 0..3 {
         for j in 0..3 {
             assert!((m[i][j] - c[i][j]).abs() < 0.04 * scale, "[{i}][{j}]: sampled {:e}, model {:e}", m[i][j], c[i][j]);
+        }
+    }
+}
+
+#[test]
+fn on_the_reference_campaign_the_recentred_filter_is_consistent_at_every_arc_end() {
+    let samples = 200;
+    let sc = Scenario { nav: NavMode::Filter, samples, part_size: 50, bootstrap: 200, ..Scenario::reference() };
+    assert_eq!(sc.filter.recentre_passes, 3, "the reference filter re-centres");
+    let c = Campaign::new(sc).unwrap();
+    let dir = std::env::temp_dir().join(format!("sim-host-recentre-nees-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    c.run(&dir, sim_host::campaign::Shard::ALL, &in_process, &|| {}).unwrap();
+    let m = &c.manifest;
+    let summary = sim_host::summary::Summary::of(m, &m.read_all(&dir).unwrap());
+    let _ = std::fs::remove_dir_all(&dir);
+    for (law, l) in &summary.laws {
+        assert_eq!(l.failed, 0, "{law}: {:?}", l.failures);
+        assert_eq!(l.tracking.rejected_mean, 0.0, "{law}: no measurement of a consistent filter is gated out");
+        for (k, q) in l.knowledge.iter().enumerate() {
+            let [lo, hi] = q.nees_bounds;
+            println!(
+                "{law} arc {}: NEES {:.2} [{lo:.2}, {hi:.2}]; RMS error / 1σ R {:.2}/{:.2}, T {:.2}/{:.2}, N {:.2}/{:.2} km",
+                k + 1,
+                q.nees_mean,
+                q.err_rms_km[0],
+                q.sigma_km[0],
+                q.err_rms_km[1],
+                q.sigma_km[1],
+                q.err_rms_km[2],
+                q.sigma_km[2]
+            );
+            // A consistent filter: the mean NEES inside its 95 % χ² bounds.
+            assert!((lo..=hi).contains(&q.nees_mean), "{law} arc {}: {} outside [{lo}, {hi}]", k + 1, q.nees_mean);
         }
     }
 }
