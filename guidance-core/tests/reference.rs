@@ -38,6 +38,15 @@ fn update(plan: &Plan, n: usize, rng: &mut SplitMix64) -> ReferenceUpdate<256> {
     ReferenceUpdate { first: 1, legs, noise_node: 2, noise }
 }
 
+/// The plan, an update of its first three legs from `seed`, and an
+/// executive on the plan.
+fn setup(seed: u64) -> (Plan, ReferenceUpdate<256>, Executive) {
+    let plan = plan();
+    let u = update(&plan, 3, &mut SplitMix64(seed));
+    let exec = Executive::new(plan.clone()).unwrap();
+    (plan, u, exec)
+}
+
 /// A range whose σ is so large that the update leaves the prediction as
 /// it is (gain ~1e-30): the executive's state after it is its time update.
 fn blind_range(epoch: Epoch) -> Input {
@@ -80,10 +89,7 @@ fn along_recentred_legs_the_estimate_is_phi_dx_plus_jump_and_the_noise_is_added_
 
 #[test]
 fn a_bad_update_is_refused_by_name_and_changes_nothing() {
-    let plan = plan();
-    let mut rng = SplitMix64(11);
-    let good = update(&plan, 3, &mut rng);
-    let mut exec = Executive::new(plan.clone()).unwrap();
+    let (plan, good, mut exec) = setup(11);
     let before: Vec<Leg> = exec.legs().to_vec();
     let mut cases: Vec<(ReferenceError, ReferenceUpdate<256>)> = Vec::new();
     let mut u = good.clone();
@@ -122,10 +128,7 @@ fn a_bad_update_is_refused_by_name_and_changes_nothing() {
 
 #[test]
 fn reset_brings_back_the_plan_chain() {
-    let plan = plan();
-    let mut rng = SplitMix64(13);
-    let u = update(&plan, 3, &mut rng);
-    let mut exec = Executive::new(plan.clone()).unwrap();
+    let (plan, u, mut exec) = setup(13);
     let nominal: Vec<Leg> = plan.nodes.iter().map(|n| Leg::nominal(n.stm)).collect();
     assert_eq!(exec.legs(), &nominal[..]);
     exec.update_reference(&u).unwrap();

@@ -90,14 +90,14 @@ pub enum RecentreError {
         /// Chain length.
         nodes: usize,
     },
-    /// Maneuvers with execution errors fall in more than one leg: their
-    /// covariance could not be added at one node without skipping the
-    /// measurements between them.
-    #[error("uncertain maneuvers in legs to nodes {first} and {second}: one update adds its noise at one node")]
-    SpreadBurns {
-        /// First leg with a maneuver.
+    /// Noise for two nodes (maneuvers with execution errors in two legs,
+    /// or the curvature where the maneuvers' noise is not): it could not
+    /// be added at one node without skipping the measurements between them.
+    #[error("noise at nodes {first} and {second}: one update adds its noise at one node")]
+    TwoNoiseNodes {
+        /// The first node.
         first: usize,
-        /// A later one.
+        /// The other.
         second: usize,
     },
     /// More legs than an update holds.
@@ -116,6 +116,7 @@ pub struct Reference {
     pub update: Update,
     /// `x_r(n)` at nodes `from + 1 ..`.
     pub states: Vec<[f64; 6]>,
+    pivot: usize,
 }
 
 impl Reference {
@@ -125,12 +126,7 @@ impl Reference {
     /// reference by the execution errors, which no anchor state explains;
     /// after it the reference is free flight up to the arc's TCM.
     pub fn pivot(&self) -> usize {
-        let noisy = self.update.noise.iter().flatten().any(|v| *v != 0.0);
-        if noisy {
-            usize::from(self.update.noise_node)
-        } else {
-            self.from
-        }
+        self.pivot
     }
 
     fn state_at(&self, node: usize) -> Option<[f64; 6]> {
@@ -175,7 +171,7 @@ impl Reference {
         let u = &mut self.update;
         let noisy = u.noise.iter().flatten().any(|v| *v != 0.0);
         if noisy && usize::from(u.noise_node) != n {
-            return Err(RecentreError::SpreadBurns { first: usize::from(u.noise_node), second: n });
+            return Err(RecentreError::TwoNoiseNodes { first: usize::from(u.noise_node), second: n });
         }
         u.noise_node = u16::try_from(n).unwrap_or(u16::MAX);
         for (row, qrow) in u.noise.iter_mut().zip(q) {
@@ -201,7 +197,7 @@ impl Reference {
         let mut states = self.states[..kept].to_vec();
         states.extend(after.states);
         let anchor = if kept == 0 { *x_pivot } else { self.anchor };
-        Ok(Reference { from: self.from, anchor, update, states })
+        Ok(Reference { from: self.from, anchor, update, states, pivot: self.pivot })
     }
 }
 
@@ -248,7 +244,7 @@ impl Ground<'_> {
             let uncertain = mine.iter().any(|b| b.is_uncertain());
             if uncertain {
                 if let Some(first) = noise_node {
-                    return Err(RecentreError::SpreadBurns { first, second: n });
+                    return Err(RecentreError::TwoNoiseNodes { first, second: n });
                 }
                 noise_node = Some(n);
             }
@@ -287,7 +283,8 @@ impl Ground<'_> {
         let noise = core::array::from_fn(|i| core::array::from_fn(|j| 0.5 * (added[i][j] + added[j][i])));
         let clip = |v: usize| u16::try_from(v).unwrap_or(u16::MAX);
         let update = Update { first: clip(from + 1), legs, noise_node: clip(noise_node.unwrap_or(from + 1)), noise };
-        Ok(Reference { from, anchor: *x_from, update, states })
+        let pivot = noise_node.unwrap_or(from);
+        Ok(Reference { from, anchor: *x_from, update, states, pivot })
     }
 }
 

@@ -22,6 +22,14 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+static EPH: AnalyticEphemeris = AnalyticEphemeris;
+
+/// The truth's propagator, as the campaign's ground uses it.
+fn propagator() -> Propagator<'static> {
+    let n = sim_host::nominal::builtin().unwrap();
+    Propagator { dynamics: Dynamics::new(&EPH, n.forces), tol: n.tolerances }
+}
+
 fn filter_plan() -> Plan {
     let c = Campaign::new(Scenario { nav: NavMode::Filter, laws: vec![Law::Dg], ..Scenario::reference() }).unwrap();
     c.plan(Law::Dg).unwrap().clone()
@@ -47,8 +55,7 @@ struct Flight {
 fn flight() -> Flight {
     let plan = filter_plan();
     let n = sim_host::nominal::builtin().unwrap();
-    let eph = AnalyticEphemeris;
-    let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
+    let prop = propagator();
     let to = plan.node_at(plan.tcms[2].epoch).unwrap();
     let tcm =
         |k: usize, dv: [f64; 3]| Burn { maneuver: Maneuver { epoch: plan.tcms[k].epoch, dv_kms: dv }, magnitude: 0.0, pointing_rad: 0.0 };
@@ -74,9 +81,7 @@ fn flight() -> Flight {
 /// its node, as the executive adds it) from the truth's deviation at the
 /// start, along legs flown from the start offset by `scale`.
 fn chain_miss(f: &Flight, scale: f64) -> (f64, f64) {
-    let n = sim_host::nominal::builtin().unwrap();
-    let eph = AnalyticEphemeris;
-    let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
+    let prop = propagator();
     let ground = Ground { prop: &prop, plan: &f.plan };
     let e = offset(scale);
     let start: [f64; 6] = core::array::from_fn(|k| f.x0[k] + e[k]);
@@ -93,7 +98,7 @@ fn chain_miss(f: &Flight, scale: f64) -> (f64, f64) {
         }
         let x = f.truth[k + 1];
         let miss: Vec<f64> = (0..6).map(|i| x[i] - node.nominal[i] - dx[i]).collect();
-        let earth = eph.state(Body::Earth, node.epoch).unwrap();
+        let earth = EPH.state(Body::Earth, node.epoch).unwrap();
         let u: Vec<f64> = (0..3).map(|i| x[i] - earth[i]).collect();
         pos = pos.max(dot(&miss[..3], &miss[..3]).sqrt());
         los = los.max((dot(&miss[3..], &u) / dot(&u, &u).sqrt()).abs());
@@ -137,9 +142,7 @@ fn legs_flown_near_the_truth_carry_its_deviation_to_second_order() {
 #[test]
 fn a_gauss_newton_step_brings_the_reference_onto_the_truth() {
     let f = flight();
-    let n = sim_host::nominal::builtin().unwrap();
-    let eph = AnalyticEphemeris;
-    let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
+    let prop = propagator();
     let ground = Ground { prop: &prop, plan: &f.plan };
     // Up to the second arc's end (before 6E1): the step is taken at the
     // anchor, the start, through 5G5 and TCM 1.
@@ -171,9 +174,7 @@ fn a_gauss_newton_step_brings_the_reference_onto_the_truth() {
 #[test]
 fn the_curvature_covariance_is_of_second_order_in_the_spread() {
     let f = flight();
-    let n = sim_host::nominal::builtin().unwrap();
-    let eph = AnalyticEphemeris;
-    let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
+    let prop = propagator();
     let ground = Ground { prop: &prop, plan: &f.plan };
     // The gap from the start through 5G5 to the first arc's first node.
     let trace = |from: usize, gap_end: usize, sd: f64| -> f64 {
