@@ -90,7 +90,7 @@ pub struct FilterSettings {
     /// The same for velocity, m/s.
     pub arc_prior_velocity_mps: f64,
     /// Ground re-centring of the filter's reference per OD arc
-    /// (`sample::recentre`): 0 flies the plan's nominal chain; `p ≥ 1`
+    /// ([`crate::recentre`]): 0 flies the plan's nominal chain; `p ≥ 1`
     /// re-centres on the arc's anchor estimate, then `p − 1` times on the
     /// arc's own solution, each time flying the arc's data again.
     pub recentre_passes: u32,
