@@ -129,6 +129,13 @@ impl Reference {
         self.pivot
     }
 
+    /// `Φ_r(a, b)`: the product of the legs from node `a` to node `b`
+    /// (`from ≤ a ≤ b`).
+    fn phi(&self, a: usize, b: usize) -> nalgebra::Matrix6<f64> {
+        let legs = self.update.legs.iter().skip(a - self.from).take(b - a);
+        legs.fold(nalgebra::Matrix6::identity(), |acc, leg| leg.stm.matrix() * acc)
+    }
+
     fn state_at(&self, node: usize) -> Option<[f64; 6]> {
         match node.checked_sub(self.from + 1) {
             None => (node == self.from).then_some(self.anchor),
@@ -143,11 +150,9 @@ impl Reference {
     /// singular `Φ`.
     pub fn step(&self, m: usize, x_m: &[f64; 6]) -> Option<[f64; 6]> {
         let p = self.pivot();
-        let (x_p, x_r) = (self.state_at(p)?, self.state_at(m)?);
-        let legs = self.update.legs.iter().skip(p - self.from).take(m.checked_sub(p)?);
-        let phi = legs.fold(nalgebra::Matrix6::identity(), |acc, leg| leg.stm.matrix() * acc);
+        let (x_p, x_r) = (self.state_at(p).filter(|_| m > p)?, self.state_at(m)?);
         let r = nalgebra::Vector6::from_fn(|i, _| x_m[i] - x_r[i]);
-        let d = phi.lu().solve(&r)?;
+        let d = self.phi(p, m).lu().solve(&r)?;
         Some(core::array::from_fn(|i| x_p[i] + d[i]))
     }
 
@@ -158,9 +163,8 @@ impl Reference {
     /// ill-conditioned `Φ`) are set to zero. `None` for a node the reference
     /// does not reach or a singular `Φ`.
     pub fn smoothed(&self, m: usize, p_m: &Mat6) -> Option<Mat6> {
-        let k = m.checked_sub(self.from).filter(|&k| k >= 1 && k <= self.states.len())?;
-        let phi = self.update.legs.iter().take(k).fold(nalgebra::Matrix6::identity(), |acc, leg| leg.stm.matrix() * acc);
-        let inv = phi.try_inverse()?;
+        m.checked_sub(self.from).filter(|&k| k >= 1 && k <= self.states.len())?;
+        let inv = self.phi(self.from, m).try_inverse()?;
         let s = inv * nalgebra::Matrix6::from_fn(|i, j| p_m[i][j]) * inv.transpose();
         Some(positive_part(&(0.5 * (s + s.transpose()))))
     }
@@ -211,14 +215,6 @@ pub struct Ground<'a> {
 
 type Mat6 = [[f64; 6]; 6];
 
-fn mul(a: &Mat6, b: &Mat6) -> Mat6 {
-    core::array::from_fn(|i| core::array::from_fn(|j| (0..6).map(|k| a[i][k] * b[k][j]).sum()))
-}
-
-fn transpose(a: &Mat6) -> Mat6 {
-    core::array::from_fn(|i| core::array::from_fn(|j| a[j][i]))
-}
-
 impl Ground<'_> {
     fn nodes(&self, from: usize, to: usize) -> Result<&[guidance_core::plan::Node], RecentreError> {
         let nodes = &self.plan.nodes;
@@ -236,7 +232,7 @@ impl Ground<'_> {
         let mut legs = heapless::Vec::new();
         let mut states = Vec::with_capacity(to - from);
         let mut x = *x_from;
-        let mut added: Mat6 = [[0.0; 6]; 6];
+        let mut added = nalgebra::Matrix6::zeros();
         let mut noise_node: Option<usize> = None;
         for (n, pair) in (from + 1..).zip(nodes.windows(2)) {
             let (t0, t1) = (pair[0].epoch, pair[1].epoch);
@@ -249,46 +245,46 @@ impl Ground<'_> {
                 noise_node = Some(n);
             }
             let start_offset: [f64; 6] = core::array::from_fn(|i| x[i] - pair[0].nominal[i] + burn_at(&mine, t0, i));
-            let mut phi = Stm::IDENTITY.0;
-            let mut noise: Mat6 = [[0.0; 6]; 6];
+            let mut phi = nalgebra::Matrix6::identity();
+            let mut noise = nalgebra::Matrix6::zeros();
             let mut t = t0;
             let mut stops: Vec<Epoch> = mine.iter().map(|b| b.maneuver.epoch).filter(|e| e.0 > t0.0).collect();
             stops.push(t1);
             for stop in stops {
                 for b in mine.iter().filter(|b| b.maneuver.epoch == t) {
                     let c = b.covariance();
-                    for (i, row) in c.iter().enumerate() {
-                        for (j, v) in row.iter().enumerate() {
-                            noise[3 + i][3 + j] += v;
+                    for i in 0..3 {
+                        for j in 0..3 {
+                            noise[(3 + i, 3 + j)] += c[i][j];
                         }
                         x[3 + i] += b.maneuver.dv_kms[i];
                     }
                 }
                 let seg = self.prop.propagate(t, &x, &[stop], &[], &[], true)?;
                 let s = seg.samples.last().copied().ok_or(PropagationError::EpochBehind(stop.0))?;
-                let step = s.stm.unwrap_or(Stm::IDENTITY).0;
-                phi = mul(&step, &phi);
-                noise = mul(&mul(&step, &noise), &transpose(&step));
+                let step = s.stm.unwrap_or(Stm::IDENTITY).matrix();
+                phi = step * phi;
+                if uncertain {
+                    noise = step * noise * step.transpose();
+                }
                 x = s.state;
                 t = stop;
             }
-            let jump = core::array::from_fn(|i| x[i] - pair[1].nominal[i] - (0..6).map(|k| phi[i][k] * start_offset[k]).sum::<f64>());
-            legs.push(Leg { stm: Stm(phi), jump }).map_err(|_| RecentreError::Capacity(to - from))?;
+            let jump = core::array::from_fn(|i| x[i] - pair[1].nominal[i] - (0..6).map(|k| phi[(i, k)] * start_offset[k]).sum::<f64>());
+            legs.push(Leg { stm: Stm::from_matrix(&phi), jump }).map_err(|_| RecentreError::Capacity(to - from))?;
             states.push(x);
             if uncertain {
                 added = noise;
             }
         }
         // Symmetrise what rounding left of Φ Q Φᵀ.
-        let noise = core::array::from_fn(|i| core::array::from_fn(|j| 0.5 * (added[i][j] + added[j][i])));
+        let noise = core::array::from_fn(|i| core::array::from_fn(|j| 0.5 * (added[(i, j)] + added[(j, i)])));
         let clip = |v: usize| u16::try_from(v).unwrap_or(u16::MAX);
         let update = Update { first: clip(from + 1), legs, noise_node: clip(noise_node.unwrap_or(from + 1)), noise };
         let pivot = noise_node.unwrap_or(from);
         Ok(Reference { from, anchor: *x_from, update, states, pivot })
     }
-}
 
-impl Ground<'_> {
     /// The covariance of the flow's second-order remainder over the gap
     /// from the reference's anchor to node `gap_end`, for an anchor error
     /// of covariance `spread = Σ λᵢ vᵢ vᵢᵀ`, by the unscented transform:
@@ -304,7 +300,7 @@ impl Ground<'_> {
         let k = gap_end - from;
         let (t0, t1) = (nodes[0].epoch, nodes[k].epoch);
         let mans: Vec<Maneuver> = burns.iter().map(|b| b.maneuver).filter(|m| m.epoch.0 >= t0.0 && m.epoch.0 < t1.0).collect();
-        let phi = reference.update.legs.iter().take(k).fold(nalgebra::Matrix6::identity(), |acc, leg| leg.stm.matrix() * acc);
+        let phi = reference.phi(from, gap_end);
         let y0 = reference.states.get(k - 1).copied().ok_or(RecentreError::Range { from, to: gap_end, nodes: self.plan.nodes.len() })?;
         let eig = nalgebra::Matrix6::from_fn(|i, j| 0.5 * (spread[i][j] + spread[j][i])).symmetric_eigen();
         let mut rs = Vec::with_capacity(12);
