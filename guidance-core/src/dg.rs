@@ -41,10 +41,25 @@ pub const PIVOT_TOL: f64 = 1e-10;
 /// The DG impulse at `tₖ` from the deviation `δx̃ₖ` (just before the burn),
 /// the STM to the next guidance epoch, and the velocity weight `q_s2` (s²).
 pub fn solve(dx: &StateDev, stm: &Stm, q_s2: f64) -> Result<DeltaV, DgError> {
+    solve_about(dx, stm, &[0.0; 6], q_s2)
+}
+
+/// DG about a reference other than the nominal (methods.md §7): the
+/// deviation at `tₖ₊₁` is predicted as `Φ (δx̃ₖ + I_v Δvₖ) + e`, with `Φ`
+/// the STM along the reference and `e` its offset
+/// ([`crate::guidance_update`]); the minimiser of `‖δrₖ₊₁‖² + q‖δvₖ₊₁‖²`
+/// is then
+///
+/// ```text
+/// Δvₖ = −M⁻¹ (N δrₖ + Φrvᵀ e_r + q Φvvᵀ e_v) − δvₖ
+/// ```
+///
+/// with `M`, `N` as in [`solve`], which is the case `e = 0`.
+pub fn solve_about(dx: &StateDev, stm: &Stm, offset: &StateDev, q_s2: f64) -> Result<DeltaV, DgError> {
     if !(q_s2.is_finite() && q_s2 >= 0.0) {
         return Err(DgError::BadWeight);
     }
-    if !(stm.is_finite() && dx.iter().all(|v| v.is_finite())) {
+    if !(stm.is_finite() && dx.iter().chain(offset).all(|v| v.is_finite())) {
         return Err(DgError::NonFiniteInput);
     }
     let phi = &stm.0;
@@ -69,6 +84,9 @@ pub fn solve(dx: &StateDev, stm: &Stm, q_s2: f64) -> Result<DeltaV, DgError> {
                 nij += blk(0, 3, k, i) * blk(0, 0, k, j) + q_s2 * blk(3, 3, k, i) * blk(3, 0, k, j);
             }
             s += nij * dr;
+        }
+        for (k, (er, ev)) in offset.iter().zip(offset.iter().skip(3)).take(3).enumerate() {
+            s += blk(0, 3, k, i) * er + q_s2 * blk(3, 3, k, i) * ev;
         }
         *ri = -s;
     }

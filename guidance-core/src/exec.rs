@@ -25,16 +25,21 @@
 //!   re-centres a stretch of them on its reference
 //!   ([`Executive::update_reference`], [`crate::reference`]); they are not
 //!   part of [`ExecState`], and [`Executive::reset`] brings back the plan's.
+//! * A TCM is computed from the plan's rows (or DG STM) unless the ground
+//!   uplinked a guidance update for it ([`Executive::update_guidance`],
+//!   [`crate::guidance_update`]); the command then carries
+//!   [`status::RECENTRED`].
 //!
 //! A step whose epoch or input is bad returns a typed error and leaves the
 //! state exactly as it was: all work is done on a copy that is committed
 //! only on success.
 
 use crate::dg;
+use crate::guidance_update::{GuidanceError, GuidanceUpdate, LawUpdate};
 use crate::od::{self, Measurement, NavState, OdError, UpdateOutcome};
 use crate::plan::{GuidanceLaw, NavSource, Plan, PlanError, TcmSlot};
 use crate::reference::{Leg, ReferenceError, ReferenceUpdate};
-use crate::tg::{self, SolveCase, SolveMethod, TgError, TgProblem};
+use crate::tg::{self, SolveCase, SolveMethod, TgError, TgProblem, TgSolution};
 use crate::types::{DeltaV, Epoch, StateDev};
 use core::fmt;
 use serde::{Deserialize, Serialize};
@@ -92,6 +97,9 @@ pub mod status {
     pub const MEASUREMENT_USED: u32 = 1 << 7;
     /// Every TCM of the plan is behind.
     pub const TIMELINE_DONE: u32 = 1 << 8;
+    /// The TCM commanded in this step was computed from the ground's
+    /// guidance update, not the plan's nominal rows.
+    pub const RECENTRED: u32 = 1 << 9;
 }
 
 /// What happened to a TCM.
@@ -118,6 +126,8 @@ pub enum SolveError {
     Differential(dg::DgError),
     /// Propagating the estimate to the TCM failed.
     Navigation(OdError),
+    /// The guidance update does not fit the plan's law.
+    Guidance(GuidanceError),
 }
 
 /// Running counts.
@@ -249,16 +259,85 @@ pub struct ExecState<const T: usize> {
     pub counters: Counters,
 }
 
+/// Legs a guidance update carries at most (estimate node to TCM node).
+pub const GUIDANCE_LEGS: usize = 16;
+
+/// The guidance update an executive of capacities `T`, `R` takes.
+pub type Guidance<const T: usize, const R: usize> = GuidanceUpdate<T, R, GUIDANCE_LEGS>;
+
+/// A TCM's solution: TG's whole planned sequence, or DG's impulse.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Solution<const R: usize, const T: usize> {
+    /// Target guidance.
+    Target(TgSolution<R, T>),
+    /// Differential guidance.
+    Differential(DeltaV),
+}
+
+impl<const R: usize, const T: usize> Solution<R, T> {
+    /// The impulse to execute now.
+    pub fn now(&self) -> DeltaV {
+        match self {
+            Solution::Target(s) => s.now(),
+            Solution::Differential(dv) => *dv,
+        }
+    }
+}
+
+/// Solve the plan's law for TCM `k` at the deviation `dx` (`δx̃ₖ` at `tₖ`,
+/// before the burn): about the nominal (the plan's rows or DG STM), or
+/// about the reference of `update` (methods.md §7). The executive and the
+/// ground's guidance iteration both call this, so they agree bit for bit.
+/// `update` must have passed [`GuidanceUpdate::check`] for this plan and
+/// TCM; `scratch` holds the TG problem afterwards.
+pub fn solve_tcm<const T: usize, const R: usize, const K: usize, const L: usize>(
+    plan: &Plan<T, R, K>,
+    k: usize,
+    dx: &StateDev,
+    update: Option<&GuidanceUpdate<T, R, L>>,
+    scratch: &mut TgProblem<R, T>,
+) -> Result<Solution<R, T>, SolveError> {
+    let Some(slot) = plan.tcms.get(k) else { return Err(SolveError::Navigation(OdError::Degenerate)) };
+    match (plan.law, update.map(|u| &u.law)) {
+        (GuidanceLaw::Differential { q_s2 }, None) => dg::solve(dx, &slot.dg_stm, q_s2),
+        (GuidanceLaw::Differential { q_s2 }, Some(LawUpdate::Differential { stm, offset })) => dg::solve_about(dx, stm, offset, q_s2),
+        (GuidanceLaw::Target(settings), law) => {
+            match law {
+                Some(LawUpdate::Target { rows }) => {
+                    let mut ahead = rows.iter();
+                    let t_k = slot.epoch;
+                    let per_spec = plan.rows.iter().map(|spec| {
+                        let is_ahead = plan.events.get(usize::from(spec.event)).is_some_and(|e| e.epoch > t_k);
+                        match is_ahead.then(|| ahead.next()).flatten() {
+                            Some(r) => (r.sens.as_slice(), r.constant),
+                            None => (&[][..], if is_ahead { f64::NAN } else { 0.0 }),
+                        }
+                    });
+                    plan.fill_tg(k, dx, per_spec, scratch);
+                }
+                _ => plan.tg_problem(k, dx, scratch),
+            }
+            return tg::solve(scratch, &settings).map(Solution::Target).map_err(SolveError::Target);
+        }
+        (GuidanceLaw::Differential { .. }, Some(_)) => return Err(SolveError::Guidance(GuidanceError::WrongLaw)),
+    }
+    .map(Solution::Differential)
+    .map_err(SolveError::Differential)
+}
+
 /// The executive with its plan (capacities as [`Plan`]).
 #[derive(Debug, Clone)]
 pub struct Executive<const T: usize = 12, const R: usize = 24, const K: usize = 256> {
     plan: Plan<T, R, K>,
+    plan_id: u32,
     state: ExecState<T>,
     scratch: TgProblem<R, T>,
     /// The chain's legs as last re-centred ([`crate::reference`]).
     legs: heapless::Vec<Leg, K>,
     /// The covariance the last update adds, and the node where.
     noise: Option<(u16, [[f64; 6]; 6])>,
+    /// The last guidance update accepted.
+    guidance: Option<Guidance<T, R>>,
 }
 
 /// The plan's own legs: the nominal STMs, no jumps.
@@ -284,7 +363,28 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
             counters: Counters::default(),
         };
         let legs = plan_legs(&plan);
-        Ok(Executive { plan, state, scratch: TgProblem { rows: heapless::Vec::new(), tcms: 0 }, legs, noise: None })
+        let plan_id = plan.id();
+        let scratch = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
+        Ok(Executive { plan, plan_id, state, scratch, legs, noise: None, guidance: None })
+    }
+
+    /// [`Plan::id`] of the plan flown, computed once when it was loaded.
+    pub fn plan_id(&self) -> u32 {
+        self.plan_id
+    }
+
+    /// Take the ground's guidance update for one TCM
+    /// ([`crate::guidance_update`]): its legs replace the chain's from the
+    /// update's first node to the TCM's, and the TCM is computed from its
+    /// terms. A refused update changes nothing, and no burn is computed
+    /// from it.
+    pub fn update_guidance(&mut self, update: &Guidance<T, R>) -> Result<(), GuidanceError> {
+        update.check(&self.plan, self.plan_id, self.state.next_tcm)?;
+        for (leg, new) in self.legs.iter_mut().skip(usize::from(update.first)).zip(&update.legs) {
+            *leg = *new;
+        }
+        self.guidance = Some(update.clone());
+        Ok(())
     }
 
     /// The plan flown.
@@ -328,6 +428,7 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
     pub fn reset(&mut self) {
         self.legs = plan_legs(&self.plan);
         self.noise = None;
+        self.guidance = None;
         let n = self.plan.tcms.len();
         self.state.last_step = None;
         self.state.nav = NavState::with_variances(self.plan.start, [0.0; 6], self.plan.prior_var);
@@ -465,9 +566,12 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
                 *status |= status::NO_FIX;
                 TcmOutcome::NoFix
             } else {
-                let (outcome, report) = self.compute_tcm(s, k, &slot);
+                let (outcome, report, recentred) = self.compute_tcm(s, k, &slot);
                 if let Some(slot_out) = s.outcomes.get_mut(usize::from(k)) {
                     *slot_out = outcome;
+                }
+                if recentred {
+                    *status |= status::RECENTRED;
                 }
                 return match outcome {
                     TcmOutcome::Commanded(dv) => {
@@ -492,8 +596,10 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
         (None, None)
     }
 
-    fn compute_tcm(&mut self, s: &mut ExecState<T>, k: u8, slot: &TcmSlot) -> (TcmOutcome, Option<SolveReport>) {
-        let fail = |e| (TcmOutcome::SolveFailed(SolveError::Navigation(e)), None);
+    /// TCM `k`'s outcome, its TG report, and whether a guidance update
+    /// was used.
+    fn compute_tcm(&mut self, s: &mut ExecState<T>, k: u8, slot: &TcmSlot) -> (TcmOutcome, Option<SolveReport>, bool) {
+        let fail = |e| (TcmOutcome::SolveFailed(SolveError::Navigation(e)), None, false);
         // The estimate at the arc end, then δx̃ₖ at the TCM epoch.
         let (Some(cut), Some(at_tcm)) = (self.plan.node_at(slot.od_end), self.plan.node_at(slot.epoch)) else {
             return fail(OdError::Degenerate);
@@ -507,31 +613,23 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
         if let Err(e) = self.chain().propagate(&s.outcomes, &mut nav, usize::from(s.node), at_tcm) {
             return fail(e);
         }
-        let dx = nav.dx;
-        match self.plan.law {
-            GuidanceLaw::Differential { q_s2 } => match dg::solve(&dx, &slot.dg_stm, q_s2) {
-                Ok(dv) => (TcmOutcome::Commanded(dv), None),
-                Err(e) => (TcmOutcome::SolveFailed(SolveError::Differential(e)), None),
-            },
-            GuidanceLaw::Target(settings) => {
-                self.plan.tg_problem(usize::from(k), &dx, &mut self.scratch);
-                match tg::solve(&self.scratch, &settings) {
-                    Ok(sol) => {
-                        let worst =
-                            sol.residuals.iter().zip(&self.scratch.rows).fold(0.0f64, |a, (res, row)| a.max(libm::fabs(res * row.weight)));
-                        let report = SolveReport {
-                            tcm: k,
-                            case: sol.case,
-                            method: sol.method,
-                            rows: u8::try_from(self.scratch.rows.len()).unwrap_or(u8::MAX),
-                            rank: u8::try_from(sol.rank).unwrap_or(u8::MAX),
-                            max_weighted_residual: worst,
-                        };
-                        (TcmOutcome::Commanded(sol.now()), Some(report))
-                    }
-                    Err(e) => (TcmOutcome::SolveFailed(SolveError::Target(e)), None),
-                }
+        let update = self.guidance.as_ref().filter(|g| g.tcm == k);
+        let recentred = update.is_some();
+        match solve_tcm(&self.plan, usize::from(k), &nav.dx, update, &mut self.scratch) {
+            Ok(Solution::Differential(dv)) => (TcmOutcome::Commanded(dv), None, recentred),
+            Ok(Solution::Target(sol)) => {
+                let worst = sol.residuals.iter().zip(&self.scratch.rows).fold(0.0f64, |a, (res, row)| a.max(libm::fabs(res * row.weight)));
+                let report = SolveReport {
+                    tcm: k,
+                    case: sol.case,
+                    method: sol.method,
+                    rows: u8::try_from(self.scratch.rows.len()).unwrap_or(u8::MAX),
+                    rank: u8::try_from(sol.rank).unwrap_or(u8::MAX),
+                    max_weighted_residual: worst,
+                };
+                (TcmOutcome::Commanded(sol.now()), Some(report), recentred)
             }
+            Err(e) => (TcmOutcome::SolveFailed(e), None, recentred),
         }
     }
 }

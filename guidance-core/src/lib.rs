@@ -13,6 +13,8 @@
 //! | [`od`] | linear orbit-determination filter and measurement models | methods.md §3 |
 //! | [`plan`] | the uplinked plan, its validation and its encodings | architecture.md |
 //! | [`reference`](mod@reference) | the filter's linearisation: the chain's legs, re-centred by the ground | methods.md §3 |
+//! | [`guidance_update`] | the guidance's linearisation moved to a reference through the navigation solution | methods.md §7 |
+//! | [`frame`] | the envelope of every uplinked message (magic, version, length, CRC) | architecture.md |
 //! | [`exec`] | the executive: the navigation timeline as a state machine | architecture.md |
 //!
 //! The state is the deviation from the nominal trajectory, `δx = x − x*`,
@@ -35,6 +37,8 @@ pub mod crc;
 pub mod dense;
 pub mod dg;
 pub mod exec;
+pub mod frame;
+pub mod guidance_update;
 pub mod od;
 pub mod plan;
 pub mod reference;

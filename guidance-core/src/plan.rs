@@ -12,7 +12,7 @@
 //! bytes before it. The same [`Plan`] also (de)serialises with any serde
 //! format (JSON on the ground).
 
-use crate::crc::crc32;
+use crate::frame::{self, FrameError, Reader};
 use crate::tg::{TgProblem, TgRow, TgSettings};
 use crate::types::{Epoch, StateDev, Stm};
 use core::fmt;
@@ -22,8 +22,6 @@ use serde::{Deserialize, Serialize};
 pub const PLAN_VERSION: u16 = 2;
 /// Leading bytes of a plan frame.
 pub const MAGIC: [u8; 4] = *b"GCPL";
-const HEADER: usize = 4 + 2 + 4;
-const TRAILER: usize = 4;
 
 /// The guidance law and its parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -310,9 +308,19 @@ impl fmt::Display for DecodeError {
 
 impl core::error::Error for DecodeError {}
 
-/// The frame did not fit the buffer given to [`Plan::encode`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct BufferTooSmall;
+impl From<FrameError> for DecodeError {
+    fn from(e: FrameError) -> Self {
+        match e {
+            FrameError::Truncated => DecodeError::Truncated,
+            FrameError::TrailingBytes => DecodeError::TrailingBytes,
+            FrameError::BadMagic => DecodeError::BadMagic,
+            FrameError::UnsupportedVersion { found, .. } => DecodeError::UnsupportedVersion { found },
+            FrameError::CrcMismatch { stored, computed } => DecodeError::CrcMismatch { stored, computed },
+        }
+    }
+}
+
+pub use crate::frame::BufferTooSmall;
 
 /// How well posed each TG solve of the plan will be.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -516,36 +524,62 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
     /// zero otherwise (causality), right-hand side `−c Φ(tₖ, tₑ) δx̃ₖ`
     /// (methods.md §2). `out` is left empty when `k` is not a TCM.
     pub fn tg_problem(&self, k: usize, dx: &StateDev, out: &mut TgProblem<R, T>) {
+        let rows = self.rows.iter().map(|spec| (spec.sens.get(k..).unwrap_or(&[]), 0.0));
+        self.fill_tg(k, dx, rows, out);
+    }
+
+    /// Indices of the row specs whose event lies after TCM `k`, in order
+    /// (the rows of its TG problem).
+    pub fn rows_ahead(&self, k: usize) -> impl Iterator<Item = usize> + '_ {
+        let t_k = self.tcms.get(k).map(|s| s.epoch);
+        self.rows.iter().enumerate().filter_map(move |(i, spec)| {
+            let t_e = self.events.get(usize::from(spec.event))?.epoch;
+            (t_k? < t_e).then_some(i)
+        })
+    }
+
+    /// The TG problem of TCM `k` from sensitivities given per row spec
+    /// (`sens` from TCM `k` on, `c Φ(tⱼ, tₑ)` for `j = k, k+1, …`) and a
+    /// constant `κ`: `rhs = −sens[0]·δx̃ₖ + κ`. The plan's own rows are
+    /// `κ = 0`; a ground update about another reference brings its own
+    /// ([`crate::guidance_update`]). Row specs of events not after `tₖ`
+    /// are skipped together with their item of `rows`.
+    pub(crate) fn fill_tg<'a>(
+        &self,
+        k: usize,
+        dx: &StateDev,
+        rows: impl Iterator<Item = (&'a [[f64; 6]], f64)>,
+        out: &mut TgProblem<R, T>,
+    ) {
         out.rows.clear();
         out.tcms = self.tcms.len().saturating_sub(k);
         let Some(t_k) = self.tcms.get(k).map(|s| s.epoch) else { return };
-        for spec in &self.rows {
+        for (spec, (sens, constant)) in self.rows.iter().zip(rows) {
             let Some(t_e) = self.events.get(usize::from(spec.event)).map(|e| e.epoch) else { continue };
             if t_e <= t_k {
                 continue;
             }
             let mut row = TgRow::<T> { b: [[0.0; 3]; T], rhs: 0.0, weight: spec.weight };
-            for ((blk, sens), slot) in row.b.iter_mut().zip(spec.sens.iter().skip(k)).zip(self.tcms.iter().skip(k)) {
+            for ((blk, sens), slot) in row.b.iter_mut().zip(sens).zip(self.tcms.iter().skip(k)) {
                 if slot.epoch < t_e {
                     *blk = [sens[3], sens[4], sens[5]];
                 }
             }
-            row.rhs = -spec.sens.get(k).map_or(f64::NAN, |c| crate::types::dot6(c, dx));
+            row.rhs = -sens.first().map_or(f64::NAN, |c| crate::types::dot6(c, dx)) + constant;
             let _ = out.rows.push(row);
         }
     }
 
+    /// The plan's identity: the CRC-32 of its postcard payload (the bytes
+    /// between a frame's header and trailer), computed without a buffer.
+    /// Ground updates name the plan they were built for by it.
+    pub fn id(&self) -> u32 {
+        crate::crc::crc32_of(self).unwrap_or(0)
+    }
+
     /// Write the binary frame into `buf`; returns the bytes written.
     pub fn encode<'a>(&self, buf: &'a mut [u8]) -> Result<&'a [u8], BufferTooSmall> {
-        let (head, rest) = buf.split_at_mut_checked(HEADER).ok_or(BufferTooSmall)?;
-        let room = rest.len().checked_sub(TRAILER).ok_or(BufferTooSmall)?;
-        let payload_len = postcard::to_slice(self, rest.get_mut(..room).ok_or(BufferTooSmall)?).map_err(|_| BufferTooSmall)?.len();
-        let len32 = u32::try_from(payload_len).map_err(|_| BufferTooSmall)?;
-        head.copy_from_slice(&frame_header(len32));
-        let end = HEADER + payload_len;
-        let crc = crc32(buf.get(..end).ok_or(BufferTooSmall)?);
-        buf.get_mut(end..end + TRAILER).ok_or(BufferTooSmall)?.copy_from_slice(&crc.to_le_bytes());
-        buf.get(..end + TRAILER).ok_or(BufferTooSmall)
+        frame::encode(MAGIC, PLAN_VERSION, self, buf)
     }
 
     /// A plan with nothing in it (it fails validation): the storage a
@@ -586,10 +620,10 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
     /// invalid plan leaves `self` partly written and failing validation:
     /// decode into a standby slot and switch to it on success.
     pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), DecodeError> {
-        let payload = frame_payload(bytes)?;
+        let payload = frame::payload(MAGIC, PLAN_VERSION, bytes)?;
         let mut r = Reader(payload);
         self.read_fields(&mut r).map_err(|()| DecodeError::Payload)?;
-        if !r.0.is_empty() {
+        if !r.is_done() {
             return Err(DecodeError::Payload);
         }
         self.validate().map_err(DecodeError::Invalid)
@@ -613,70 +647,4 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         r.list(&mut self.rows)?;
         r.list(&mut self.nodes)
     }
-}
-
-/// The payload of a frame whose magic, version, length and CRC check.
-fn frame_payload(bytes: &[u8]) -> Result<&[u8], DecodeError> {
-    let head = bytes.get(..HEADER).ok_or(DecodeError::Truncated)?;
-    if head.get(..4) != Some(&MAGIC[..]) {
-        return Err(DecodeError::BadMagic);
-    }
-    let field = |r: core::ops::Range<usize>| head.get(r).ok_or(DecodeError::Truncated);
-    let version = u16::from_le_bytes(field(4..6)?.try_into().map_err(|_| DecodeError::Truncated)?);
-    if version != PLAN_VERSION {
-        return Err(DecodeError::UnsupportedVersion { found: version });
-    }
-    let len32 = u32::from_le_bytes(field(6..10)?.try_into().map_err(|_| DecodeError::Truncated)?);
-    let len = usize::try_from(len32).map_err(|_| DecodeError::Truncated)?;
-    let end = HEADER.checked_add(len).ok_or(DecodeError::Truncated)?;
-    let frame_len = end.checked_add(TRAILER).ok_or(DecodeError::Truncated)?;
-    if bytes.len() < frame_len {
-        return Err(DecodeError::Truncated);
-    }
-    if bytes.len() > frame_len {
-        return Err(DecodeError::TrailingBytes);
-    }
-    let body = bytes.get(..end).ok_or(DecodeError::Truncated)?;
-    let tail = bytes.get(end..frame_len).ok_or(DecodeError::Truncated)?;
-    let stored = u32::from_le_bytes(tail.try_into().map_err(|_| DecodeError::Truncated)?);
-    let computed = crc32(body);
-    if stored != computed {
-        return Err(DecodeError::CrcMismatch { stored, computed });
-    }
-    body.get(HEADER..).ok_or(DecodeError::Truncated)
-}
-
-/// A cursor over postcard bytes.
-struct Reader<'a>(&'a [u8]);
-
-impl Reader<'_> {
-    fn take<T: serde::de::DeserializeOwned>(&mut self) -> Result<T, ()> {
-        let (v, rest) = postcard::take_from_bytes(self.0).map_err(|_| ())?;
-        self.0 = rest;
-        Ok(v)
-    }
-
-    /// A list as postcard writes a `heapless::Vec`: varint length, then the
-    /// elements; a length over the capacity is an error.
-    fn list<T: serde::de::DeserializeOwned, const N: usize>(&mut self, out: &mut heapless::Vec<T, N>) -> Result<(), ()> {
-        let n: usize = self.take()?;
-        if n > N {
-            return Err(());
-        }
-        out.clear();
-        for _ in 0..n {
-            out.push(self.take()?).map_err(|_| ())?;
-        }
-        Ok(())
-    }
-}
-
-fn frame_header(payload_len: u32) -> [u8; HEADER] {
-    let mut h = [0u8; HEADER];
-    let v = PLAN_VERSION.to_le_bytes();
-    let l = payload_len.to_le_bytes();
-    h[..4].copy_from_slice(&MAGIC);
-    h[4..6].copy_from_slice(&v);
-    h[6..10].copy_from_slice(&l);
-    h
 }

@@ -51,6 +51,20 @@ impl Leg {
     pub fn is_finite(&self) -> bool {
         self.stm.is_finite() && self.jump.iter().all(|v| v.is_finite())
     }
+
+    /// A deviation carried over the leg, `Φ_r δx + j`: the same
+    /// operations, in the same order, as the executive's time update of
+    /// its estimate ([`crate::od::NavState::propagate`] then `shift`), so
+    /// that the ground predicts the executive's `δx̃` bit for bit.
+    pub fn carry(&self, dx: &StateDev) -> StateDev {
+        let m = self.stm.matrix() * nalgebra::Vector6::from_column_slice(dx);
+        let mut out = [0.0; 6];
+        for ((o, v), j) in out.iter_mut().zip(m.iter()).zip(&self.jump) {
+            *o = *v;
+            *o += j;
+        }
+        out
+    }
 }
 
 /// A re-centred stretch of the chain, as the ground uplinks it.

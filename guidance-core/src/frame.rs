@@ -1,0 +1,139 @@
+//! The binary frame every uplinked message travels in: 4 magic bytes, the
+//! format version (u16 LE), the payload length (u32 LE), the postcard
+//! payload, and the CRC-32 (u32 LE) of every byte before it. The plan
+//! (`"GCPL"`) and the ground's guidance updates (`"GCGU"`) share it.
+
+use crate::crc::crc32;
+use core::fmt;
+use serde::{Deserialize, Serialize};
+
+/// Bytes before the payload.
+pub const HEADER: usize = 4 + 2 + 4;
+/// Bytes after the payload.
+pub const TRAILER: usize = 4;
+
+/// A frame whose envelope does not check; nothing was read from it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FrameError {
+    /// Fewer bytes than the frame needs.
+    Truncated,
+    /// More bytes than the frame holds.
+    TrailingBytes,
+    /// Not a frame of this kind.
+    BadMagic,
+    /// Format version not supported.
+    UnsupportedVersion {
+        /// Version found.
+        found: u16,
+        /// Version this software reads.
+        supported: u16,
+    },
+    /// The CRC does not match: the frame was corrupted.
+    CrcMismatch {
+        /// CRC stored in the frame.
+        stored: u32,
+        /// CRC of the bytes received.
+        computed: u32,
+    },
+}
+
+impl fmt::Display for FrameError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FrameError::Truncated => write!(f, "frame truncated"),
+            FrameError::TrailingBytes => write!(f, "bytes after the end of the frame"),
+            FrameError::BadMagic => write!(f, "bad magic"),
+            FrameError::UnsupportedVersion { found, supported } => {
+                write!(f, "format version {found}, this software reads {supported}")
+            }
+            FrameError::CrcMismatch { stored, computed } => {
+                write!(f, "frame corrupted: CRC {computed:#010x}, frame says {stored:#010x}")
+            }
+        }
+    }
+}
+
+/// The frame did not fit the buffer given to an `encode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BufferTooSmall;
+
+/// Write `value` as a frame into `buf`; returns the bytes written.
+pub fn encode<'a, T: Serialize>(magic: [u8; 4], version: u16, value: &T, buf: &'a mut [u8]) -> Result<&'a [u8], BufferTooSmall> {
+    let (head, rest) = buf.split_at_mut_checked(HEADER).ok_or(BufferTooSmall)?;
+    let room = rest.len().checked_sub(TRAILER).ok_or(BufferTooSmall)?;
+    let payload_len = postcard::to_slice(value, rest.get_mut(..room).ok_or(BufferTooSmall)?).map_err(|_| BufferTooSmall)?.len();
+    let len32 = u32::try_from(payload_len).map_err(|_| BufferTooSmall)?;
+    let v = version.to_le_bytes();
+    let l = len32.to_le_bytes();
+    for (d, s) in head.iter_mut().zip(magic.iter().chain(&v).chain(&l)) {
+        *d = *s;
+    }
+    let end = HEADER + payload_len;
+    let crc = crc32(buf.get(..end).ok_or(BufferTooSmall)?);
+    buf.get_mut(end..end + TRAILER).ok_or(BufferTooSmall)?.copy_from_slice(&crc.to_le_bytes());
+    buf.get(..end + TRAILER).ok_or(BufferTooSmall)
+}
+
+/// The payload of a frame whose magic, version, length and CRC check.
+pub fn payload(magic: [u8; 4], version: u16, bytes: &[u8]) -> Result<&[u8], FrameError> {
+    let head = bytes.get(..HEADER).ok_or(FrameError::Truncated)?;
+    if head.get(..4) != Some(&magic[..]) {
+        return Err(FrameError::BadMagic);
+    }
+    let field = |r: core::ops::Range<usize>| head.get(r).ok_or(FrameError::Truncated);
+    let found = u16::from_le_bytes(field(4..6)?.try_into().map_err(|_| FrameError::Truncated)?);
+    if found != version {
+        return Err(FrameError::UnsupportedVersion { found, supported: version });
+    }
+    let len32 = u32::from_le_bytes(field(6..10)?.try_into().map_err(|_| FrameError::Truncated)?);
+    let len = usize::try_from(len32).map_err(|_| FrameError::Truncated)?;
+    let end = HEADER.checked_add(len).ok_or(FrameError::Truncated)?;
+    let frame_len = end.checked_add(TRAILER).ok_or(FrameError::Truncated)?;
+    if bytes.len() < frame_len {
+        return Err(FrameError::Truncated);
+    }
+    if bytes.len() > frame_len {
+        return Err(FrameError::TrailingBytes);
+    }
+    let body = bytes.get(..end).ok_or(FrameError::Truncated)?;
+    let tail = bytes.get(end..frame_len).ok_or(FrameError::Truncated)?;
+    let stored = u32::from_le_bytes(tail.try_into().map_err(|_| FrameError::Truncated)?);
+    let computed = crc32(body);
+    if stored != computed {
+        return Err(FrameError::CrcMismatch { stored, computed });
+    }
+    body.get(HEADER..).ok_or(FrameError::Truncated)
+}
+
+/// A cursor over postcard bytes, for decoding a large message element by
+/// element into storage it already has (the stack holds one element at a
+/// time).
+pub(crate) struct Reader<'a>(pub &'a [u8]);
+
+impl Reader<'_> {
+    /// The next value.
+    pub(crate) fn take<T: serde::de::DeserializeOwned>(&mut self) -> Result<T, ()> {
+        let (v, rest) = postcard::take_from_bytes(self.0).map_err(|_| ())?;
+        self.0 = rest;
+        Ok(v)
+    }
+
+    /// A list as postcard writes a `heapless::Vec`: varint length, then the
+    /// elements; a length over the capacity is an error.
+    pub(crate) fn list<T: serde::de::DeserializeOwned, const N: usize>(&mut self, out: &mut heapless::Vec<T, N>) -> Result<(), ()> {
+        let n: usize = self.take()?;
+        if n > N {
+            return Err(());
+        }
+        out.clear();
+        for _ in 0..n {
+            out.push(self.take()?).map_err(|_| ())?;
+        }
+        Ok(())
+    }
+
+    /// `true` when every byte was read.
+    pub(crate) fn is_done(&self) -> bool {
+        self.0.is_empty()
+    }
+}
