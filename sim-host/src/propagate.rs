@@ -45,6 +45,9 @@ pub struct Approach {
     pub state: [f64; 6],
     /// The body's state there, Jupiter-centred.
     pub body_state: BodyState,
+    /// `Φ(t₀, epoch)` from the start of the propagation, when the STM is
+    /// integrated (from the step's interpolant, as the state).
+    pub stm: Option<Stm>,
 }
 
 impl Approach {
@@ -206,7 +209,7 @@ impl Propagator<'_> {
             let mut failure: Option<EphemerisError> = None;
             let (t_end, y_end, stats) = integrate(&self.dynamics, t, &y, b, &self.tol, |d: &DenseStep<N>| {
                 for (i, spec) in specs.iter().enumerate() {
-                    match self.check_approach(spec, d, g_prev[i]) {
+                    match self.check_approach::<N, S>(spec, d, g_prev[i]) {
                         Ok((g_end, hit)) => {
                             g_prev[i] = g_end;
                             out.approaches.extend(hit);
@@ -252,7 +255,7 @@ impl Propagator<'_> {
 
     /// The sign of `g` at the step end, and the approach if one lies in
     /// the step.
-    fn check_approach<const N: usize>(
+    fn check_approach<const N: usize, S: Augmented<N>>(
         &self,
         spec: &ApproachSpec,
         d: &DenseStep<N>,
@@ -268,10 +271,12 @@ impl Propagator<'_> {
         }
         let f = |t: f64| self.g(spec.body, t, &head(&d.state_at(t)));
         let tc = illinois(f, ta, g0, tb, gb, 1e-4)?;
-        let x = head(&d.state_at(tc));
+        let y = d.state_at(tc);
+        let x = head(&y);
         let body_state = self.dynamics.ephemeris.state(spec.body, Epoch(tc))?;
         let dist = (0..3).map(|k| (x[k] - body_state[k]).powi(2)).sum::<f64>().sqrt();
-        let hit = (dist <= spec.max_distance_km).then_some(Approach { body: spec.body, epoch: Epoch(tc), state: x, body_state });
+        let hit =
+            (dist <= spec.max_distance_km).then_some(Approach { body: spec.body, epoch: Epoch(tc), state: x, body_state, stm: S::stm(&y) });
         Ok((gb, hit))
     }
 }
