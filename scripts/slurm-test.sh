@@ -117,6 +117,11 @@ name = "slurm-test"
 samples = 800
 part_size = 25
 bootstrap = 500
+# The scheduler is under test, not the guidance: the plan's rows fly in
+# milliseconds per sample.
+[guidance]
+tg = "nominal"
+dg = "nominal"
 EOF
 ntasks=4
 

@@ -17,10 +17,11 @@ use crate::ephemeris::{AnalyticEphemeris, Ephemeris};
 use crate::link::{FlightLink, InProcess, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::Propagator;
-use crate::sample::{Draws, SampleError, SampleResult, Setup, Tracking};
+use crate::sample::{Draws, SampleError, SampleResult, Setup, TcmGuidance, Tracking};
 use crate::scenario::{NavMode, Scenario, ScenarioError};
 use crate::store::{
-    history_row, knowledge_row, law_name, read_metadata, read_part, write_part, Layout, Record, StoreError, HISTORY, KNOWLEDGE,
+    history_row, knowledge_row, law_name, read_metadata, read_part, write_part, GuidanceColumns, Layout, Record, StoreError, HISTORY,
+    KNOWLEDGE,
 };
 use crate::time::iso_tdb;
 use crate::tracking::{Schedule, TrackingSettings};
@@ -244,7 +245,8 @@ pub struct Campaign {
     /// With the filter in the loop: the tracking schedule.
     pub schedule: Option<Schedule>,
     nominal: Nominal,
-    plans: Vec<(Law, Plan)>,
+    /// Per law: its plan and the plan's id.
+    plans: Vec<(Law, Plan, u32)>,
     end_state: [f64; 6],
     eph: AnalyticEphemeris,
 }
@@ -300,7 +302,9 @@ impl Campaign {
         settings.measurement_epochs = schedule.as_ref().map(|s| s.slots.iter().map(|x| x.epoch).collect());
         let mut plans = Vec::new();
         for &law in &scenario.laws {
-            plans.push((law, build_plan(&nominal, &eph, law, &settings)?.0));
+            let plan = build_plan(&nominal, &eph, law, &settings)?.0;
+            let id = plan.id();
+            plans.push((law, plan, id));
         }
         let end_state = NominalFlow::new(&nominal, &eph)?.states(&[nominal.spec.end])?.first().copied().unwrap_or([0.0; 6]);
         let opps: Vec<Opportunity> = timeline(&nominal, &settings);
@@ -351,7 +355,7 @@ impl Campaign {
 
     /// The plan flown with `law`.
     pub fn plan(&self, law: Law) -> Option<&Plan> {
-        self.plans.iter().find(|(l, _)| *l == law).map(|(_, p)| p)
+        self.plans.iter().find(|(l, _, _)| *l == law).map(|(_, p, _)| p)
     }
 
     /// Samples of part `p`.
@@ -359,8 +363,10 @@ impl Campaign {
         self.manifest.part_samples(p)
     }
 
-    fn setup<'a>(&'a self, plan: &'a Plan) -> Setup<'a> {
+    fn setup<'a>(&'a self, law: Law, plan: &'a Plan, plan_id: u32) -> Setup<'a> {
         Setup {
+            guidance_passes: self.manifest.scenario.guidance.passes_for(law),
+            plan_id,
             nominal: &self.nominal,
             plan,
             prop: Propagator { dynamics: Dynamics::new(&self.eph, self.nominal.forces), tol: self.nominal.tolerances },
@@ -386,8 +392,8 @@ impl Campaign {
         let k = self.manifest.tcms;
         let nf = self.manifest.flybys.len();
         let mut out = Vec::with_capacity(self.plans.len());
-        for ((law, plan), link) in self.plans.iter().zip(links.iter_mut()) {
-            out.push(match self.fly_one(plan, link.as_mut(), i, &draws)? {
+        for ((law, plan, id), link) in self.plans.iter().zip(links.iter_mut()) {
+            out.push(match self.fly_one(*law, plan, *id, link.as_mut(), i, &draws)? {
                 Ok(r) => Record {
                     sample: i,
                     law: *law,
@@ -401,6 +407,7 @@ impl Campaign {
                     knowledge: r.arc_ends.iter().map(knowledge_row).collect(),
                     tracking: [r.tracking.used, r.tracking.rejected, r.tracking.outliers_planted, r.tracking.outliers_rejected],
                     history: r.history.iter().map(history_row).collect(),
+                    guidance: guidance_columns(&r.guidance),
                 },
                 Err(e) => Record {
                     sample: i,
@@ -415,6 +422,7 @@ impl Campaign {
                     knowledge: vec![[f64::NAN; KNOWLEDGE]; k],
                     tracking: [0; 4],
                     history: vec![[f32::NAN; HISTORY]; self.manifest.history.len()],
+                    guidance: GuidanceColumns::failed(k),
                 },
             });
         }
@@ -426,18 +434,29 @@ impl Campaign {
     /// campaign with the link's error.
     fn fly_one(
         &self,
+        law: Law,
         plan: &Plan,
+        plan_id: u32,
         link: &mut dyn FlightLink,
         i: u64,
         draws: &Draws,
     ) -> Result<Result<SampleResult, SampleError>, CampaignError> {
-        match self.setup(plan).fly(link, i, draws) {
+        let setup = self.setup(law, plan, plan_id);
+        let result = setup.fly(link, i, draws);
+        if let Ok(r) = &result {
+            for (k, g) in r.guidance.iter().enumerate() {
+                if let TcmGuidance::FellBack(why) = g {
+                    eprintln!("sample {i}, TCM {} ({}): {why}; flown on the nominal rows", k + 1, law_name(law));
+                }
+            }
+        }
+        match result {
             Err(SampleError::Link(LinkError::Link(why))) => {
                 if let Err(e) = link.restart() {
                     return Err(CampaignError::Link(format!("sample {i}: {why} ({e})")));
                 }
                 eprintln!("sample {i}: {why}; flight software restarted, flying the sample again");
-                Ok(self.setup(plan).fly(link, i, draws))
+                Ok(setup.fly(link, i, draws))
             }
             other => Ok(other),
         }
@@ -449,7 +468,7 @@ impl Campaign {
     }
 
     fn links(&self, make: &LinkFactory) -> Result<Vec<Box<dyn FlightLink>>, CampaignError> {
-        self.plans.iter().map(|(l, p)| make(*l, p).map_err(CampaignError::Link)).collect()
+        self.plans.iter().map(|(l, p, _)| make(*l, p).map_err(CampaignError::Link)).collect()
     }
 
     /// Fly part `p` in parallel on the current rayon pool; records in
@@ -504,6 +523,34 @@ impl Campaign {
     pub fn shard_samples(&self, shard: Shard) -> u64 {
         (shard.index..self.manifest.parts).step_by(shard.count as usize).map(|p| self.part_samples(p).count() as u64).sum()
     }
+}
+
+/// A sample's guidance record as stored.
+fn guidance_columns(g: &[TcmGuidance]) -> GuidanceColumns {
+    let mut notes = Vec::new();
+    let mut out = GuidanceColumns { mode: Vec::new(), misses: Vec::new(), notes: String::new() };
+    for (k, t) in g.iter().enumerate() {
+        let (mode, misses) = match t {
+            TcmGuidance::Nominal => (GuidanceColumns::NOMINAL, Vec::new()),
+            TcmGuidance::Recentred(m) => (GuidanceColumns::RECENTRED, m.clone()),
+            TcmGuidance::Stalled(m, pass) => {
+                notes.push(format!("TCM {}: pass {pass} diverged, the best update before it flown", k + 1));
+                (GuidanceColumns::STALLED, m.clone())
+            }
+            TcmGuidance::Partly(m, lost) => {
+                notes.push(format!("TCM {}: {} not reached by the reference, rows about the nominal", k + 1, lost.join(", ")));
+                (GuidanceColumns::PARTLY, m.clone())
+            }
+            TcmGuidance::FellBack(why) => {
+                notes.push(format!("TCM {}: {why}", k + 1));
+                (GuidanceColumns::FELL_BACK, Vec::new())
+            }
+        };
+        out.mode.push(mode);
+        out.misses.push(misses);
+    }
+    out.notes = notes.join("; ");
+    out
 }
 
 /// The state of a campaign directory's parts ([`Manifest::status`]).

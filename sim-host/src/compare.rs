@@ -78,6 +78,17 @@ fn esc(s: &str) -> String {
 fn table(c: &[Compared]) -> Table {
     let mut t = Table::new(c);
     t.row(c, "navigation", &|s, _| s.campaign.scenario.nav.name().into());
+    t.row(c, "guidance linearised about", &|_, l| {
+        let g = &l.guidance;
+        if g.passes == 0 {
+            g.linearisation.clone()
+        } else {
+            format!(
+                "{} (≤ {} passes; {} fall-backs, {} partly, {} stalled)",
+                g.linearisation, g.passes, g.fallbacks, g.partly_recentred_tcms, g.stalled_tcms
+            )
+        }
+    });
     t.row(c, "samples (failed)", &|_, l| format!("{} ({})", l.samples, l.failed));
     t.row(c, "Δv mean ± σ, m/s", &|_, l| format!("{:.2} ± {:.2}", l.dv_total_mps.mean, l.dv_total_mps.std));
     t.row(c, "Δv 50th percentile, m/s", &|_, l| format!("{:.2}", l.dv_total_mps.p50));
@@ -86,6 +97,12 @@ fn table(c: &[Compared]) -> Table {
         format!("{:.1} [{:.1}, {:.1}]", d.p95, d.p95_ci[0], d.p95_ci[1])
     });
     t.row(c, "Δv 99th percentile, m/s", &|_, l| format!("{:.2}", l.dv_total_mps.p99));
+    let tcms = c.iter().flat_map(|x| x.summary.laws.values().map(|l| l.dv_per_tcm_mps.len())).max().unwrap_or(0);
+    for k in 0..tcms {
+        t.row(c, format!("TCM {} 95th percentile, m/s", k + 1), &move |_, l| {
+            l.dv_per_tcm_mps.get(k).map_or("-".into(), |d| format!("{:.2}", d.p95))
+        });
+    }
     // The targeted quantities of the first campaign, in flyby order.
     let first = c.first().map(|x| &x.summary.campaign);
     for f in first.map(|m| m.flybys.as_slice()).unwrap_or_default() {

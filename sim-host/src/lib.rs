@@ -13,6 +13,7 @@ pub mod dynamics;
 pub mod ephemeris;
 #[cfg(feature = "fmu-link")]
 pub mod fmu_link;
+pub mod ground;
 #[cfg(feature = "ipc-link")]
 pub mod ipc_link;
 pub mod jet;
@@ -22,7 +23,6 @@ pub mod link;
 pub mod nominal;
 pub mod oem;
 pub mod propagate;
-pub mod recentre;
 pub mod report;
 pub mod rng;
 pub mod sample;

@@ -4,7 +4,7 @@
 //! (`fmu_link`, feature `fmu-link`) another, and a flight-software process
 //! over shared memory plugs in the same way.
 
-use guidance_core::exec::{ExecState, Executive, Input, ManeuverCommand};
+use guidance_core::exec::{ExecState, Executive, Guidance, Input, ManeuverCommand};
 use guidance_core::od::NavState;
 use guidance_core::reference::ReferenceUpdate;
 use guidance_core::Epoch;
@@ -13,6 +13,8 @@ use guidance_core::Epoch;
 pub type Snapshot = ExecState<12>;
 /// A reference update at the plan's chain capacity.
 pub type Update = ReferenceUpdate<256>;
+/// A guidance update at the plan's capacities.
+pub type GuidanceFrame = Guidance<12, 24>;
 
 /// What the flight software answers to a step: what crosses any link.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,6 +55,12 @@ pub trait FlightLink {
     fn update_reference(&mut self, _update: &Update) -> Result<(), LinkError> {
         Err(LinkError::Link("this link carries no reference update".into()))
     }
+    /// Uplink the ground's guidance update for one TCM
+    /// ([`guidance_core::guidance_update`]). Links that do not carry it
+    /// refuse.
+    fn update_guidance(&mut self, _update: &GuidanceFrame) -> Result<(), LinkError> {
+        Err(LinkError::Link("this link carries no guidance update".into()))
+    }
     /// The flight software's state, to fly an OD arc again from it.
     fn save(&mut self) -> Result<Snapshot, LinkError> {
         Err(LinkError::Link("this link cannot save the flight software's state".into()))
@@ -78,6 +86,9 @@ impl FlightLink for InProcess {
     }
     fn update_reference(&mut self, update: &Update) -> Result<(), LinkError> {
         self.0.update_reference(update).map_err(|e| LinkError::Refused(e.to_string()))
+    }
+    fn update_guidance(&mut self, update: &GuidanceFrame) -> Result<(), LinkError> {
+        self.0.update_guidance(update).map_err(|e| LinkError::Refused(e.to_string()))
     }
     fn save(&mut self) -> Result<Snapshot, LinkError> {
         Ok(self.0.state().clone())

@@ -26,6 +26,8 @@ struct Cli {
     command: Command,
 }
 
+// Parsed once per run: the size of the campaign variant costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Load (or design with --design) the Europa-phase nominal, verify it by
@@ -95,6 +97,16 @@ enum Command {
         /// the plan's nominal chain (overrides filter.recentre_passes).
         #[arg(long, value_name = "N")]
         recentre_passes: Option<u32>,
+        /// What the laws are linearised about: "nominal" (the plan's rows),
+        /// "recentred" (the ground's guidance update about a reference
+        /// through the navigation solution at each cut-off), or per law,
+        /// "tg=recentred,dg=nominal" (overrides [guidance]).
+        #[arg(long, value_name = "MODE")]
+        guidance: Option<String>,
+        /// With re-centred guidance: the ground's passes per TCM, 1 to 8
+        /// (overrides guidance.passes).
+        #[arg(long, value_name = "N")]
+        guidance_passes: Option<u32>,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -329,6 +341,8 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             laws,
             nav,
             recentre_passes,
+            guidance,
+            guidance_passes,
             threads,
             shard,
             emit_sbatch,
@@ -352,6 +366,11 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             sc.nav = nav.unwrap_or(sc.nav);
             sc.filter.recentre_passes = recentre_passes.unwrap_or(sc.filter.recentre_passes);
             sc.check_recentre_passes().map_err(|e| e.to_string())?;
+            if let Some(g) = &guidance {
+                sc.guidance.set(g)?;
+            }
+            sc.guidance.passes = guidance_passes.unwrap_or(sc.guidance.passes);
+            sc.check_guidance_passes().map_err(|e| e.to_string())?;
             if let Some(file) = emit_sbatch {
                 let count = match &shard {
                     Some(s) => Shard::parse(s, Some("0")).map_err(|e| e.to_string())?.count,
@@ -537,6 +556,12 @@ fn link_factory(campaign: &Campaign, link: &LinkChoice) -> Result<Box<LinkFactor
             link.name
         ));
     }
+    if sc.guidance.any_recentred() {
+        return Err(format!(
+            "--link {}: this link carries no guidance update; fly nominal-linearised guidance (--guidance nominal) or in process",
+            link.name
+        ));
+    }
     if link.name == "ipc" {
         return ipc_factory(link);
     }
@@ -615,6 +640,8 @@ fn emit_sbatch_script(sc: &Scenario, job: &SbatchJob, file: &Path) -> Result<(),
     cmd.extend(["--samples".into(), sc.samples.to_string(), "--seed".into(), sc.seed.to_string()]);
     cmd.extend(["--laws".into(), laws.join(","), "--nav".into(), sc.nav.name().into()]);
     cmd.extend(["--recentre-passes".into(), sc.filter.recentre_passes.to_string(), "--out".into(), path_arg(&out)]);
+    let guidance = format!("tg={},dg={}", sc.guidance.tg.name(), sc.guidance.dg.name());
+    cmd.extend(["--guidance".into(), guidance, "--guidance-passes".into(), sc.guidance.passes.to_string()]);
     cmd.extend(["--shard".into(), format!("/{}", job.tasks), "--threads".into(), "\"${SLURM_CPUS_PER_TASK}\"".into()]);
     cmd.extend(["--link".into(), quote(job.link)]);
     let partition = job.partition.map_or(String::new(), |p| format!("#SBATCH --partition={p}\n"));

@@ -118,6 +118,24 @@ pub fn text_table(s: &Summary) -> String {
             100.0 * p.tg_cheaper_fraction
         );
     }
+    for (k, l) in &laws {
+        let g = &l.guidance;
+        let _ = write!(t, "\n{} guidance about the {}", law_label(k), g.linearisation);
+        if g.passes > 0 {
+            let misses: Vec<String> = g.misses_median.iter().map(|m| format!("{m:.2e}")).collect();
+            let _ = write!(
+                t,
+                " ({} passes at most): {} TCMs re-centred, {} partly, {} stalled, {} fall-backs {:?}; median largest miss per pass {}",
+                g.passes,
+                g.recentred_tcms,
+                g.partly_recentred_tcms,
+                g.stalled_tcms,
+                g.fallbacks,
+                g.fallbacks_per_tcm,
+                misses.join(" → ")
+            );
+        }
+    }
     t.push_str(&knowledge_table(s));
     t
 }
@@ -540,6 +558,7 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
             let _ = writeln!(h, "<p>failed: {}</p>", esc(f));
         }
     }
+    h.push_str(&guidance_section(&laws));
     let (pdf, cdf) = dv_figures(s, records);
     let _ = write!(h, "<h2>Stochastic Δv</h2>\n<div class=\"figs\">{pdf}{cdf}</div>\n<h2>Flyby errors</h2>\n<div class=\"figs\">");
     for e in 0..m.flybys.len() {
@@ -578,5 +597,35 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
         }
     }
     h.push_str("</div>\n<p>Per-sample data: <code>samples/part-*.parquet</code>; <code>scripts/campaign_figures.py</code> redraws these figures with pandas and matplotlib.</p>\n</body></html>\n");
+    h
+}
+
+/// What each law was linearised about; with re-centred guidance the
+/// fall-backs and the reference's misses after each ground pass.
+fn guidance_section(laws: &[(&String, &crate::summary::LawSummary)]) -> String {
+    let mut h = String::from("<h2>Guidance linearisation</h2>\n<table><tr><th>law</th><th>about</th><th>passes</th><th>TCMs re-centred</th><th>partly (a flyby unreached, its rows nominal)</th><th>stalled (best pass before a diverging one)</th><th>fall-backs (nominal rows)</th><th>median largest miss after each pass</th></tr>\n");
+    for (k, l) in laws {
+        let g = &l.guidance;
+        let misses: Vec<String> = g.misses_median.iter().map(|m| format!("{m:.3e}")).collect();
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} {:?}</td><td>{}</td></tr>",
+            law_label(k),
+            g.linearisation,
+            g.passes,
+            g.recentred_tcms,
+            g.partly_recentred_tcms,
+            g.stalled_tcms,
+            g.fallbacks,
+            g.fallbacks_per_tcm,
+            misses.join(" → ")
+        );
+    }
+    h.push_str("</table>\n<p>Misses: TG, the largest row miss in row tolerances (1 km of altitude, 0.01° of latitude, 16 km²/s of trigger); DG, the position miss at the next guidance epoch, km. A fall-back flies the plan's nominal rows for that TCM.</p>\n");
+    for (_, l) in laws {
+        for r in &l.guidance.fallback_reasons {
+            let _ = writeln!(h, "<p>fall-back: {}</p>", esc(r));
+        }
+    }
     h
 }

@@ -9,11 +9,12 @@
 
 use crate::body::Body;
 use crate::ephemeris::{Ephemeris, EphemerisError};
+use crate::ground::filter::{Burn, Ground, RecentreError};
+use crate::ground::guidance::GuidanceGround;
 use crate::knowledge::{line_of_sight, rtn, ArcEnd, Axes, Knowledge};
 use crate::link::{FlightLink, LinkError};
 use crate::nominal::Nominal;
 use crate::propagate::{Approach, Maneuver, PropagationError, Propagator};
-use crate::recentre::{Burn, Ground, RecentreError};
 use crate::rng::Stream;
 use crate::tracking::{Made, Schedule, TrackingNoise, TrackingSettings};
 use crate::vec3::{cross, unit};
@@ -174,6 +175,29 @@ pub struct SampleResult {
     pub history: Vec<Knowledge>,
     /// With the filter: what the tracking did.
     pub tracking: TrackingCounts,
+    /// How each TCM was linearised.
+    pub guidance: Vec<TcmGuidance>,
+}
+
+/// How a TCM's guidance was linearised.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum TcmGuidance {
+    /// About the nominal (the plan's rows), as the law is set.
+    Nominal,
+    /// About the reference of a ground update
+    /// ([`crate::ground::guidance`]); the reference's largest miss after
+    /// each pass.
+    Recentred(Vec<f64>),
+    /// Re-centred, but the last pass's reference did not reach these
+    /// flybys: their rows kept the nominal linearisation. The misses as
+    /// for `Recentred`.
+    Partly(Vec<f64>, Vec<String>),
+    /// Re-centred, but a pass diverged: the update uplinked is the best
+    /// one flown before it. The misses up to it, and the diverging pass.
+    Stalled(Vec<f64>, usize),
+    /// Re-centring was asked for but no update could be built: the plan's
+    /// rows were flown, for this reason.
+    FellBack(String),
 }
 
 /// Measurement counts of a sample.
@@ -198,7 +222,7 @@ pub struct Tracking<'e> {
     /// The campaign seed (the tracking stream is `(seed, sample)`'s own).
     pub seed: u64,
     /// Ground re-centring passes per arc (0: the plan's nominal chain;
-    /// [`crate::recentre`]).
+    /// [`crate::ground::filter`]).
     pub recentre_passes: u32,
 }
 
@@ -249,6 +273,11 @@ pub struct Setup<'e> {
     pub end_state: [f64; 6],
     /// With the filter in the loop: the tracking; `None`: the surrogate.
     pub tracking: Option<Tracking<'e>>,
+    /// Re-centred guidance: the ground's passes per TCM; `None`: the
+    /// plan's nominal rows.
+    pub guidance_passes: Option<u32>,
+    /// [`Plan::id`] of `plan`.
+    pub plan_id: u32,
 }
 
 /// `δx̂ − δx` of `est` against the truth `x` about the nominal `nominal`.
@@ -258,7 +287,7 @@ fn estimate_error(est: &NavState, x: &[f64; 6], nominal: &[f64; 6]) -> [f64; 6] 
 
 impl Setup<'_> {
     /// Re-centre the filter's reference for the arc ahead
-    /// ([`crate::recentre`]): from the anchor `(node, estimated state)`
+    /// ([`crate::ground::filter`]): from the anchor `(node, estimated state)`
     /// to node `to`, then `passes − 1` times: fly the arc's measurements
     /// `data` from the anchor's saved state, move the pivot so that the
     /// reference passes through the solution, and re-centre on it; last,
@@ -309,6 +338,48 @@ impl Setup<'_> {
         link.load(&saved)?;
         link.update_reference(&reference.update)?;
         Ok(())
+    }
+
+    /// The ground's guidance update for TCM `k` from the estimate `dx` at
+    /// chain node `a` ([`crate::ground::guidance`]), uplinked; when none
+    /// can be built or the flight software refuses it, the plan's rows are
+    /// flown and the reason kept.
+    ///
+    /// `planned` carries the impulses the last update planned from this TCM
+    /// on into the iteration, and takes this one's (cleared on a fall-back).
+    fn guide(
+        &self,
+        link: &mut dyn FlightLink,
+        k: usize,
+        estimate: Option<(usize, [f64; 6])>,
+        planned: &mut Vec<DeltaV>,
+    ) -> Result<TcmGuidance, SampleError> {
+        let Some(passes) = self.guidance_passes else { return Ok(TcmGuidance::Nominal) };
+        let start = core::mem::take(planned);
+        let Some((a, dx)) = estimate else { return Ok(TcmGuidance::FellBack("no estimate from the flight software".into())) };
+        let ground = GuidanceGround {
+            prop: &self.prop,
+            plan: self.plan,
+            plan_id: self.plan_id,
+            flybys: &self.nominal.events,
+            maneuvers: core::slice::from_ref(&self.nominal.maneuver),
+            end_state: self.end_state,
+        };
+        match ground.iterate(k, a, &dx, passes, Some(&start).filter(|s| !s.is_empty()).map(|s| s.as_slice())) {
+            Ok(it) => match link.update_guidance(&it.update) {
+                Ok(()) => {
+                    *planned = it.sequence.get(1..).unwrap_or(&[]).to_vec();
+                    Ok(match (it.stalled, it.lost.is_empty()) {
+                        (Some(p), _) => TcmGuidance::Stalled(it.misses, p),
+                        (None, true) => TcmGuidance::Recentred(it.misses),
+                        (None, false) => TcmGuidance::Partly(it.misses, it.lost),
+                    })
+                }
+                Err(LinkError::Refused(why)) => Ok(TcmGuidance::FellBack(format!("refused by the flight software: {why}"))),
+                Err(e) => Err(e.into()),
+            },
+            Err(e) => Ok(TcmGuidance::FellBack(e.to_string())),
+        }
     }
 
     /// Fly sample `draws` with `link` (reset first).
@@ -366,6 +437,9 @@ impl Setup<'_> {
         let mut history = Vec::new();
         let mut tcm_dv = Vec::new();
         let mut status = Vec::new();
+        let mut guidance = Vec::new();
+        let mut latest: Option<NavState> = None;
+        let mut planned = Vec::new();
         for (k, slot) in self.plan.tcms.iter().enumerate() {
             let earth = |epoch| self.ephemeris.state(Body::Earth, epoch);
             let out = if let (Some(tr), Some(noise)) = (&self.tracking, noise.as_mut()) {
@@ -393,6 +467,7 @@ impl Setup<'_> {
                         counts.outliers_planted += u32::from(made.outlier);
                         counts.outliers_rejected += u32::from(made.outlier && rejected);
                         last = reply.estimate;
+                        latest = reply.estimate.or(latest);
                     }
                     history.push(match (last, nominal_at(sl.epoch)) {
                         (Some(est), Some(nom)) if est.epoch == sl.epoch => {
@@ -401,6 +476,8 @@ impl Setup<'_> {
                         _ => Knowledge::UNKNOWN,
                     });
                 }
+                let estimate = latest.and_then(|est| Some((self.plan.node_at(est.epoch)?, est.dx)));
+                guidance.push(self.guide(link, k, estimate, &mut planned)?);
                 let out = link.step(slot.od_end, &Input::Tick)?;
                 let end = match (out.estimate, nominal_at(slot.od_end)) {
                     (Some(est), Some(nom)) if est.epoch == slot.od_end => {
@@ -428,6 +505,7 @@ impl Setup<'_> {
                 let (err, p) = od_surrogate(&los, &sd, &var, &draws.od[k % SLOTS]);
                 let fix = NavFix { epoch: slot.od_end, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
                 arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
+                guidance.push(self.guide(link, k, self.plan.node_at(slot.od_end).map(|a| (a, fix.dx)), &mut planned)?);
                 link.step(slot.od_end, &Input::Fix(fix))?
             };
             status.push(out.status);
@@ -476,6 +554,7 @@ impl Setup<'_> {
             arc_ends,
             history,
             tracking: counts,
+            guidance,
         })
     }
 }

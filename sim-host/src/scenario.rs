@@ -50,6 +50,101 @@ pub struct Scenario {
     pub tracking: TrackingSettings,
     /// The on-board filter, with `nav = "filter"`.
     pub filter: FilterSettings,
+    /// What each law is linearised about.
+    pub guidance: GuidanceSettings,
+}
+
+/// What a guidance law is linearised about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Linearisation {
+    /// The nominal: the plan's rows and DG STMs.
+    #[default]
+    Nominal,
+    /// A reference through the navigation solution at each cut-off, from
+    /// the ground's guidance updates ([`crate::ground::guidance`]).
+    Recentred,
+}
+
+impl Linearisation {
+    /// Its name in scenario files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Linearisation::Nominal => "nominal",
+            Linearisation::Recentred => "recentred",
+        }
+    }
+}
+
+/// Most ground guidance passes per TCM a scenario may ask for.
+pub const MAX_GUIDANCE_PASSES: u32 = 8;
+
+/// The linearisation of each law and the ground's passes (methods.md §7).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GuidanceSettings {
+    /// Target guidance.
+    pub tg: Linearisation,
+    /// Differential guidance.
+    pub dg: Linearisation,
+    /// With re-centred guidance: the ground's passes per TCM (fly the
+    /// planned sequence, re-linearise, solve), 1 to 8.
+    pub passes: u32,
+}
+
+impl Default for GuidanceSettings {
+    /// Both laws re-centred, up to 8 passes (measured: README, "Guidance
+    /// about the flown trajectory").
+    fn default() -> Self {
+        GuidanceSettings { tg: Linearisation::Recentred, dg: Linearisation::Recentred, passes: 8 }
+    }
+}
+
+impl GuidanceSettings {
+    /// Both laws about the nominal (the plan's rows).
+    pub const NOMINAL: GuidanceSettings = GuidanceSettings { tg: Linearisation::Nominal, dg: Linearisation::Nominal, passes: 8 };
+
+    /// The linearisation of `law`.
+    pub fn of(&self, law: Law) -> Linearisation {
+        match law {
+            Law::Tg => self.tg,
+            Law::Dg => self.dg,
+        }
+    }
+
+    /// Passes per TCM for `law`: `None` for the nominal rows.
+    pub fn passes_for(&self, law: Law) -> Option<u32> {
+        (self.of(law) == Linearisation::Recentred).then_some(self.passes)
+    }
+
+    /// Any law re-centred.
+    pub fn any_recentred(&self) -> bool {
+        self.tg == Linearisation::Recentred || self.dg == Linearisation::Recentred
+    }
+
+    /// Set from the command line: `"nominal"` or `"recentred"` for every
+    /// law, or per law, `"tg=recentred,dg=nominal"`.
+    pub fn set(&mut self, text: &str) -> Result<(), String> {
+        let parse = |v: &str| match v.trim() {
+            "nominal" => Ok(Linearisation::Nominal),
+            "recentred" => Ok(Linearisation::Recentred),
+            other => Err(format!("--guidance: {other:?} is neither \"nominal\" nor \"recentred\"")),
+        };
+        if !text.contains('=') {
+            let l = parse(text)?;
+            (self.tg, self.dg) = (l, l);
+            return Ok(());
+        }
+        for item in text.split(',') {
+            let (law, v) = item.split_once('=').ok_or_else(|| format!("--guidance: {item:?} is not LAW=MODE"))?;
+            match law.trim() {
+                "tg" => self.tg = parse(v)?,
+                "dg" => self.dg = parse(v)?,
+                other => return Err(format!("--guidance: unknown law {other:?} (tg, dg)")),
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Where the navigation fix at each cut-off comes from.
@@ -90,7 +185,7 @@ pub struct FilterSettings {
     /// The same for velocity, m/s.
     pub arc_prior_velocity_mps: f64,
     /// Ground re-centring of the filter's reference per OD arc
-    /// ([`crate::recentre`]): 0 flies the plan's nominal chain; `p ≥ 1`
+    /// ([`crate::ground::filter`]): 0 flies the plan's nominal chain; `p ≥ 1`
     /// re-centres on the arc's anchor estimate, then `p − 1` times on the
     /// arc's own solution, each time flying the arc's data again.
     pub recentre_passes: u32,
@@ -170,6 +265,7 @@ impl Default for Scenario {
             nav: NavMode::Surrogate,
             tracking: TrackingSettings::default(),
             filter: FilterSettings::default(),
+            guidance: GuidanceSettings::default(),
         }
     }
 }
@@ -346,6 +442,7 @@ impl Scenario {
             }
         }
         self.check_recentre_passes()?;
+        self.check_guidance_passes()?;
         let targets = self.parsed_targets()?;
         check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))
     }
@@ -356,6 +453,16 @@ impl Scenario {
         if n > MAX_RECENTRE_PASSES {
             let why = "at most 8 passes per arc";
             return Err(ScenarioError::Value { key: "filter.recentre_passes".into(), value: n.to_string(), why });
+        }
+        Ok(())
+    }
+
+    /// `guidance.passes` within 1 ..= [`MAX_GUIDANCE_PASSES`].
+    pub fn check_guidance_passes(&self) -> Result<(), ScenarioError> {
+        let n = self.guidance.passes;
+        if !(1..=MAX_GUIDANCE_PASSES).contains(&n) {
+            let why = "from 1 to 8 passes per TCM";
+            return Err(ScenarioError::Value { key: "guidance.passes".into(), value: n.to_string(), why });
         }
         Ok(())
     }

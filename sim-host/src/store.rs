@@ -25,6 +25,9 @@
 //! | `meas_used`, `meas_rejected` | u32 | measurements the filter used, and the gate rejected |
 //! | `outliers_planted`, `outliers_rejected` | u32 | outliers the simulator planted, and those the gate rejected |
 //! | `hist_{q}` | list of f32 | with the filter: the first 13 knowledge numbers (`nees`, `err_r_km` … `sig_n_mps`) after each slot of the tracking schedule, in the order of `campaign.json`'s `history` |
+//! | `tcmK_guidance` | u32 | what TCM K was linearised about: 0 the nominal (as set), 1 a ground update's reference, 2 the nominal after a failed update, 3 a reference, with the rows of flybys it did not reach about the nominal, 4 a reference, stopped at its best pass when a later one diverged |
+//! | `tcmK_misses` | list of f64 | re-centred: the reference's largest miss after each ground pass (TG: `max |w f|` in row tolerances; DG: position at the next guidance epoch, km) |
+//! | `guidance_notes` | utf8 | why updates failed, per TCM; empty when none did |
 //!
 //! With the surrogate the knowledge columns hold the surrogate's error and
 //! covariance and the measurement counts are 0.
@@ -33,7 +36,7 @@
 //! metadata holds `campaign` (the campaign's fingerprint) and `part`.
 
 use crate::uplink::Law;
-use arrow_array::types::Float32Type;
+use arrow_array::types::{Float32Type, Float64Type};
 use arrow_array::{Array, ArrayRef, Float32Array, Float64Array, ListArray, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -74,6 +77,38 @@ pub struct Record {
     /// With the filter: the knowledge after each schedule slot, the first
     /// [`HISTORY`] of [`KNOWLEDGE_COLUMNS`] (f32: a plot's precision).
     pub history: Vec<[f32; HISTORY]>,
+    /// How each TCM's guidance was linearised.
+    pub guidance: GuidanceColumns,
+}
+
+/// The guidance columns of a record.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GuidanceColumns {
+    /// Per TCM: [`GuidanceColumns::NOMINAL`], `RECENTRED` or `FELL_BACK`.
+    pub mode: Vec<u32>,
+    /// Per TCM: the reference's largest miss after each pass.
+    pub misses: Vec<Vec<f64>>,
+    /// Why updates failed.
+    pub notes: String,
+}
+
+impl GuidanceColumns {
+    /// Linearised about the nominal, as the law is set.
+    pub const NOMINAL: u32 = 0;
+    /// Linearised about a ground update's reference.
+    pub const RECENTRED: u32 = 1;
+    /// Re-centring failed; the nominal rows were flown.
+    pub const FELL_BACK: u32 = 2;
+    /// Re-centred, with the rows of flybys the reference did not reach
+    /// about the nominal.
+    pub const PARTLY: u32 = 3;
+    /// Re-centred, a pass diverged: the best update before it was flown.
+    pub const STALLED: u32 = 4;
+
+    /// The columns of a failed sample with `tcms` TCMs.
+    pub fn failed(tcms: usize) -> GuidanceColumns {
+        GuidanceColumns { mode: vec![0; tcms], misses: vec![Vec::new(); tcms], notes: String::new() }
+    }
 }
 
 /// Knowledge numbers per history point: NEES, then the RTN errors and 1σ
@@ -173,6 +208,11 @@ fn history_item() -> Arc<Field> {
     Arc::new(Field::new_list_field(DataType::Float32, false))
 }
 
+/// The item of a `tcmK_misses` list column: f64, never null.
+fn misses_item() -> Arc<Field> {
+    Arc::new(Field::new_list_field(DataType::Float64, false))
+}
+
 const FLYBY_QUANTITIES: [&str; 3] = ["epoch_s", "altitude_km", "latitude_deg"];
 
 impl Layout {
@@ -200,6 +240,11 @@ impl Layout {
         if self.history > 0 {
             c.extend(KNOWLEDGE_COLUMNS[..HISTORY].iter().map(|q| (format!("hist_{q}"), DataType::List(history_item()))));
         }
+        for k in 1..=self.tcms {
+            c.push((format!("tcm{k}_guidance"), DataType::UInt32));
+            c.push((format!("tcm{k}_misses"), DataType::List(misses_item())));
+        }
+        c.push(("guidance_notes".into(), DataType::Utf8));
         c
     }
 
@@ -251,6 +296,13 @@ impl Layout {
                 cols.push(Arc::new(ListArray::try_new(history_item(), offsets, values, nulls)?));
             }
         }
+        for k in 0..self.tcms {
+            cols.push(Arc::new(UInt32Array::from_iter_values(rows.iter().map(|r| r.guidance.mode.get(k).copied().unwrap_or(0)))));
+            let lists = rows.iter().map(|r| Some(r.guidance.misses.get(k).map_or_else(Vec::new, |m| m.iter().map(|v| Some(*v)).collect())));
+            let (_, offsets, values, nulls) = ListArray::from_iter_primitive::<Float64Type, _, _>(lists).into_parts();
+            cols.push(Arc::new(ListArray::try_new(misses_item(), offsets, values, nulls)?));
+        }
+        cols.push(Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.guidance.notes.as_str()))));
         RecordBatch::try_new(Arc::new(self.schema()), cols)
     }
 }
@@ -370,7 +422,18 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
                         h[q] = *x;
                     }
                 }
+                c += HISTORY;
             }
+            let mut guidance = GuidanceColumns::default();
+            for _ in 0..layout.tcms {
+                guidance.mode.push(u32s(c)?.value(r));
+                let list = col(c + 1).as_any().downcast_ref::<ListArray>().ok_or_else(|| bad(format!("column {}: not a list", c + 1)))?;
+                let item = list.value(r);
+                let v = item.as_any().downcast_ref::<Float64Array>().ok_or_else(|| bad(format!("column {}: not f64", c + 1)))?;
+                guidance.misses.push(v.values().to_vec());
+                c += 2;
+            }
+            guidance.notes = strs(c)?.value(r).to_string();
             out.push(Record {
                 sample: sample.value(r),
                 law,
@@ -384,6 +447,7 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
                 knowledge,
                 tracking,
                 history,
+                guidance,
             });
         }
     }

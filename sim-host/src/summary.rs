@@ -50,6 +50,60 @@ pub struct LawSummary {
     /// With the filter: the knowledge after each slot of the tracking
     /// schedule (`campaign.history` gives the epochs).
     pub knowledge_history: Vec<HistoryPoint>,
+    /// What the law was linearised about, and how the ground's passes went.
+    pub guidance: GuidanceSummary,
+}
+
+/// The guidance linearisation of one law over the samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GuidanceSummary {
+    /// `"nominal"` or `"recentred"`.
+    pub linearisation: String,
+    /// Ground passes per TCM (re-centred).
+    pub passes: u32,
+    /// TCMs flown about a ground update's reference.
+    pub recentred_tcms: usize,
+    /// TCMs where no update could be built (the nominal rows were flown).
+    pub fallbacks: usize,
+    /// TCMs re-centred with the rows of a flyby the reference did not
+    /// reach kept about the nominal.
+    pub partly_recentred_tcms: usize,
+    /// TCMs whose iteration diverged after some progress: the best update
+    /// before the diverging pass was flown.
+    pub stalled_tcms: usize,
+    /// Fall-backs per TCM, in timeline order.
+    pub fallbacks_per_tcm: Vec<usize>,
+    /// Up to five reasons, `"sample i, TCM k: why"`.
+    pub fallback_reasons: Vec<String>,
+    /// Per pass, over every re-centred TCM of every sample: the median
+    /// and the largest of the reference's largest miss (TG: in row
+    /// tolerances; DG: km).
+    pub misses_median: Vec<f64>,
+    /// See `misses_median`.
+    pub misses_max: Vec<f64>,
+}
+
+fn guidance_summary(m: &Manifest, law: Law, ok: &[&&Record]) -> GuidanceSummary {
+    use crate::store::GuidanceColumns as G;
+    let g = &m.scenario.guidance;
+    let count = |mode: u32| ok.iter().map(|r| r.guidance.mode.iter().filter(|&&x| x == mode).count()).sum::<usize>();
+    let fallbacks_per_tcm = (0..m.tcms).map(|k| ok.iter().filter(|r| r.guidance.mode.get(k) == Some(&G::FELL_BACK)).count()).collect();
+    let fallback_reasons =
+        ok.iter().filter(|r| !r.guidance.notes.is_empty()).take(5).map(|r| format!("sample {}, {}", r.sample, r.guidance.notes)).collect();
+    let depth = ok.iter().flat_map(|r| r.guidance.misses.iter().map(Vec::len)).max().unwrap_or(0);
+    let at = |p: usize| -> Vec<f64> { ok.iter().flat_map(|r| r.guidance.misses.iter().filter_map(move |v| v.get(p).copied())).collect() };
+    GuidanceSummary {
+        linearisation: g.of(law).name().into(),
+        passes: g.passes_for(law).unwrap_or(0),
+        recentred_tcms: count(G::RECENTRED),
+        fallbacks: count(G::FELL_BACK),
+        partly_recentred_tcms: count(G::PARTLY),
+        stalled_tcms: count(G::STALLED),
+        fallbacks_per_tcm,
+        fallback_reasons,
+        misses_median: (0..depth).map(|p| crate::stats::percentile(&crate::stats::sorted(&at(p)), 0.5)).collect(),
+        misses_max: (0..depth).map(|p| at(p).into_iter().fold(0.0, f64::max)).collect(),
+    }
 }
 
 /// The knowledge at one epoch of the history over the samples.
@@ -170,7 +224,7 @@ pub struct Paired {
 /// Flyby quantities, in record order, as named in the keys.
 pub const QUANTITIES: [&str; 3] = ["epoch_s", "altitude_km", "latitude_deg"];
 
-fn law_summary(m: &Manifest, rows: &[&Record]) -> LawSummary {
+fn law_summary(m: &Manifest, law: Law, rows: &[&Record]) -> LawSummary {
     let ok: Vec<&&Record> = rows.iter().filter(|r| r.error.is_empty()).collect();
     let failures = rows.iter().filter(|r| !r.error.is_empty()).take(5).map(|r| format!("sample {}: {}", r.sample, r.error)).collect();
     let s = &m.scenario;
@@ -203,6 +257,7 @@ fn law_summary(m: &Manifest, rows: &[&Record]) -> LawSummary {
         knowledge: (0..m.tcms).map(|k| arc_knowledge(&ok, k)).collect(),
         tracking: tracking_summary(&ok),
         knowledge_history: (0..m.history.len()).map(|i| history_point(&ok, i)).collect(),
+        guidance: guidance_summary(m, law, &ok),
     }
 }
 
@@ -212,7 +267,7 @@ impl Summary {
         let mut laws = BTreeMap::new();
         for &law in &m.scenario.laws {
             let rows: Vec<&Record> = records.iter().filter(|r| r.law == law).collect();
-            laws.insert(law_name(law).to_string(), law_summary(m, &rows));
+            laws.insert(law_name(law).to_string(), law_summary(m, law, &rows));
         }
         let cost = |law: Law| -> BTreeMap<u64, f64> {
             records.iter().filter(|r| r.law == law && r.error.is_empty()).map(|r| (r.sample, r.total_dv_mps)).collect()

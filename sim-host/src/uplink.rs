@@ -362,14 +362,15 @@ fn mat_mul(a: &[[f64; 6]; 6], b: &[[f64; 6]; 6]) -> [[f64; 6]; 6] {
     core::array::from_fn(|i| core::array::from_fn(|j| (0..6).map(|k| a[i][k] * b[k][j]).sum()))
 }
 
-fn row_times(c: &[f64; 6], phi: &Stm) -> [f64; 6] {
+/// The row vector `c Φ`.
+pub(crate) fn row_times(c: &[f64; 6], phi: &Stm) -> [f64; 6] {
     core::array::from_fn(|j| (0..6).map(|i| c[i] * phi.0[i][j]).sum())
 }
 
 /// Gradients `c = ∂f/∂x` of a flyby's rows at its nominal C/A state `x`
 /// relative to the body state `b`: trigger `[v_rel; r_rel]`, altitude
 /// `[d̂; 0]`, latitude `[(ẑ − (ẑ·d̂)d̂)/(|d| cos φ); 0]`.
-fn flyby_gradients(x: &[f64; 6], b: &[f64; 6], z: &[f64; 3]) -> ([f64; 6], [f64; 6], [f64; 6]) {
+pub(crate) fn flyby_gradients(x: &[f64; 6], b: &[f64; 6], z: &[f64; 3]) -> ([f64; 6], [f64; 6], [f64; 6]) {
     let d = [x[0] - b[0], x[1] - b[1], x[2] - b[2]];
     let v = [x[3] - b[3], x[4] - b[4], x[5] - b[5]];
     let dn = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();

@@ -3,13 +3,16 @@
 //! and the TG matrices predict the nonlinear flyby errors to first order.
 
 use sim_host::campaign::{in_process, part_path, Campaign, Manifest, Shard};
-use sim_host::scenario::{Scenario, Sigmas};
+use sim_host::scenario::{GuidanceSettings, Scenario, Sigmas};
 use sim_host::summary::Summary;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// The reference scenario, small, with the plan's nominal rows (the
+/// storage, sharding and filter tests are not about the guidance's
+/// linearisation; one test below flies it re-centred).
 fn small(samples: u64, part_size: u64) -> Scenario {
-    Scenario { samples, part_size, bootstrap: 200, ..Scenario::reference() }
+    Scenario { samples, part_size, bootstrap: 200, guidance: GuidanceSettings::NOMINAL, ..Scenario::reference() }
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -36,9 +39,13 @@ fn parts(dir: &Path, n: u64) -> Vec<Vec<u8>> {
     (0..n).map(|p| std::fs::read(part_path(dir, p)).unwrap()).collect()
 }
 
+/// With both laws re-centred by the ground's guidance updates (the
+/// heaviest path: references flown per TCM and pass).
 #[test]
 fn one_thread_two_threads_and_four_shards_give_the_same_bits() {
-    let c = Campaign::new(small(8, 2)).unwrap();
+    let mut sc = small(8, 2);
+    sc.guidance.set("recentred").unwrap();
+    let c = Campaign::new(sc).unwrap();
     let (a, b, s) = (tmp("t1"), tmp("t2"), tmp("shards"));
     run(&c, &a, Shard::ALL, 1);
     run(&c, &b, Shard::ALL, 2);
@@ -368,5 +375,28 @@ fn a_link_without_reference_updates_refuses_a_recentred_filter_by_name() {
         Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["campaign", "--recentre-passes", "9", "--out"]).arg(&dir).output().unwrap();
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(!bad.status.success() && err.contains("filter.recentre_passes") && err.contains('9'), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_link_without_guidance_updates_refuses_recentred_guidance_by_name() {
+    let dir = tmp("guidance-link");
+    let sim = || Command::new(env!("CARGO_BIN_EXE_sim-host"));
+    let out =
+        sim().args(["campaign", "--samples", "2", "--guidance", "tg=recentred", "--link", "ipc", "--out"]).arg(&dir).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("--link ipc") && err.contains("no guidance update") && err.contains("--guidance nominal"), "{err}");
+    assert!(!dir.join("campaign.json").exists(), "nothing is flown");
+    for (args, says) in [
+        (&["--guidance-passes", "0"][..], "guidance.passes = 0"),
+        (&["--guidance-passes", "9"][..], "guidance.passes = 9"),
+        (&["--guidance", "sideways"][..], "\"sideways\" is neither"),
+        (&["--guidance", "tg=recentred,xg=nominal"][..], "unknown law \"xg\""),
+    ] {
+        let bad = sim().arg("campaign").args(args).arg("--out").arg(&dir).output().unwrap();
+        let err = String::from_utf8_lossy(&bad.stderr);
+        assert!(!bad.status.success() && err.contains(says), "{args:?}: {err}");
+    }
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -20,7 +20,8 @@ fn through_the_fmu_and_in_process(tag: &str, samples: &str, extra: &[&str]) {
     for (dir, link) in [(&a, format!("fmu={fmu}")), (&b, "inprocess".to_string())] {
         let _ = std::fs::remove_dir_all(dir);
         let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
-            .args(["campaign", "--samples", samples, "--threads", "2", "--link", &link, "--out"])
+            // The FMU carries no guidance update yet: the plan's rows.
+            .args(["campaign", "--samples", samples, "--threads", "2", "--guidance", "nominal", "--link", &link, "--out"])
             .arg(dir)
             .args(extra)
             .output()

@@ -28,7 +28,8 @@ fn dir(name: &str) -> PathBuf {
 fn campaign(out: &Path, samples: u64, extra: &[&str]) -> Command {
     assert!(hil_sim().exists(), "{} missing (cargo build -p hil-sim)", hil_sim().display());
     let mut c = Command::new(bin());
-    c.args(["campaign", "--threads", "2", "--samples", &samples.to_string(), "--out"]).arg(out).args(extra);
+    // The flight process carries no guidance update yet: the plan's rows.
+    c.args(["campaign", "--threads", "2", "--guidance", "nominal", "--samples", &samples.to_string(), "--out"]).arg(out).args(extra);
     c
 }
 

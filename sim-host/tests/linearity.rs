@@ -14,7 +14,7 @@ use sim_host::dynamics::Dynamics;
 use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris};
 use sim_host::propagate::Propagator;
 use sim_host::rng::Stream;
-use sim_host::scenario::{Scenario, Sigmas};
+use sim_host::scenario::{GuidanceSettings, Scenario, Sigmas};
 use sim_host::uplink::{build_plan, Law, NominalFlow};
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -93,8 +93,15 @@ fn tg_with_perfect_knowledge_drives_its_targets_far_inside_the_uncontrolled_spre
     let reference = Sigmas::default();
     let only_initial =
         Sigmas { initial_position_km: reference.initial_position_km, initial_velocity_mps: reference.initial_velocity_mps, ..Sigmas::ZERO };
-    let c =
-        Campaign::new(Scenario { errors: only_initial, laws: vec![Law::Tg], samples: 6, bootstrap: 200, ..Scenario::reference() }).unwrap();
+    let c = Campaign::new(Scenario {
+        errors: only_initial,
+        laws: vec![Law::Tg],
+        samples: 6,
+        bootstrap: 200,
+        guidance: GuidanceSettings::NOMINAL,
+        ..Scenario::reference()
+    })
+    .unwrap();
     let mut links = vec![in_process(Law::Tg, c.plan(Law::Tg).unwrap()).unwrap()];
     let uncontrolled: f64 = predicted_and_flown(1.0, 6).iter().map(|(p, _)| p[0] * p[0]).sum::<f64>().sqrt() / 6f64.sqrt();
     let e = c.manifest.flybys.iter().position(|f| f.label == "6E1").unwrap();
@@ -116,7 +123,9 @@ fn over_the_first_arc_the_filter_chain_misses_the_truth_at_second_order() {
     use sim_host::scenario::NavMode;
     // The plan of a filter campaign: a node (nominal state, STM from the
     // previous node) at every measurement epoch.
-    let c = Campaign::new(Scenario { nav: NavMode::Filter, laws: vec![Law::Dg], ..Scenario::reference() }).unwrap();
+    let c =
+        Campaign::new(Scenario { nav: NavMode::Filter, laws: vec![Law::Dg], guidance: GuidanceSettings::NOMINAL, ..Scenario::reference() })
+            .unwrap();
     let plan = c.plan(Law::Dg).unwrap();
     let n = sim_host::nominal::builtin().unwrap();
     let eph = AnalyticEphemeris;

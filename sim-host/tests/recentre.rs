@@ -12,10 +12,10 @@ use sim_host::body::Body;
 use sim_host::campaign::{in_process, Campaign};
 use sim_host::dynamics::Dynamics;
 use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris};
+use sim_host::ground::filter::{Burn, Ground};
 use sim_host::propagate::{Maneuver, Propagator};
-use sim_host::recentre::{Burn, Ground};
 use sim_host::rng::Stream;
-use sim_host::scenario::{NavMode, Scenario};
+use sim_host::scenario::{GuidanceSettings, NavMode, Scenario};
 use sim_host::uplink::Law;
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -31,7 +31,9 @@ fn propagator() -> Propagator<'static> {
 }
 
 fn filter_plan() -> Plan {
-    let c = Campaign::new(Scenario { nav: NavMode::Filter, laws: vec![Law::Dg], ..Scenario::reference() }).unwrap();
+    let c =
+        Campaign::new(Scenario { nav: NavMode::Filter, laws: vec![Law::Dg], guidance: GuidanceSettings::NOMINAL, ..Scenario::reference() })
+            .unwrap();
     c.plan(Law::Dg).unwrap().clone()
 }
 
@@ -148,7 +150,7 @@ fn a_gauss_newton_step_brings_the_reference_onto_the_truth() {
     // anchor, the start, through 5G5 and TCM 1.
     let before = &f.burns[..2];
     let m = f.plan.node_at(f.plan.tcms[1].od_end).unwrap();
-    let miss_at_m = |r: &sim_host::recentre::Reference| -> f64 {
+    let miss_at_m = |r: &sim_host::ground::filter::Reference| -> f64 {
         let x = r.states[m - 1];
         (0..3).map(|k| (x[k] - f.truth[m][k]).powi(2)).sum::<f64>().sqrt()
     };
@@ -231,7 +233,15 @@ fn a_burns_execution_covariance_is_the_spread_of_its_executed_impulse() {
 #[test]
 fn on_the_reference_campaign_the_recentred_filter_is_consistent_at_every_arc_end() {
     let samples = 200;
-    let sc = Scenario { nav: NavMode::Filter, samples, part_size: 50, bootstrap: 200, ..Scenario::reference() };
+    // The figures of this test were measured with the plan's nominal rows.
+    let sc = Scenario {
+        nav: NavMode::Filter,
+        samples,
+        part_size: 50,
+        bootstrap: 200,
+        guidance: GuidanceSettings::NOMINAL,
+        ..Scenario::reference()
+    };
     assert_eq!(sc.filter.recentre_passes, 3, "the reference filter re-centres");
     let c = Campaign::new(sc).unwrap();
     let dir = std::env::temp_dir().join(format!("sim-host-recentre-nees-{}", std::process::id()));

@@ -16,8 +16,15 @@ fn nominal() -> Nominal {
     sim_host::nominal::builtin().unwrap()
 }
 
+/// Nominal-linearised and re-centred guidance (two ground passes) alike.
 #[test]
 fn with_no_errors_every_tcm_is_zero_and_every_target_met() {
+    for passes in [None, Some(2)] {
+        no_errors_with(passes);
+    }
+}
+
+fn no_errors_with(guidance_passes: Option<u32>) {
     let n = nominal();
     let eph = AnalyticEphemeris;
     let (plan, _) = build_plan(&n, &eph, Law::Tg, &UplinkSettings::default()).unwrap();
@@ -30,9 +37,15 @@ fn with_no_errors_every_tcm_is_zero_and_every_target_met() {
         errors: ErrorModel::NONE,
         end_state: end,
         tracking: None,
+        guidance_passes,
+        plan_id: plan.id(),
     };
     let mut link = InProcess(Executive::new(plan.clone()).unwrap());
     let r = setup.fly(&mut link, 0, &Draws::new(1, 0)).unwrap();
+    let expected = if guidance_passes.is_some() { "Recentred" } else { "Nominal" };
+    for g in &r.guidance {
+        assert!(format!("{g:?}").starts_with(expected), "{g:?}");
+    }
     // The TCMs only mop up the flybys' amplification of rounding
     // (measured: 0.8 mm/s in all).
     for dv in &r.tcm_dv_mps {

@@ -74,6 +74,9 @@ fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
         ("no-measurement", "[tracking]\nground = false\n", &["tracking.ground", "no measurement"][..]),
         ("zero-gate", "[filter]\ngate_nis = 0\n", &["filter.gate_nis", "> 0"][..]),
         ("bad-nav", "nav = \"kalman\"\n", &["kalman", "surrogate"][..]),
+        ("bad-linearisation", "[guidance]\ntg = \"osculating\"\n", &["osculating", "nominal", "recentred"][..]),
+        ("too-many-passes", "[guidance]\npasses = 12\n", &["guidance.passes = 12", "from 1 to 8"][..]),
+        ("unknown-guidance-key", "[guidance]\npass = 2\n", &["unknown field", "pass"][..]),
     ] {
         let (err, made) = cli(name, toml);
         for w in wants {

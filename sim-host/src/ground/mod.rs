@@ -1,0 +1,12 @@
+//! Ground updates: between the uplinked plan and the flight code, the
+//! ground re-centres what the flight code linearises about on the latest
+//! navigation solution and uplinks it as a checked message
+//! (architecture.md, "Ground updates"; methods.md §7).
+//!
+//! | module | what it re-centres | message |
+//! |---|---|---|
+//! | [`filter`] | the on-board filter's chain of legs, per OD arc | [`guidance_core::reference::ReferenceUpdate`] |
+//! | [`guidance`] | the TG rows and the DG STM, per TCM, iterated to the nonlinear solution | [`guidance_core::guidance_update::GuidanceUpdate`] |
+
+pub mod filter;
+pub mod guidance;

@@ -1,0 +1,157 @@
+//! The ground's guidance iteration (methods.md §7) on dispersed states of
+//! the reference timeline: each pass cuts the reference's miss by orders
+//! of magnitude until the integrator's floor, the executive computes the
+//! ground's command from the uplinked update bit for bit, and the command
+//! flown in the full model meets what the nominal-linearised one misses.
+
+use guidance_core::exec::{Executive, Input, NavFix};
+use guidance_core::plan::Plan;
+use guidance_core::DeltaV;
+use sim_host::body::Body;
+use sim_host::dynamics::Dynamics;
+use sim_host::ephemeris::AnalyticEphemeris;
+use sim_host::ground::guidance::{GuidanceGround, Iterated};
+use sim_host::link::{FlightLink, InProcess};
+use sim_host::nominal::Nominal;
+use sim_host::propagate::{ApproachSpec, Maneuver, Propagator};
+use sim_host::scenario::Scenario;
+use sim_host::uplink::{build_plan, Law, NominalFlow};
+
+struct Case {
+    n: Nominal,
+    plan: Plan,
+    end: [f64; 6],
+}
+
+fn case(law: Law) -> Case {
+    let n = sim_host::nominal::builtin().unwrap();
+    let eph = AnalyticEphemeris;
+    let (plan, _) = build_plan(&n, &eph, law, &Scenario::reference().uplink().unwrap()).unwrap();
+    let end = NominalFlow::new(&n, &eph).unwrap().states(&[n.spec.end]).unwrap()[0];
+    Case { n, plan, end }
+}
+
+impl Case {
+    fn prop(&self) -> Propagator<'static> {
+        Propagator { dynamics: Dynamics::new(&AnalyticEphemeris, self.n.forces), tol: self.n.tolerances }
+    }
+
+    /// The ground's update for TCM `k` from the deviation `dx` at its cut-off.
+    fn iterate(&self, k: usize, dx: &[f64; 6], passes: u32) -> Iterated {
+        let prop = self.prop();
+        let ground = GuidanceGround {
+            prop: &prop,
+            plan: &self.plan,
+            plan_id: self.plan.id(),
+            flybys: &self.n.events,
+            maneuvers: std::slice::from_ref(&self.n.maneuver),
+            end_state: self.end,
+        };
+        let cut = self.plan.node_at(self.plan.tcms[k].od_end).unwrap();
+        ground.iterate(k, cut, dx, passes, None).unwrap()
+    }
+
+    /// The executive's command for TCM `k` from the fix `dx`, after zero
+    /// fixes at the earlier cut-offs, with `update` uplinked or not.
+    fn executive(&self, k: usize, dx: &[f64; 6], update: Option<&Iterated>) -> DeltaV {
+        let mut link = InProcess(Executive::new(self.plan.clone()).unwrap());
+        let var = [1.0, 16.0, 16.0, 1e-12, 16e-12, 16e-12];
+        for j in 0..k {
+            let slot = &self.plan.tcms[j];
+            link.step(slot.od_end, &Input::Fix(NavFix { epoch: slot.od_end, dx: [0.0; 6], var })).unwrap();
+        }
+        if let Some(u) = update {
+            link.update_guidance(&u.update).unwrap();
+        }
+        let slot = &self.plan.tcms[k];
+        link.step(slot.od_end, &Input::Fix(NavFix { epoch: slot.od_end, dx: *dx, var })).unwrap().command.unwrap().dv
+    }
+
+    /// Fly from the cut-off of TCM `k` (nominal + `dx`) with `dv` at the
+    /// TCM (and the nominal EU1) to `to`; the state there and the
+    /// approaches to `body` on the way.
+    fn fly(
+        &self,
+        k: usize,
+        dx: &[f64; 6],
+        dv: DeltaV,
+        to: guidance_core::Epoch,
+        body: Body,
+    ) -> ([f64; 6], Vec<sim_host::propagate::Approach>) {
+        let slot = &self.plan.tcms[k];
+        let nom = self.plan.nodes[self.plan.node_at(slot.od_end).unwrap()].nominal;
+        let x: [f64; 6] = core::array::from_fn(|i| nom[i] + dx[i]);
+        let mut mans = vec![Maneuver { epoch: slot.epoch, dv_kms: dv.0 }];
+        mans.extend([self.n.maneuver].into_iter().filter(|m| m.epoch.0 > slot.od_end.0 && m.epoch.0 <= to.0));
+        let spec = [ApproachSpec { body, max_distance_km: 2e5 }];
+        let tr = self.prop().propagate(slot.od_end, &x, &[to], &mans, &spec, false).unwrap();
+        (tr.samples[0].state, tr.approaches)
+    }
+}
+
+/// Each pass cuts the miss by ≥ 100× until it is below `floor`.
+fn assert_converges(misses: &[f64], floor: f64) {
+    assert!(misses.len() >= 2, "{misses:?}");
+    for w in misses.windows(2) {
+        assert!(w[1] <= w[0] / 100.0 || w[1] < floor, "misses {misses:?}: not 100× per pass above {floor}");
+    }
+    assert!(*misses.last().unwrap() < floor, "misses {misses:?} end above {floor}");
+}
+
+/// DG at TCM 1 (before 6E1, the next guidance epoch is TCM 2 with no
+/// flyby between) from a post-5G5 dispersion of 1 000 km and 11 m/s.
+#[test]
+fn differential_guidance_converges_to_the_nominal_position_and_the_executive_agrees() {
+    let c = case(Law::Dg);
+    let dx = [800.0, -600.0, 400.0, 8e-3, -5e-3, 6e-3];
+    let it = c.iterate(0, &dx, 4);
+    println!("DG TCM 1, position miss at TCM 2 after each pass, km: {:?}", it.misses);
+    // The floor: the integrator's reproducibility over 3 days, 1e-6 km
+    // measured; 1e-4 km leaves two decades.
+    assert_converges(&it.misses, 1e-4);
+    let ex = c.executive(0, &dx, Some(&it));
+    assert_eq!(ex.0.map(f64::to_bits), it.command.0.map(f64::to_bits), "the executive's command is the ground's");
+    let nominal = c.executive(0, &dx, None);
+    let t2 = c.plan.tcms[1].epoch;
+    let target = c.plan.nodes[c.plan.node_at(t2).unwrap()].nominal;
+    let miss = |dv| {
+        let (x, _) = c.fly(0, &dx, dv, t2, Body::Europa);
+        (0..3).map(|i| (x[i] - target[i]).powi(2)).sum::<f64>().sqrt()
+    };
+    let (m_rec, m_nom) = (miss(it.command), miss(nominal));
+    println!("position miss at TCM 2: re-centred {m_rec:.3e} km, nominal-linearised {m_nom:.3e} km");
+    assert!(m_rec < 1e-3, "{m_rec} km");
+    assert!(m_nom > 1e3 * m_rec && m_nom > 1.0, "the nominal-linearised law misses by {m_nom} km");
+}
+
+/// TG at TCM 5 (3 days before 8C1, its only flyby ahead) from 50 km and
+/// 2.7 m/s off the nominal at the cut-off.
+#[test]
+fn target_guidance_converges_to_the_targets_in_the_full_model_and_the_executive_agrees() {
+    let c = case(Law::Tg);
+    let k = 4;
+    let dx = [40.0, -30.0, 20.0, 2e-3, -1e-3, 1.5e-3];
+    let it = c.iterate(k, &dx, 5);
+    println!("TG TCM 5, largest weighted miss after each pass: {:?}", it.misses);
+    // A thousandth of a row tolerance (1 m of altitude, 0.016 km²/s of
+    // trigger) stops the passes (CONVERGED); every pass before cut the
+    // miss by ≥ 100×.
+    assert_converges(&it.misses, 1e-3);
+    let ex = c.executive(k, &dx, Some(&it));
+    assert_eq!(ex.0.map(f64::to_bits), it.command.0.map(f64::to_bits), "the executive's command is the ground's");
+    let nominal = c.executive(k, &dx, None);
+    let ev = c.n.events.iter().find(|e| e.label == "8C1").unwrap();
+    let errors = |dv| {
+        let (_, cas) = c.fly(k, &dx, dv, c.n.spec.end, Body::Callisto);
+        let ca = cas.iter().min_by(|a, b| (a.epoch.0 - ev.epoch.0).abs().total_cmp(&(b.epoch.0 - ev.epoch.0).abs())).unwrap();
+        let r = ca.relative();
+        let alt = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt() - Body::Callisto.radius_km() - ev.altitude_km;
+        (alt, ca.epoch.0 - ev.epoch.0)
+    };
+    let ((alt_rec, dt_rec), (alt_nom, dt_nom)) = (errors(it.command), errors(nominal));
+    println!("8C1: re-centred {alt_rec:.3e} km, {dt_rec:.3e} s; nominal-linearised {alt_nom:.3e} km, {dt_nom:.3e} s");
+    // Altitude to 10 m and the C/A to 0.1 s of its nominal epoch (the
+    // trigger row); the nominal-linearised law misses both by far more.
+    assert!(alt_rec.abs() < 1e-2 && dt_rec.abs() < 0.1, "{alt_rec} km, {dt_rec} s");
+    assert!(alt_nom.abs() > 1.0, "nominal-linearised 8C1 error {alt_nom} km");
+}
