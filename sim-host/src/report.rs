@@ -122,7 +122,6 @@ pub fn text_table(s: &Summary) -> String {
         let g = &l.guidance;
         let _ = write!(t, "\n{} guidance about the {}", law_label(k), g.linearisation);
         if g.passes > 0 {
-            let misses: Vec<String> = g.misses_median.iter().map(|m| format!("{m:.2e}")).collect();
             let _ = write!(
                 t,
                 " ({} passes at most): {} TCMs re-centred, {} partly, {} stalled, {} fall-backs {:?}; median largest miss per pass {}",
@@ -132,7 +131,7 @@ pub fn text_table(s: &Summary) -> String {
                 g.stalled_tcms,
                 g.fallbacks,
                 g.fallbacks_per_tcm,
-                misses.join(" → ")
+                g.misses_text()
             );
         }
     }
@@ -606,7 +605,6 @@ fn guidance_section(laws: &[(&String, &crate::summary::LawSummary)]) -> String {
     let mut h = String::from("<h2>Guidance linearisation</h2>\n<table><tr><th>law</th><th>about</th><th>passes</th><th>TCMs re-centred</th><th>partly (a flyby unreached, its rows nominal)</th><th>stalled (best pass before a diverging one)</th><th>fall-backs (nominal rows)</th><th>median largest miss after each pass</th></tr>\n");
     for (k, l) in laws {
         let g = &l.guidance;
-        let misses: Vec<String> = g.misses_median.iter().map(|m| format!("{m:.3e}")).collect();
         let _ = writeln!(
             h,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} {:?}</td><td>{}</td></tr>",
@@ -618,7 +616,7 @@ fn guidance_section(laws: &[(&String, &crate::summary::LawSummary)]) -> String {
             g.stalled_tcms,
             g.fallbacks,
             g.fallbacks_per_tcm,
-            misses.join(" → ")
+            g.misses_text()
         );
     }
     h.push_str("</table>\n<p>Misses: TG, the largest row miss in row tolerances (1 km of altitude, 0.01° of latitude, 16 km²/s of trigger); DG, the position miss at the next guidance epoch, km. A fall-back flies the plan's nominal rows for that TCM.</p>\n");

@@ -83,6 +83,13 @@ pub struct GuidanceSummary {
     pub misses_max: Vec<f64>,
 }
 
+impl GuidanceSummary {
+    /// The median misses after each pass, `"a → b → …"`.
+    pub fn misses_text(&self) -> String {
+        self.misses_median.iter().map(|m| format!("{m:.2e}")).collect::<Vec<_>>().join(" → ")
+    }
+}
+
 fn guidance_summary(m: &Manifest, law: Law, ok: &[&&Record]) -> GuidanceSummary {
     use crate::store::GuidanceColumns as G;
     let g = &m.scenario.guidance;
