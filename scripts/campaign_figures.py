@@ -8,7 +8,7 @@ knowledge.csv.
 
     python3 scripts/campaign_figures.py campaign-europa [--out DIR]
 
-Columns are documented in sim-host/src/store.rs; one row per sample and
+Columns are documented in sim-host/src/campaign/store.rs; one row per sample and
 law, `error` empty when the sample flew.
 """
 import argparse

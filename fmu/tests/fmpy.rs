@@ -6,10 +6,10 @@
 
 use guidance_core::exec::{Executive, Input, NavFix};
 use guidance_core::Epoch;
+use sim_host::campaign::rng::Stream;
+use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
-use sim_host::rng::Stream;
-use sim_host::scenario::Scenario;
-use sim_host::uplink::Law;
+use sim_host::tour::uplink::Law;
 use std::process::Command;
 
 #[test]

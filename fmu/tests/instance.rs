@@ -5,9 +5,9 @@
 use guidance_executive::abi::path_of_uri;
 use guidance_executive::instance::{Instance, Mode, Value};
 use guidance_executive::variables::{guid, vr, Ty, VARIABLES};
+use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
-use sim_host::scenario::Scenario;
-use sim_host::uplink::Law;
+use sim_host::tour::uplink::Law;
 
 fn resources() -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("fmu-resources-{}", std::process::id()));
@@ -68,7 +68,7 @@ fn resource_uris_decode_to_paths() {
 fn with_the_filter_plan_every_measurement_counts_and_the_cutoff_step_closes_the_arc() {
     use guidance_core::exec::{Executive, Input};
     use guidance_core::od::{Measurement, Observable, Observer};
-    use sim_host::scenario::NavMode;
+    use sim_host::campaign::scenario::NavMode;
     // The plan `cargo fmu` packs as plan-filter.gcpl.
     let c = Campaign::new(Scenario { samples: 1, nav: NavMode::Filter, ..Scenario::reference() }).unwrap();
     let plan = c.plan(Law::Tg).unwrap().clone();

@@ -3,12 +3,12 @@
 //! evaluation counts are printed once, beside criterion's timings).
 use criterion::{criterion_group, criterion_main, Criterion};
 use guidance_core::Epoch;
-use sim_host::body::Body;
-use sim_host::dop853::Tolerances;
-use sim_host::dynamics::{Dynamics, ForceSettings};
-use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris};
+use sim_host::physics::body::Body;
+use sim_host::physics::dop853::Tolerances;
+use sim_host::physics::dynamics::{Dynamics, ForceSettings};
+use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
 
-use sim_host::propagate::Propagator;
+use sim_host::physics::propagate::Propagator;
 use std::hint::black_box;
 
 fn truth_model(c: &mut Criterion) {
@@ -25,7 +25,7 @@ fn truth_model(c: &mut Criterion) {
             dynamics.acceleration(t.0, black_box(&r), Some(&mut g)).map(|a| (a, g))
         })
     });
-    let Ok(n) = sim_host::nominal::builtin() else { return };
+    let Ok(n) = sim_host::tour::nominal::builtin() else { return };
     for rtol in [1e-10, 1e-11] {
         let prop = Propagator { dynamics, tol: Tolerances { rtol, atol: rtol, ..Tolerances::default() } };
         for stm in [false, true] {

@@ -3,11 +3,11 @@
 //! (fix + guidance solve each). Needs the FMI 3.0 FMU (`cargo fmu`).
 use criterion::{criterion_group, criterion_main, Criterion};
 use guidance_core::exec::{Input, NavFix};
+use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::{in_process, Campaign};
-use sim_host::fmu_link::FmuImport;
-use sim_host::link::FlightLink;
-use sim_host::scenario::Scenario;
-use sim_host::uplink::Law;
+use sim_host::links::fmu::FmuImport;
+use sim_host::links::FlightLink;
+use sim_host::tour::uplink::Law;
 use std::hint::black_box;
 
 fn links(c: &mut Criterion) {

@@ -4,35 +4,19 @@
 //!
 //! Units: km, s, km/s; epochs are [`guidance_core::Epoch`] (TDB seconds
 //! past J2000); frame: Jupiter-centred, ICRF axes.
+//!
+//! | layer | modules |
+//! |---|---|
+//! | [`physics`] | bodies, ephemeris, time, force model, integrator, propagation |
+//! | [`tour`] | nominal design, timeline and uplink, OEM |
+//! | [`navigation`] | simulated tracking, knowledge against the truth |
+//! | [`ground`] | the ground's updates of the filter's chain and of the guidance |
+//! | [`campaign`] | samples, scenarios, stored parts, statistics, summary, report, compare |
+//! | [`links`] | the flight software as the simulator sees it: in process, FMU, iceoryx2 |
 
-pub mod body;
 pub mod campaign;
-pub mod compare;
-pub mod dop853;
-pub mod dynamics;
-pub mod ephemeris;
-#[cfg(feature = "fmu-link")]
-pub mod fmu_link;
 pub mod ground;
-#[cfg(feature = "ipc-link")]
-pub mod ipc_link;
-pub mod jet;
-pub mod knowledge;
-pub mod lambert;
-pub mod link;
-pub mod nominal;
-pub mod oem;
-pub mod propagate;
-pub mod report;
-pub mod rng;
-pub mod sample;
-pub mod scenario;
-#[cfg(feature = "spice")]
-pub mod spice;
-pub mod stats;
-pub mod store;
-pub mod summary;
-pub mod time;
-pub mod tracking;
-pub mod uplink;
-pub mod vec3;
+pub mod links;
+pub mod navigation;
+pub mod physics;
+pub mod tour;

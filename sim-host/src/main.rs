@@ -4,17 +4,17 @@ use clap::{Parser, Subcommand};
 use guidance_core::plan::NavSource;
 use guidance_core::Epoch;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use sim_host::campaign::report;
+use sim_host::campaign::scenario::{NavMode, Scenario};
+use sim_host::campaign::summary::Summary;
 use sim_host::campaign::{Campaign, CampaignError, LinkFactory, Manifest, Shard};
-use sim_host::dop853::Tolerances;
-use sim_host::dynamics::{Dynamics, ForceSettings};
-use sim_host::ephemeris::AnalyticEphemeris;
-use sim_host::nominal::{Design, Nominal, Shooting, TourSpec};
-use sim_host::propagate::Propagator;
-use sim_host::report;
-use sim_host::scenario::{NavMode, Scenario};
-use sim_host::summary::Summary;
-use sim_host::time::{iso_tdb, parse_epoch};
-use sim_host::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
+use sim_host::physics::dop853::Tolerances;
+use sim_host::physics::dynamics::{Dynamics, ForceSettings};
+use sim_host::physics::ephemeris::AnalyticEphemeris;
+use sim_host::physics::propagate::Propagator;
+use sim_host::physics::time::{iso_tdb, parse_epoch};
+use sim_host::tour::nominal::{Design, Nominal, Shooting, TourSpec};
+use sim_host::tour::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -266,7 +266,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             } else {
                 let text = match &file {
                     Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
-                    None => sim_host::nominal::BUILTIN_NOMINAL_JSON.to_string(),
+                    None => sim_host::tour::nominal::BUILTIN_NOMINAL_JSON.to_string(),
                 };
                 let stored: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
                 // Verify: rebuild from the stored periapses and re-propagate.
@@ -295,7 +295,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             let epochs = oem_epochs(&nominal);
             let states = NominalFlow::new(&nominal, &eph).and_then(|f| f.states(&epochs)).map_err(|e| e.to_string())?;
             let rows: Vec<(Epoch, [f64; 6])> = epochs.into_iter().zip(states).collect();
-            let kvn = sim_host::oem::to_kvn("JUICE-LIKE", &rows, "Europa-phase nominal of sim-host, embedded analytic ephemeris")
+            let kvn = sim_host::tour::oem::to_kvn("JUICE-LIKE", &rows, "Europa-phase nominal of sim-host, embedded analytic ephemeris")
                 .map_err(|e| e.to_string())?;
             std::fs::write(&oem, kvn).map_err(|e| format!("{}: {e}", oem.display()))?;
             eprintln!("wrote {} and {}", out.display(), oem.display());
@@ -303,7 +303,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
         Command::Uplink { law, nominal, onboard, end_state, out, frame } => {
             let text = match &nominal {
                 Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
-                None => sim_host::nominal::BUILTIN_NOMINAL_JSON.to_string(),
+                None => sim_host::tour::nominal::BUILTIN_NOMINAL_JSON.to_string(),
             };
             let n: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
             let settings = UplinkSettings {
@@ -451,10 +451,10 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
                 let summary: Summary = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
                 let name = d.file_name().map_or_else(|| d.display().to_string(), |n| n.to_string_lossy().into_owned());
-                c.push(sim_host::compare::Compared { label: name, summary });
+                c.push(sim_host::campaign::compare::Compared { label: name, summary });
             }
-            println!("{}", sim_host::compare::text(&c));
-            std::fs::write(&out, sim_host::compare::html(&c)).map_err(|e| format!("{}: {e}", out.display()))?;
+            println!("{}", sim_host::campaign::compare::text(&c));
+            std::fs::write(&out, sim_host::campaign::compare::html(&c)).map_err(|e| format!("{}: {e}", out.display()))?;
             eprintln!("wrote {}", out.display());
         }
         Command::Propagate { from, to, state, stm, tol, out } => {
@@ -573,9 +573,9 @@ fn link_factory(campaign: &Campaign, link: &LinkChoice) -> Result<Box<LinkFactor
 
 #[cfg(feature = "ipc-link")]
 fn ipc_factory(link: &LinkChoice) -> Result<Box<LinkFactory<'static>>, String> {
-    let settings = sim_host::ipc_link::IpcSettings::beside_current_exe(link.timeout, link.restart);
+    let settings = sim_host::links::ipc::IpcSettings::beside_current_exe(link.timeout, link.restart);
     Ok(Box::new(move |_law, plan: &guidance_core::plan::Plan| {
-        let spawn = || sim_host::ipc_link::IpcLink::spawn(&settings, plan);
+        let spawn = || sim_host::links::ipc::IpcLink::spawn(&settings, plan);
         // With --restart a flight process lost at start-up is started again.
         let link = match spawn() {
             Err(e) if settings.restart => {
@@ -584,7 +584,7 @@ fn ipc_factory(link: &LinkChoice) -> Result<Box<LinkFactory<'static>>, String> {
             }
             other => other,
         };
-        link.map(|l| Box::new(l) as Box<dyn sim_host::link::FlightLink>)
+        link.map(|l| Box::new(l) as Box<dyn sim_host::links::FlightLink>)
     }))
 }
 
@@ -596,9 +596,9 @@ fn ipc_factory(_link: &LinkChoice) -> Result<Box<LinkFactory<'static>>, String> 
 #[cfg(feature = "fmu-link")]
 fn fmu_factory(campaign: &Campaign, path: &Path) -> Result<Box<LinkFactory<'static>>, String> {
     let plan = campaign.manifest.scenario.laws.first().and_then(|&l| campaign.plan(l)).ok_or("no law to fly")?;
-    let fmu = sim_host::fmu_link::FmuImport::load(path, plan)?;
+    let fmu = sim_host::links::fmu::FmuImport::load(path, plan)?;
     Ok(Box::new(move |law, plan: &guidance_core::plan::Plan| {
-        fmu.link(law, plan).map(|l| Box::new(l) as Box<dyn sim_host::link::FlightLink>)
+        fmu.link(law, plan).map(|l| Box::new(l) as Box<dyn sim_host::links::FlightLink>)
     }))
 }
 
@@ -632,7 +632,7 @@ fn emit_sbatch_script(sc: &Scenario, job: &SbatchJob, file: &Path) -> Result<(),
     std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
     let quote = |s: &str| format!("'{}'", s.replace('\'', "'\\''"));
     let path_arg = |p: &Path| quote(&p.to_string_lossy());
-    let laws: Vec<&str> = sc.laws.iter().map(|&l| sim_host::store::law_name(l)).collect();
+    let laws: Vec<&str> = sc.laws.iter().map(|&l| sim_host::campaign::store::law_name(l)).collect();
     let mut cmd = vec![path_arg(&exe), "campaign".into()];
     if let Some(p) = job.scenario {
         cmd.extend(["--scenario".into(), path_arg(&abs(p)?)]);

@@ -2,9 +2,9 @@
 //! SIGKILLed run resumed to the same result, zero errors give zero TCMs,
 //! and the TG matrices predict the nonlinear flyby errors to first order.
 
+use sim_host::campaign::scenario::{GuidanceSettings, Scenario, Sigmas};
+use sim_host::campaign::summary::Summary;
 use sim_host::campaign::{in_process, part_path, Campaign, Manifest, Shard};
-use sim_host::scenario::{GuidanceSettings, Scenario, Sigmas};
-use sim_host::summary::Summary;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -31,7 +31,7 @@ fn run(c: &Campaign, dir: &Path, shard: Shard, threads: usize) {
 fn merge(dir: &Path) -> Vec<u8> {
     let m = Manifest::load(dir).unwrap();
     let records = m.read_all(dir).unwrap();
-    sim_host::report::write(dir, &Summary::of(&m, &records), &records, true).unwrap();
+    sim_host::campaign::report::write(dir, &Summary::of(&m, &records), &records, true).unwrap();
     std::fs::read(dir.join("summary.json")).unwrap()
 }
 
@@ -127,8 +127,10 @@ fn a_killed_campaign_resumes_to_the_uninterrupted_result() {
 #[test]
 fn with_every_error_zero_every_tcm_is_zero_and_every_target_met() {
     let c = Campaign::new(Scenario { errors: Sigmas::ZERO, ..small(2, 2) }).unwrap();
-    let mut links: Vec<_> =
-        [sim_host::uplink::Law::Tg, sim_host::uplink::Law::Dg].iter().map(|&l| in_process(l, c.plan(l).unwrap()).unwrap()).collect();
+    let mut links: Vec<_> = [sim_host::tour::uplink::Law::Tg, sim_host::tour::uplink::Law::Dg]
+        .iter()
+        .map(|&l| in_process(l, c.plan(l).unwrap()).unwrap())
+        .collect();
     for i in 0..2 {
         for r in c.fly(&mut links, i).unwrap() {
             assert!(r.error.is_empty(), "{}", r.error);
@@ -151,9 +153,9 @@ fn with_every_error_zero_every_tcm_is_zero_and_every_target_met() {
 }
 
 /// Rewrite part `p` of `dir` with `rows`, under the part's own metadata.
-fn rewrite_part(c: &Campaign, dir: &Path, p: u64, rows: &[sim_host::store::Record]) {
+fn rewrite_part(c: &Campaign, dir: &Path, p: u64, rows: &[sim_host::campaign::store::Record]) {
     let meta = [("campaign", c.manifest.fingerprint.clone()), ("part", p.to_string())];
-    sim_host::store::write_part(&part_path(dir, p), &c.layout(), rows, &meta).unwrap();
+    sim_host::campaign::store::write_part(&part_path(dir, p), &c.layout(), rows, &meta).unwrap();
 }
 
 #[test]
@@ -163,7 +165,7 @@ fn merge_refuses_a_missing_or_duplicated_sample_and_names_it() {
     run(&c, &dir, Shard::ALL, 1);
     let m = Manifest::load(&dir).unwrap();
     let layout = c.layout();
-    let read = |p| sim_host::store::read_part(&part_path(&dir, p), &layout).unwrap();
+    let read = |p| sim_host::campaign::store::read_part(&part_path(&dir, p), &layout).unwrap();
     let (p0, p1) = (read(0), read(1));
     assert_eq!(m.read_all(&dir).unwrap().len(), 12);
     // Part 1 without its last record (sample 3, dg).
@@ -256,8 +258,8 @@ fn emit_sbatch_writes_a_job_array_of_the_campaign() {
 
 #[test]
 fn with_the_filter_in_the_loop_outliers_are_gated_and_the_bits_hold() {
-    use sim_host::scenario::NavMode;
-    use sim_host::tracking::TrackingSettings;
+    use sim_host::campaign::scenario::NavMode;
+    use sim_host::navigation::tracking::TrackingSettings;
     // 20σ outliers in 2 % of the measurements. Each arc's data are flown
     // three times (the re-centring passes); the outliers with them.
     let tracking = TrackingSettings { outlier_probability: 0.02, outlier_sigmas: 20.0, ..TrackingSettings::default() };
@@ -321,7 +323,7 @@ fn with_the_filter_in_the_loop_outliers_are_gated_and_the_bits_hold() {
 
 #[test]
 fn compare_puts_the_surrogate_and_the_filter_side_by_side() {
-    use sim_host::scenario::NavMode;
+    use sim_host::campaign::scenario::NavMode;
     let (s, f) = (tmp("cmp-surrogate"), tmp("cmp-filter"));
     for (dir, nav) in [(&s, NavMode::Surrogate), (&f, NavMode::Filter)] {
         run(&Campaign::new(Scenario { nav, ..small(4, 2) }).unwrap(), dir, Shard::ALL, 2);

@@ -5,11 +5,11 @@
 #![allow(clippy::needless_range_loop)]
 
 use guidance_core::Epoch;
-use sim_host::body::{Body, J2_JUPITER, R_JUPITER_KM};
-use sim_host::dop853::{integrate, integrate_steps, Control, Tolerances};
-use sim_host::dynamics::{jupiter_pole, Dynamics, ForceSettings};
-use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris, DAY_S};
-use sim_host::propagate::{ApproachSpec, Maneuver, Propagator};
+use sim_host::physics::body::{Body, J2_JUPITER, R_JUPITER_KM};
+use sim_host::physics::dop853::{integrate, integrate_steps, Control, Tolerances};
+use sim_host::physics::dynamics::{jupiter_pole, Dynamics, ForceSettings};
+use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris, DAY_S};
+use sim_host::physics::propagate::{ApproachSpec, Maneuver, Propagator};
 
 const START: f64 = 967_723_200.0;
 const MU: f64 = 126_686_534.921_800_8;
@@ -323,7 +323,7 @@ fn full_model_stm_through_a_flyby_matches_finite_differences() {
         Control::Continue
     })
     .unwrap();
-    let phi_run = sim_host::dynamics::stm_of(&y1).0;
+    let phi_run = sim_host::physics::dynamics::stm_of(&y1).0;
     compare_columns(&phi, &phi_run, 1e-12);
     let mut fd = [[0.0; 6]; 6];
     for j in 0..6 {
@@ -360,7 +360,7 @@ fn maneuvers_apply_forward_and_undo_backward() {
 
 #[test]
 fn bad_inputs_are_named_errors() {
-    use sim_host::propagate::PropagationError;
+    use sim_host::physics::propagate::PropagationError;
     let eph = AnalyticEphemeris;
     let prop = Propagator { dynamics: Dynamics::new(&eph, ForceSettings::FULL), tol: Tolerances::default() };
     let x0 = fourteen_day_orbit();

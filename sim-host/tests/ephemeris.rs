@@ -3,8 +3,8 @@
 //! an independent implementation of the planetary table.
 
 use guidance_core::Epoch;
-use sim_host::body::{Body, MOONS};
-use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris, EphemerisError, DAY_S, MOON_ELEMENTS_EPOCH_S, VALIDITY_S};
+use sim_host::physics::body::{Body, MOONS};
+use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris, EphemerisError, DAY_S, MOON_ELEMENTS_EPOCH_S, VALIDITY_S};
 use std::process::Command;
 
 /// 2030-09-01T00:00 TDB, s past J2000.
@@ -64,7 +64,7 @@ fn each_moon_orbit_closes_on_its_period_within_the_precession() {
         // The orbit normal is near the Laplace pole (i < 0.5°), itself near
         // Jupiter's pole.
         let h = [r0[1] * r0[5] - r0[2] * r0[4], r0[2] * r0[3] - r0[0] * r0[5], r0[0] * r0[4] - r0[1] * r0[3]];
-        let pole = sim_host::dynamics::jupiter_pole(t);
+        let pole = sim_host::physics::dynamics::jupiter_pole(t);
         let cos = (0..3).map(|k| h[k] * pole[k]).sum::<f64>() / norm(&h);
         assert!(cos.acos().to_degrees() < 1.0, "{body:?}: normal {}° from the pole", cos.acos().to_degrees());
     }

@@ -3,9 +3,9 @@
 //! executive, with the surrogate and with the filter in the loop (the
 //! FMU's `plan-filter.gcpl`, its estimate and covariance outputs).
 
+use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
-use sim_host::fmu_link::FmuImport;
-use sim_host::scenario::Scenario;
+use sim_host::links::fmu::FmuImport;
 use std::path::Path;
 use std::process::Command;
 
@@ -63,9 +63,9 @@ fn an_fmu_with_another_plan_is_refused_by_name() {
     let mut other = Scenario::reference();
     other.timeline.cycle_days = 3.0;
     let c = Campaign::new(Scenario { samples: 1, ..other }).unwrap();
-    let err = FmuImport::load(Path::new(fmu), c.plan(sim_host::uplink::Law::Tg).unwrap()).err().unwrap();
+    let err = FmuImport::load(Path::new(fmu), c.plan(sim_host::tour::uplink::Law::Tg).unwrap()).err().unwrap();
     assert!(err.contains("is this campaign's") && err.contains("plan-filter.gcpl"), "{err}");
     let fmi2 = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/fmu/guidance_executive-fmi2.fmu");
-    let err = FmuImport::load(Path::new(fmi2), c.plan(sim_host::uplink::Law::Tg).unwrap()).err().unwrap();
+    let err = FmuImport::load(Path::new(fmi2), c.plan(sim_host::tour::uplink::Law::Tg).unwrap()).err().unwrap();
     assert!(err.contains("FMI 2.0"), "{err}");
 }

@@ -7,15 +7,15 @@
 use guidance_core::exec::{Executive, Input, NavFix};
 use guidance_core::plan::Plan;
 use guidance_core::DeltaV;
-use sim_host::body::Body;
-use sim_host::dynamics::Dynamics;
-use sim_host::ephemeris::AnalyticEphemeris;
+use sim_host::campaign::scenario::Scenario;
 use sim_host::ground::guidance::{GuidanceGround, Iterated};
-use sim_host::link::{FlightLink, InProcess};
-use sim_host::nominal::Nominal;
-use sim_host::propagate::{ApproachSpec, Maneuver, Propagator};
-use sim_host::scenario::Scenario;
-use sim_host::uplink::{build_plan, Law, NominalFlow};
+use sim_host::links::{FlightLink, InProcess};
+use sim_host::physics::body::Body;
+use sim_host::physics::dynamics::Dynamics;
+use sim_host::physics::ephemeris::AnalyticEphemeris;
+use sim_host::physics::propagate::{ApproachSpec, Maneuver, Propagator};
+use sim_host::tour::nominal::Nominal;
+use sim_host::tour::uplink::{build_plan, Law, NominalFlow};
 
 struct Case {
     n: Nominal,
@@ -24,7 +24,7 @@ struct Case {
 }
 
 fn case(law: Law) -> Case {
-    let n = sim_host::nominal::builtin().unwrap();
+    let n = sim_host::tour::nominal::builtin().unwrap();
     let eph = AnalyticEphemeris;
     let (plan, _) = build_plan(&n, &eph, law, &Scenario::reference().uplink().unwrap()).unwrap();
     let end = NominalFlow::new(&n, &eph).unwrap().states(&[n.spec.end]).unwrap()[0];
@@ -77,7 +77,7 @@ impl Case {
         dv: DeltaV,
         to: guidance_core::Epoch,
         body: Body,
-    ) -> ([f64; 6], Vec<sim_host::propagate::Approach>) {
+    ) -> ([f64; 6], Vec<sim_host::physics::propagate::Approach>) {
         let slot = &self.plan.tcms[k];
         let nom = self.plan.nodes[self.plan.node_at(slot.od_end).unwrap()].nominal;
         let x: [f64; 6] = core::array::from_fn(|i| nom[i] + dx[i]);

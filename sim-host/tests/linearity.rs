@@ -8,14 +8,14 @@
 
 use guidance_core::plan::RowKind;
 use guidance_core::Epoch;
-use sim_host::body::Body;
+use sim_host::campaign::rng::Stream;
+use sim_host::campaign::scenario::{GuidanceSettings, Scenario, Sigmas};
 use sim_host::campaign::{in_process, Campaign};
-use sim_host::dynamics::Dynamics;
-use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris};
-use sim_host::propagate::Propagator;
-use sim_host::rng::Stream;
-use sim_host::scenario::{GuidanceSettings, Scenario, Sigmas};
-use sim_host::uplink::{build_plan, Law, NominalFlow};
+use sim_host::physics::body::Body;
+use sim_host::physics::dynamics::Dynamics;
+use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
+use sim_host::physics::propagate::Propagator;
+use sim_host::tour::uplink::{build_plan, Law, NominalFlow};
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
@@ -25,7 +25,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// `samples` uncorrected flights from a start dispersed by `scale` × the
 /// reference 1σ.
 fn predicted_and_flown(scale: f64, samples: u64) -> Vec<([f64; 2], Option<[f64; 2]>)> {
-    let n = sim_host::nominal::builtin().unwrap();
+    let n = sim_host::tour::nominal::builtin().unwrap();
     let eph = AnalyticEphemeris;
     let settings = Scenario::reference().uplink().unwrap();
     let (plan, _) = build_plan(&n, &eph, Law::Tg, &settings).unwrap();
@@ -45,7 +45,7 @@ fn predicted_and_flown(scale: f64, samples: u64) -> Vec<([f64; 2], Option<[f64; 
     let tcm1 = plan.tcms[0].epoch;
     let x_nom = flow.states(&[tcm1]).unwrap()[0];
     let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
-    let specs = sim_host::nominal::approach_specs(&n.spec, 5e4);
+    let specs = sim_host::tour::nominal::approach_specs(&n.spec, 5e4);
     let sigma = [5.0, 5.0, 5.0, 1e-5, 1e-5, 1e-5];
     (0..samples)
         .map(|i| {
@@ -120,17 +120,17 @@ fn tg_with_perfect_knowledge_drives_its_targets_far_inside_the_uncontrolled_spre
 
 #[test]
 fn over_the_first_arc_the_filter_chain_misses_the_truth_at_second_order() {
-    use sim_host::scenario::NavMode;
+    use sim_host::campaign::scenario::NavMode;
     // The plan of a filter campaign: a node (nominal state, STM from the
     // previous node) at every measurement epoch.
     let c =
         Campaign::new(Scenario { nav: NavMode::Filter, laws: vec![Law::Dg], guidance: GuidanceSettings::NOMINAL, ..Scenario::reference() })
             .unwrap();
     let plan = c.plan(Law::Dg).unwrap();
-    let n = sim_host::nominal::builtin().unwrap();
+    let n = sim_host::tour::nominal::builtin().unwrap();
     let eph = AnalyticEphemeris;
     let prop = Propagator { dynamics: Dynamics::new(&eph, n.forces), tol: n.tolerances };
-    let specs = sim_host::nominal::approach_specs(&n.spec, 5e4);
+    let specs = sim_host::tour::nominal::approach_specs(&n.spec, 5e4);
     let arc = &plan.tcms[0];
     let nodes: Vec<_> = plan.nodes.iter().filter(|nd| nd.epoch.0 >= arc.od_start.0 && nd.epoch.0 <= arc.od_end.0).collect();
     let epochs: Vec<Epoch> = nodes.iter().map(|nd| nd.epoch).collect();

@@ -3,11 +3,11 @@
 //! consistent under tolerance changes and time reversal.
 
 use guidance_core::Epoch;
-use sim_host::dop853::Tolerances;
-use sim_host::dynamics::{Dynamics, ForceSettings};
-use sim_host::ephemeris::{AnalyticEphemeris, DAY_S};
-use sim_host::nominal::{Nominal, Shooting, TourSpec};
-use sim_host::propagate::{ApproachSpec, Maneuver, Propagator};
+use sim_host::physics::dop853::Tolerances;
+use sim_host::physics::dynamics::{Dynamics, ForceSettings};
+use sim_host::physics::ephemeris::{AnalyticEphemeris, DAY_S};
+use sim_host::physics::propagate::{ApproachSpec, Maneuver, Propagator};
+use sim_host::tour::nominal::{Nominal, Shooting, TourSpec};
 use std::sync::OnceLock;
 
 fn tol() -> Tolerances {
@@ -67,7 +67,7 @@ fn minimising_the_maneuver_lowers_it_and_stays_feasible() {
 
 #[test]
 fn stored_nominal_is_exactly_what_the_design_gives() {
-    let stored = sim_host::nominal::builtin().unwrap();
+    let stored = sim_host::tour::nominal::builtin().unwrap();
     assert_eq!(
         &stored,
         designed(),
@@ -77,7 +77,7 @@ fn stored_nominal_is_exactly_what_the_design_gives() {
 
 #[test]
 fn a_nominal_file_with_a_missing_field_names_it() {
-    let mut v: serde_json::Value = serde_json::from_str(sim_host::nominal::BUILTIN_NOMINAL_JSON).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(sim_host::tour::nominal::BUILTIN_NOMINAL_JSON).unwrap();
     v.as_object_mut().unwrap().remove("periapses");
     let err = serde_json::from_value::<Nominal>(v).unwrap_err().to_string();
     assert!(err.contains("periapses"), "{err}");
@@ -117,7 +117,7 @@ fn legs_converge_with_tolerance_and_return_when_reversed() {
         let loose = prop(1e-10).propagate(t0, &x0, &[t1], &mans, &spec, false).unwrap();
         match (loose.approaches.last(), tight.approaches.last()) {
             (Some(a), Some(b)) => {
-                let alt = |x: &sim_host::propagate::Approach| dist(&x.relative(), &[0.0; 6]);
+                let alt = |x: &sim_host::physics::propagate::Approach| dist(&x.relative(), &[0.0; 6]);
                 assert!((alt(a) - alt(b)).abs() < 0.010, "leg {i}: C/A altitudes differ by {} km", alt(a) - alt(b));
             }
             _ => {

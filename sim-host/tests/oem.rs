@@ -2,8 +2,8 @@
 //! (`oem` and `ccsds-ndm` from PyPI, installed by the test command), and
 //! its states are the nominal's.
 
-use sim_host::ephemeris::AnalyticEphemeris;
-use sim_host::uplink::NominalFlow;
+use sim_host::physics::ephemeris::AnalyticEphemeris;
+use sim_host::tour::uplink::NominalFlow;
 use std::process::Command;
 
 #[test]
@@ -17,7 +17,7 @@ fn python_readers_read_the_nominal_oem() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8(out.stdout).unwrap();
-    let n = sim_host::nominal::builtin().unwrap();
+    let n = sim_host::tour::nominal::builtin().unwrap();
     let eph = AnalyticEphemeris;
     let flow = NominalFlow::new(&n, &eph).unwrap();
     let ends = flow.states(&[n.spec.start, n.spec.end]).unwrap();

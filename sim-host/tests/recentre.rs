@@ -8,15 +8,15 @@
 
 use guidance_core::plan::Plan;
 use guidance_core::Epoch;
-use sim_host::body::Body;
+use sim_host::campaign::rng::Stream;
+use sim_host::campaign::scenario::{GuidanceSettings, NavMode, Scenario};
 use sim_host::campaign::{in_process, Campaign};
-use sim_host::dynamics::Dynamics;
-use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris};
 use sim_host::ground::filter::{Burn, Ground};
-use sim_host::propagate::{Maneuver, Propagator};
-use sim_host::rng::Stream;
-use sim_host::scenario::{GuidanceSettings, NavMode, Scenario};
-use sim_host::uplink::Law;
+use sim_host::physics::body::Body;
+use sim_host::physics::dynamics::Dynamics;
+use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
+use sim_host::physics::propagate::{Maneuver, Propagator};
+use sim_host::tour::uplink::Law;
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
@@ -26,7 +26,7 @@ static EPH: AnalyticEphemeris = AnalyticEphemeris;
 
 /// The truth's propagator, as the campaign's ground uses it.
 fn propagator() -> Propagator<'static> {
-    let n = sim_host::nominal::builtin().unwrap();
+    let n = sim_host::tour::nominal::builtin().unwrap();
     Propagator { dynamics: Dynamics::new(&EPH, n.forces), tol: n.tolerances }
 }
 
@@ -56,7 +56,7 @@ struct Flight {
 
 fn flight() -> Flight {
     let plan = filter_plan();
-    let n = sim_host::nominal::builtin().unwrap();
+    let n = sim_host::tour::nominal::builtin().unwrap();
     let prop = propagator();
     let to = plan.node_at(plan.tcms[2].epoch).unwrap();
     let tcm =
@@ -207,7 +207,7 @@ fn a_burns_execution_covariance_is_the_spread_of_its_executed_impulse() {
     let n = 40_000;
     let mut m = [[0.0; 3]; 3];
     for _ in 0..n {
-        let d = sim_host::sample::executed(
+        let d = sim_host::campaign::sample::executed(
             &b.maneuver.dv_kms,
             b.magnitude * s.normal(),
             b.pointing_rad * s.normal(),
@@ -248,7 +248,7 @@ fn on_the_reference_campaign_the_recentred_filter_is_consistent_at_every_arc_end
     let _ = std::fs::remove_dir_all(&dir);
     c.run(&dir, sim_host::campaign::Shard::ALL, &in_process, &|| {}).unwrap();
     let m = &c.manifest;
-    let summary = sim_host::summary::Summary::of(m, &m.read_all(&dir).unwrap());
+    let summary = sim_host::campaign::summary::Summary::of(m, &m.read_all(&dir).unwrap());
     let _ = std::fs::remove_dir_all(&dir);
     for (law, l) in &summary.laws {
         assert_eq!(l.failed, 0, "{law}: {:?}", l.failures);

@@ -4,16 +4,16 @@
 //! spread.
 
 use guidance_core::exec::Executive;
-use sim_host::dynamics::Dynamics;
-use sim_host::ephemeris::AnalyticEphemeris;
-use sim_host::link::InProcess;
-use sim_host::nominal::Nominal;
-use sim_host::propagate::Propagator;
-use sim_host::sample::{executed, Draws, ErrorModel, Setup};
-use sim_host::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
+use sim_host::campaign::sample::{executed, Draws, ErrorModel, Setup};
+use sim_host::links::InProcess;
+use sim_host::physics::dynamics::Dynamics;
+use sim_host::physics::ephemeris::AnalyticEphemeris;
+use sim_host::physics::propagate::Propagator;
+use sim_host::tour::nominal::Nominal;
+use sim_host::tour::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
 
 fn nominal() -> Nominal {
-    sim_host::nominal::builtin().unwrap()
+    sim_host::tour::nominal::builtin().unwrap()
 }
 
 /// Nominal-linearised and re-centred guidance (two ground passes) alike.

@@ -2,8 +2,8 @@
 //! file builds its campaign; bad ones fail with a message naming the key,
 //! before any sample runs.
 
+use sim_host::campaign::scenario::{Scenario, REFERENCE_TOML};
 use sim_host::campaign::Campaign;
-use sim_host::scenario::{Scenario, REFERENCE_TOML};
 use std::process::Command;
 
 #[test]

@@ -4,9 +4,9 @@
 #![cfg(feature = "spice")]
 
 use guidance_core::Epoch;
-use sim_host::body::{Body, MOONS};
-use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris, DAY_S};
-use sim_host::spice::SpiceEphemeris;
+use sim_host::physics::body::{Body, MOONS};
+use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris, DAY_S};
+use sim_host::physics::spice::SpiceEphemeris;
 
 #[test]
 fn kernel_moons_agree_with_the_mean_elements() {

@@ -1,8 +1,8 @@
 //! Campaign statistics against closed forms and against numpy/scipy
 //! (`stats_reference.py`, run by the test).
 
-use sim_host::rng::Stream;
-use sim_host::stats::{bootstrap_ci, kde_cdf, kde_pdf, kqe, percentile, silverman, sorted, Cost, Gamma};
+use sim_host::campaign::rng::Stream;
+use sim_host::campaign::stats::{bootstrap_ci, kde_cdf, kde_pdf, kqe, percentile, silverman, sorted, Cost, Gamma};
 use std::process::Command;
 
 /// `n` draws of a gamma(k, θ) with integer k: −θ Σ ln U (a sum of k
@@ -38,7 +38,7 @@ fn gamma_cdf_and_fit_match_closed_forms() {
     let x = gamma_sample(3, 12.0, 20_000, 5);
     let g = Gamma::fit(&x).unwrap();
     assert!((g.shape - 3.0).abs() < 0.12, "{g:?}");
-    assert!((g.shape * g.scale - sim_host::stats::mean(&x)).abs() < 1e-9 * g.shape * g.scale);
+    assert!((g.shape * g.scale - sim_host::campaign::stats::mean(&x)).abs() < 1e-9 * g.shape * g.scale);
     assert!(Gamma::fit(&[0.0, 1.0, 2.0]).is_none());
 }
 

@@ -4,14 +4,14 @@
 
 use guidance_core::od::{Observable, Observer};
 use guidance_core::Epoch;
-use sim_host::body::Body;
-use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris};
-use sim_host::tracking::{geometry, Station, TrackingSettings, EARTH_ROTATION_RADS};
-use sim_host::uplink::NominalFlow;
+use sim_host::navigation::tracking::{geometry, Station, TrackingSettings, EARTH_ROTATION_RADS};
+use sim_host::physics::body::Body;
+use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
+use sim_host::tour::uplink::NominalFlow;
 use std::process::Command;
 
 fn nominal_states(epochs: &[Epoch]) -> Vec<[f64; 6]> {
-    let n = sim_host::nominal::builtin().unwrap();
+    let n = sim_host::tour::nominal::builtin().unwrap();
     NominalFlow::new(&n, &AnalyticEphemeris).unwrap().states(epochs).unwrap()
 }
 

@@ -5,14 +5,14 @@
 
 use guidance_core::plan::{Plan, RowKind};
 use guidance_core::Epoch;
-use sim_host::dynamics::Dynamics;
-use sim_host::ephemeris::{AnalyticEphemeris, Ephemeris, DAY_S};
-use sim_host::nominal::Nominal;
-use sim_host::propagate::{ApproachSpec, Maneuver, Propagator};
-use sim_host::uplink::{build_plan, timeline, BeforeCa, Law, NominalFlow, Target, UplinkSettings};
+use sim_host::physics::dynamics::Dynamics;
+use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris, DAY_S};
+use sim_host::physics::propagate::{ApproachSpec, Maneuver, Propagator};
+use sim_host::tour::nominal::Nominal;
+use sim_host::tour::uplink::{build_plan, timeline, BeforeCa, Law, NominalFlow, Target, UplinkSettings};
 
 fn nominal() -> Nominal {
-    sim_host::nominal::builtin().unwrap()
+    sim_host::tour::nominal::builtin().unwrap()
 }
 
 #[test]

@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 use guidance_executive::model_description::{self, Experiment};
+use sim_host::campaign::scenario::{NavMode, Scenario};
 use sim_host::campaign::Campaign;
-use sim_host::scenario::{NavMode, Scenario};
-use sim_host::uplink::Law;
+use sim_host::tour::uplink::Law;
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()

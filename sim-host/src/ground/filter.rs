@@ -36,8 +36,8 @@
 //! the unscented transform, and the update adds its covariance where the
 //! data begin.
 
-use crate::link::Update;
-use crate::propagate::{Maneuver, PropagationError, Propagator};
+use crate::links::Update;
+use crate::physics::propagate::{Maneuver, PropagationError, Propagator};
 use guidance_core::plan::Plan;
 use guidance_core::reference::Leg;
 use guidance_core::{Epoch, Stm};

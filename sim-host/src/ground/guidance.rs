@@ -34,10 +34,10 @@
 //! two-body rate of `(r − r_b)·(v − v_b)`; Jupiter's tide is 10⁻⁴ of it).
 
 use super::filter::{Burn, Ground, RecentreError};
-use crate::nominal::FlybyReport;
-use crate::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
-use crate::uplink::{flyby_gradients, row_times};
-use crate::vec3::{cross, unit};
+use crate::physics::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
+use crate::physics::vec3::{cross, unit};
+use crate::tour::nominal::FlybyReport;
+use crate::tour::uplink::{flyby_gradients, row_times};
 use guidance_core::exec::{solve_tcm, Guidance, Solution};
 use guidance_core::guidance_update::{LawUpdate, RowUpdate};
 use guidance_core::plan::{EventKind, Plan, RowKind};

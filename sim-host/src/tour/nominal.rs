@@ -16,13 +16,13 @@
 //! `ẑ` along the orbit normal (its spin axis), `ŷ = ẑ × x̂`; latitude from
 //! its equator, longitude from the sub-Jovian meridian, east positive.
 
-use crate::body::Body;
-use crate::dop853::Tolerances;
-use crate::dynamics::{Dynamics, ForceSettings};
-use crate::ephemeris::{Ephemeris, EphemerisError, DAY_S};
-use crate::lambert::{lambert, LambertError};
-use crate::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
-use crate::vec3::{cross, dot, unit, V3};
+use crate::physics::body::Body;
+use crate::physics::dop853::Tolerances;
+use crate::physics::dynamics::{Dynamics, ForceSettings};
+use crate::physics::ephemeris::{Ephemeris, EphemerisError, DAY_S};
+use crate::physics::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
+use crate::physics::vec3::{cross, dot, unit, V3};
+use crate::tour::lambert::{lambert, LambertError};
 use guidance_core::Epoch;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -75,7 +75,7 @@ pub fn approach_specs(spec: &TourSpec, max_distance_km: f64) -> Vec<ApproachSpec
 }
 
 /// The stored Europa-phase nominal, as built into the binary.
-pub const BUILTIN_NOMINAL_JSON: &str = include_str!("../data/nominal-europa.json");
+pub const BUILTIN_NOMINAL_JSON: &str = include_str!("../../data/nominal-europa.json");
 
 /// The stored Europa-phase nominal.
 pub fn builtin() -> Result<Nominal, serde_json::Error> {
@@ -293,7 +293,7 @@ impl<'e> Shooting<'e> {
         let eph = self.eph();
         let fl = &self.spec.flybys;
         let mu = Body::Jupiter.mu_km3_s2();
-        let pole = crate::dynamics::jupiter_pole(fl[0].epoch_guess.0);
+        let pole = crate::physics::dynamics::jupiter_pole(fl[0].epoch_guess.0);
         let n = fl.len();
         let mut vin: Vec<Option<V3>> = vec![None; n];
         let mut vout: Vec<Option<V3>> = vec![None; n];
@@ -748,18 +748,18 @@ impl Shooting<'_> {
             let frame = body_frame(eph, f.body, ca.epoch.0)?;
             let l = [dot(&frame[0], &rr) / rn, dot(&frame[1], &rr) / rn, dot(&frame[2], &rr) / rn];
             let after = self.prop.propagate(ca.epoch, &ca.state, &[Epoch(ca.epoch.0 + DAY_S)], &[], &[], false)?;
-            let (period, perijove, incl) = osculating(&after.samples[0].state, &crate::dynamics::jupiter_pole(ca.epoch.0));
+            let (period, perijove, incl) = osculating(&after.samples[0].state, &crate::physics::dynamics::jupiter_pole(ca.epoch.0));
             events.push(FlybyReport {
                 label: f.label.clone(),
                 body: f.body,
                 epoch: ca.epoch,
-                epoch_tdb: crate::time::iso_tdb(ca.epoch),
+                epoch_tdb: crate::physics::time::iso_tdb(ca.epoch),
                 altitude_km: rn - f.body.radius_km(),
                 latitude_deg: l[2].clamp(-1.0, 1.0).asin().to_degrees(),
                 longitude_deg: l[1].atan2(l[0]).to_degrees().rem_euclid(360.0),
                 vinf_kms: (dot(&vr, &vr) - 2.0 * f.body.mu_km3_s2() / rn).max(0.0).sqrt(),
                 period_after_days: period / DAY_S,
-                perijove_after_rj: perijove / crate::body::R_JUPITER_KM,
+                perijove_after_rj: perijove / crate::physics::body::R_JUPITER_KM,
                 inclination_after_deg: incl.to_degrees(),
             });
         }
@@ -769,7 +769,7 @@ impl Shooting<'_> {
             forces: self.prop.dynamics.forces,
             tolerances: self.prop.tol,
             spec: self.spec.clone(),
-            start_tdb: crate::time::iso_tdb(self.spec.start),
+            start_tdb: crate::physics::time::iso_tdb(self.spec.start),
             start_state,
             maneuver,
             eu1_dv_mps: 1e3 * dot(&dv, &dv).sqrt(),

@@ -14,10 +14,10 @@
 //!   `a = −μ_b (d/d³ + r_b/r_b³)` (the second term is the body's pull on
 //!   Jupiter, the indirect term), `G = −μ_b/d³ (I − 3 d̂ d̂ᵀ)`.
 
-use crate::body::{Body, J2_JUPITER, MOONS, R_JUPITER_KM};
-use crate::dop853::Ode;
-use crate::ephemeris::{Ephemeris, EphemerisError, DAY_S};
-use crate::vec3::dot;
+use crate::physics::body::{Body, J2_JUPITER, MOONS, R_JUPITER_KM};
+use crate::physics::dop853::Ode;
+use crate::physics::ephemeris::{Ephemeris, EphemerisError, DAY_S};
+use crate::physics::vec3::dot;
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
 

@@ -5,8 +5,8 @@
 //! the knowledge at each arc end ([`knowledge_cells`]). As text (the CLI prints it) and as a
 //! self-contained `compare.html`.
 
-use crate::report::{knowledge_cells, KNOWLEDGE_HEADS};
-use crate::summary::{LawSummary, Summary};
+use crate::campaign::report::{knowledge_cells, KNOWLEDGE_HEADS};
+use crate::campaign::summary::{LawSummary, Summary};
 use std::fmt::Write as _;
 
 /// One compared campaign: a label and its summary.

@@ -4,10 +4,10 @@
 //! `summary.json`; computed from the stored records only, so a merged
 //! sharded campaign and an unsharded one give the same bytes.
 
+use crate::campaign::stats::{Cost, Spread};
+use crate::campaign::store::{law_name, Record};
 use crate::campaign::Manifest;
-use crate::stats::{Cost, Spread};
-use crate::store::{law_name, Record};
-use crate::uplink::Law;
+use crate::tour::uplink::Law;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -91,7 +91,7 @@ impl GuidanceSummary {
 }
 
 fn guidance_summary(m: &Manifest, law: Law, ok: &[&&Record]) -> GuidanceSummary {
-    use crate::store::GuidanceColumns as G;
+    use crate::campaign::store::GuidanceColumns as G;
     let g = &m.scenario.guidance;
     let count = |mode: u32| ok.iter().map(|r| r.guidance.mode.iter().filter(|&&x| x == mode).count()).sum::<usize>();
     let fallbacks_per_tcm = (0..m.tcms).map(|k| ok.iter().filter(|r| r.guidance.mode.get(k) == Some(&G::FELL_BACK)).count()).collect();
@@ -108,7 +108,7 @@ fn guidance_summary(m: &Manifest, law: Law, ok: &[&&Record]) -> GuidanceSummary 
         stalled_tcms: count(G::STALLED),
         fallbacks_per_tcm,
         fallback_reasons,
-        misses_median: (0..depth).map(|p| crate::stats::percentile(&crate::stats::sorted(&at(p)), 0.5)).collect(),
+        misses_median: (0..depth).map(|p| crate::campaign::stats::percentile(&crate::campaign::stats::sorted(&at(p)), 0.5)).collect(),
         misses_max: (0..depth).map(|p| at(p).into_iter().fold(0.0, f64::max)).collect(),
     }
 }
@@ -137,12 +137,13 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
 }
 
 fn history_point(ok: &[&&Record], i: usize) -> HistoryPoint {
-    let at: Vec<&[f32; crate::store::HISTORY]> = ok.iter().filter_map(|r| r.history.get(i)).filter(|h| h[0].is_finite()).collect();
+    let at: Vec<&[f32; crate::campaign::store::HISTORY]> =
+        ok.iter().filter_map(|r| r.history.get(i)).filter(|h| h[0].is_finite()).collect();
     let q = |j: usize| rms(at.iter().map(|h| f64::from(h[j])));
     let nees: Vec<f64> = at.iter().map(|h| f64::from(h[0])).collect();
     HistoryPoint {
         samples: at.len(),
-        nees_mean: crate::stats::mean(&nees),
+        nees_mean: crate::campaign::stats::mean(&nees),
         err_rms_km: [q(1), q(2), q(3)],
         sigma_km: [q(4), q(5), q(6)],
         err_rms_mps: [q(7), q(8), q(9)],
@@ -189,8 +190,8 @@ pub struct TrackingSummary {
 fn arc_knowledge(ok: &[&&Record], k: usize) -> ArcKnowledge {
     let col = |q: usize| -> Vec<f64> { ok.iter().map(|r| r.knowledge.get(k).map_or(f64::NAN, |v| v[q])).collect() };
     let rms = |q: usize| rms(col(q).into_iter());
-    let mean = |q: usize| crate::stats::mean(&col(q));
-    let (lo, hi) = crate::knowledge::nees_bounds(6.0, ok.len().max(1));
+    let mean = |q: usize| crate::campaign::stats::mean(&col(q));
+    let (lo, hi) = crate::navigation::knowledge::nees_bounds(6.0, ok.len().max(1));
     ArcKnowledge {
         nees_mean: mean(0),
         nees_bounds: [lo, hi],
@@ -283,8 +284,8 @@ impl Summary {
         let d: Vec<f64> = tg.iter().filter_map(|(i, t)| dg.get(i).map(|g| t - g)).collect();
         let paired = (!d.is_empty()).then(|| Paired {
             samples: d.len(),
-            dv_difference_mean_mps: crate::stats::mean(&d),
-            dv_difference_std_mps: crate::stats::std(&d),
+            dv_difference_mean_mps: crate::campaign::stats::mean(&d),
+            dv_difference_std_mps: crate::campaign::stats::std(&d),
             tg_cheaper_fraction: d.iter().filter(|&&x| x < 0.0).count() as f64 / d.len() as f64,
         });
         Summary { campaign: m.clone(), laws, paired }

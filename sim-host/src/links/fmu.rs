@@ -11,8 +11,8 @@
 //! `plan-filter.gcpl`; compared on loading, the one found is set as
 //! `plan_file`); its law and DG weight are set per link from the law flown.
 
-use crate::link::{FlightLink, LinkError, Reply};
-use crate::uplink::Law;
+use crate::links::{FlightLink, LinkError, Reply};
+use crate::tour::uplink::Law;
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS;
 use fmi::fmi3::{CoSimulation, Common, Fmi3Model, GetSet};

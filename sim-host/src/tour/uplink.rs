@@ -19,10 +19,10 @@
 //! chaotic amplification of the flybys never acts on a whole-phase
 //! propagation.
 
-use crate::dynamics::Dynamics;
-use crate::ephemeris::{Ephemeris, DAY_S};
-use crate::nominal::Nominal;
-use crate::propagate::{Maneuver, PropagationError, Propagator};
+use crate::physics::dynamics::Dynamics;
+use crate::physics::ephemeris::{Ephemeris, DAY_S};
+use crate::physics::propagate::{Maneuver, PropagationError, Propagator};
+use crate::tour::nominal::Nominal;
 use guidance_core::plan::{Event, EventKind, GuidanceLaw, NavSource, Node, Plan, PlanError, RowKind, TargetRowSpec, TcmSlot, PLAN_VERSION};
 use guidance_core::tg::TgSettings;
 use guidance_core::{Epoch, Stm};
@@ -211,7 +211,7 @@ pub enum UplinkError {
     Propagation(#[from] PropagationError),
     /// An ephemeris lookup failed.
     #[error("ephemeris: {0}")]
-    Ephemeris(#[from] crate::ephemeris::EphemerisError),
+    Ephemeris(#[from] crate::physics::ephemeris::EphemerisError),
     /// The timeline does not fit the plan's capacity.
     #[error("{what}: {found} exceed the plan capacity {capacity}")]
     Capacity {

@@ -4,10 +4,10 @@
 //! their kernel estimates and gamma fits, a histogram of every flyby
 //! error, the dispersion at each flyby.
 
+use crate::campaign::stats::{kde_cdf, kde_pdf, silverman, sorted, Cost, Spread};
+use crate::campaign::store::Record;
+use crate::campaign::summary::{ArcKnowledge, HistoryPoint, LawSummary, Summary, QUANTITIES};
 use crate::campaign::{write_atomic, CampaignError, FlybyRow};
-use crate::stats::{kde_cdf, kde_pdf, silverman, sorted, Cost, Spread};
-use crate::store::Record;
-use crate::summary::{ArcKnowledge, HistoryPoint, LawSummary, Summary, QUANTITIES};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -278,7 +278,12 @@ fn histogram(x: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<(f64, f64)> {
 }
 
 fn column<'r>(records: &'r [Record], law: &'r str, f: impl Fn(&Record) -> f64 + 'r) -> Vec<f64> {
-    records.iter().filter(|r| r.error.is_empty() && crate::store::law_name(r.law) == law).map(f).filter(|v| v.is_finite()).collect()
+    records
+        .iter()
+        .filter(|r| r.error.is_empty() && crate::campaign::store::law_name(r.law) == law)
+        .map(f)
+        .filter(|v| v.is_finite())
+        .collect()
 }
 
 fn grid(n: usize, lo: f64, hi: f64) -> impl Iterator<Item = f64> {
@@ -344,7 +349,7 @@ fn error_histogram(s: &Summary, records: &[Record], e: usize, q: usize) -> Strin
     if all.is_empty() {
         return String::new();
     }
-    let (lo, hi) = (crate::stats::percentile(&all, 0.005), crate::stats::percentile(&all, 0.995));
+    let (lo, hi) = (crate::campaign::stats::percentile(&all, 0.005), crate::campaign::stats::percentile(&all, 0.995));
     let (lo, hi) = if hi > lo { (lo, hi) } else { (lo - 1e-9, hi + 1e-9) };
     let series: Vec<Series> = cols
         .iter()
@@ -365,7 +370,7 @@ fn dispersion(s: &Summary, records: &[Record], e: usize) -> String {
             color: color(k),
             points: records
                 .iter()
-                .filter(|r| r.error.is_empty() && crate::store::law_name(r.law) == k.as_str())
+                .filter(|r| r.error.is_empty() && crate::campaign::store::law_name(r.law) == k.as_str())
                 .filter_map(|r| r.flybys.get(e).map(|v| (v[0], v[1])))
                 .collect(),
             dashed: false,
@@ -601,7 +606,7 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
 
 /// What each law was linearised about; with re-centred guidance the
 /// fall-backs and the reference's misses after each ground pass.
-fn guidance_section(laws: &[(&String, &crate::summary::LawSummary)]) -> String {
+fn guidance_section(laws: &[(&String, &crate::campaign::summary::LawSummary)]) -> String {
     let mut h = String::from("<h2>Guidance linearisation</h2>\n<table><tr><th>law</th><th>about</th><th>passes</th><th>TCMs re-centred</th><th>partly (a flyby unreached, its rows nominal)</th><th>stalled (best pass before a diverging one)</th><th>fall-backs (nominal rows)</th><th>median largest miss after each pass</th></tr>\n");
     for (k, l) in laws {
         let g = &l.guidance;

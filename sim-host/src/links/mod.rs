@@ -4,6 +4,11 @@
 //! (`fmu_link`, feature `fmu-link`) another, and a flight-software process
 //! over shared memory plugs in the same way.
 
+#[cfg(feature = "fmu-link")]
+pub mod fmu;
+#[cfg(feature = "ipc-link")]
+pub mod ipc;
+
 use guidance_core::exec::{ExecState, Executive, Guidance, Input, ManeuverCommand};
 use guidance_core::od::NavState;
 use guidance_core::reference::ReferenceUpdate;

@@ -4,8 +4,8 @@
 //! (no aberration), Jupiter's centre (NAIF 599) as observer, J2000 axes
 //! (ICRF at this level), at TDB epochs (SPICE ET).
 
-use crate::body::Body;
-use crate::ephemeris::{BodyState, Ephemeris, EphemerisError};
+use crate::physics::body::Body;
+use crate::physics::ephemeris::{BodyState, Ephemeris, EphemerisError};
 use anise::constants::orientations::J2000;
 use anise::prelude::{Almanac, Frame};
 use guidance_core::Epoch;

@@ -5,7 +5,7 @@
 //! variable `z` found by bisection (the time of flight increases
 //! monotonically with `z` on the zero-revolution branch).
 
-use crate::vec3::{cross, dot};
+use crate::physics::vec3::{cross, dot};
 
 /// Stumpff `C(z) = (1 − cos √z)/z` and `S(z) = (√z − sin √z)/√z³`, with
 /// their hyperbolic and series forms.
@@ -95,7 +95,7 @@ pub fn lambert(mu: f64, r1: &[f64; 3], r2: &[f64; 3], dt: f64, axis: &[f64; 3]) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dop853::{integrate, Control, Ode, Tolerances};
+    use crate::physics::dop853::{integrate, Control, Ode, Tolerances};
 
     struct TwoBody(f64);
     impl Ode<6> for TwoBody {

@@ -21,7 +21,7 @@ pub enum OemError {
 
 /// `2030-09-01T00:00:00.000000`: the epoch's TDB calendar form.
 fn ccsds_epoch(e: Epoch) -> Result<ccsds_ndm::types::Epoch, OemError> {
-    let iso = crate::time::iso_tdb(e);
+    let iso = crate::physics::time::iso_tdb(e);
     let text = iso.trim_end_matches(" TDB");
     text.parse().map_err(|err| OemError::Ndm(format!("epoch {text}: {err:?}")))
 }

@@ -35,7 +35,7 @@
 //! Failed samples carry NaN in every number. The file's key-value
 //! metadata holds `campaign` (the campaign's fingerprint) and `part`.
 
-use crate::uplink::Law;
+use crate::tour::uplink::Law;
 use arrow_array::types::{Float32Type, Float64Type};
 use arrow_array::{Array, ArrayRef, Float32Array, Float64Array, ListArray, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
@@ -117,7 +117,7 @@ pub const HISTORY: usize = 13;
 
 /// A knowledge point as its first [`HISTORY`] numbers: NEES, position
 /// error and 1σ, velocity error and 1σ.
-fn numbers(k: &crate::knowledge::Knowledge) -> [f64; HISTORY] {
+fn numbers(k: &crate::navigation::knowledge::Knowledge) -> [f64; HISTORY] {
     let mut v = [0.0; HISTORY];
     let parts = [&[k.nees][..], &k.err_km, &k.sigma_km, &k.err_mps, &k.sigma_mps];
     for (slot, x) in v.iter_mut().zip(parts.iter().flat_map(|p| p.iter())) {
@@ -127,7 +127,7 @@ fn numbers(k: &crate::knowledge::Knowledge) -> [f64; HISTORY] {
 }
 
 /// A history point, [`KNOWLEDGE_COLUMNS`]`[..HISTORY]`.
-pub fn history_row(k: &crate::knowledge::Knowledge) -> [f32; HISTORY] {
+pub fn history_row(k: &crate::navigation::knowledge::Knowledge) -> [f32; HISTORY] {
     numbers(k).map(|x| x as f32)
 }
 
@@ -162,7 +162,7 @@ pub const TRACKING_COLUMNS: [&str; 4] = ["meas_used", "meas_rejected", "outliers
 
 /// An arc end's knowledge as [`KNOWLEDGE_COLUMNS`]: the RTN numbers,
 /// then the line-of-sight 1σ.
-pub fn knowledge_row(a: &crate::knowledge::ArcEnd) -> [f64; KNOWLEDGE] {
+pub fn knowledge_row(a: &crate::navigation::knowledge::ArcEnd) -> [f64; KNOWLEDGE] {
     let l = &a.los;
     let mut v = [0.0; KNOWLEDGE];
     for (slot, x) in v.iter_mut().zip(numbers(&a.rtn).iter().chain(&l.sigma_km).chain(&l.sigma_mps)) {

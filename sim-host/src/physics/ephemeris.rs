@@ -9,8 +9,8 @@
 //! the position, element rates included: positions are evaluated on
 //! [`Jet`]s.
 
-use crate::body::Body;
-use crate::jet::{rot_x, rot_z, rotate, rotate_const, Jet, Scalar};
+use crate::physics::body::Body;
+use crate::physics::jet::{rot_x, rot_z, rotate, rotate_const, Jet, Scalar};
 use core::f64::consts::PI;
 use guidance_core::Epoch;
 use std::sync::OnceLock;
@@ -252,7 +252,7 @@ impl AnalyticEphemeris {
         match body {
             Body::Jupiter => [S::constant(0.0); 3],
             Body::Io | Body::Europa | Body::Ganymede | Body::Callisto => {
-                moon_position(crate::body::MOONS.iter().position(|b| *b == body).unwrap_or(0), t)
+                moon_position(crate::physics::body::MOONS.iter().position(|b| *b == body).unwrap_or(0), t)
             }
             Body::Sun => jupiter().map(|x| -x),
             Body::Earth => {

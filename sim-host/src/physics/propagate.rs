@@ -9,10 +9,10 @@
 //! at the ends of an accepted step and located by the Illinois variant of
 //! regula falsi on the step's 7th-order interpolant to 0.1 ms.
 
-use crate::body::Body;
-use crate::dop853::{integrate, Control, DenseStep, IntegrationError, Ode, Stats, Tolerances};
-use crate::dynamics::Dynamics;
-use crate::ephemeris::{BodyState, EphemerisError};
+use crate::physics::body::Body;
+use crate::physics::dop853::{integrate, Control, DenseStep, IntegrationError, Ode, Stats, Tolerances};
+use crate::physics::dynamics::Dynamics;
+use crate::physics::ephemeris::{BodyState, EphemerisError};
 use guidance_core::{Epoch, Stm};
 use serde::{Deserialize, Serialize};
 
@@ -135,7 +135,7 @@ impl Augmented<42> for WithStm {
         y
     }
     fn stm(y: &[f64; 42]) -> Option<Stm> {
-        Some(crate::dynamics::stm_of(y))
+        Some(crate::physics::dynamics::stm_of(y))
     }
 }
 

@@ -7,17 +7,17 @@
 //! OD and execution errors of every TCM slot), so that target and
 //! differential guidance see the same random numbers for the same sample.
 
-use crate::body::Body;
-use crate::ephemeris::{Ephemeris, EphemerisError};
+use crate::campaign::rng::Stream;
 use crate::ground::filter::{Burn, Ground, RecentreError};
 use crate::ground::guidance::GuidanceGround;
-use crate::knowledge::{line_of_sight, rtn, ArcEnd, Axes, Knowledge};
-use crate::link::{FlightLink, LinkError};
-use crate::nominal::Nominal;
-use crate::propagate::{Approach, Maneuver, PropagationError, Propagator};
-use crate::rng::Stream;
-use crate::tracking::{Made, Schedule, TrackingNoise, TrackingSettings};
-use crate::vec3::{cross, unit};
+use crate::links::{FlightLink, LinkError};
+use crate::navigation::knowledge::{line_of_sight, rtn, ArcEnd, Axes, Knowledge};
+use crate::navigation::tracking::{Made, Schedule, TrackingNoise, TrackingSettings};
+use crate::physics::body::Body;
+use crate::physics::ephemeris::{Ephemeris, EphemerisError};
+use crate::physics::propagate::{Approach, Maneuver, PropagationError, Propagator};
+use crate::physics::vec3::{cross, unit};
+use crate::tour::nominal::Nominal;
 use guidance_core::exec::{status, Input, NavFix};
 use guidance_core::od::NavState;
 use guidance_core::plan::Plan;
@@ -407,7 +407,7 @@ impl Setup<'_> {
             ),
         };
         // Wider than the design's 2e4 km: dispersed flybys pass farther.
-        let specs = crate::nominal::approach_specs(&n.spec, 5e4);
+        let specs = crate::tour::nominal::approach_specs(&n.spec, 5e4);
         let mut approaches: Vec<Approach> = Vec::new();
         let mut t = n.spec.start;
         // Fly to the last of `to` (in order), returning the state at each.

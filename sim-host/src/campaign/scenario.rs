@@ -8,16 +8,16 @@
 //! Units in the file are the analyst's: km, m/s, percent, degrees, days;
 //! [`Scenario::errors`] converts to the simulator's km and km/s.
 
-use crate::nominal::Nominal;
-use crate::sample::ErrorModel;
-use crate::tracking::TrackingSettings;
-use crate::uplink::{check_targets, BeforeCa, Law, Target, UplinkSettings};
+use crate::campaign::sample::ErrorModel;
+use crate::navigation::tracking::TrackingSettings;
+use crate::tour::nominal::Nominal;
+use crate::tour::uplink::{check_targets, BeforeCa, Law, Target, UplinkSettings};
 use guidance_core::plan::NavSource;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The reference campaign, as shipped (also the defaults of every key).
-pub const REFERENCE_TOML: &str = include_str!("../data/europa-reference.toml");
+pub const REFERENCE_TOML: &str = include_str!("../../data/europa-reference.toml");
 
 /// A campaign scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

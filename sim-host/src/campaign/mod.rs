@@ -11,21 +11,37 @@
 //! sharding, so a sharded campaign and an unsharded one write the same
 //! files, and the merged summary is computed from them alone.
 
-use crate::body::Body;
-use crate::dynamics::Dynamics;
-use crate::ephemeris::{AnalyticEphemeris, Ephemeris};
-use crate::link::{FlightLink, InProcess, LinkError};
-use crate::nominal::Nominal;
-use crate::propagate::Propagator;
-use crate::sample::{Draws, SampleError, SampleResult, Setup, TcmGuidance, Tracking};
-use crate::scenario::{NavMode, Scenario, ScenarioError};
-use crate::store::{
+//!
+//! The campaign layer, below this module: one sample's flight
+//! ([`sample`]), the scenario files ([`scenario`]), the random streams
+//! ([`rng`]), the stored parts ([`store`]), the statistics ([`stats`]), the
+//! summary ([`summary`]), the report ([`report`]) and side-by-side
+//! comparison ([`compare`]).
+
+pub mod compare;
+pub mod report;
+pub mod rng;
+pub mod sample;
+pub mod scenario;
+pub mod stats;
+pub mod store;
+pub mod summary;
+
+use crate::campaign::sample::{Draws, SampleError, SampleResult, Setup, TcmGuidance, Tracking};
+use crate::campaign::scenario::{NavMode, Scenario, ScenarioError};
+use crate::campaign::store::{
     history_row, knowledge_row, law_name, read_metadata, read_part, write_part, GuidanceColumns, Layout, Record, StoreError, HISTORY,
     KNOWLEDGE,
 };
-use crate::time::iso_tdb;
-use crate::tracking::{Schedule, TrackingSettings};
-use crate::uplink::{
+use crate::links::{FlightLink, InProcess, LinkError};
+use crate::navigation::tracking::{Schedule, TrackingSettings};
+use crate::physics::body::Body;
+use crate::physics::dynamics::Dynamics;
+use crate::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
+use crate::physics::propagate::Propagator;
+use crate::physics::time::iso_tdb;
+use crate::tour::nominal::Nominal;
+use crate::tour::uplink::{
     build_plan, default_targets, timeline, Law, NominalFlow, Opportunity, Target, TargetQuantity, UplinkError, UplinkSettings,
 };
 use guidance_core::exec::Executive;
@@ -280,7 +296,7 @@ fn fingerprint(bytes: &[u8]) -> String {
 fn load_nominal(s: &Scenario) -> Result<Nominal, CampaignError> {
     let bad = |path: &str, message: String| CampaignError::Nominal { path: path.into(), message };
     match &s.nominal {
-        None => crate::nominal::builtin().map_err(|e| bad("built-in", e.to_string())),
+        None => crate::tour::nominal::builtin().map_err(|e| bad("built-in", e.to_string())),
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| bad(p, e.to_string()))?;
             serde_json::from_str(&text).map_err(|e| bad(p, e.to_string()))

@@ -10,7 +10,7 @@
 //! tick. [`FlightLink::restart`] starts a fresh process so the campaign can
 //! fly the sample again.
 
-use crate::link::{FlightLink, LinkError, Reply};
+use crate::links::{FlightLink, LinkError, Reply};
 use guidance_core::exec::{Input, ManeuverCommand};
 use guidance_core::od::NavState;
 use guidance_core::plan::Plan;

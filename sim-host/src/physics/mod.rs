@@ -1,0 +1,15 @@
+//! The physics layer: bodies and their constants, the analytic ephemeris
+//! (SPICE kernels behind `spice`), time scales, the force model with its
+//! Jacobian, the DOP853 integrator with dense output, and propagation with
+//! maneuvers, the STM and closest-approach events.
+
+pub mod body;
+pub mod dop853;
+pub mod dynamics;
+pub mod ephemeris;
+pub mod jet;
+pub mod propagate;
+#[cfg(feature = "spice")]
+pub mod spice;
+pub mod time;
+pub mod vec3;

@@ -1,0 +1,8 @@
+//! Tour design and uplink: the nominal by multiple shooting (Lambert
+//! seeds), the navigation timeline and the plan the executive flies, and
+//! the CCSDS OEM export.
+
+pub mod lambert;
+pub mod nominal;
+pub mod oem;
+pub mod uplink;
