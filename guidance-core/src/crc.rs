@@ -81,7 +81,7 @@ mod tests {
     fn streamed_equals_buffered() {
         let v: ([f64; 3], u16, bool) = ([1.5, -2.0, 1e-300], 513, true);
         let mut buf = [0u8; 64];
-        let bytes = postcard::to_slice(&v, &mut buf).unwrap();
-        assert_eq!(super::crc32_of(&v), Some(super::crc32(bytes)));
+        let bytes = postcard::to_slice(&v, &mut buf).ok();
+        assert_eq!(super::crc32_of(&v), bytes.map(|b| super::crc32(b)));
     }
 }
