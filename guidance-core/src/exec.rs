@@ -298,31 +298,29 @@ pub fn solve_tcm<const T: usize, const R: usize, const K: usize, const L: usize>
     scratch: &mut TgProblem<R, T>,
 ) -> Result<Solution<R, T>, SolveError> {
     let Some(slot) = plan.tcms.get(k) else { return Err(SolveError::Navigation(OdError::Degenerate)) };
+    let dg = |r: Result<DeltaV, dg::DgError>| r.map(Solution::Differential).map_err(SolveError::Differential);
     match (plan.law, update.map(|u| &u.law)) {
-        (GuidanceLaw::Differential { q_s2 }, None) => dg::solve(dx, &slot.dg_stm, q_s2),
-        (GuidanceLaw::Differential { q_s2 }, Some(LawUpdate::Differential { stm, offset })) => dg::solve_about(dx, stm, offset, q_s2),
-        (GuidanceLaw::Target(settings), law) => {
-            match law {
-                Some(LawUpdate::Target { rows }) => {
-                    let mut ahead = rows.iter();
-                    let t_k = slot.epoch;
-                    let per_spec = plan.rows.iter().map(|spec| {
-                        let is_ahead = plan.events.get(usize::from(spec.event)).is_some_and(|e| e.epoch > t_k);
-                        match is_ahead.then(|| ahead.next()).flatten() {
-                            Some(r) => (r.sens.as_slice(), r.constant),
-                            None => (&[][..], if is_ahead { f64::NAN } else { 0.0 }),
-                        }
-                    });
-                    plan.fill_tg(k, dx, per_spec, scratch);
-                }
-                _ => plan.tg_problem(k, dx, scratch),
-            }
-            return tg::solve(scratch, &settings).map(Solution::Target).map_err(SolveError::Target);
+        (GuidanceLaw::Differential { q_s2 }, None) => dg(dg::solve(dx, &slot.dg_stm, q_s2)),
+        (GuidanceLaw::Differential { q_s2 }, Some(LawUpdate::Differential { stm, offset })) => dg(dg::solve_about(dx, stm, offset, q_s2)),
+        (GuidanceLaw::Target(settings), None) => {
+            plan.tg_problem(k, dx, scratch);
+            tg::solve(scratch, &settings).map(Solution::Target).map_err(SolveError::Target)
         }
-        (GuidanceLaw::Differential { .. }, Some(_)) => return Err(SolveError::Guidance(GuidanceError::WrongLaw)),
+        (GuidanceLaw::Target(settings), Some(LawUpdate::Target { rows })) => {
+            // The update's rows are those ahead of the TCM, in plan order.
+            let mut ahead = rows.iter();
+            let per_spec = plan.rows.iter().map(|spec| {
+                let is_ahead = plan.events.get(usize::from(spec.event)).is_some_and(|e| e.epoch > slot.epoch);
+                match is_ahead.then(|| ahead.next()).flatten() {
+                    Some(r) => (r.sens.as_slice(), r.constant),
+                    None => (&[][..], if is_ahead { f64::NAN } else { 0.0 }),
+                }
+            });
+            plan.fill_tg(k, dx, per_spec, scratch);
+            tg::solve(scratch, &settings).map(Solution::Target).map_err(SolveError::Target)
+        }
+        _ => Err(SolveError::Guidance(GuidanceError::WrongLaw)),
     }
-    .map(Solution::Differential)
-    .map_err(SolveError::Differential)
 }
 
 /// The executive with its plan (capacities as [`Plan`]).
