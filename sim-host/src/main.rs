@@ -365,12 +365,11 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             }
             sc.nav = nav.unwrap_or(sc.nav);
             sc.filter.recentre_passes = recentre_passes.unwrap_or(sc.filter.recentre_passes);
-            sc.check_recentre_passes().map_err(|e| e.to_string())?;
             if let Some(g) = &guidance {
                 sc.guidance.set(g)?;
             }
             sc.guidance.passes = guidance_passes.unwrap_or(sc.guidance.passes);
-            sc.check_guidance_passes().map_err(|e| e.to_string())?;
+            sc.check_passes().map_err(|e| e.to_string())?;
             if let Some(file) = emit_sbatch {
                 let count = match &shard {
                     Some(s) => Shard::parse(s, Some("0")).map_err(|e| e.to_string())?.count,

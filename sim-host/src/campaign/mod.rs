@@ -10,7 +10,6 @@
 //! of `N` flies the parts `p ≡ K (mod N)`. The parts do not depend on the
 //! sharding, so a sharded campaign and an unsharded one write the same
 //! files, and the merged summary is computed from them alone.
-
 //!
 //! The campaign layer, below this module: one sample's flight
 //! ([`sample`]), the scenario files ([`scenario`]), the random streams
@@ -544,7 +543,7 @@ impl Campaign {
 /// A sample's guidance record as stored.
 fn guidance_columns(g: &[TcmGuidance]) -> GuidanceColumns {
     let mut notes = Vec::new();
-    let mut out = GuidanceColumns { mode: Vec::new(), misses: Vec::new(), notes: String::new() };
+    let mut out = GuidanceColumns::default();
     for (k, t) in g.iter().enumerate() {
         let (mode, misses) = match t {
             TcmGuidance::Nominal => (GuidanceColumns::NOMINAL, Vec::new()),

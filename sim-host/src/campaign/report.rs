@@ -626,8 +626,8 @@ fn guidance_section(laws: &[(&String, &crate::campaign::summary::LawSummary)]) -
     }
     h.push_str("</table>\n<p>Misses: TG, the largest row miss in row tolerances (1 km of altitude, 0.01° of latitude, 16 km²/s of trigger); DG, the position miss at the next guidance epoch, km. A fall-back flies the plan's nominal rows for that TCM.</p>\n");
     for (_, l) in laws {
-        for r in &l.guidance.fallback_reasons {
-            let _ = writeln!(h, "<p>fall-back: {}</p>", esc(r));
+        for r in &l.guidance.notes {
+            let _ = writeln!(h, "<p>guidance: {}</p>", esc(r));
         }
     }
     h

@@ -441,28 +441,22 @@ impl Scenario {
                 return bad(key, v, why);
             }
         }
-        self.check_recentre_passes()?;
-        self.check_guidance_passes()?;
+        self.check_passes()?;
         let targets = self.parsed_targets()?;
         check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))
     }
 
-    /// `filter.recentre_passes` within [`MAX_RECENTRE_PASSES`].
-    pub fn check_recentre_passes(&self) -> Result<(), ScenarioError> {
-        let n = self.filter.recentre_passes;
-        if n > MAX_RECENTRE_PASSES {
-            let why = "at most 8 passes per arc";
-            return Err(ScenarioError::Value { key: "filter.recentre_passes".into(), value: n.to_string(), why });
-        }
-        Ok(())
-    }
-
-    /// `guidance.passes` within 1 ..= [`MAX_GUIDANCE_PASSES`].
-    pub fn check_guidance_passes(&self) -> Result<(), ScenarioError> {
-        let n = self.guidance.passes;
-        if !(1..=MAX_GUIDANCE_PASSES).contains(&n) {
-            let why = "from 1 to 8 passes per TCM";
-            return Err(ScenarioError::Value { key: "guidance.passes".into(), value: n.to_string(), why });
+    /// The ground's pass counts: `filter.recentre_passes` within
+    /// 0 ..= [`MAX_RECENTRE_PASSES`] per arc, `guidance.passes` within
+    /// 1 ..= [`MAX_GUIDANCE_PASSES`] per TCM.
+    pub fn check_passes(&self) -> Result<(), ScenarioError> {
+        for (key, n, range, why) in [
+            ("filter.recentre_passes", self.filter.recentre_passes, 0..=MAX_RECENTRE_PASSES, "at most 8 passes per arc"),
+            ("guidance.passes", self.guidance.passes, 1..=MAX_GUIDANCE_PASSES, "from 1 to 8 passes per TCM"),
+        ] {
+            if !range.contains(&n) {
+                return Err(ScenarioError::Value { key: key.into(), value: n.to_string(), why });
+            }
         }
         Ok(())
     }

@@ -73,8 +73,9 @@ pub struct GuidanceSummary {
     pub stalled_tcms: usize,
     /// Fall-backs per TCM, in timeline order.
     pub fallbacks_per_tcm: Vec<usize>,
-    /// Up to five reasons, `"sample i, TCM k: why"`.
-    pub fallback_reasons: Vec<String>,
+    /// Up to five samples' guidance notes (fall-backs, stalled and
+    /// partly re-centred TCMs), `"sample i, TCM k: why"`.
+    pub notes: Vec<String>,
     /// Per pass, over every re-centred TCM of every sample: the median
     /// and the largest of the reference's largest miss (TG: in row
     /// tolerances; DG: km).
@@ -95,7 +96,7 @@ fn guidance_summary(m: &Manifest, law: Law, ok: &[&&Record]) -> GuidanceSummary 
     let g = &m.scenario.guidance;
     let count = |mode: u32| ok.iter().map(|r| r.guidance.mode.iter().filter(|&&x| x == mode).count()).sum::<usize>();
     let fallbacks_per_tcm = (0..m.tcms).map(|k| ok.iter().filter(|r| r.guidance.mode.get(k) == Some(&G::FELL_BACK)).count()).collect();
-    let fallback_reasons =
+    let notes =
         ok.iter().filter(|r| !r.guidance.notes.is_empty()).take(5).map(|r| format!("sample {}, {}", r.sample, r.guidance.notes)).collect();
     let depth = ok.iter().flat_map(|r| r.guidance.misses.iter().map(Vec::len)).max().unwrap_or(0);
     let at = |p: usize| -> Vec<f64> { ok.iter().flat_map(|r| r.guidance.misses.iter().filter_map(move |v| v.get(p).copied())).collect() };
@@ -107,7 +108,7 @@ fn guidance_summary(m: &Manifest, law: Law, ok: &[&&Record]) -> GuidanceSummary 
         partly_recentred_tcms: count(G::PARTLY),
         stalled_tcms: count(G::STALLED),
         fallbacks_per_tcm,
-        fallback_reasons,
+        notes,
         misses_median: (0..depth).map(|p| crate::campaign::stats::percentile(&crate::campaign::stats::sorted(&at(p)), 0.5)).collect(),
         misses_max: (0..depth).map(|p| at(p).into_iter().fold(0.0, f64::max)).collect(),
     }
