@@ -4,6 +4,7 @@
 //! maneuvers, the STM and closest-approach events.
 
 pub mod body;
+pub mod chebyshev;
 pub mod dop853;
 pub mod dynamics;
 pub mod ephemeris;
