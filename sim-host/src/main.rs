@@ -13,7 +13,7 @@ use sim_host::physics::dynamics::{Dynamics, ForceSettings};
 use sim_host::physics::ephemeris::AnalyticEphemeris;
 use sim_host::physics::propagate::Propagator;
 use sim_host::physics::time::{iso_tdb, parse_epoch};
-use sim_host::tour::nominal::{Design, Nominal, Shooting, TourSpec};
+use sim_host::tour::nominal::{Nominal, Shooting, TourSpec};
 use sim_host::tour::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -271,14 +271,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 let stored: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
                 // Verify: rebuild from the stored periapses and re-propagate.
                 let s = Shooting::new(stored.spec.clone(), &eph, stored.tolerances);
-                let d = Design {
-                    spec: stored.spec.clone(),
-                    periapses: stored.periapses.clone(),
-                    maneuver_kms: stored.maneuver.dv_kms,
-                    iterations: stored.iterations,
-                    residual: stored.residual,
-                };
-                let again = s.nominal(&d).map_err(|e| e.to_string())?;
+                let again = s.nominal(&stored.design()).map_err(|e| e.to_string())?;
                 for (a, b) in again.events.iter().zip(&stored.events) {
                     if (a.altitude_km - b.altitude_km).abs() > 1e-2 || (a.epoch.0 - b.epoch.0).abs() > 1e-2 {
                         return Err(format!(

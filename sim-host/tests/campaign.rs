@@ -136,7 +136,7 @@ fn with_every_error_zero_every_tcm_is_zero_and_every_target_met() {
             assert!(r.error.is_empty(), "{}", r.error);
             // The truth is one propagation through every flyby, the
             // nominal leg by leg: the TCMs mop up the flybys'
-            // amplification of rounding (measured ≤ 0.5 mm/s each).
+            // amplification of rounding (measured ≤ 0.7 mm/s each).
             for dv in &r.tcm_dv_mps {
                 assert!(dv.iter().map(|v| v * v).sum::<f64>().sqrt() < 1e-3, "{:?}: TCM {dv:?} m/s", r.law);
             }

@@ -35,11 +35,12 @@ use crate::campaign::store::{
 use crate::links::{FlightLink, InProcess, LinkError};
 use crate::navigation::tracking::{Schedule, TrackingSettings};
 use crate::physics::body::Body;
+use crate::physics::chebyshev::ChebyshevEphemeris;
 use crate::physics::dynamics::Dynamics;
-use crate::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
+use crate::physics::ephemeris::{AnalyticEphemeris, Ephemeris, DAY_S};
 use crate::physics::propagate::Propagator;
 use crate::physics::time::iso_tdb;
-use crate::tour::nominal::Nominal;
+use crate::tour::nominal::{Nominal, Shooting};
 use crate::tour::uplink::{
     build_plan, default_targets, timeline, Law, NominalFlow, Opportunity, Target, TargetQuantity, UplinkError, UplinkSettings,
 };
@@ -263,7 +264,7 @@ pub struct Campaign {
     /// Per law: its plan and the plan's id.
     plans: Vec<(Law, Plan, u32)>,
     end_state: [f64; 6],
-    eph: AnalyticEphemeris,
+    eph: ChebyshevEphemeris<AnalyticEphemeris>,
 }
 
 /// The tracking schedule of the timeline of `settings` along the nominal:
@@ -271,7 +272,7 @@ pub struct Campaign {
 /// camera looks at the moon of the flyby the arc prepares.
 fn tracking_schedule(
     n: &Nominal,
-    eph: &AnalyticEphemeris,
+    eph: &dyn Ephemeris,
     settings: &UplinkSettings,
     tracking: &TrackingSettings,
 ) -> Result<Schedule, CampaignError> {
@@ -303,12 +304,33 @@ fn load_nominal(s: &Scenario) -> Result<Nominal, CampaignError> {
     }
 }
 
+/// The nominal as the campaign flies it: re-converged on `eph` from its
+/// stored design, since its legs meet only on the ephemeris they were
+/// shot on ([`Shooting::reconverge`]).
+fn flown_on(stored: Nominal, eph: &ChebyshevEphemeris<AnalyticEphemeris>) -> Result<Nominal, CampaignError> {
+    let bad = |e: crate::tour::nominal::DesignError| CampaignError::Nominal {
+        path: "re-converged on the tabulated ephemeris".into(),
+        message: e.to_string(),
+    };
+    let shooting =
+        Shooting { spec: stored.spec.clone(), prop: Propagator { dynamics: Dynamics::new(eph, stored.forces), tol: stored.tolerances } };
+    let design = shooting.reconverge(&stored.design()).map_err(bad)?;
+    let mut nominal = shooting.nominal(&design).map_err(bad)?;
+    nominal.ephemeris = format!("{}, tabulated over the phase", stored.ephemeris);
+    Ok(nominal)
+}
+
 impl Campaign {
     /// Validate `scenario`, load its nominal, build a plan per law.
     pub fn new(scenario: Scenario) -> Result<Campaign, CampaignError> {
         let nominal = load_nominal(&scenario)?;
         scenario.validate(&nominal)?;
-        let eph = AnalyticEphemeris;
+        // Every trajectory of the campaign flies within the phase: the
+        // ephemeris tabulated over it, with a margin for the flyby searches.
+        let margin = 2.0 * DAY_S;
+        let eph = ChebyshevEphemeris::fit(AnalyticEphemeris, Epoch(nominal.spec.start.0 - margin), Epoch(nominal.spec.end.0 + margin))
+            .map_err(|e| CampaignError::Nominal { path: "ephemeris".into(), message: e.to_string() })?;
+        let nominal = flown_on(nominal, &eph)?;
         let mut settings = scenario.uplink()?;
         let schedule = match scenario.nav {
             NavMode::Surrogate => None,

@@ -525,6 +525,18 @@ impl<'e> Shooting<'e> {
         Ok(Design { spec: self.spec.clone(), periapses, maneuver_kms, iterations: d.iterations + it, residual: f.amax() })
     }
 
+    /// The design `d` (from another ephemeris or force model) converged
+    /// again on this problem's, from its own periapses: a nominal is
+    /// defined leg by leg and its legs meet only on the model they were
+    /// shot on, since each flyby multiplies any change of the model by
+    /// 10³–10⁴.
+    pub fn reconverge(&self, d: &Design) -> Result<Design, DesignError> {
+        let (u, it) = self.feasible(self.pack(&d.periapses, &d.maneuver_kms), |_, _| {})?;
+        let (f, _) = self.residuals(&u, false)?;
+        let (periapses, maneuver_kms) = self.unpack(&u);
+        Ok(Design { spec: self.spec.clone(), periapses, maneuver_kms, iterations: d.iterations + it, residual: f.amax() })
+    }
+
     /// Levenberg–Marquardt with minimum-norm steps from `u` to a feasible
     /// tour; `progress` hears each iteration's largest scaled residual.
     pub fn feasible(&self, mut u: Vec<f64>, mut progress: impl FnMut(usize, f64)) -> Result<(Vec<f64>, usize), DesignError> {
@@ -647,6 +659,19 @@ pub struct Nominal {
     pub iterations: usize,
     /// Largest scaled match residual at the end.
     pub residual: f64,
+}
+
+impl Nominal {
+    /// The design it was built from.
+    pub fn design(&self) -> Design {
+        Design {
+            spec: self.spec.clone(),
+            periapses: self.periapses.clone(),
+            maneuver_kms: self.maneuver.dv_kms,
+            iterations: self.iterations,
+            residual: self.residual,
+        }
+    }
 }
 
 /// Current layout of the nominal file.
