@@ -51,15 +51,19 @@ pub struct ChebyshevEphemeris<E> {
     series: [Vec<Segment>; 6],
 }
 
-/// The three series of a segment at `s ∈ [−1, 1]` by Clenshaw's
-/// recurrence: `bₖ = cₖ + 2s bₖ₊₁ − bₖ₊₂`, `x = c₀ + s b₁ − b₂`.
-fn clenshaw(c: &Segment, s: f64) -> [f64; 3] {
-    let (mut b1, mut b2) = ([0.0; 3], [0.0; 3]);
-    for ck in c[1..].iter().rev() {
-        let b0: [f64; 3] = core::array::from_fn(|i| ck[i] + 2.0 * s * b1[i] - b2[i]);
+/// The series of `M` segments at one `s ∈ [−1, 1]` by Clenshaw's
+/// recurrence, `bₖ = cₖ + 2s bₖ₊₁ − bₖ₊₂`, `x = c₀ + s b₁ − b₂`: the
+/// 3M recurrences are independent, so summing them together keeps the
+/// processor busy where one alone waits on its own chain of additions.
+/// Each coordinate takes the same operations in the same order whatever
+/// `M`, so its bits do not depend on which bodies are asked with it.
+fn clenshaw<const M: usize>(c: [&Segment; M], s: f64) -> [[f64; 3]; M] {
+    let (mut b1, mut b2) = ([[0.0; 3]; M], [[0.0; 3]; M]);
+    for k in (1..COEFFS).rev() {
+        let b0: [[f64; 3]; M] = core::array::from_fn(|j| core::array::from_fn(|i| c[j][k][i] + 2.0 * s * b1[j][i] - b2[j][i]));
         (b2, b1) = (b1, b0);
     }
-    core::array::from_fn(|i| c[0][i] + s * b1[i] - b2[i])
+    core::array::from_fn(|j| core::array::from_fn(|i| c[j][0][i] + s * b1[j][i] - b2[j][i]))
 }
 
 /// The Chebyshev–Gauss node `j` of `N = COEFFS`, and `π (j + ½)/N`.
@@ -96,16 +100,20 @@ impl<E: Ephemeris> ChebyshevEphemeris<E> {
         Ok(ChebyshevEphemeris { source, from_s: from.0, segments, series })
     }
 
-    /// The segment of `body` holding `t` and `t` mapped onto it, if the
-    /// table has them.
-    fn lookup(&self, body: Body, t: f64) -> Option<(&Segment, f64)> {
-        let b = TABULATED.iter().position(|x| *x == body)?;
+    /// The segment holding `t` and `t` mapped onto it, if the table
+    /// spans `t`.
+    fn segment(&self, t: f64) -> Option<(usize, f64)> {
         let u = (t - self.from_s) / SEGMENT_S;
         if !(0.0..=self.segments as f64).contains(&u) {
             return None;
         }
         let n = (u.floor() as usize).min(self.segments - 1);
-        Some((self.series[b].get(n)?, 2.0 * (u - n as f64) - 1.0))
+        Some((n, 2.0 * (u - n as f64) - 1.0))
+    }
+
+    /// Segment `n` of `body`, if tabulated.
+    fn series(&self, body: Body, n: usize) -> Option<&Segment> {
+        self.series.get(TABULATED.iter().position(|x| *x == body)?)?.get(n)
     }
 }
 
@@ -117,9 +125,32 @@ impl<E: Ephemeris> Ephemeris for ChebyshevEphemeris<E> {
 
     /// The table's position inside its span, the source's outside.
     fn position(&self, body: Body, epoch: Epoch) -> Result<[f64; 3], EphemerisError> {
-        match self.lookup(body, epoch.0) {
-            Some((seg, s)) => Ok(clenshaw(seg, s)),
+        match self.segment(epoch.0).and_then(|(n, s)| Some((self.series(body, n)?, s))) {
+            Some((seg, s)) => Ok(clenshaw([seg], s)[0]),
             None => self.source.position(body, epoch),
+        }
+    }
+
+    /// Up to five tabulated bodies summed together; any other request as
+    /// [`Ephemeris::position`] one by one.
+    fn positions(&self, bodies: &[Body], epoch: Epoch, out: &mut [[f64; 3]]) -> Result<(), EphemerisError> {
+        const M: usize = 5;
+        let joint = self.segment(epoch.0).and_then(|(n, s)| {
+            let mut segs: [Option<&Segment>; M] = [None; M];
+            for (b, seg) in bodies.iter().zip(segs.iter_mut()) {
+                *seg = Some(self.series(*b, n)?);
+            }
+            let first = segs[0]?;
+            (bodies.len() <= M && out.len() >= bodies.len()).then_some((segs.map(|x| x.unwrap_or(first)), s))
+        });
+        match joint {
+            Some((segs, s)) => {
+                for (o, x) in out.iter_mut().zip(clenshaw(segs, s)).take(bodies.len()) {
+                    *o = x;
+                }
+                Ok(())
+            }
+            None => bodies.iter().zip(out.iter_mut()).try_for_each(|(b, o)| self.position(*b, epoch).map(|x| *o = x)),
         }
     }
 }
@@ -136,7 +167,7 @@ mod tests {
         let c: Segment =
             core::array::from_fn(|k| core::array::from_fn(|i| (1.0 + i as f64) / (1.0 + k as f64) * if k % 2 == 0 { 1.0 } else { -0.7 }));
         for s in [-1.0, -0.93, -0.4, 0.0, 0.17, 0.61, 0.88, 1.0] {
-            let x = clenshaw(&c, s);
+            let x = clenshaw([&c], s)[0];
             for (i, xi) in x.iter().enumerate() {
                 let direct: f64 = c.iter().enumerate().map(|(k, ck)| ck[i] * (k as f64 * f64::acos(s)).cos()).sum();
                 assert!((xi - direct).abs() < 1e-13, "axis {i} at {s}: {xi} vs {direct}");
@@ -205,6 +236,21 @@ mod tests {
         assert_eq!(table.position(Body::Io, outside), AnalyticEphemeris.position(Body::Io, outside));
         assert_eq!(table.state(Body::Io, from), AnalyticEphemeris.state(Body::Io, from));
         assert_eq!(table.position(Body::Jupiter, from), Ok([0.0; 3]));
+        // Asked together, the same bits as one by one, inside the span
+        // and out, with and without a body the table lacks.
+        for t in [Epoch(from.0 + 3.3e5), outside] {
+            for bodies in [
+                &[Body::Io, Body::Europa, Body::Ganymede, Body::Callisto, Body::Sun][..],
+                &[Body::Earth],
+                &[Body::Sun, Body::Jupiter, Body::Io],
+            ] {
+                let mut joint = [[f64::NAN; 3]; 5];
+                table.positions(bodies, t, &mut joint).unwrap();
+                for (b, x) in bodies.iter().zip(joint) {
+                    assert_eq!(x, table.position(*b, t).unwrap(), "{b:?} at {t:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -72,20 +72,15 @@ impl<'e> Dynamics<'e> {
 
     fn perturbers(&self, t: f64) -> Result<Perturbers, EphemerisError> {
         let mut p = Perturbers { mu: [0.0; 5], r: [[0.0; 3]; 5], n: 0 };
-        let mut add = |b: Body| -> Result<(), EphemerisError> {
-            p.r[p.n] = self.ephemeris.position(b, Epoch(t))?;
+        let mut bodies = [Body::Jupiter; 5];
+        let moons = if self.forces.moons { &MOONS[..] } else { &[] };
+        let sun = if self.forces.sun { &[Body::Sun][..] } else { &[] };
+        for b in moons.iter().chain(sun) {
+            bodies[p.n] = *b;
             p.mu[p.n] = b.mu_km3_s2();
             p.n += 1;
-            Ok(())
-        };
-        if self.forces.moons {
-            for b in MOONS {
-                add(b)?;
-            }
         }
-        if self.forces.sun {
-            add(Body::Sun)?;
-        }
+        self.ephemeris.positions(&bodies[..p.n], Epoch(t), &mut p.r)?;
         Ok(p)
     }
 

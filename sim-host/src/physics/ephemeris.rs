@@ -60,6 +60,13 @@ pub trait Ephemeris: Sync {
     fn position(&self, body: Body, epoch: Epoch) -> Result<[f64; 3], EphemerisError> {
         self.state(body, epoch).map(|s| [s[0], s[1], s[2]])
     }
+
+    /// Positions of `bodies` at one epoch into `out` (what the force model
+    /// asks at every evaluation); by default one [`Ephemeris::position`]
+    /// each, and an implementation must give the same bits.
+    fn positions(&self, bodies: &[Body], epoch: Epoch, out: &mut [[f64; 3]]) -> Result<(), EphemerisError> {
+        bodies.iter().zip(out.iter_mut()).try_for_each(|(b, o)| self.position(*b, epoch).map(|x| *o = x))
+    }
 }
 
 /// Mean elements of a Galilean moon on its Laplace plane (ephemeris-data.md).
