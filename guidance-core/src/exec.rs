@@ -239,8 +239,8 @@ impl fmt::Display for StepError {
 
 impl core::error::Error for StepError {}
 
-/// The executive's whole mutable state: small, fixed-size, serialisable
-/// (an FMU saves and restores it).
+/// The executive's timeline state: small, fixed-size, serialisable. With
+/// the chain's legs and the updates it makes the executive's [`Memory`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ExecState<const T: usize> {
     /// Epoch of the last accepted step.
@@ -258,6 +258,52 @@ pub struct ExecState<const T: usize> {
     /// Running counts.
     pub counters: Counters,
 }
+
+/// Everything an executive holds besides its plan, what a saved state (an
+/// FMU state, a checkpoint) carries to continue bit for bit: the timeline
+/// state, the chain's legs as last re-centred, the covariance the last
+/// reference update adds and the last guidance update accepted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Memory<const T: usize, const R: usize, const K: usize> {
+    /// [`Plan::id`] of the plan flown.
+    pub plan_id: u32,
+    /// The timeline state.
+    pub state: ExecState<T>,
+    /// The chain's legs, one per node (node 0's unused).
+    pub legs: heapless::Vec<Leg, K>,
+    /// The covariance the last reference update adds, and the node where.
+    pub noise: Option<(u16, [[f64; 6]; 6])>,
+    /// The last guidance update accepted.
+    pub guidance: Option<Guidance<T, R>>,
+}
+
+/// A [`Memory`] that does not belong to this executive; nothing changed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MemoryError {
+    /// Saved with another plan.
+    WrongPlan {
+        /// The memory's plan id.
+        found: u32,
+        /// The id of the plan flown.
+        expected: u32,
+    },
+    /// Its legs, TCM outcomes or positions do not fit the plan, or a leg
+    /// is not finite.
+    Shape,
+}
+
+impl fmt::Display for MemoryError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MemoryError::WrongPlan { found, expected } => {
+                write!(f, "executive memory of plan {found:#010x}, the plan flown is {expected:#010x}")
+            }
+            MemoryError::Shape => write!(f, "executive memory does not fit the plan (legs, TCM outcomes or chain node)"),
+        }
+    }
+}
+
+impl core::error::Error for MemoryError {}
 
 /// Legs a guidance update carries at most (estimate node to TCM node).
 pub const GUIDANCE_LEGS: usize = 16;
@@ -401,11 +447,45 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
         self.state = state;
     }
 
+    /// Everything the executive holds besides its plan.
+    pub fn memory(&self) -> Memory<T, R, K> {
+        Memory {
+            plan_id: self.plan_id,
+            state: self.state.clone(),
+            legs: self.legs.clone(),
+            noise: self.noise,
+            guidance: self.guidance.clone(),
+        }
+    }
+
+    /// Continue from a [`Executive::memory`] of an executive of the same
+    /// plan; anything else is refused and changes nothing.
+    pub fn restore_memory(&mut self, memory: &Memory<T, R, K>) -> Result<(), MemoryError> {
+        if memory.plan_id != self.plan_id {
+            return Err(MemoryError::WrongPlan { found: memory.plan_id, expected: self.plan_id });
+        }
+        let st = &memory.state;
+        let fits = memory.legs.len() == self.plan.nodes.len()
+            && memory.legs.iter().all(Leg::is_finite)
+            && st.outcomes.len() == self.plan.tcms.len()
+            && usize::from(st.node) < self.plan.nodes.len()
+            && usize::from(st.next_tcm) <= self.plan.tcms.len()
+            && memory.noise.is_none_or(|(n, _)| usize::from(n) < self.plan.nodes.len());
+        if !fits {
+            return Err(MemoryError::Shape);
+        }
+        self.state = memory.state.clone();
+        self.legs = memory.legs.clone();
+        self.noise = memory.noise;
+        self.guidance = memory.guidance.clone();
+        Ok(())
+    }
+
     /// Re-centre the chain's legs `update.first …` on the ground's
     /// reference ([`crate::reference`]); the estimate, its epoch and the
     /// timeline are untouched. A bad update changes nothing.
     pub fn update_reference(&mut self, update: &ReferenceUpdate<K>) -> Result<(), ReferenceError> {
-        update.check(self.plan.nodes.len())?;
+        update.check(self.plan_id, self.plan.nodes.len())?;
         for (leg, new) in self.legs.iter_mut().skip(usize::from(update.first)).zip(&update.legs) {
             *leg = *new;
         }

@@ -1,7 +1,9 @@
 //! The binary frame every uplinked message travels in: 4 magic bytes, the
 //! format version (u16 LE), the payload length (u32 LE), the postcard
 //! payload, and the CRC-32 (u32 LE) of every byte before it. The plan
-//! (`"GCPL"`) and the ground's guidance updates (`"GCGU"`) share it.
+//! (`"GCPL"`), the ground's reference updates (`"GCRU"`) and guidance
+//! updates (`"GCGU"`) share it; a link may carry several frames back to
+//! back ([`frame_len`] finds where each ends).
 
 use crate::crc::crc32;
 use core::fmt;
@@ -53,6 +55,26 @@ impl fmt::Display for FrameError {
     }
 }
 
+/// An update frame that cannot be read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MessageError {
+    /// The envelope (magic, version, length, CRC).
+    Frame(FrameError),
+    /// The payload is not a valid encoding or exceeds a capacity.
+    Payload,
+}
+
+impl fmt::Display for MessageError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MessageError::Frame(e) => write!(f, "{e}"),
+            MessageError::Payload => write!(f, "payload is not a valid encoding or exceeds a capacity"),
+        }
+    }
+}
+
+impl core::error::Error for MessageError {}
+
 /// The frame did not fit the buffer given to an `encode`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BufferTooSmall;
@@ -103,6 +125,31 @@ pub fn payload(magic: [u8; 4], version: u16, bytes: &[u8]) -> Result<&[u8], Fram
         return Err(FrameError::CrcMismatch { stored, computed });
     }
     body.get(HEADER..).ok_or(FrameError::Truncated)
+}
+
+/// The length of the frame `bytes` starts with, from its header alone
+/// (magic and CRC unchecked): where the next frame of a bundle begins.
+pub fn frame_len(bytes: &[u8]) -> Result<usize, FrameError> {
+    let l = bytes.get(6..HEADER).ok_or(FrameError::Truncated)?;
+    let len = usize::try_from(u32::from_le_bytes(l.try_into().map_err(|_| FrameError::Truncated)?)).map_err(|_| FrameError::Truncated)?;
+    HEADER.checked_add(len).and_then(|n| n.checked_add(TRAILER)).ok_or(FrameError::Truncated)
+}
+
+/// Read the payload of a checked frame with `read`, which must take every
+/// byte of it.
+pub(crate) fn decode_with(
+    magic: [u8; 4],
+    version: u16,
+    bytes: &[u8],
+    read: impl FnOnce(&mut Reader<'_>) -> Result<(), ()>,
+) -> Result<(), MessageError> {
+    let mut r = Reader(payload(magic, version, bytes).map_err(MessageError::Frame)?);
+    read(&mut r).map_err(|()| MessageError::Payload)?;
+    if r.is_done() {
+        Ok(())
+    } else {
+        Err(MessageError::Payload)
+    }
 }
 
 /// A cursor over postcard bytes, for decoding a large message element by

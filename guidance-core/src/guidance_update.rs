@@ -40,7 +40,7 @@
 //! Binary frame ([`GuidanceUpdate::encode`]): `"GCGU"`, version
 //! [`UPDATE_VERSION`], then as the plan's ([`crate::frame`]).
 
-use crate::frame::{self, BufferTooSmall, FrameError, Reader};
+use crate::frame::{self, BufferTooSmall, MessageError, Reader};
 use crate::plan::{GuidanceLaw, Plan};
 use crate::reference::Leg;
 use crate::types::{Epoch, StateDev, Stm};
@@ -193,26 +193,6 @@ impl fmt::Display for GuidanceError {
 
 impl core::error::Error for GuidanceError {}
 
-/// A guidance-update frame that cannot be read.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum UpdateDecodeError {
-    /// The envelope (magic, version, length, CRC).
-    Frame(FrameError),
-    /// The payload is not a valid encoding or exceeds a capacity.
-    Payload,
-}
-
-impl fmt::Display for UpdateDecodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            UpdateDecodeError::Frame(e) => write!(f, "guidance update frame: {e}"),
-            UpdateDecodeError::Payload => write!(f, "guidance update payload is not a valid encoding or exceeds a capacity"),
-        }
-    }
-}
-
-impl core::error::Error for UpdateDecodeError {}
-
 fn clip(v: usize) -> u16 {
     u16::try_from(v).unwrap_or(u16::MAX)
 }
@@ -318,15 +298,8 @@ impl<const T: usize, const R: usize, const L: usize> GuidanceUpdate<T, R, L> {
     /// envelope fails changes nothing; one that passes its CRC but holds a
     /// bad payload leaves `self` partly written: decode into a standby
     /// slot, [`GuidanceUpdate::check`] it, and switch to it on success.
-    pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), UpdateDecodeError> {
-        let payload = frame::payload(UPDATE_MAGIC, UPDATE_VERSION, bytes).map_err(UpdateDecodeError::Frame)?;
-        let mut r = Reader(payload);
-        self.read_fields(&mut r).map_err(|()| UpdateDecodeError::Payload)?;
-        if r.is_done() {
-            Ok(())
-        } else {
-            Err(UpdateDecodeError::Payload)
-        }
+    pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), MessageError> {
+        frame::decode_with(UPDATE_MAGIC, UPDATE_VERSION, bytes, |r| self.read_fields(r))
     }
 
     /// The postcard layout of the struct, field by field.

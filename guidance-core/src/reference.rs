@@ -27,7 +27,12 @@
 //! An update also carries one covariance that the ground adds at one node:
 //! the execution errors of maneuvers between the anchor and that node,
 //! mapped to it (`Φ G Σ Gᵀ Φᵀ`), which the linear chain cannot know.
+//!
+//! It names the plan it re-centres ([`crate::plan::Plan::id`]) and travels
+//! in the plan's frame ([`ReferenceUpdate::encode`]): `"GCRU"`, version
+//! [`REFERENCE_VERSION`].
 
+use crate::frame::{self, BufferTooSmall, MessageError, Reader};
 use crate::types::{StateDev, Stm};
 use core::fmt;
 use serde::{Deserialize, Serialize};
@@ -67,9 +72,16 @@ impl Leg {
     }
 }
 
+/// Version of the reference-update format this software reads and writes.
+pub const REFERENCE_VERSION: u16 = 1;
+/// Leading bytes of a reference-update frame.
+pub const REFERENCE_MAGIC: [u8; 4] = *b"GCRU";
+
 /// A re-centred stretch of the chain, as the ground uplinks it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ReferenceUpdate<const K: usize> {
+    /// [`crate::plan::Plan::id`] of the plan whose chain it re-centres.
+    pub plan_id: u32,
     /// Chain node at which the first leg ends (≥ 1).
     pub first: u16,
     /// Legs ending at nodes `first`, `first + 1`, …
@@ -85,6 +97,13 @@ pub struct ReferenceUpdate<const K: usize> {
 /// Why an update was refused; the executive's reference is unchanged.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ReferenceError {
+    /// Made for another plan.
+    WrongPlan {
+        /// The update's plan id.
+        found: u32,
+        /// The id of the plan flown.
+        expected: u32,
+    },
     /// No legs, or a first leg ending at node 0 (the start has none).
     Empty,
     /// The legs run past the chain.
@@ -107,6 +126,9 @@ pub enum ReferenceError {
 impl fmt::Display for ReferenceError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
+            ReferenceError::WrongPlan { found, expected } => {
+                write!(f, "reference update for plan {found:#010x}, the plan flown is {expected:#010x}")
+            }
             ReferenceError::Empty => write!(f, "reference update has no leg after the start"),
             ReferenceError::PastChain { last, nodes } => {
                 write!(f, "reference update ends at node {last}, the chain has {nodes} nodes")
@@ -122,8 +144,17 @@ impl fmt::Display for ReferenceError {
 impl core::error::Error for ReferenceError {}
 
 impl<const K: usize> ReferenceUpdate<K> {
-    /// Check the update against a chain of `nodes` nodes.
-    pub fn check(&self, nodes: usize) -> Result<(), ReferenceError> {
+    /// An update with nothing in it: the storage a frame is decoded into.
+    pub fn empty() -> Self {
+        ReferenceUpdate { plan_id: 0, first: 0, legs: heapless::Vec::new(), noise_node: 0, noise: [[0.0; 6]; 6] }
+    }
+
+    /// Check the update against the plan `plan_id` of a chain of `nodes`
+    /// nodes.
+    pub fn check(&self, plan_id: u32, nodes: usize) -> Result<(), ReferenceError> {
+        if self.plan_id != plan_id {
+            return Err(ReferenceError::WrongPlan { found: self.plan_id, expected: plan_id });
+        }
         if self.first == 0 || self.legs.is_empty() {
             return Err(ReferenceError::Empty);
         }
@@ -146,6 +177,28 @@ impl<const K: usize> ReferenceUpdate<K> {
             return Err(ReferenceError::BadNoise);
         }
         Ok(())
+    }
+}
+
+impl<const K: usize> ReferenceUpdate<K> {
+    /// Write the binary frame into `buf`; returns the bytes written.
+    pub fn encode<'a>(&self, buf: &'a mut [u8]) -> Result<&'a [u8], BufferTooSmall> {
+        frame::encode(REFERENCE_MAGIC, REFERENCE_VERSION, self, buf)
+    }
+
+    /// Read a binary frame into `self`, leg by leg. A frame whose envelope
+    /// fails changes nothing; one that passes its CRC but holds a bad
+    /// payload leaves `self` partly written: decode into a standby slot
+    /// and apply it only once it decodes.
+    pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), MessageError> {
+        frame::decode_with(REFERENCE_MAGIC, REFERENCE_VERSION, bytes, |r: &mut Reader<'_>| {
+            self.plan_id = r.take()?;
+            self.first = r.take()?;
+            r.list(&mut self.legs)?;
+            self.noise_node = r.take()?;
+            self.noise = r.take()?;
+            Ok(())
+        })
     }
 }
 

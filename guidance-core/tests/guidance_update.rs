@@ -9,8 +9,8 @@ mod common;
 use common::{kkt_min_norm, normal_equations, SplitMix64};
 use guidance_core::exec::{solve_tcm, status, Executive, Guidance, Input, NavFix, Solution};
 use guidance_core::fixtures::{oscillator_stm, reference_plan};
-use guidance_core::frame::FrameError;
-use guidance_core::guidance_update::{GuidanceError, LawUpdate, UpdateDecodeError};
+use guidance_core::frame::{FrameError, MessageError};
+use guidance_core::guidance_update::{GuidanceError, LawUpdate};
 use guidance_core::od::NavState;
 use guidance_core::plan::{GuidanceLaw, NavSource, Plan};
 use guidance_core::reference::Leg;
@@ -182,18 +182,18 @@ fn the_frame_round_trips_and_every_single_bit_error_or_truncation_is_refused() {
         }
         for len in 0..bytes.len() {
             let mut slot = u.clone();
-            assert_eq!(slot.decode_into(&bytes[..len]), Err(UpdateDecodeError::Frame(FrameError::Truncated)), "length {len}");
+            assert_eq!(slot.decode_into(&bytes[..len]), Err(MessageError::Frame(FrameError::Truncated)), "length {len}");
             assert_eq!(slot, u, "a truncated frame changed the slot");
         }
         let mut long = bytes.clone();
         long.push(0);
-        assert_eq!(back.decode_into(&long), Err(UpdateDecodeError::Frame(FrameError::TrailingBytes)));
+        assert_eq!(back.decode_into(&long), Err(MessageError::Frame(FrameError::TrailingBytes)));
         let mut plan_frame = vec![0u8; 1 << 17];
         let p = plan.encode(&mut plan_frame).unwrap();
-        assert_eq!(back.decode_into(p), Err(UpdateDecodeError::Frame(FrameError::BadMagic)), "a plan is not an update");
+        assert_eq!(back.decode_into(p), Err(MessageError::Frame(FrameError::BadMagic)), "a plan is not an update");
         let mut v = bytes.clone();
         v[4] = 9;
-        assert_eq!(back.decode_into(&v), Err(UpdateDecodeError::Frame(FrameError::UnsupportedVersion { found: 9, supported: 1 })));
+        assert_eq!(back.decode_into(&v), Err(MessageError::Frame(FrameError::UnsupportedVersion { found: 9, supported: 1 })));
     }
 }
 

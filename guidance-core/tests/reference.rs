@@ -4,8 +4,9 @@
 
 mod common;
 use common::SplitMix64;
-use guidance_core::exec::{Executive, Input};
+use guidance_core::exec::{Executive, Input, MemoryError};
 use guidance_core::fixtures::{compose, reference_plan};
+use guidance_core::frame::{FrameError, MessageError};
 use guidance_core::od::{process_noise, Measurement, Observable, Observer};
 use guidance_core::plan::{GuidanceLaw, NavSource, Plan};
 use guidance_core::reference::{Leg, ReferenceError, ReferenceUpdate};
@@ -35,7 +36,7 @@ fn update(plan: &Plan, n: usize, rng: &mut SplitMix64) -> ReferenceUpdate<256> {
     let g = Matrix6::from_fn(|i, _| (rng.uniform() - 0.5) * if i < 3 { 3.0 } else { 3e-4 });
     let q = g * g.transpose();
     let noise = core::array::from_fn(|i| core::array::from_fn(|j| 0.5 * (q[(i, j)] + q[(j, i)])));
-    ReferenceUpdate { first: 1, legs, noise_node: 2, noise }
+    ReferenceUpdate { plan_id: plan.id(), first: 1, legs, noise_node: 2, noise }
 }
 
 /// The plan, an update of its first three legs from `seed`, and an
@@ -93,6 +94,9 @@ fn a_bad_update_is_refused_by_name_and_changes_nothing() {
     let before: Vec<Leg> = exec.legs().to_vec();
     let mut cases: Vec<(ReferenceError, ReferenceUpdate<256>)> = Vec::new();
     let mut u = good.clone();
+    u.plan_id ^= 1;
+    cases.push((ReferenceError::WrongPlan { found: plan.id() ^ 1, expected: plan.id() }, u));
+    let mut u = good.clone();
     u.legs[1].jump[4] = f64::NAN;
     cases.push((ReferenceError::NonFiniteLeg { node: 2 }, u));
     let mut u = good.clone();
@@ -141,4 +145,76 @@ fn reset_brings_back_the_plan_chain() {
     // blind range's 1e-24 km pull); along the update's jumps it does not.
     assert!(plain.dx.iter().all(|v| v.abs() < 1e-20), "{:?}", plain.dx);
     assert!(recentred.dx.iter().take(3).all(|v| v.abs() > 1e-3), "{:?}", recentred.dx);
+}
+
+/// The frame round-trips bit for bit; every corruption of it is refused by
+/// its reason, and a refused frame leaves the standby slot as it was.
+#[test]
+fn an_update_frame_round_trips_and_a_corrupt_one_is_refused_by_reason() {
+    let (_, u, _) = setup(17);
+    let mut buf = vec![0u8; 1 << 16];
+    let bytes = u.encode(&mut buf).unwrap().to_vec();
+    let mut back = ReferenceUpdate::<256>::empty();
+    back.decode_into(&bytes).unwrap();
+    assert_eq!(back, u);
+    assert_eq!(guidance_core::frame::frame_len(&bytes), Ok(bytes.len()));
+    let mut slot = ReferenceUpdate::<256>::empty();
+    for len in [0, 5, 10, bytes.len() / 2, bytes.len() - 1] {
+        assert_eq!(slot.decode_into(&bytes[..len]), Err(MessageError::Frame(FrameError::Truncated)), "length {len}");
+    }
+    let mut long = bytes.clone();
+    long.push(0);
+    assert_eq!(slot.decode_into(&long), Err(MessageError::Frame(FrameError::TrailingBytes)));
+    let mut magic = bytes.clone();
+    magic[2] = b'G';
+    assert_eq!(slot.decode_into(&magic), Err(MessageError::Frame(FrameError::BadMagic)), "a guidance update's magic");
+    let mut version = bytes.clone();
+    version[4] = 9;
+    assert!(matches!(slot.decode_into(&version), Err(MessageError::Frame(FrameError::UnsupportedVersion { found: 9, supported: 1 }))));
+    for at in [10, bytes.len() / 3, bytes.len() - 5] {
+        let mut flipped = bytes.clone();
+        flipped[at] ^= 0x20;
+        assert!(matches!(slot.decode_into(&flipped), Err(MessageError::Frame(FrameError::CrcMismatch { .. }))), "byte {at}");
+    }
+    assert_eq!(slot, ReferenceUpdate::<256>::empty(), "a refused envelope wrote into the slot");
+}
+
+/// An executive's memory carries everything: restored into a fresh
+/// executive of the same plan it continues bit for bit, along re-centred
+/// legs; a memory of another plan or of the wrong shape is refused and
+/// changes nothing.
+#[test]
+fn a_restored_memory_continues_bit_for_bit_and_a_foreign_one_is_refused() {
+    // Three executives and five memories of a 256-node chain: more than a
+    // test thread's stack in an unoptimised build.
+    std::thread::Builder::new().stack_size(64 << 20).spawn(restored_memory).unwrap().join().unwrap();
+}
+
+fn restored_memory() {
+    let (plan, u, mut exec) = setup(19);
+    exec.update_reference(&u).unwrap();
+    let e1 = plan.nodes[1].epoch;
+    exec.step(e1, &blind_range(e1)).unwrap();
+    let saved = exec.memory();
+    let mut fresh = Executive::new(plan.clone()).unwrap();
+    let before = fresh.memory();
+    let mut other = plan.clone();
+    other.gate_nis += 1.0;
+    let foreign = Executive::new(other).unwrap().memory();
+    assert_eq!(fresh.restore_memory(&foreign), Err(MemoryError::WrongPlan { found: foreign.plan_id, expected: plan.id() }));
+    let mut short = saved.clone();
+    short.legs.pop();
+    assert_eq!(fresh.restore_memory(&short), Err(MemoryError::Shape));
+    let mut nan = saved.clone();
+    nan.legs[2].jump[0] = f64::NAN;
+    assert_eq!(fresh.restore_memory(&nan), Err(MemoryError::Shape));
+    assert_eq!(fresh.memory(), before, "a refused memory changed the executive");
+    fresh.restore_memory(&saved).unwrap();
+    for n in 2..=4 {
+        let e = plan.nodes[n].epoch;
+        let (a, b) = (exec.step(e, &blind_range(e)).unwrap(), fresh.step(e, &blind_range(e)).unwrap());
+        assert_eq!(a.estimate.dx.map(f64::to_bits), b.estimate.dx.map(f64::to_bits), "node {n}");
+        assert_eq!(a.estimate.p, b.estimate.p, "node {n}");
+    }
+    assert_eq!(exec.memory(), fresh.memory());
 }

@@ -84,7 +84,7 @@ fn flight() -> Flight {
 /// start, along legs flown from the start offset by `scale`.
 fn chain_miss(f: &Flight, scale: f64) -> (f64, f64) {
     let prop = propagator();
-    let ground = Ground { prop: &prop, plan: &f.plan };
+    let ground = Ground { prop: &prop, plan: &f.plan, plan_id: f.plan.id() };
     let e = offset(scale);
     let start: [f64; 6] = core::array::from_fn(|k| f.x0[k] + e[k]);
     let r = ground.fly(0, &start, f.to, &f.burns).unwrap();
@@ -145,7 +145,7 @@ fn legs_flown_near_the_truth_carry_its_deviation_to_second_order() {
 fn a_gauss_newton_step_brings_the_reference_onto_the_truth() {
     let f = flight();
     let prop = propagator();
-    let ground = Ground { prop: &prop, plan: &f.plan };
+    let ground = Ground { prop: &prop, plan: &f.plan, plan_id: f.plan.id() };
     // Up to the second arc's end (before 6E1): the step is taken at the
     // anchor, the start, through 5G5 and TCM 1.
     let before = &f.burns[..2];
@@ -177,7 +177,7 @@ fn a_gauss_newton_step_brings_the_reference_onto_the_truth() {
 fn the_curvature_covariance_is_of_second_order_in_the_spread() {
     let f = flight();
     let prop = propagator();
-    let ground = Ground { prop: &prop, plan: &f.plan };
+    let ground = Ground { prop: &prop, plan: &f.plan, plan_id: f.plan.id() };
     // The gap from the start through 5G5 to the first arc's first node.
     let trace = |from: usize, gap_end: usize, sd: f64| -> f64 {
         let r = ground.fly(from, &f.truth[from], gap_end, &f.burns[..2]).unwrap();

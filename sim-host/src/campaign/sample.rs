@@ -426,7 +426,7 @@ impl Setup<'_> {
             };
         let nominal_at = |epoch: Epoch| self.plan.node_at(epoch).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal);
         let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
-        let ground = Ground { prop: &self.prop, plan: self.plan };
+        let ground = Ground { prop: &self.prop, plan: self.plan, plan_id: self.plan_id };
         // What the ground knows of the maneuvers: the nominal EU1 and every
         // commanded TCM, with their execution 1σ; and the anchor of the
         // next arc's reference (node, estimated state).

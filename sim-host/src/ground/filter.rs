@@ -211,6 +211,8 @@ pub struct Ground<'a> {
     pub prop: &'a Propagator<'a>,
     /// The plan whose chain is re-centred.
     pub plan: &'a Plan,
+    /// Its [`Plan::id`], which every update names.
+    pub plan_id: u32,
 }
 
 type Mat6 = [[f64; 6]; 6];
@@ -280,7 +282,7 @@ impl Ground<'_> {
         // Symmetrise what rounding left of Φ Q Φᵀ.
         let noise = core::array::from_fn(|i| core::array::from_fn(|j| 0.5 * (added[(i, j)] + added[(j, i)])));
         let clip = |v: usize| u16::try_from(v).unwrap_or(u16::MAX);
-        let update = Update { first: clip(from + 1), legs, noise_node: clip(noise_node.unwrap_or(from + 1)), noise };
+        let update = Update { plan_id: self.plan_id, first: clip(from + 1), legs, noise_node: clip(noise_node.unwrap_or(from + 1)), noise };
         let pivot = noise_node.unwrap_or(from);
         Ok(Reference { from, anchor: *x_from, update, states, pivot })
     }

@@ -185,7 +185,7 @@ impl GuidanceGround<'_> {
         }
         // 1. The legs a → tₖ along the reference, and δx̃ₖ carried on them.
         let burns: Vec<Burn> = self.maneuvers.iter().map(|&maneuver| Burn { maneuver, magnitude: 0.0, pointing_rad: 0.0 }).collect();
-        let to_tcm = Ground { prop: self.prop, plan }.fly(a, &x_a, tcm_node, &burns)?;
+        let to_tcm = Ground { prop: self.prop, plan, plan_id: self.plan_id }.fly(a, &x_a, tcm_node, &burns)?;
         let mut legs = heapless::Vec::new();
         for leg in &to_tcm.update.legs {
             legs.push(*leg).map_err(|_| GuidanceFailure::Capacity("legs from the estimate to the TCM"))?;
