@@ -1,7 +1,7 @@
 //! The FMI 3.0 co-simulation C ABI over [`crate::instance::Instance`]:
 //! every function of the standard's `fmi3Functions.h`. Variables are
-//! `Float64`, `Int32`, `Boolean` and `String` scalars (the table of
-//! [`crate::variables`]); the getters and setters of the other types
+//! `Float64`, `Int32`, `Boolean`, `String` and `Binary` scalars (the table
+//! of [`crate::variables`]); the getters and setters of the other types
 //! answer OK for no value references and refuse any other. Model
 //! exchange, scheduled execution, event mode, clocks and derivatives are
 //! not provided: their functions exist and refuse.
@@ -13,7 +13,7 @@
 
 #![allow(non_snake_case, non_camel_case_types, clippy::missing_safety_doc)]
 
-use crate::abi::{self, c_message, get_strings, get_values, refuse, set_values, slice, str_of, with, OK, WARNING};
+use crate::abi::{self, c_message, get_strings, get_values, refuse, set_values, slice, slice_mut, str_of, with, OK, WARNING};
 use crate::instance::{CallError, Level, Value};
 use crate::variables::Ty;
 use std::ffi::{c_char, c_int, c_void};
@@ -291,30 +291,49 @@ no_variables_of! {
     fmi3SetUInt64: *const u64, "UInt64";
 }
 
-/// No Binary variables.
+/// Get Binary: sizes and pointers, valid until the next call.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi3GetBinary(
     i: fmi3Instance,
-    _vr: *const fmi3ValueReference,
+    vr: *const fmi3ValueReference,
     n: usize,
-    _s: *mut usize,
-    _v: *mut *const u8,
-    _nv: usize,
+    sizes: *mut usize,
+    v: *mut *const u8,
+    nv: usize,
 ) -> fmi3Status {
-    unsafe { none_of(i, n, "this FMU has no Binary variables") }
+    unsafe {
+        counted(i, n, nv, || {
+            with(i, |me| {
+                let vals = me.get(slice(vr, n), Ty::Binary)?;
+                me.binary_buffer = vals.into_iter().map(|x| if let Value::Binary(b) = x { b } else { Vec::new() }).collect();
+                for ((size, p), b) in slice_mut(sizes, n).iter_mut().zip(slice_mut(v, n)).zip(&me.binary_buffer) {
+                    *size = b.len();
+                    *p = b.as_ptr();
+                }
+                Ok(OK)
+            })
+        })
+    }
 }
 
-/// No Binary variables.
+/// Set Binary.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi3SetBinary(
     i: fmi3Instance,
-    _vr: *const fmi3ValueReference,
+    vr: *const fmi3ValueReference,
     n: usize,
-    _s: *const usize,
-    _v: *const *const u8,
-    _nv: usize,
+    sizes: *const usize,
+    v: *const *const u8,
+    nv: usize,
 ) -> fmi3Status {
-    unsafe { none_of(i, n, "this FMU has no Binary variables") }
+    unsafe {
+        counted(i, n, nv, || {
+            with(i, |me| {
+                let vals = slice(sizes, n).iter().zip(slice(v, n)).map(|(&size, &p)| Value::Binary(slice(p, size).to_vec())).collect();
+                me.set(slice(vr, n), vals).map(|_| OK)
+            })
+        })
+    }
 }
 
 /// No clocks.

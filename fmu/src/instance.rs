@@ -10,11 +10,23 @@
 //! that ends exactly on the next OD cut-off does not advance the
 //! executive, so that the arc stays open for the fix the master delivers
 //! with the following step (the cut-off is the start of that step).
+//!
+//! The `uplink` input carries the ground's updates as frames back to back
+//! (FMI 3.0 Binary; FMI 2.0 the same bytes in hexadecimal in a String).
+//! When its content is new, a step applies its frames in order before any
+//! other input: a reference update re-centres the chain, a guidance update
+//! replaces the TCM's linearisation. A frame that does not decode or that
+//! the executive refuses is logged and counted like any refused input, and
+//! changes nothing. A saved FMU state holds the executive's whole memory
+//! (legs and updates included) and the last uplink delivered.
 
 use crate::variables::{vr, Causality, Start, Ty, VARIABLES};
-use guidance_core::exec::{ExecState, Executive, Input, NavFix, Output};
+use guidance_core::exec::{Executive, Guidance, Input, Memory, NavFix, Output};
+use guidance_core::frame::{frame_len, FrameError, MessageError};
+use guidance_core::guidance_update::UPDATE_MAGIC;
 use guidance_core::od::{Measurement, Observable, Observer};
 use guidance_core::plan::{GuidanceLaw, NavSource, Plan};
+use guidance_core::reference::{ReferenceUpdate, REFERENCE_MAGIC};
 use guidance_core::tg::TgSettings;
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
@@ -31,6 +43,8 @@ pub enum Value {
     Boolean(bool),
     /// String.
     String(String),
+    /// Binary.
+    Binary(Vec<u8>),
 }
 
 /// Where the instance is in the co-simulation call sequence.
@@ -86,16 +100,17 @@ pub type Logger = std::rc::Rc<dyn Fn(Level, &str, &str)>;
 pub struct Snapshot {
     mode: Mode,
     values: Vec<Value>,
-    exec: Option<ExecState<12>>,
+    exec: Option<Memory<12, 24, 256>>,
     time: f64,
     last_fix: Option<f64>,
     last_meas: Option<(f64, i32)>,
+    last_uplink: Option<Vec<u8>>,
     plan_file: String,
     plan_crc: u32,
 }
 
 /// Magic of a serialised FMU state.
-const STATE_MAGIC: &[u8; 8] = b"GCFMUST2";
+const STATE_MAGIC: &[u8; 8] = b"GCFMUST3";
 
 /// One instance.
 pub struct Instance {
@@ -112,12 +127,16 @@ pub struct Instance {
     last_fix: Option<f64>,
     /// Epoch and type of the last measurement delivered.
     last_meas: Option<(f64, i32)>,
+    /// The last uplink delivered (bytes).
+    last_uplink: Option<Vec<u8>>,
     logger: Logger,
     /// Log informational messages too.
     pub debug_logging: bool,
     /// The C strings last handed out by a string getter (valid until the
     /// next call, as both FMI versions specify).
     pub string_buffer: Vec<std::ffi::CString>,
+    /// The bytes last handed out by the Binary getter, likewise.
+    pub binary_buffer: Vec<Vec<u8>>,
 }
 
 fn load_plan(resources: &Path, file: &str) -> Result<(Box<Plan>, u32), CallError> {
@@ -143,6 +162,7 @@ const MEAS_EPOCH: u32 = vr("meas.epoch");
 const MEAS_VALUE: u32 = vr("meas.value");
 const MEAS_SIGMA: u32 = vr("meas.sigma");
 const MEAS_OBS: u32 = vr("meas.obs_x");
+const UPLINK: u32 = vr("uplink");
 const CMD_VALID: u32 = vr("cmd.valid");
 const CMD_TCM: u32 = vr("cmd.tcm");
 const CMD_EPOCH: u32 = vr("cmd.epoch");
@@ -158,6 +178,7 @@ const STATUS: u32 = vr("status");
 const NEXT_CUTOFF: u32 = vr("next_cutoff");
 const COUNT_USED: u32 = vr("count.measurements_used");
 const COUNT_REFUSED: u32 = vr("count.refused_inputs");
+const COUNT_UPDATES: u32 = vr("count.updates");
 const TIME: u32 = vr("time");
 
 fn start_values() -> Vec<Value> {
@@ -168,6 +189,7 @@ fn start_values() -> Vec<Value> {
             Start::Integer(x) => Value::Integer(x),
             Start::Boolean(x) => Value::Boolean(x),
             Start::String(x) => Value::String(x.to_string()),
+            Start::Binary => Value::Binary(Vec::new()),
         })
         .collect()
 }
@@ -195,9 +217,11 @@ impl Instance {
             time: 0.0,
             last_fix: None,
             last_meas: None,
+            last_uplink: None,
             logger,
             debug_logging: false,
             string_buffer: Vec::new(),
+            binary_buffer: Vec::new(),
         };
         me.time = me.plan.start.0;
         me.set_real(TIME, me.time);
@@ -313,13 +337,15 @@ impl Instance {
         self.set_real(TIME, self.time);
         self.last_fix = None;
         self.last_meas = None;
+        self.last_uplink = None;
         self.mode = Mode::Instantiated;
         Ok(())
     }
 
     fn check_vr(&self, r: u32, ty: Ty, setting: bool) -> Result<(), CallError> {
         let v = VARIABLES.get(r as usize).ok_or_else(|| CallError::Argument(format!("no variable with value reference {r}")))?;
-        if v.start.ty() != ty {
+        // FMI 2.0 reads and writes a Binary variable as a String.
+        if v.start.ty() != ty && !(v.start.ty() == Ty::Binary && ty == Ty::String) {
             return Err(CallError::Argument(format!("{} (vr {r}) is {:?}, not {ty:?}", v.name, v.start.ty())));
         }
         if setting {
@@ -340,7 +366,15 @@ impl Instance {
     /// Read variables of type `ty`.
     pub fn get(&self, vrs: &[u32], ty: Ty) -> Result<Vec<Value>, CallError> {
         self.sequence("get", &[Mode::Instantiated, Mode::Initialization, Mode::StepComplete, Mode::Terminated, Mode::Error])?;
-        vrs.iter().map(|&r| self.check_vr(r, ty, false).map(|_| self.values[r as usize].clone())).collect()
+        vrs.iter()
+            .map(|&r| {
+                self.check_vr(r, ty, false)?;
+                Ok(match (&self.values[r as usize], ty) {
+                    (Value::Binary(b), Ty::String) => Value::String(hex(b)),
+                    (v, _) => v.clone(),
+                })
+            })
+            .collect()
     }
 
     /// Write variables of the values' type; nothing changes on an error.
@@ -356,6 +390,7 @@ impl Instance {
                 Value::Integer(_) => Ty::Integer,
                 Value::Boolean(_) => Ty::Boolean,
                 Value::String(_) => Ty::String,
+                Value::Binary(_) => Ty::Binary,
             };
             self.check_vr(r, ty, true)?;
         }
@@ -460,6 +495,7 @@ impl Instance {
             *v = Value::Boolean(false);
         }
         let refused_before = self.integer(COUNT_REFUSED);
+        self.deliver_uplink(epoch);
         let mut inputs = Vec::new();
         // A measurement is new when its epoch or its type is (range and
         // range rate share their epochs).
@@ -520,6 +556,66 @@ impl Instance {
         Ok(self.integer(COUNT_REFUSED) != refused_before)
     }
 
+    /// Apply the `uplink` frames if their content is new.
+    fn deliver_uplink(&mut self, epoch: Epoch) {
+        let bytes = match self.values.get(UPLINK as usize) {
+            Some(Value::Binary(b)) => Ok(b.clone()),
+            Some(Value::String(s)) => unhex(s),
+            _ => Ok(Vec::new()),
+        };
+        let bytes = match bytes {
+            Ok(b) => b,
+            Err(why) => {
+                let text = self.string(UPLINK);
+                if self.last_uplink.as_deref() != Some(text.as_bytes()) {
+                    self.last_uplink = Some(text.into_bytes());
+                    self.refuse(&format!("at {} s: uplink refused: {why}", epoch.0));
+                }
+                return;
+            }
+        };
+        if bytes.is_empty() || self.last_uplink.as_ref() == Some(&bytes) {
+            return;
+        }
+        let mut rest = bytes.as_slice();
+        let mut k = 0;
+        while !rest.is_empty() {
+            let n = frame_len(rest).unwrap_or(rest.len()).min(rest.len());
+            let (frame, tail) = rest.split_at(n);
+            if let Err(why) = self.apply_frame(frame) {
+                self.refuse(&format!("at {} s: uplink frame {k} refused: {why}", epoch.0));
+            } else {
+                let c = self.integer(COUNT_UPDATES).saturating_add(1);
+                self.set_integer(COUNT_UPDATES, c);
+            }
+            rest = tail;
+            k += 1;
+        }
+        self.last_uplink = Some(bytes);
+    }
+
+    /// One uplink frame, by its magic, decoded into fresh storage and
+    /// handed to the executive.
+    fn apply_frame(&mut self, frame: &[u8]) -> Result<(), String> {
+        let exec = self.exec.as_mut().ok_or("no executive")?;
+        match frame.get(..4) {
+            Some(m) if m == REFERENCE_MAGIC => {
+                let mut u = Box::new(ReferenceUpdate::<256>::empty());
+                u.decode_into(frame).map_err(|e| format!("reference update: {e}"))?;
+                exec.update_reference(&u).map_err(|e| e.to_string())
+            }
+            Some(m) if m == UPDATE_MAGIC => {
+                let mut u = Box::new(Guidance::<12, 24>::empty());
+                u.decode_into(frame).map_err(|e| format!("guidance update: {e}"))?;
+                exec.update_guidance(&u).map_err(|e| e.to_string())
+            }
+            Some(_) => {
+                Err(MessageError::Frame(FrameError::BadMagic).to_string() + ": neither a reference (GCRU) nor a guidance (GCGU) update")
+            }
+            None => Err(MessageError::Frame(FrameError::Truncated).to_string()),
+        }
+    }
+
     fn refuse(&mut self, why: &str) {
         let n = self.integer(COUNT_REFUSED).saturating_add(1);
         self.set_integer(COUNT_REFUSED, n);
@@ -531,10 +627,11 @@ impl Instance {
         Snapshot {
             mode: self.mode,
             values: self.values.clone(),
-            exec: self.exec.as_ref().map(|e| e.state().clone()),
+            exec: self.exec.as_ref().map(|e| e.memory()),
             time: self.time,
             last_fix: self.last_fix,
             last_meas: self.last_meas,
+            last_uplink: self.last_uplink.clone(),
             plan_file: self.plan_file.clone(),
             plan_crc: self.plan_crc,
         }
@@ -550,24 +647,46 @@ impl Instance {
         }
         let values = core::mem::replace(&mut self.values, s.values.clone());
         self.exec = match &s.exec {
-            Some(st) => match self.build_executive() {
-                Ok(mut exec) => {
-                    exec.restore(st.clone());
-                    Some(exec)
+            Some(memory) => {
+                let restored = self.build_executive().and_then(|mut exec| {
+                    exec.restore_memory(memory).map(|()| exec).map_err(|e| CallError::Argument(format!("FMU state: {e}")))
+                });
+                match restored {
+                    Ok(exec) => Some(exec),
+                    Err(e) => {
+                        self.values = values;
+                        return Err(e);
+                    }
                 }
-                Err(e) => {
-                    self.values = values;
-                    return Err(e);
-                }
-            },
+            }
             None => None,
         };
         self.mode = s.mode;
         self.time = s.time;
         self.last_fix = s.last_fix;
         self.last_meas = s.last_meas;
+        self.last_uplink = s.last_uplink.clone();
         Ok(())
     }
+}
+
+/// Bytes as lower-case hexadecimal digits (the FMI 2.0 carrier of
+/// `uplink`).
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Hexadecimal digits back to bytes; the first bad digit is named.
+pub fn unhex(text: &str) -> Result<Vec<u8>, String> {
+    let digits = text.as_bytes();
+    if !digits.len().is_multiple_of(2) {
+        return Err(format!("{} hexadecimal digits, an odd number", digits.len()));
+    }
+    let value = |k: usize| -> Result<u8, String> {
+        let c = digits.get(k).copied().unwrap_or(b'?');
+        (c as char).to_digit(16).map(|d| d as u8).ok_or_else(|| format!("{:?} at position {k} is not a hexadecimal digit", c as char))
+    };
+    (0..digits.len() / 2).map(|k| Ok(value(2 * k)? << 4 | value(2 * k + 1)?)).collect()
 }
 
 impl Snapshot {

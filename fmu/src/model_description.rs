@@ -81,6 +81,7 @@ fn start_attribute(v: &Variable) -> String {
         Start::Integer(i) => format!(" start=\"{i}\""),
         Start::Boolean(b) => format!(" start=\"{b}\""),
         Start::String(s) => format!(" start=\"{}\"", esc(s)),
+        Start::Binary => " start=\"\"".to_string(),
     }
 }
 
@@ -126,7 +127,7 @@ canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\" canRunAsynchronuou
             Ty::Real => format!("<Real{unit}{start}/>"),
             Ty::Integer => format!("<Integer{start}/>"),
             Ty::Boolean => format!("<Boolean{start}/>"),
-            Ty::String => format!("<String{start}/>"),
+            Ty::String | Ty::Binary => format!("<String{start}/>"),
         };
         let _ = writeln!(x, "{elem}</ScalarVariable>");
     }
@@ -165,6 +166,7 @@ providesDirectionalDerivatives=\"false\" providesAdjointDerivatives=\"false\"/>"
             Ty::Integer => "Int32",
             Ty::Boolean => "Boolean",
             Ty::String => "String",
+            Ty::Binary => "Binary",
         };
         let (causality, variability) = match v.causality {
             _ if v.name == INDEPENDENT => ("independent", "continuous"),
@@ -182,6 +184,7 @@ providesDirectionalDerivatives=\"false\" providesAdjointDerivatives=\"false\"/>"
         let has_start = matches!(v.causality, Causality::Parameter | Causality::Input);
         let _ = match (v.start, has_start) {
             (Start::String(s), true) => writeln!(x, "{head}><Start value=\"{}\"/></{ty}>", esc(s)),
+            (Start::Binary, true) => writeln!(x, "{head} mimeType=\"application/octet-stream\"><Start value=\"\"/></{ty}>"),
             (_, true) => writeln!(x, "{head}{}/>", start_attribute(v)),
             (_, false) => writeln!(x, "{head}/>"),
         };

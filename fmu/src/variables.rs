@@ -16,6 +16,9 @@ pub enum Ty {
     Boolean,
     /// `fmi2String` / `fmi3String`.
     String,
+    /// `fmi3Binary`; FMI 2.0, which has none, carries it as a `fmi2String`
+    /// of its bytes in hexadecimal.
+    Binary,
 }
 
 /// Causality.
@@ -40,6 +43,8 @@ pub enum Start {
     Boolean(bool),
     /// String.
     String(&'static str),
+    /// Binary, empty.
+    Binary,
 }
 
 impl Start {
@@ -50,6 +55,7 @@ impl Start {
             Start::Integer(_) => Ty::Integer,
             Start::Boolean(_) => Ty::Boolean,
             Start::String(_) => Ty::String,
+            Start::Binary => Ty::Binary,
         }
     }
 }
@@ -95,7 +101,7 @@ const fn o(name: &'static str, unit: &'static str, description: &'static str, st
 use Start::{Boolean as B, Integer as I, Real as R, String as S};
 
 /// Every variable; the value reference is the index.
-pub const VARIABLES: [Variable; 77] = [
+pub const VARIABLES: [Variable; 79] = [
     // Parameters: the plan and what may override it.
     p("plan_file", "", "Plan frame (binary uplink) in resources/", S("plan.gcpl")),
     p("law", "", "Guidance law: 0 as the plan says, 1 target guidance, 2 differential guidance", I(0)),
@@ -128,6 +134,14 @@ pub const VARIABLES: [Variable; 77] = [
     i("meas.obs_vx", "km/s", "Observer velocity x", R(0.0)),
     i("meas.obs_vy", "km/s", "Observer velocity y", R(0.0)),
     i("meas.obs_vz", "km/s", "Observer velocity z", R(0.0)),
+    // Input: the ground's updates.
+    i(
+        "uplink",
+        "",
+        "Ground updates, frames back to back: reference updates (GCRU) and guidance updates (GCGU), applied in order at the start of \
+the next step, once per new content; FMI 2.0: the bytes as a string of hexadecimal digits",
+        Start::Binary,
+    ),
     // Outputs: the maneuver command.
     o("cmd.valid", "", "A maneuver was commanded in the last step", B(false)),
     o("cmd.tcm", "", "TCM index of the last command (0-based), -1 before any", I(-1)),
@@ -179,6 +193,7 @@ pub const VARIABLES: [Variable; 77] = [
     o("count.commands", "", "Maneuvers commanded", I(0)),
     o("count.solve_failures", "", "Guidance solves that failed", I(0)),
     o("count.refused_inputs", "", "Inputs the executive refused (logged)", I(0)),
+    o("count.updates", "", "Ground updates (uplink frames) the executive accepted", I(0)),
     o("time", "s", "The FMU's time, TDB s past J2000", R(0.0)),
 ];
 

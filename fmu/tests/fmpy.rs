@@ -1,10 +1,12 @@
 //! The packed FMUs, FMI 2.0 and 3.0 (`cargo fmu`, run by the test command
 //! first), under fmpy: it validates, and in co-simulation it commands the same
 //! maneuvers as the in-process executive on the same fixes, bit for bit;
-//! two instances at once, reset, saved and serialised states, an illegal
+//! two instances at once, reset, saved and serialised states, a guidance
+//! update through `uplink` (and one for another plan, refused), an illegal
 //! call order and a corrupt plan are checked by `fmpy_check.py`.
 
-use guidance_core::exec::{Executive, Input, NavFix};
+use guidance_core::exec::{Executive, Guidance, Input, NavFix};
+use guidance_core::guidance_update::LawUpdate;
 use guidance_core::Epoch;
 use sim_host::campaign::rng::Stream;
 use sim_host::campaign::scenario::Scenario;
@@ -36,7 +38,31 @@ fn fmpy_validates_and_flies_the_fmu_like_the_in_process_executive() {
         expected.push(serde_json::json!({ "tcm": cmd.tcm, "epoch": cmd.epoch.0, "dv_mps": cmd.dv.mps() }));
     }
     let _ = exec.step(Epoch(plan.end.0), &Input::Tick).unwrap();
-    let case = serde_json::json!({ "fmus": fmus, "start": plan.start.0, "stop": plan.end.0, "fixes": fixes, "expected": expected });
+    // A guidance update for TCM 1 (the plan's rows, one constant moved),
+    // its command in process, and the same update for another plan.
+    let mut update = Guidance::<12, 24>::nominal(&plan, 0).unwrap();
+    if let LawUpdate::Target { rows } = &mut update.law {
+        rows[0].constant += 0.7;
+    }
+    let mut exec = Executive::new(plan.clone()).unwrap();
+    exec.update_guidance(&update).unwrap();
+    let f0 = NavFix {
+        epoch: plan.tcms[0].od_end,
+        dx: serde_json::from_value(fixes[0]["dx"].clone()).unwrap(),
+        var: [16.0, 16.0, 16.0, 1.6e-11, 1.6e-11, 1.6e-11],
+    };
+    let cmd = exec.step(f0.epoch, &Input::Fix(f0)).unwrap().command.unwrap();
+    let uplinked = serde_json::json!({ "tcm": cmd.tcm, "epoch": cmd.epoch.0, "dv_mps": cmd.dv.mps() });
+    let hex = |u: &Guidance<12, 24>| {
+        let mut buf = vec![0u8; 1 << 16];
+        u.encode(&mut buf).unwrap().iter().map(|b| format!("{b:02x}")).collect::<String>()
+    };
+    let mut foreign = update.clone();
+    foreign.plan_id ^= 1;
+    let case = serde_json::json!({
+        "fmus": fmus, "start": plan.start.0, "stop": plan.end.0, "fixes": fixes, "expected": expected,
+        "nodes": plan.nodes.len(), "uplink": hex(&update), "uplinked": uplinked, "foreign": hex(&foreign),
+    });
     let path = std::env::temp_dir().join(format!("fmu-case-{}.json", std::process::id()));
     std::fs::write(&path, case.to_string()).unwrap();
     let out =

@@ -71,6 +71,14 @@ class Slave:
         vrs = [self.vr[n] for n in names]
         return self.s.getFloat64(vrs) if self.v3 else self.s.getReal(vrs)
 
+    def uplink(self, frames):
+        """Set the `uplink` input: Binary in FMI 3.0, hex digits in 2.0."""
+        r = [self.vr["uplink"]]
+        if self.v3:
+            self.s.setBinary(r, [frames])
+        else:
+            self.s.setString(r, [frames.hex()])
+
     def step(self, t, h, fix=None):
         """Step from t by h, delivering `fix` first; the command if one came."""
         if fix is not None:
@@ -180,7 +188,27 @@ def check_fmu(fmu):
     check(f"{tag}: serialize/deserialize FMU state restores identical behaviour", c2 == c3 and c1 + c3 == expected, f"{c2} vs {c3}")
     a.free_state(state)
     a.free_state(restored)
-    check(f"{tag}: serialised state is small ({len(blob)} bytes)", 0 < len(blob) < 8192)
+    # The executive's whole memory: the chain's legs (42 numbers each) dominate.
+    bound = 4096 + 8 * 42 * case["nodes"]
+    check(f"{tag}: serialised state holds the memory in {len(blob)} bytes (< {bound})", 0 < len(blob) < bound)
+
+    # The ground's updates through `uplink`: a guidance update for TCM 1
+    # and one for another plan; the first changes TCM 1 as in process, the
+    # second is refused, logged and counted, and TCM 1 is the plan's.
+    for frames, want, refused, what in ((bytes.fromhex(case["uplink"]), case["uplinked"], 0, "an update"),
+                                         (bytes.fromhex(case["foreign"]), case["expected"][0], 1, "another plan's update")):
+        a.s.reset()
+        a.initialise(start)
+        messages.clear()
+        f = case["fixes"][0]
+        a.step(start, f["epoch"] - start)
+        a.uplink(frames)
+        got = a.step(f["epoch"], 600.0, f)
+        n = (a.s.getInt32 if a.v3 else a.s.getInteger)([a.vr["count.refused_inputs"], a.vr["count.updates"]])
+        check(f"{tag}: {what} through uplink: TCM 1 as in process", got == (want["tcm"], want["epoch"], tuple(want["dv_mps"])), f"{got} vs {want}")
+        check(f"{tag}: {what} through uplink: counted", list(n) == [refused, 1 - refused], f"{list(n)}")
+        if refused:
+            check(f"{tag}: the refused update is logged", any("uplink" in m and "plan" in m for _, _, m in messages), f"{messages}")
 
     # An illegal call order is an error, logged, and the instance survives.
     messages.clear()

@@ -9,8 +9,9 @@ use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
 use sim_host::tour::uplink::Law;
 
-fn resources() -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("fmu-resources-{}", std::process::id()));
+/// A resources folder with the reference TG plan, one per test (`tag`).
+fn resources(tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("fmu-resources-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let plan = Campaign::new(Scenario { samples: 1, ..Scenario::reference() }).unwrap().plan(Law::Tg).unwrap().clone();
     let mut buf = vec![0u8; 1 << 17];
@@ -30,7 +31,7 @@ fn value_references_are_table_indices_and_names_are_unique() {
 
 #[test]
 fn refused_calls_change_nothing() {
-    let dir = resources();
+    let dir = resources("refused");
     let mut me = Instance::new("t", &dir, std::rc::Rc::new(|_, _, _| {})).unwrap();
     // Reading before initialisation, stepping before it: sequence errors.
     assert!(me.get(&[vr("status")], Ty::Integer).is_err());
@@ -130,4 +131,136 @@ fn with_the_filter_plan_every_measurement_counts_and_the_cutoff_step_closes_the_
     let want_p: Vec<Value> = (0..6).flat_map(|i| (i..6).map(move |j| (i, j))).map(|(i, j)| Value::Real(want.estimate.p[i][j])).collect();
     assert_eq!(p, want_p);
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The `uplink` input: a reference and a guidance update delivered as one
+/// Binary (FMI 3.0) or as its hexadecimal string (FMI 2.0) give the
+/// in-process executive's command bit for bit; a saved state carries
+/// them; a corrupt, foreign or malformed uplink is refused, logged and
+/// counted, and changes nothing.
+#[test]
+fn uplinked_updates_fly_as_in_process_and_a_bad_uplink_changes_nothing() {
+    use guidance_core::exec::{Executive, Guidance, Input, NavFix};
+    use guidance_core::guidance_update::LawUpdate;
+    use guidance_core::reference::{Leg, ReferenceUpdate};
+    use guidance_executive::instance::hex;
+    // Executives and updates of a 256-node chain, several at once.
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(|| {
+            let dir = resources("uplink");
+            let plan = Campaign::new(Scenario { samples: 1, ..Scenario::reference() }).unwrap().plan(Law::Tg).unwrap().clone();
+            let mut reference = ReferenceUpdate::<256> { plan_id: plan.id(), ..ReferenceUpdate::empty() };
+            reference.first = 1;
+            for (k, node) in plan.nodes[1..=3].iter().enumerate() {
+                reference.legs.push(Leg { stm: node.stm, jump: [0.5 * k as f64, -0.2, 0.1, 1e-6, 0.0, -2e-6] }).unwrap();
+            }
+            reference.noise_node = 2;
+            let mut guidance = Guidance::<12, 24>::nominal(&plan, 0).unwrap();
+            if let LawUpdate::Target { rows } = &mut guidance.law {
+                rows[0].constant += 0.7;
+            }
+            let mut buf = vec![0u8; 1 << 17];
+            let mut uplink = reference.encode(&mut buf).unwrap().to_vec();
+            uplink.extend(guidance.encode(&mut buf).unwrap());
+            let slot = plan.tcms[0];
+            let fix = NavFix {
+                epoch: slot.od_end,
+                dx: [120.0, -40.0, 15.0, 2e-4, -1e-4, 5e-5],
+                var: [16.0, 16.0, 16.0, 1.6e-11, 1.6e-11, 1.6e-11],
+            };
+            let command = |updates: bool| {
+                let mut exec = Executive::new(plan.clone()).unwrap();
+                if updates {
+                    exec.update_reference(&reference).unwrap();
+                    exec.update_guidance(&guidance).unwrap();
+                }
+                exec.step(slot.od_end, &Input::Fix(fix)).unwrap().command.unwrap().dv.0
+            };
+            let (with, without) = (command(true), command(false));
+            assert_ne!(with, without, "the updates change the command");
+            let log = std::rc::Rc::new(std::cell::RefCell::new(Vec::<String>::new()));
+            let sink = log.clone();
+            let fly = |carrier: Value| {
+                let sink = sink.clone();
+                let mut me =
+                    Instance::new("t", &dir, std::rc::Rc::new(move |_, _, m: &str| sink.borrow_mut().push(m.to_string()))).unwrap();
+                me.enter_initialization().unwrap();
+                me.exit_initialization().unwrap();
+                me.do_step(me.time(), slot.od_end.0 - me.time()).unwrap();
+                let names = [
+                    "fix.epoch",
+                    "fix.dx",
+                    "fix.dy",
+                    "fix.dz",
+                    "fix.dvx",
+                    "fix.dvy",
+                    "fix.dvz",
+                    "fix.var_x",
+                    "fix.var_y",
+                    "fix.var_z",
+                    "fix.var_vx",
+                    "fix.var_vy",
+                    "fix.var_vz",
+                ];
+                let reals = [fix.epoch.0].into_iter().chain(fix.dx).chain(fix.var).map(Value::Real).collect();
+                me.set(&names.map(vr), reals).unwrap();
+                me.set(&[vr("fix.valid"), vr("uplink")], vec![Value::Boolean(true), carrier]).unwrap();
+                me.do_step(me.time(), 600.0).unwrap();
+                let dv = me.get(&["cmd.dv_x_kms", "cmd.dv_y_kms", "cmd.dv_z_kms"].map(vr), Ty::Real).unwrap();
+                let counts = me.get(&[vr("count.updates"), vr("count.refused_inputs")], Ty::Integer).unwrap();
+                (dv, counts, me)
+            };
+            let reals = |v: [f64; 3]| v.map(Value::Real).to_vec();
+            let ints = |a: i32, b: i32| vec![Value::Integer(a), Value::Integer(b)];
+            let (dv3, n3, me3) = fly(Value::Binary(uplink.clone()));
+            assert_eq!((dv3, n3), (reals(with), ints(2, 0)), "FMI 3.0 Binary");
+            let (dv2, n2, _) = fly(Value::String(hex(&uplink)));
+            assert_eq!((dv2, n2), (reals(with), ints(2, 0)), "FMI 2.0 hexadecimal string");
+            assert_eq!(me3.get(&[vr("uplink")], Ty::String).unwrap(), vec![Value::String(hex(&uplink))], "read back as FMI 2.0 does");
+            // The saved state carries the updates: restored into a fresh
+            // instance, TCM 2 comes out as on the original.
+            let saved = me3.snapshot();
+            let (mut a, mut b) = (me3, Instance::new("u", &dir, std::rc::Rc::new(|_, _, _| {})).unwrap());
+            b.restore(&saved).unwrap();
+            for me in [&mut a, &mut b] {
+                let second = plan.tcms[1].od_end.0;
+                me.do_step(me.time(), second - me.time()).unwrap();
+                me.set(&[vr("fix.epoch")], vec![Value::Real(second)]).unwrap();
+                me.do_step(me.time(), 600.0).unwrap();
+            }
+            let cmd = |me: &Instance| {
+                (
+                    me.get(&[vr("cmd.valid")], Ty::Boolean).unwrap(),
+                    me.get(&["cmd.dv_x_kms", "cmd.dv_y_kms", "cmd.dv_z_kms"].map(vr), Ty::Real).unwrap(),
+                )
+            };
+            assert_eq!(cmd(&a).0, vec![Value::Boolean(true)], "TCM 2 commanded");
+            assert_eq!(cmd(&a), cmd(&b), "restored state continues identically");
+            // Refused uplinks: each logged and counted, the command the
+            // plan's own.
+            let mut flipped = uplink.clone();
+            let at = flipped.len() - 20;
+            flipped[at] ^= 1;
+            let mut foreign = guidance.clone();
+            foreign.plan_id ^= 1;
+            let mut plan_frame = vec![0u8; 1 << 17];
+            let plan_bytes = plan.encode(&mut plan_frame).unwrap().to_vec();
+            let bad: [(Value, &str); 4] = [
+                (Value::Binary(flipped[reference.encode(&mut buf).unwrap().len()..].to_vec()), "CRC"),
+                (Value::Binary(foreign.encode(&mut buf).unwrap().to_vec()), "plan"),
+                (Value::Binary(plan_bytes), "neither"),
+                (Value::String("0g".into()), "not a hexadecimal digit"),
+            ];
+            for (carrier, why) in bad {
+                log.borrow_mut().clear();
+                let (dv, n, _) = fly(carrier);
+                assert_eq!((dv, n), (reals(without), ints(0, 1)), "{why}");
+                assert!(log.borrow().iter().any(|m| m.contains("uplink") && m.contains(why)), "{why}: {:?}", log.borrow());
+            }
+            let _ = std::fs::remove_dir_all(dir);
+        })
+        .unwrap()
+        .join()
+        .unwrap();
 }

@@ -40,13 +40,25 @@ or meas.type), then a new fix (fix.valid with a new fix.epoch), then advances th
 current OD arc (see next_cutoff); with ground fixes a step that ends on the cut-off without its fix leaves the arc open, with \
 the on-board filter (plan-filter.gcpl) that step closes the arc. The estimate and its covariance (est.P11 … est.P66, upper \
 triangle) are outputs. A refused input is logged, counted in count.refused_inputs and answered with a warning. \
-cmd.valid is true in the step that commanded a maneuver; cmd.* keep the last command. The FMU state (get/set, serialize) \
-holds the whole executive state.</p>\n<table border=\"1\"><tr><th>vr</th><th>name</th><th>causality</th><th>unit</th><th>description</th></tr>\n"
+cmd.valid is true in the step that commanded a maneuver; cmd.* keep the last command.</p>\n\
+<p>The ground's updates arrive through uplink: reference updates (frames starting GCRU) and guidance updates (GCGU), \
+each magic, version, length, postcard payload and CRC-32, back to back. FMI 3.0 carries them as a Binary input; FMI 2.0, \
+which has no binary type, as a String input of the same bytes in hexadecimal digits. When uplink holds new content, the \
+next step applies its frames in order before any other input, so a guidance update set with a fix is used for that \
+fix's TCM. Each frame accepted counts in count.updates; one that does not decode, is for another plan, TCM or cut-off, \
+or is malformed is refused by name in the log, counted in count.refused_inputs, and changes nothing.</p>\n\
+<p>The FMU state (get/set, serialize) holds the executive's whole memory: its timeline state, the chain's legs as last \
+re-centred, the last updates and the last uplink delivered; a state of another plan is refused.</p>\n\
+<table border=\"1\"><tr><th>vr</th><th>name</th><th>causality</th><th>type</th><th>unit</th><th>description</th></tr>\n"
     );
     for (k, v) in guidance_executive::variables::VARIABLES.iter().enumerate() {
         h.push_str(&format!(
-            "<tr><td>{k}</td><td>{}</td><td>{:?}</td><td>{}</td><td>{}</td></tr>\n",
-            v.name, v.causality, v.unit, v.description
+            "<tr><td>{k}</td><td>{}</td><td>{:?}</td><td>{:?}</td><td>{}</td><td>{}</td></tr>\n",
+            v.name,
+            v.causality,
+            v.start.ty(),
+            v.unit,
+            v.description
         ));
     }
     h.push_str("</table></body></html>\n");
