@@ -544,11 +544,12 @@ fn link_factory(campaign: &Campaign, link: &LinkChoice) -> Result<Box<LinkFactor
     let sc = &campaign.manifest.scenario;
     if sc.nav == NavMode::Filter && sc.filter.recentre_passes > 0 {
         return Err(format!(
-            "--link {}: this link carries no reference update; fly the filter on the nominal chain (--recentre-passes 0) or in process",
+            "--link {}: this link cannot save and restore the flight software for the filter's re-centring passes; fly the filter on \
+the nominal chain (--recentre-passes 0) or in process",
             link.name
         ));
     }
-    if sc.guidance.any_recentred() {
+    if sc.guidance.any_recentred() && !link.name.starts_with("fmu=") {
         return Err(format!(
             "--link {}: this link carries no guidance update; fly nominal-linearised guidance (--guidance nominal) or in process",
             link.name

@@ -1,7 +1,9 @@
 //! A campaign flown through the FMI 3.0 FMU (`cargo fmu`, run by the test
 //! command first) writes the same bytes as one flown with the in-process
-//! executive, with the surrogate and with the filter in the loop (the
-//! FMU's `plan-filter.gcpl`, its estimate and covariance outputs).
+//! executive: on the plan's rows and with the ground's guidance updates
+//! through the FMU's `uplink`, with the surrogate and with the filter in
+//! the loop (the FMU's `plan-filter.gcpl`, its estimate and covariance
+//! outputs).
 
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
@@ -20,8 +22,7 @@ fn through_the_fmu_and_in_process(tag: &str, samples: &str, extra: &[&str]) {
     for (dir, link) in [(&a, format!("fmu={fmu}")), (&b, "inprocess".to_string())] {
         let _ = std::fs::remove_dir_all(dir);
         let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
-            // The FMU carries no guidance update yet: the plan's rows.
-            .args(["campaign", "--samples", samples, "--threads", "2", "--guidance", "nominal", "--link", &link, "--out"])
+            .args(["campaign", "--samples", samples, "--threads", "2", "--link", &link, "--out"])
             .arg(dir)
             .args(extra)
             .output()
@@ -48,12 +49,20 @@ fn through_the_fmu_and_in_process(tag: &str, samples: &str, extra: &[&str]) {
 #[test]
 fn a_campaign_through_the_fmu_equals_the_in_process_one() {
     // The CLI, as an analyst runs it: 100 samples per law on each link.
-    through_the_fmu_and_in_process("surrogate", "100", &[]);
+    through_the_fmu_and_in_process("surrogate", "100", &["--guidance", "nominal"]);
+}
+
+#[test]
+fn re_centred_guidance_through_the_fmu_uplink_equals_the_in_process_one() {
+    // The reference campaign's default: both laws re-centred, every
+    // guidance update through `uplink`, fall-backs included.
+    through_the_fmu_and_in_process("recentred", "50", &[]);
 }
 
 #[test]
 fn with_the_filter_in_the_loop_the_fmu_gives_the_in_process_knowledge() {
-    // The FMU carries no reference update: the filter on the plan's chain.
+    // The link cannot save and restore the FMU for the re-centring
+    // passes: the filter on the plan's chain, the laws re-centred.
     through_the_fmu_and_in_process("filter", "12", &["--nav", "filter", "--recentre-passes", "0"]);
 }
 

@@ -10,8 +10,16 @@
 //! FMU must carry the campaign's plan among its resources (`plan.gcpl`,
 //! `plan-filter.gcpl`; compared on loading, the one found is set as
 //! `plan_file`); its law and DG weight are set per link from the law flown.
+//!
+//! The ground's updates are encoded as their frames and set, back to back,
+//! as the FMU's Binary `uplink` input of the next step, which applies them
+//! before that step's input: a guidance update sent before a fix serves
+//! the fix's TCM, as in process. The FMU's own states would let the link
+//! save and restore the flight software for the filter's re-centring
+//! passes, but `fmi` 0.8 does not expose `fmi3GetFMUState` and its kin, so
+//! this link does not offer [`FlightLink::save`].
 
-use crate::links::{FlightLink, LinkError, Reply};
+use crate::links::{FlightLink, GuidanceFrame, LinkError, Reply, Update};
 use crate::tour::uplink::Law;
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS;
@@ -40,6 +48,7 @@ struct Refs {
     cmd: [u32; 4],
     status: u32,
     refused: u32,
+    uplink: u32,
     plan_file: u32,
     est: [u32; 7],
     est_p: [u32; 21],
@@ -119,6 +128,7 @@ impl FmuImport {
             cmd,
             status: find("status")?,
             refused: find("count.refused_inputs")?,
+            uplink: find("uplink")?,
             plan_file: find("plan_file")?,
             est: many(&EST)?.try_into().map_err(|_| "est variables".to_string())?,
             est_p,
@@ -164,6 +174,7 @@ impl FmuImport {
             start: plan.start.0,
             time: plan.start.0,
             refused: 0,
+            pending: Vec::new(),
             _import: self.import.clone(),
         };
         link.initialise().map_err(|e| e.to_string())?;
@@ -181,6 +192,8 @@ pub struct FmuLink {
     start: f64,
     time: f64,
     refused: i32,
+    /// Update frames for the next step's `uplink`.
+    pending: Vec<u8>,
     _import: Arc<Fmi3Import>,
 }
 
@@ -198,6 +211,15 @@ impl FmuLink {
         self.inst.exit_initialization_mode().map_err(link_err("exit initialization"))?;
         self.time = self.start;
         self.refused = 0;
+        self.pending.clear();
+        Ok(())
+    }
+
+    /// Append a frame written by `encode` to the next step's uplink.
+    fn queue(&mut self, encode: impl FnOnce(&mut [u8]) -> Option<usize>) -> Result<(), LinkError> {
+        let mut buf = vec![0u8; 1 << 20];
+        let n = encode(&mut buf).ok_or_else(|| LinkError::Link("an update frame exceeds 1 MiB".into()))?;
+        self.pending.extend(buf.get(..n).unwrap_or_default());
         Ok(())
     }
 }
@@ -229,16 +251,22 @@ impl FlightLink for FmuLink {
                 self.inst.set_boolean(&[r.meas_valid], &[true]).map_err(link_err("set meas.valid"))?;
             }
         }
+        let frames = !self.pending.is_empty();
+        if frames {
+            self.inst.set_binary(&[r.uplink], &[self.pending.as_slice()]).map_err(link_err("set uplink"))?;
+        }
         let (mut event, mut terminate, mut early, mut last) = (false, false, false, 0.0);
         self.inst
             .do_step(self.time, epoch.0 - self.time, true, &mut event, &mut terminate, &mut early, &mut last)
             .map_err(link_err("doStep"))?;
         self.time = epoch.0;
+        self.pending.clear();
         let mut refused = [0];
         self.inst.get_int32(&[r.refused], &mut refused).map_err(link_err("get count.refused_inputs"))?;
         if refused[0] != self.refused {
             self.refused = refused[0];
-            return Err(LinkError::Refused(format!("the FMU refused {input:?} at {} s (see its log)", epoch.0)));
+            let what = if frames { "an uplinked update or " } else { "" };
+            return Err(LinkError::Refused(format!("the FMU refused {what}{input:?} at {} s (see its log)", epoch.0)));
         }
         let (mut valid, mut tcm, mut status, mut cmd) = ([false], [0], [0], [0.0; 4]);
         self.inst.get_boolean(&[r.cmd_valid], &mut valid).map_err(link_err("get cmd.valid"))?;
@@ -265,5 +293,13 @@ impl FlightLink for FmuLink {
     fn reset(&mut self) -> Result<(), LinkError> {
         self.inst.reset().map_err(link_err("reset"))?;
         self.initialise()
+    }
+
+    fn update_reference(&mut self, update: &Update) -> Result<(), LinkError> {
+        self.queue(|buf| update.encode(buf).ok().map(<[u8]>::len))
+    }
+
+    fn update_guidance(&mut self, update: &GuidanceFrame) -> Result<(), LinkError> {
+        self.queue(|buf| update.encode(buf).ok().map(<[u8]>::len))
     }
 }
