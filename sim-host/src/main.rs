@@ -542,7 +542,7 @@ fn link_factory(campaign: &Campaign, link: &LinkChoice) -> Result<Box<LinkFactor
         return Ok(Box::new(sim_host::campaign::in_process));
     }
     let sc = &campaign.manifest.scenario;
-    if sc.nav == NavMode::Filter && sc.filter.recentre_passes > 0 {
+    if sc.nav == NavMode::Filter && sc.filter.recentre_passes > 0 && !link.name.starts_with("fmu=") {
         return Err(format!(
             "--link {}: this link cannot save and restore the flight software for the filter's re-centring passes; fly the filter on \
 the nominal chain (--recentre-passes 0) or in process",

@@ -2,8 +2,8 @@
 //! command first) writes the same bytes as one flown with the in-process
 //! executive: on the plan's rows and with the ground's guidance updates
 //! through the FMU's `uplink`, with the surrogate and with the filter in
-//! the loop (the FMU's `plan-filter.gcpl`, its estimate and covariance
-//! outputs).
+//! the loop re-centred (the FMU's `plan-filter.gcpl`, its estimate and
+//! covariance outputs, reference updates through `uplink`).
 
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
@@ -61,9 +61,10 @@ fn re_centred_guidance_through_the_fmu_uplink_equals_the_in_process_one() {
 
 #[test]
 fn with_the_filter_in_the_loop_the_fmu_gives_the_in_process_knowledge() {
-    // The link cannot save and restore the FMU for the re-centring
-    // passes: the filter on the plan's chain, the laws re-centred.
-    through_the_fmu_and_in_process("filter", "12", &["--nav", "filter", "--recentre-passes", "0"]);
+    // The reference filter campaign as it flies by default: the ground
+    // re-centres the filter arc by arc (the link replays the FMU back to
+    // each arc's start) and the laws at every TCM.
+    through_the_fmu_and_in_process("filter", "50", &["--nav", "filter"]);
 }
 
 #[test]

@@ -14,12 +14,16 @@
 //! The ground's updates are encoded as their frames and set, back to back,
 //! as the FMU's Binary `uplink` input of the next step, which applies them
 //! before that step's input: a guidance update sent before a fix serves
-//! the fix's TCM, as in process. The FMU's own states would let the link
-//! save and restore the flight software for the filter's re-centring
-//! passes, but `fmi` 0.8 does not expose `fmi3GetFMUState` and its kin, so
-//! this link does not offer [`FlightLink::save`].
+//! the fix's TCM, as in process.
+//!
+//! The filter's re-centring passes fly an arc again from a saved state.
+//! `fmi` 0.8 does not expose `fmi3GetFMUState` and its kin (they are
+//! compiled out), so the link saves by counting the steps since the
+//! reset and restores by resetting the FMU and replaying them, uplinks
+//! included: the executive is deterministic, so it comes back bit for bit,
+//! at the cost of the replayed steps (measured in the README).
 
-use crate::links::{FlightLink, GuidanceFrame, LinkError, Reply, Update};
+use crate::links::{FlightLink, GuidanceFrame, LinkError, Mark, Reply, Snapshot, Update};
 use crate::tour::uplink::Law;
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS;
@@ -175,6 +179,7 @@ impl FmuImport {
             time: plan.start.0,
             refused: 0,
             pending: Vec::new(),
+            history: Vec::new(),
             _import: self.import.clone(),
         };
         link.initialise().map_err(|e| e.to_string())?;
@@ -194,6 +199,8 @@ pub struct FmuLink {
     refused: i32,
     /// Update frames for the next step's `uplink`.
     pending: Vec<u8>,
+    /// Every step since the reset, with its uplink: what a load replays.
+    history: Vec<(Epoch, Input, Vec<u8>)>,
     _import: Arc<Fmi3Import>,
 }
 
@@ -213,6 +220,20 @@ impl FmuLink {
         self.refused = 0;
         self.pending.clear();
         Ok(())
+    }
+
+    /// The estimate and its covariance, from the `est.*` outputs.
+    fn estimate(&mut self) -> Result<NavState, LinkError> {
+        let r = self.refs;
+        let (mut est, mut est_p) = ([0.0; 7], [0.0; 21]);
+        self.inst.get_float64(&r.est, &mut est).map_err(link_err("get est"))?;
+        self.inst.get_float64(&r.est_p, &mut est_p).map_err(link_err("get est.P"))?;
+        let mut p = [[0.0; 6]; 6];
+        for ((i, j), v) in upper().zip(est_p) {
+            p[i][j] = v;
+            p[j][i] = v;
+        }
+        Ok(NavState { epoch: Epoch(est[0]), dx: [est[1], est[2], est[3], est[4], est[5], est[6]], p })
     }
 
     /// Append a frame written by `encode` to the next step's uplink.
@@ -251,6 +272,7 @@ impl FlightLink for FmuLink {
                 self.inst.set_boolean(&[r.meas_valid], &[true]).map_err(link_err("set meas.valid"))?;
             }
         }
+        self.history.push((epoch, *input, self.pending.clone()));
         let frames = !self.pending.is_empty();
         if frames {
             self.inst.set_binary(&[r.uplink], &[self.pending.as_slice()]).map_err(link_err("set uplink"))?;
@@ -278,21 +300,36 @@ impl FlightLink for FmuLink {
             epoch: Epoch(cmd[0]),
             dv: DeltaV([cmd[1], cmd[2], cmd[3]]),
         });
-        let (mut est, mut est_p) = ([0.0; 7], [0.0; 21]);
-        self.inst.get_float64(&r.est, &mut est).map_err(link_err("get est"))?;
-        self.inst.get_float64(&r.est_p, &mut est_p).map_err(link_err("get est.P"))?;
-        let mut p = [[0.0; 6]; 6];
-        for ((i, j), v) in upper().zip(est_p) {
-            p[i][j] = v;
-            p[j][i] = v;
-        }
-        let estimate = NavState { epoch: Epoch(est[0]), dx: [est[1], est[2], est[3], est[4], est[5], est[6]], p };
-        Ok(Reply { command, status: status[0] as u32, estimate: Some(estimate) })
+        Ok(Reply { command, status: status[0] as u32, estimate: Some(self.estimate()?) })
     }
 
     fn reset(&mut self) -> Result<(), LinkError> {
+        self.history.clear();
         self.inst.reset().map_err(link_err("reset"))?;
         self.initialise()
+    }
+
+    fn save(&mut self) -> Result<Snapshot, LinkError> {
+        Ok(Snapshot { nav: self.estimate()?, mark: Mark::Replay(self.history.len()) })
+    }
+
+    fn load(&mut self, state: &Snapshot) -> Result<(), LinkError> {
+        let Mark::Replay(n) = state.mark else { return Err(LinkError::Link("a saved state of another link".into())) };
+        if n > self.history.len() {
+            return Err(LinkError::Link(format!("a saved state {n} steps in, the link has flown {}", self.history.len())));
+        }
+        let past: Vec<_> = self.history.drain(..).take(n).collect();
+        self.inst.reset().map_err(link_err("reset"))?;
+        self.initialise()?;
+        for (epoch, input, frames) in past {
+            self.pending = frames;
+            // A step refused then is refused again, and counted again.
+            match self.step(epoch, &input) {
+                Ok(_) | Err(LinkError::Refused(_)) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
     }
 
     fn update_reference(&mut self, update: &Update) -> Result<(), LinkError> {

@@ -9,13 +9,31 @@ pub mod fmu;
 #[cfg(feature = "ipc-link")]
 pub mod ipc;
 
-use guidance_core::exec::{ExecState, Executive, Guidance, Input, ManeuverCommand};
+use guidance_core::exec::{Executive, Guidance, Input, ManeuverCommand, Memory};
 use guidance_core::od::NavState;
 use guidance_core::reference::ReferenceUpdate;
 use guidance_core::Epoch;
 
-/// The executive's state as a link saves and restores it.
-pub type Snapshot = ExecState<12>;
+/// A saved state of the flight software, to fly an OD arc again from it:
+/// its estimate then (whose covariance the ground reads) and the link's
+/// own way back to it.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// The estimate at the save.
+    pub nav: NavState,
+    /// How the link returns to it.
+    pub mark: Mark,
+}
+
+/// How a link returns to a [`Snapshot`].
+#[derive(Debug, Clone)]
+pub enum Mark {
+    /// The executive's whole memory (in process).
+    Memory(Box<Memory<12, 24, 256>>),
+    /// The number of steps since the reset: the link resets and replays
+    /// them (the executive is deterministic, so it comes back bit for bit).
+    Replay(usize),
+}
 /// A reference update at the plan's chain capacity.
 pub type Update = ReferenceUpdate<256>;
 /// A guidance update at the plan's capacities.
@@ -70,8 +88,8 @@ pub trait FlightLink {
     fn save(&mut self) -> Result<Snapshot, LinkError> {
         Err(LinkError::Link("this link cannot save the flight software's state".into()))
     }
-    /// Back to a state from [`FlightLink::save`]; the chain's legs stay as
-    /// last updated.
+    /// Back to a state from [`FlightLink::save`] of this link, legs and
+    /// updates included.
     fn load(&mut self, _state: &Snapshot) -> Result<(), LinkError> {
         Err(LinkError::Link("this link cannot restore the flight software's state".into()))
     }
@@ -96,10 +114,12 @@ impl FlightLink for InProcess {
         self.0.update_guidance(update).map_err(|e| LinkError::Refused(e.to_string()))
     }
     fn save(&mut self) -> Result<Snapshot, LinkError> {
-        Ok(self.0.state().clone())
+        Ok(Snapshot { nav: self.0.state().nav, mark: Mark::Memory(Box::new(self.0.memory())) })
     }
     fn load(&mut self, state: &Snapshot) -> Result<(), LinkError> {
-        self.0.restore(state.clone());
-        Ok(())
+        match &state.mark {
+            Mark::Memory(m) => self.0.restore_memory(m).map_err(|e| LinkError::Refused(e.to_string())),
+            Mark::Replay(_) => Err(LinkError::Link("a replay mark of another link".into())),
+        }
     }
 }
