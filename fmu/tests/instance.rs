@@ -188,23 +188,10 @@ fn uplinked_updates_fly_as_in_process_and_a_bad_uplink_changes_nothing() {
                 me.enter_initialization().unwrap();
                 me.exit_initialization().unwrap();
                 me.do_step(me.time(), slot.od_end.0 - me.time()).unwrap();
-                let names = [
-                    "fix.epoch",
-                    "fix.dx",
-                    "fix.dy",
-                    "fix.dz",
-                    "fix.dvx",
-                    "fix.dvy",
-                    "fix.dvz",
-                    "fix.var_x",
-                    "fix.var_y",
-                    "fix.var_z",
-                    "fix.var_vx",
-                    "fix.var_vy",
-                    "fix.var_vz",
-                ];
+                // fix.epoch, fix.dx … fix.dvz, fix.var_x … fix.var_vz: consecutive in the table.
+                let names: Vec<u32> = (0..13).map(|k| vr("fix.epoch") + k).collect();
                 let reals = [fix.epoch.0].into_iter().chain(fix.dx).chain(fix.var).map(Value::Real).collect();
-                me.set(&names.map(vr), reals).unwrap();
+                me.set(&names, reals).unwrap();
                 me.set(&[vr("fix.valid"), vr("uplink")], vec![Value::Boolean(true), carrier]).unwrap();
                 me.do_step(me.time(), 600.0).unwrap();
                 let dv = me.get(&["cmd.dv_x_kms", "cmd.dv_y_kms", "cmd.dv_z_kms"].map(vr), Ty::Real).unwrap();
