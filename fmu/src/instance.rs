@@ -21,13 +21,12 @@
 //! (legs and updates included) and the last uplink delivered.
 
 use crate::variables::{vr, Causality, Start, Ty, VARIABLES};
-use guidance_core::exec::{Executive, Guidance, Input, Memory, NavFix, Output};
-use guidance_core::frame::{frame_len, FrameError, MessageError};
-use guidance_core::guidance_update::UPDATE_MAGIC;
+use guidance_core::exec::{Executive, Input, Memory, NavFix, Output};
+use guidance_core::frame::frame_len;
 use guidance_core::od::{Measurement, Observable, Observer};
 use guidance_core::plan::{GuidanceLaw, NavSource, Plan};
-use guidance_core::reference::{ReferenceUpdate, REFERENCE_MAGIC};
 use guidance_core::tg::TgSettings;
+use guidance_core::uplink::Standby;
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -129,6 +128,8 @@ pub struct Instance {
     last_meas: Option<(f64, i32)>,
     /// The last uplink delivered (bytes).
     last_uplink: Option<Vec<u8>>,
+    /// Where uplink frames are decoded.
+    standby: Box<Standby<12, 24, 256>>,
     logger: Logger,
     /// Log informational messages too.
     pub debug_logging: bool,
@@ -218,6 +219,7 @@ impl Instance {
             last_fix: None,
             last_meas: None,
             last_uplink: None,
+            standby: Box::new(Standby::new()),
             logger,
             debug_logging: false,
             string_buffer: Vec::new(),
@@ -594,26 +596,10 @@ impl Instance {
         self.last_uplink = Some(bytes);
     }
 
-    /// One uplink frame, by its magic, decoded into fresh storage and
-    /// handed to the executive.
+    /// One uplink frame, through the executive's own handler.
     fn apply_frame(&mut self, frame: &[u8]) -> Result<(), String> {
         let exec = self.exec.as_mut().ok_or("no executive")?;
-        match frame.get(..4) {
-            Some(m) if m == REFERENCE_MAGIC => {
-                let mut u = Box::new(ReferenceUpdate::<256>::empty());
-                u.decode_into(frame).map_err(|e| format!("reference update: {e}"))?;
-                exec.update_reference(&u).map_err(|e| e.to_string())
-            }
-            Some(m) if m == UPDATE_MAGIC => {
-                let mut u = Box::new(Guidance::<12, 24>::empty());
-                u.decode_into(frame).map_err(|e| format!("guidance update: {e}"))?;
-                exec.update_guidance(&u).map_err(|e| e.to_string())
-            }
-            Some(_) => {
-                Err(MessageError::Frame(FrameError::BadMagic).to_string() + ": neither a reference (GCRU) nor a guidance (GCGU) update")
-            }
-            None => Err(MessageError::Frame(FrameError::Truncated).to_string()),
-        }
+        exec.uplink(frame, &mut self.standby).map(|_| ()).map_err(|e| e.to_string())
     }
 
     fn refuse(&mut self, why: &str) {

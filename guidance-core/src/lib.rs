@@ -16,6 +16,7 @@
 //! | [`guidance_update`] | the guidance's linearisation moved to a reference through the navigation solution | methods.md §7 |
 //! | [`frame`] | the envelope of every uplinked message (magic, version, length, CRC) | architecture.md |
 //! | [`exec`] | the executive: the navigation timeline as a state machine | architecture.md |
+//! | [`uplink`] | the ground's update frames into the executive, for every link | architecture.md |
 //!
 //! The state is the deviation from the nominal trajectory, `δx = x − x*`,
 //! `x = [r; v]` in a Jupiter-centred inertial frame, km and km/s. Epochs are
@@ -44,6 +45,7 @@ pub mod plan;
 pub mod reference;
 pub mod tg;
 pub mod types;
+pub mod uplink;
 
 #[cfg(feature = "fixtures")]
 pub mod fixtures;
