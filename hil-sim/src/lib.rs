@@ -24,7 +24,8 @@ use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 
 /// Version of the message layout; a peer with another one is refused.
-pub const SCHEMA_VERSION: u32 = 2;
+/// 3: uplink chunks (the ground's update frames).
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// What a request asks.
 pub mod kind {
@@ -38,7 +39,17 @@ pub mod kind {
     pub const RESET: u32 = 3;
     /// Exit cleanly.
     pub const SHUTDOWN: u32 = 4;
+    /// The next [`super::UPLINK_CHUNK`] bytes (at most) of the ground's
+    /// update frames; the last chunk of a frame applies it.
+    pub const UPLINK: u32 = 5;
 }
+
+/// Bytes of update frame one request carries: an 86 kB reference update
+/// of 256 legs is 84 requests.
+pub const UPLINK_CHUNK: usize = 1024;
+
+/// The longest frame a flight process assembles from chunks.
+pub const UPLINK_MAX: usize = 1 << 18;
 
 /// How a request went.
 pub mod outcome {
@@ -52,7 +63,7 @@ pub mod outcome {
 
 /// Simulator → flight: one tick.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("GuidanceTickRequestV1")]
+#[type_name("GuidanceTickRequestV3")]
 #[repr(C)]
 pub struct TickRequest {
     /// Session id (the simulator's choice, echoed).
@@ -83,6 +94,12 @@ pub struct TickRequest {
     pub meas_sigma: f64,
     /// Observer state, km and km/s.
     pub observer: [f64; 6],
+    /// Bytes used in `uplink`.
+    pub uplink_len: u32,
+    /// 1 on the last chunk of a frame.
+    pub uplink_last: u32,
+    /// A chunk of an update frame.
+    pub uplink: [u8; UPLINK_CHUNK],
 }
 
 /// Longest reason carried by a response.
@@ -90,7 +107,7 @@ pub const MESSAGE_BYTES: usize = 160;
 
 /// Flight → simulator: the reply to one tick.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("GuidanceTickResponseV2")]
+#[type_name("GuidanceTickResponseV3")]
 #[repr(C)]
 pub struct TickResponse {
     /// Session id of the request.
@@ -143,7 +160,23 @@ impl TickRequest {
             meas_value: 0.0,
             meas_sigma: 0.0,
             observer: [0.0; 6],
+            uplink_len: 0,
+            uplink_last: 0,
+            uplink: [0; UPLINK_CHUNK],
         }
+    }
+
+    /// The requests that carry `frame`, chunk by chunk.
+    pub fn uplink(session: u64, frame: &[u8]) -> impl Iterator<Item = TickRequest> + '_ {
+        let chunks = frame.len().div_ceil(UPLINK_CHUNK).max(1);
+        (0..chunks).map(move |k| {
+            let part = frame.get(k * UPLINK_CHUNK..((k + 1) * UPLINK_CHUNK).min(frame.len())).unwrap_or_default();
+            let mut r = TickRequest::new(session, 0, kind::UPLINK, Epoch(0.0));
+            r.uplink[..part.len()].copy_from_slice(part);
+            r.uplink_len = part.len() as u32;
+            r.uplink_last = u32::from(k + 1 == chunks);
+            r
+        })
     }
 
     /// The request that steps to `epoch` with `input`.

@@ -13,7 +13,8 @@
 use core::time::Duration;
 use guidance_core::exec::Executive;
 use guidance_core::plan::Plan;
-use hil_sim::{kind, outcome, Channel, Names, TickRequest, TickResponse, SCHEMA_VERSION};
+use guidance_core::uplink::Standby;
+use hil_sim::{kind, outcome, Channel, Names, TickRequest, TickResponse, SCHEMA_VERSION, UPLINK_CHUNK, UPLINK_MAX};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -46,8 +47,17 @@ fn args() -> Result<Args, String> {
     })
 }
 
-/// The reply of the executive to one request.
-fn answer(exec: &mut Executive, session: u64, req: &TickRequest) -> TickResponse {
+/// The flight software: the executive, the slots its update frames are
+/// decoded into, and the frame being assembled from uplink chunks.
+struct Flight {
+    exec: Executive,
+    standby: Box<Standby<12, 24, 256>>,
+    frame: Vec<u8>,
+}
+
+/// The reply of the flight software to one request.
+fn answer(flight: &mut Flight, session: u64, req: &TickRequest) -> TickResponse {
+    let exec = &mut flight.exec;
     if req.schema != SCHEMA_VERSION {
         return TickResponse::to(req, outcome::MALFORMED, &format!("schema {} (this flight process speaks {SCHEMA_VERSION})", req.schema));
     }
@@ -56,7 +66,28 @@ fn answer(exec: &mut Executive, session: u64, req: &TickRequest) -> TickResponse
     }
     if req.kind == kind::RESET {
         exec.reset();
+        flight.frame.clear();
         return TickResponse::to(req, outcome::OK, "");
+    }
+    if req.kind == kind::UPLINK {
+        let n = req.uplink_len as usize;
+        if n > UPLINK_CHUNK || flight.frame.len() + n > UPLINK_MAX {
+            flight.frame.clear();
+            return TickResponse::to(
+                req,
+                outcome::MALFORMED,
+                &format!("uplink chunk of {n} bytes: a chunk holds {UPLINK_CHUNK}, a frame {UPLINK_MAX}"),
+            );
+        }
+        flight.frame.extend_from_slice(&req.uplink[..n]);
+        if req.uplink_last == 0 {
+            return TickResponse::to(req, outcome::OK, "");
+        }
+        let frame = std::mem::take(&mut flight.frame);
+        return match exec.uplink(&frame, &mut flight.standby) {
+            Ok(_) => TickResponse::to(req, outcome::OK, ""),
+            Err(e) => TickResponse::to(req, outcome::REFUSED, &e.to_string()),
+        };
     }
     if req.kind == kind::SHUTDOWN {
         return TickResponse::to(req, outcome::OK, "");
@@ -87,7 +118,8 @@ fn answer(exec: &mut Executive, session: u64, req: &TickRequest) -> TickResponse
 fn run(a: Args) -> Result<ExitCode, (u8, String)> {
     let bytes = std::fs::read(&a.plan).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
     let plan = Plan::decode(&bytes).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
-    let mut exec = Executive::new(plan).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
+    let exec = Executive::new(plan).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
+    let mut flight = Flight { exec, standby: Box::new(Standby::new()), frame: Vec::new() };
     let ch = Channel::open(&a.names, "flight").map_err(|e| (4, e))?;
     // iceoryx2 installs its SIGTERM/SIGINT handlers at the first query,
     // not when the node is made: query before the server appears, so a
@@ -106,7 +138,7 @@ fn run(a: Args) -> Result<ExitCode, (u8, String)> {
         let mut served = false;
         while let Some(req) = ports.server.receive().map_err(|e| (4, format!("receive: {e:?}")))? {
             let payload: TickRequest = *req;
-            let r = answer(&mut exec, a.session, &payload);
+            let r = answer(&mut flight, a.session, &payload);
             req.send_copy(r).map_err(|e| (4, format!("respond: {e:?}")))?;
             drop(req);
             ports.wake_sim.notify().map_err(|e| (4, format!("notify: {e:?}")))?;

@@ -1,12 +1,14 @@
-//! The flight process: it answers like the in-process executive, refuses
+//! The flight process: it answers like the in-process executive, takes the
+//! ground's updates in uplink chunks as the executive does, refuses
 //! foreign and malformed messages with a reason and lives on, and exits
 //! cleanly when told, when terminated and when the simulator falls silent.
 
 mod common;
 
 use common::Flight;
-use guidance_core::exec::{Executive, Input};
+use guidance_core::exec::{Executive, Guidance, Input};
 use guidance_core::fixtures::{reference_fix, reference_plan};
+use guidance_core::guidance_update::LawUpdate;
 use guidance_core::plan::{GuidanceLaw, NavSource};
 use guidance_core::tg::TgSettings;
 use guidance_core::Epoch;
@@ -33,6 +35,55 @@ fn the_flight_process_commands_what_the_executive_commands() {
     assert!(late.message().contains("before the last step"), "{}", late.message());
 }
 
+/// A guidance update in chunks changes the command as in process; a
+/// corrupt one, one for another plan and one for another session are
+/// refused by their reasons, and the plan's own command follows.
+#[test]
+fn uplinked_updates_are_applied_as_in_process_and_bad_ones_refused_by_reason() {
+    let f = Flight::start("uplink", 10_000);
+    let plan = reference_plan(GuidanceLaw::Target(TgSettings::default()), NavSource::GroundFix);
+    let fix = reference_fix(&plan);
+    let mut update = Guidance::<12, 24>::nominal(&plan, 0).unwrap();
+    if let LawUpdate::Target { rows } = &mut update.law {
+        rows[0].constant += 0.7;
+    }
+    let mut buf = vec![0u8; 1 << 16];
+    let frame = update.encode(&mut buf).unwrap().to_vec();
+    assert!(frame.len() > hil_sim::UPLINK_CHUNK, "the frame spans chunks ({} bytes)", frame.len());
+    let send = |bytes: &[u8], session: u64| -> Vec<hil_sim::TickResponse> {
+        TickRequest::uplink(session, bytes).enumerate().map(|(k, r)| f.call(TickRequest { tick: 10 + k as u64, ..r })).collect()
+    };
+    let command = |with: Option<&Guidance<12, 24>>| {
+        let mut exec = Executive::new(plan.clone()).unwrap();
+        if let Some(u) = with {
+            exec.update_guidance(u).unwrap();
+        }
+        exec.step(fix.epoch, &Input::Fix(fix)).unwrap().command.unwrap().dv.0
+    };
+    let fly = || f.call(TickRequest { tick: 1, ..TickRequest::step(f.session, 1, fix.epoch, &Input::Fix(fix)) });
+    let reset = || assert_eq!(f.call(TickRequest::new(f.session, 2, kind::RESET, Epoch(0.0))).outcome, outcome::OK);
+    assert!(send(&frame, f.session).iter().all(|r| r.outcome == outcome::OK));
+    assert_eq!(fly().cmd_dv_kms, command(Some(&update)), "the uplinked update flies as in process");
+    let mut corrupt = frame.clone();
+    let at = corrupt.len() / 2;
+    corrupt[at] ^= 4;
+    let mut foreign = update.clone();
+    foreign.plan_id ^= 1;
+    let foreign = foreign.encode(&mut buf).unwrap().to_vec();
+    for (bytes, why) in [(&corrupt, "CRC"), (&foreign, "plan")] {
+        reset();
+        let replies = send(bytes, f.session);
+        let last = replies.last().unwrap();
+        assert_eq!(last.outcome, outcome::REFUSED, "{why}");
+        assert!(last.message().contains(why), "{:?} does not say {why:?}", last.message());
+        assert_eq!(fly().cmd_dv_kms, command(None), "{why}: the refused update changed nothing");
+    }
+    reset();
+    let other = send(&frame, f.session + 1);
+    assert!(other.iter().all(|r| r.outcome == outcome::MALFORMED && r.message().contains("session")), "another session's uplink");
+    assert_eq!(fly().cmd_dv_kms, command(None), "another session's update changed nothing");
+}
+
 #[test]
 fn foreign_and_malformed_messages_are_refused_and_the_process_lives_on() {
     let mut f = Flight::start("bad", 10_000);
@@ -43,6 +94,7 @@ fn foreign_and_malformed_messages_are_refused_and_the_process_lives_on() {
         (TickRequest { session: f.session + 1, ..good }, "session 8"),
         (TickRequest { kind: 77, ..good }, "request kind 77"),
         (TickRequest { kind: kind::MEASUREMENT, meas_type: 9, ..good }, "measurement type 9"),
+        (TickRequest { kind: kind::UPLINK, uplink_len: 4096, ..good }, "uplink chunk of 4096 bytes"),
     ] {
         let r = f.call(req);
         assert_eq!(r.outcome, outcome::MALFORMED, "{why}");

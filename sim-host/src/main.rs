@@ -541,23 +541,6 @@ fn link_factory(campaign: &Campaign, link: &LinkChoice) -> Result<Box<LinkFactor
     if link.name == "inprocess" {
         return Ok(Box::new(sim_host::campaign::in_process));
     }
-    let sc = &campaign.manifest.scenario;
-    // The FMU link carries every update; the ipc link none yet.
-    let updates = link.name.starts_with("fmu=");
-    if sc.nav == NavMode::Filter && sc.filter.recentre_passes > 0 && !updates {
-        return Err(format!(
-            "--link {}: this link carries no reference update; fly the filter on the nominal chain (--recentre-passes 0), in process \
-or through the FMU",
-            link.name
-        ));
-    }
-    if sc.guidance.any_recentred() && !updates {
-        return Err(format!(
-            "--link {}: this link carries no guidance update; fly nominal-linearised guidance (--guidance nominal), in process or \
-through the FMU",
-            link.name
-        ));
-    }
     if link.name == "ipc" {
         return ipc_factory(link);
     }

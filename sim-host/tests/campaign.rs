@@ -362,34 +362,20 @@ fn compare_puts_the_surrogate_and_the_filter_side_by_side() {
 }
 
 #[test]
-fn a_link_without_reference_updates_refuses_a_recentred_filter_by_name() {
+fn re_centring_passes_out_of_range_are_refused_by_name() {
     let dir = tmp("recentre-link");
-    let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
-        .args(["campaign", "--samples", "2", "--nav", "filter", "--link", "ipc", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{err}");
-    assert!(err.contains("--link ipc") && err.contains("no reference update") && err.contains("--recentre-passes 0"), "{err}");
-    assert!(!dir.join("campaign.json").exists(), "nothing is flown");
     let bad =
         Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["campaign", "--recentre-passes", "9", "--out"]).arg(&dir).output().unwrap();
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(!bad.status.success() && err.contains("filter.recentre_passes") && err.contains('9'), "{err}");
+    assert!(!dir.join("campaign.json").exists(), "nothing is flown");
     let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
-fn a_link_without_guidance_updates_refuses_recentred_guidance_by_name() {
+fn bad_guidance_settings_are_refused_by_name() {
     let dir = tmp("guidance-link");
     let sim = || Command::new(env!("CARGO_BIN_EXE_sim-host"));
-    let out =
-        sim().args(["campaign", "--samples", "2", "--guidance", "tg=recentred", "--link", "ipc", "--out"]).arg(&dir).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{err}");
-    assert!(err.contains("--link ipc") && err.contains("no guidance update") && err.contains("--guidance nominal"), "{err}");
-    assert!(!dir.join("campaign.json").exists(), "nothing is flown");
     for (args, says) in [
         (&["--guidance-passes", "0"][..], "guidance.passes = 0"),
         (&["--guidance-passes", "9"][..], "guidance.passes = 9"),

@@ -1,6 +1,7 @@
 //! Campaigns through hil-sim flight processes over iceoryx2: the same
 //! bytes as in process, with the surrogate and with the filter in the
-//! loop (its estimate and covariance cross the link); a flight process killed mid-campaign is reported
+//! loop re-centred (its estimate and covariance, and the ground's updates,
+//! cross the link); a flight process killed mid-campaign is reported
 //! naming the tick, or restarted; a killed simulator leaves flight
 //! processes that notice and exit; two campaigns at once do not meet.
 //!
@@ -28,8 +29,12 @@ fn dir(name: &str) -> PathBuf {
 fn campaign(out: &Path, samples: u64, extra: &[&str]) -> Command {
     assert!(hil_sim().exists(), "{} missing (cargo build -p hil-sim)", hil_sim().display());
     let mut c = Command::new(bin());
-    // The flight process carries no guidance update yet: the plan's rows.
-    c.args(["campaign", "--threads", "2", "--guidance", "nominal", "--samples", &samples.to_string(), "--out"]).arg(out).args(extra);
+    c.args(["campaign", "--threads", "2", "--samples", &samples.to_string(), "--out"]).arg(out).args(extra);
+    // The tests of the link's own mechanics fly the plan's rows, which
+    // cost least; the re-centred campaign has its test.
+    if !extra.contains(&"--nav") {
+        c.args(["--guidance", "nominal"]);
+    }
     c
 }
 
@@ -92,10 +97,13 @@ fn a_campaign_through_flight_processes_equals_the_in_process_one_and_two_run_at_
 #[test]
 fn with_the_filter_in_the_loop_the_knowledge_through_flight_processes_is_the_in_process_one() {
     let (a, c) = (dir("filter"), dir("filter-inproc"));
-    // The ipc link carries no reference update: the filter on the plan's chain.
-    let ea = run(&a, 12, &["--link", "ipc", "--nav", "filter", "--recentre-passes", "0"]);
+    // The reference filter campaign as it flies by default: the filter
+    // re-centred arc by arc (the link replays the flight process back to
+    // each arc's start) and both laws re-centred at every TCM, every
+    // update in uplink chunks.
+    let ea = run(&a, 50, &["--link", "ipc", "--nav", "filter"]);
     assert!(ea.status.success(), "{}", String::from_utf8_lossy(&ea.stderr));
-    assert!(run(&c, 12, &["--nav", "filter", "--recentre-passes", "0"]).status.success());
+    assert!(run(&c, 50, &["--nav", "filter"]).status.success());
     // The knowledge came through (NaN, stored as null, when it does not).
     let s: serde_json::Value = serde_json::from_slice(&summary(&a)).unwrap();
     for law in ["tg", "dg"] {

@@ -23,7 +23,7 @@
 //! included: the executive is deterministic, so it comes back bit for bit,
 //! at the cost of the replayed steps (measured in the README).
 
-use crate::links::{FlightLink, GuidanceFrame, LinkError, Mark, Reply, Snapshot, Update};
+use crate::links::{replay_to, send_update, Event, FlightLink, GuidanceFrame, LinkError, Mark, Replay, Reply, Snapshot, Update};
 use crate::tour::uplink::Law;
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS;
@@ -199,8 +199,8 @@ pub struct FmuLink {
     refused: i32,
     /// Update frames for the next step's `uplink`.
     pending: Vec<u8>,
-    /// Every step since the reset, with its uplink: what a load replays.
-    history: Vec<(Epoch, Input, Vec<u8>)>,
+    /// Every frame and step since the reset: what a load replays.
+    history: Vec<Event>,
     _import: Arc<Fmi3Import>,
 }
 
@@ -235,12 +235,17 @@ impl FmuLink {
         }
         Ok(NavState { epoch: Epoch(est[0]), dx: [est[1], est[2], est[3], est[4], est[5], est[6]], p })
     }
+}
 
-    /// Append a frame written by `encode` to the next step's uplink.
-    fn queue(&mut self, encode: impl FnOnce(&mut [u8]) -> Option<usize>) -> Result<(), LinkError> {
-        let mut buf = vec![0u8; 1 << 20];
-        let n = encode(&mut buf).ok_or_else(|| LinkError::Link("an update frame exceeds 1 MiB".into()))?;
-        self.pending.extend(buf.get(..n).unwrap_or_default());
+impl Replay for FmuLink {
+    fn events(&mut self) -> &mut Vec<Event> {
+        &mut self.history
+    }
+
+    /// Queue the frame for the next step's uplink.
+    fn frame(&mut self, bytes: &[u8]) -> Result<(), LinkError> {
+        self.history.push(Event::Frame(bytes.to_vec()));
+        self.pending.extend_from_slice(bytes);
         Ok(())
     }
 }
@@ -272,7 +277,7 @@ impl FlightLink for FmuLink {
                 self.inst.set_boolean(&[r.meas_valid], &[true]).map_err(link_err("set meas.valid"))?;
             }
         }
-        self.history.push((epoch, *input, self.pending.clone()));
+        self.history.push(Event::Step(epoch, *input));
         let frames = !self.pending.is_empty();
         if frames {
             self.inst.set_binary(&[r.uplink], &[self.pending.as_slice()]).map_err(link_err("set uplink"))?;
@@ -314,29 +319,14 @@ impl FlightLink for FmuLink {
     }
 
     fn load(&mut self, state: &Snapshot) -> Result<(), LinkError> {
-        let Mark::Replay(n) = state.mark else { return Err(LinkError::Link("a saved state of another link".into())) };
-        if n > self.history.len() {
-            return Err(LinkError::Link(format!("a saved state {n} steps in, the link has flown {}", self.history.len())));
-        }
-        let past: Vec<_> = self.history.drain(..).take(n).collect();
-        self.inst.reset().map_err(link_err("reset"))?;
-        self.initialise()?;
-        for (epoch, input, frames) in past {
-            self.pending = frames;
-            // A step refused then is refused again, and counted again.
-            match self.step(epoch, &input) {
-                Ok(_) | Err(LinkError::Refused(_)) => {}
-                Err(e) => return Err(e),
-            }
-        }
-        Ok(())
+        replay_to(self, state)
     }
 
     fn update_reference(&mut self, update: &Update) -> Result<(), LinkError> {
-        self.queue(|buf| update.encode(buf).ok().map(<[u8]>::len))
+        send_update(self, |buf| update.encode(buf).ok().map(<[u8]>::len))
     }
 
     fn update_guidance(&mut self, update: &GuidanceFrame) -> Result<(), LinkError> {
-        self.queue(|buf| update.encode(buf).ok().map(<[u8]>::len))
+        send_update(self, |buf| update.encode(buf).ok().map(<[u8]>::len))
     }
 }

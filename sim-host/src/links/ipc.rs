@@ -9,8 +9,15 @@
 //! that stays silent after `timeout` is reported as hung, both naming the
 //! tick. [`FlightLink::restart`] starts a fresh process so the campaign can
 //! fly the sample again.
+//!
+//! The ground's updates go as their frames, in chunks of
+//! [`hil_sim::UPLINK_CHUNK`] bytes; the reply to the last chunk says
+//! whether the flight process applied the frame or why not. For the
+//! filter's re-centring passes the link saves by counting the frames and
+//! steps since the reset and restores by resetting the flight process and
+//! replaying them ([`Replay`]).
 
-use crate::links::{FlightLink, LinkError, Reply};
+use crate::links::{replay_to, send_update, Event, FlightLink, GuidanceFrame, LinkError, Mark, Replay, Reply, Snapshot, Update};
 use guidance_core::exec::{Input, ManeuverCommand};
 use guidance_core::od::NavState;
 use guidance_core::plan::Plan;
@@ -55,6 +62,12 @@ pub struct IpcLink {
     ports: SimPorts,
     channel: Channel,
     child: Child,
+    /// The executive's estimate after the last reply (the prior after a
+    /// reset).
+    nav: NavState,
+    prior: NavState,
+    /// Every frame and step since the reset.
+    history: Vec<Event>,
     _leftovers: Leftovers,
 }
 
@@ -103,8 +116,21 @@ impl IpcLink {
         let session = (u64::from(pid) << 32) | n;
         let child = start(settings, &names, &plan_file, session)?;
         let leftovers = Leftovers { names: names.clone(), plan_file: plan_file.clone() };
-        let mut link =
-            IpcLink { settings: settings.clone(), names, plan_file, session, tick: 0, ports, channel, child, _leftovers: leftovers };
+        let prior = NavState::with_variances(plan.start, [0.0; 6], plan.prior_var);
+        let mut link = IpcLink {
+            settings: settings.clone(),
+            names,
+            plan_file,
+            session,
+            tick: 0,
+            ports,
+            channel,
+            child,
+            nav: prior,
+            prior,
+            history: Vec::new(),
+            _leftovers: leftovers,
+        };
         link.await_server()?;
         Ok(link)
     }
@@ -186,23 +212,29 @@ fn start(settings: &IpcSettings, names: &Names, plan: &Path, session: u64) -> Re
 
 impl FlightLink for IpcLink {
     fn step(&mut self, epoch: Epoch, input: &Input) -> Result<Reply, LinkError> {
+        self.history.push(Event::Step(epoch, *input));
         let r = self.call(TickRequest::step(self.session, 0, epoch, input))?;
         match r.outcome {
-            outcome::OK => Ok(Reply {
-                command: (r.cmd_valid == 1).then(|| ManeuverCommand {
-                    tcm: u8::try_from(r.cmd_tcm).unwrap_or(u8::MAX),
-                    epoch: Epoch(r.cmd_epoch),
-                    dv: DeltaV(r.cmd_dv_kms),
-                }),
-                status: r.status,
-                estimate: Some(NavState { epoch: Epoch(r.est_epoch), dx: r.est_dx, p: r.est_p }),
-            }),
+            outcome::OK => {
+                self.nav = NavState { epoch: Epoch(r.est_epoch), dx: r.est_dx, p: r.est_p };
+                Ok(Reply {
+                    command: (r.cmd_valid == 1).then(|| ManeuverCommand {
+                        tcm: u8::try_from(r.cmd_tcm).unwrap_or(u8::MAX),
+                        epoch: Epoch(r.cmd_epoch),
+                        dv: DeltaV(r.cmd_dv_kms),
+                    }),
+                    status: r.status,
+                    estimate: Some(self.nav),
+                })
+            }
             outcome::REFUSED => Err(LinkError::Refused(r.message().to_string())),
             _ => Err(link_err(format!("tick {}: the flight process refused the message: {}", r.tick, r.message()))),
         }
     }
 
     fn reset(&mut self) -> Result<(), LinkError> {
+        self.history.clear();
+        self.nav = self.prior;
         let r = self.call(TickRequest::new(self.session, 0, kind::RESET, Epoch(0.0)))?;
         if r.outcome == outcome::OK {
             Ok(())
@@ -219,7 +251,46 @@ impl FlightLink for IpcLink {
         let _ = self.child.wait();
         self.channel.cleanup_dead();
         self.child = start(&self.settings, &self.names, &self.plan_file, self.session).map_err(link_err)?;
+        self.history.clear();
+        self.nav = self.prior;
         self.await_server().map_err(link_err)
+    }
+
+    fn update_reference(&mut self, update: &Update) -> Result<(), LinkError> {
+        send_update(self, |buf| update.encode(buf).ok().map(<[u8]>::len))
+    }
+
+    fn update_guidance(&mut self, update: &GuidanceFrame) -> Result<(), LinkError> {
+        send_update(self, |buf| update.encode(buf).ok().map(<[u8]>::len))
+    }
+
+    fn save(&mut self) -> Result<Snapshot, LinkError> {
+        Ok(Snapshot { nav: self.nav, mark: Mark::Replay(self.history.len()) })
+    }
+
+    fn load(&mut self, state: &Snapshot) -> Result<(), LinkError> {
+        replay_to(self, state)
+    }
+}
+
+impl Replay for IpcLink {
+    fn events(&mut self) -> &mut Vec<Event> {
+        &mut self.history
+    }
+
+    /// Send the frame in chunks; the reply to the last one says whether
+    /// the flight process applied it.
+    fn frame(&mut self, bytes: &[u8]) -> Result<(), LinkError> {
+        self.history.push(Event::Frame(bytes.to_vec()));
+        for req in TickRequest::uplink(self.session, bytes) {
+            let r = self.call(req)?;
+            match r.outcome {
+                outcome::OK => {}
+                outcome::REFUSED => return Err(LinkError::Refused(format!("update refused: {}", r.message()))),
+                _ => return Err(link_err(format!("tick {}: the flight process refused the uplink: {}", r.tick, r.message()))),
+            }
+        }
+        Ok(())
     }
 }
 

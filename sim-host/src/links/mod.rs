@@ -95,6 +95,57 @@ pub trait FlightLink {
     }
 }
 
+/// What a link that returns to a saved state by replay records since the
+/// reset, in order: each update frame it uplinked and each step.
+#[derive(Debug, Clone)]
+pub enum Event {
+    /// An update frame.
+    Frame(Vec<u8>),
+    /// A step to the epoch with the input.
+    Step(Epoch, Input),
+}
+
+/// A link whose flight software cannot hand its state out: it saves by
+/// counting [`Event`]s and restores by resetting and replaying them (the
+/// executive is deterministic, so it comes back bit for bit).
+pub trait Replay: FlightLink {
+    /// The events since the reset.
+    fn events(&mut self) -> &mut Vec<Event>;
+    /// Uplink one update frame, recorded as an [`Event::Frame`].
+    fn frame(&mut self, bytes: &[u8]) -> Result<(), LinkError>;
+}
+
+/// Encode an update with `encode` and uplink it through `link`.
+pub fn send_update<L: Replay + ?Sized>(link: &mut L, encode: impl FnOnce(&mut [u8]) -> Option<usize>) -> Result<(), LinkError> {
+    let mut buf = vec![0u8; 1 << 20];
+    let n = encode(&mut buf).ok_or_else(|| LinkError::Link("an update frame exceeds 1 MiB".into()))?;
+    link.frame(buf.get(..n).unwrap_or_default())
+}
+
+/// Back to `state`, a [`Mark::Replay`] of `link`: reset, then replay the
+/// events before the mark. An input or a frame refused then is refused
+/// again; any other failure ends the replay.
+pub fn replay_to<L: Replay + ?Sized>(link: &mut L, state: &Snapshot) -> Result<(), LinkError> {
+    let Mark::Replay(n) = state.mark else { return Err(LinkError::Link("a saved state of another link".into())) };
+    let mut past = std::mem::take(link.events());
+    if n > past.len() {
+        return Err(LinkError::Link(format!("a saved state {n} events in, the link has recorded {}", past.len())));
+    }
+    past.truncate(n);
+    link.reset()?;
+    for event in past {
+        let done = match event {
+            Event::Frame(bytes) => link.frame(&bytes),
+            Event::Step(epoch, input) => link.step(epoch, &input).map(|_| ()),
+        };
+        match done {
+            Ok(()) | Err(LinkError::Refused(_)) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
 /// The executive called in process.
 pub struct InProcess(pub Executive);
 
