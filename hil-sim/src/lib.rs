@@ -118,6 +118,10 @@ pub struct TickResponse {
     pub outcome: u32,
     /// Tick counter of the request.
     pub tick: u64,
+    /// Time the flight process took from taking the request to having this
+    /// reply ready, ns (diagnostics for the round-trip bench; nothing
+    /// decides on it).
+    pub service_ns: u64,
     /// Executive status word.
     pub status: u32,
     /// 1 when a maneuver was commanded in this tick.
@@ -243,6 +247,7 @@ impl TickResponse {
             schema: SCHEMA_VERSION,
             outcome,
             tick: req.tick,
+            service_ns: 0,
             status: 0,
             cmd_valid: 0,
             cmd_tcm: 0,

@@ -4,8 +4,11 @@
 //! falls silent for `--timeout-ms`.
 //!
 //! ```text
-//! hil-sim --plan PLAN.gcpl --prefix gc123_0_ --root /tmp/gc123 --session 42 [--timeout-ms 10000]
+//! hil-sim --plan PLAN.gcpl --prefix gc123_0_ --root /tmp/gc123 --session 42 [--timeout-ms 10000] [--echo]
 //! ```
+//!
+//! `--echo` answers every request with an empty OK reply and never calls
+//! the executive: the bare link, the round-trip bench's baseline.
 //!
 //! Exit status: 0 shut down or terminated, 2 bad arguments or plan,
 //! 3 simulator silent, 4 link failure.
@@ -23,11 +26,12 @@ struct Args {
     names: Names,
     session: u64,
     timeout: Duration,
+    echo: bool,
 }
 
 fn args() -> Result<Args, String> {
     let mut it = std::env::args().skip(1);
-    let (mut plan, mut prefix, mut root, mut session, mut timeout_ms) = (None, None, None, None, 10_000u64);
+    let (mut plan, mut prefix, mut root, mut session, mut timeout_ms, mut echo) = (None, None, None, None, 10_000u64, false);
     while let Some(a) = it.next() {
         let mut value = || it.next().ok_or_else(|| format!("{a} needs a value"));
         match a.as_str() {
@@ -36,6 +40,7 @@ fn args() -> Result<Args, String> {
             "--root" => root = Some(value()?),
             "--session" => session = Some(value()?.parse::<u64>().map_err(|e| format!("--session: {e}"))?),
             "--timeout-ms" => timeout_ms = value()?.parse::<u64>().map_err(|e| format!("--timeout-ms: {e}"))?,
+            "--echo" => echo = true,
             other => return Err(format!("unknown argument {other:?}")),
         }
     }
@@ -44,6 +49,7 @@ fn args() -> Result<Args, String> {
         names: Names { prefix: prefix.ok_or("--prefix is required")?, root: root.ok_or("--root is required")? },
         session: session.ok_or("--session is required")?,
         timeout: Duration::from_millis(timeout_ms),
+        echo,
     })
 }
 
@@ -137,8 +143,10 @@ fn run(a: Args) -> Result<ExitCode, (u8, String)> {
         let _ = ports.woken.timed_wait(|_| {}, Duration::from_millis(200));
         let mut served = false;
         while let Some(req) = ports.server.receive().map_err(|e| (4, format!("receive: {e:?}")))? {
+            let t0 = Instant::now();
             let payload: TickRequest = *req;
-            let r = answer(&mut flight, a.session, &payload);
+            let mut r = if a.echo { TickResponse::to(&payload, outcome::OK, "") } else { answer(&mut flight, a.session, &payload) };
+            r.service_ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
             req.send_copy(r).map_err(|e| (4, format!("respond: {e:?}")))?;
             drop(req);
             ports.wake_sim.notify().map_err(|e| (4, format!("notify: {e:?}")))?;
