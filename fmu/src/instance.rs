@@ -97,6 +97,8 @@ pub type Logger = std::rc::Rc<dyn Fn(Level, &str, &str)>;
 /// Everything a saved FMU state holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
+    /// The interface it was saved by ([`crate::variables::guid`]).
+    guid: String,
     mode: Mode,
     values: Vec<Value>,
     exec: Option<Memory<12, 24, 256>>,
@@ -611,6 +613,7 @@ impl Instance {
     /// The state to save.
     pub fn snapshot(&self) -> Snapshot {
         Snapshot {
+            guid: crate::variables::guid(),
             mode: self.mode,
             values: self.values.clone(),
             exec: self.exec.as_ref().map(|e| e.memory()),
@@ -625,6 +628,10 @@ impl Instance {
 
     /// Restore a saved state (of this plan).
     pub fn restore(&mut self, s: &Snapshot) -> Result<(), CallError> {
+        let guid = crate::variables::guid();
+        if s.guid != guid {
+            return Err(CallError::Argument(format!("FMU state of another FMU build (interface {}, this FMU's {guid})", s.guid)));
+        }
         if s.plan_file != self.plan_file || s.plan_crc != self.plan_crc {
             return Err(CallError::Argument("FMU state was saved with another plan".into()));
         }

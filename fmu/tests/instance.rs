@@ -3,7 +3,7 @@
 //! the same command and covariance as the executive itself.
 
 use guidance_executive::abi::path_of_uri;
-use guidance_executive::instance::{Instance, Mode, Value};
+use guidance_executive::instance::{Instance, Mode, Snapshot, Value};
 use guidance_executive::variables::{guid, vr, Ty, VARIABLES};
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
@@ -224,6 +224,21 @@ fn uplinked_updates_fly_as_in_process_and_a_bad_uplink_changes_nothing() {
             };
             assert_eq!(cmd(&a).0, vec![Value::Boolean(true)], "TCM 2 commanded");
             assert_eq!(cmd(&a), cmd(&b), "restored state continues identically");
+            // A serialised state of another build (its interface differs in
+            // one digit) or a corrupt one is refused, and changes nothing.
+            let bytes = saved.to_bytes();
+            let guid = guidance_executive::variables::guid();
+            let at = bytes.windows(guid.len()).position(|w| w == guid.as_bytes()).unwrap() + 1;
+            let mut other = bytes.clone();
+            other[at] = if other[at] == b'0' { b'1' } else { b'0' };
+            let before = b.snapshot();
+            let err = b.restore(&Snapshot::from_bytes(&other).unwrap()).unwrap_err();
+            assert!(err.to_string().contains("another FMU build"), "{err}");
+            let mut corrupt = bytes.clone();
+            corrupt.truncate(bytes.len() / 2);
+            assert!(Snapshot::from_bytes(&corrupt).unwrap_err().to_string().contains("corrupt serialised FMU state"));
+            assert!(Snapshot::from_bytes(b"GCFMUST2old").is_err(), "an older state format");
+            assert_eq!(b.snapshot(), before, "a refused state changed the instance");
             // Refused uplinks: each logged and counted, the command the
             // plan's own.
             let mut flipped = uplink.clone();
