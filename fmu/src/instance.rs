@@ -105,7 +105,7 @@ pub struct Snapshot {
     time: f64,
     last_fix: Option<f64>,
     last_meas: Option<(f64, i32)>,
-    last_uplink: Option<Vec<u8>>,
+    last_uplink: Option<Value>,
     plan_file: String,
     plan_crc: u32,
 }
@@ -128,8 +128,8 @@ pub struct Instance {
     last_fix: Option<f64>,
     /// Epoch and type of the last measurement delivered.
     last_meas: Option<(f64, i32)>,
-    /// The last uplink delivered (bytes).
-    last_uplink: Option<Vec<u8>>,
+    /// The `uplink` value last delivered.
+    last_uplink: Option<Value>,
     /// Where uplink frames are decoded.
     standby: Box<Standby<12, 24, 256>>,
     logger: Logger,
@@ -562,40 +562,37 @@ impl Instance {
 
     /// Apply the `uplink` frames if their content is new.
     fn deliver_uplink(&mut self, epoch: Epoch) {
-        let bytes = match self.values.get(UPLINK as usize) {
-            Some(Value::Binary(b)) => Ok(b.clone()),
-            Some(Value::String(s)) => unhex(s),
-            _ => Ok(Vec::new()),
-        };
-        let bytes = match bytes {
-            Ok(b) => b,
-            Err(why) => {
-                let text = self.string(UPLINK);
-                if self.last_uplink.as_deref() != Some(text.as_bytes()) {
-                    self.last_uplink = Some(text.into_bytes());
-                    self.refuse(&format!("at {} s: uplink refused: {why}", epoch.0));
-                }
-                return;
-            }
-        };
-        if bytes.is_empty() || self.last_uplink.as_ref() == Some(&bytes) {
+        let Some(current) = self.values.get(UPLINK as usize) else { return };
+        // Unchanged since the last step: nothing to decode (most steps).
+        if self.last_uplink.as_ref() == Some(current) {
             return;
         }
-        let mut rest = bytes.as_slice();
-        let mut k = 0;
-        while !rest.is_empty() {
-            let n = frame_len(rest).unwrap_or(rest.len()).min(rest.len());
-            let (frame, tail) = rest.split_at(n);
-            if let Err(why) = self.apply_frame(frame) {
-                self.refuse(&format!("at {} s: uplink frame {k} refused: {why}", epoch.0));
-            } else {
-                let c = self.integer(COUNT_UPDATES).saturating_add(1);
-                self.set_integer(COUNT_UPDATES, c);
+        let current = current.clone();
+        let bytes: Result<std::borrow::Cow<'_, [u8]>, String> = match &current {
+            Value::Binary(b) => Ok(b.as_slice().into()),
+            Value::String(s) => unhex(s).map(Into::into),
+            _ => Ok((&[][..]).into()),
+        };
+        match bytes {
+            Err(why) => self.refuse(&format!("at {} s: uplink refused: {why}", epoch.0)),
+            Ok(bytes) => {
+                let mut rest = &bytes[..];
+                let mut k = 0;
+                while !rest.is_empty() {
+                    let n = frame_len(rest).unwrap_or(rest.len()).min(rest.len());
+                    let (frame, tail) = rest.split_at(n);
+                    if let Err(why) = self.apply_frame(frame) {
+                        self.refuse(&format!("at {} s: uplink frame {k} refused: {why}", epoch.0));
+                    } else {
+                        let c = self.integer(COUNT_UPDATES).saturating_add(1);
+                        self.set_integer(COUNT_UPDATES, c);
+                    }
+                    rest = tail;
+                    k += 1;
+                }
             }
-            rest = tail;
-            k += 1;
         }
-        self.last_uplink = Some(bytes);
+        self.last_uplink = Some(current);
     }
 
     /// One uplink frame, through the executive's own handler.

@@ -441,12 +441,6 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
         &self.state
     }
 
-    /// Restore a state saved with [`Executive::state`] (same plan); the
-    /// chain's legs stay as they are.
-    pub fn restore(&mut self, state: ExecState<T>) {
-        self.state = state;
-    }
-
     /// Everything the executive holds besides its plan.
     pub fn memory(&self) -> Memory<T, R, K> {
         Memory {

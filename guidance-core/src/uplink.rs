@@ -55,6 +55,8 @@ pub enum UplinkError {
     Guidance(GuidanceError),
     /// Neither magic.
     UnknownMagic,
+    /// Shorter than a magic.
+    Truncated,
 }
 
 impl fmt::Display for UplinkError {
@@ -67,6 +69,7 @@ impl fmt::Display for UplinkError {
             UplinkError::UnknownMagic => {
                 write!(f, "{}: neither a reference (GCRU) nor a guidance (GCGU) update", MessageError::Frame(FrameError::BadMagic))
             }
+            UplinkError::Truncated => write!(f, "{}: shorter than its magic", MessageError::Frame(FrameError::Truncated)),
         }
     }
 }
@@ -88,7 +91,7 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
                 Ok(Uplinked::Guidance)
             }
             Some(_) => Err(UplinkError::UnknownMagic),
-            None => Err(UplinkError::Decode(Uplinked::Guidance, MessageError::Frame(FrameError::Truncated))),
+            None => Err(UplinkError::Truncated),
         }
     }
 }

@@ -307,7 +307,7 @@ fn load_nominal(s: &Scenario) -> Result<Nominal, CampaignError> {
 /// The nominal as the campaign flies it: re-converged on `eph` from its
 /// stored design, since its legs meet only on the ephemeris they were
 /// shot on ([`Shooting::reconverge`]).
-fn flown_on(stored: Nominal, eph: &ChebyshevEphemeris<AnalyticEphemeris>) -> Result<Nominal, CampaignError> {
+fn flown_on(stored: Nominal, eph: &dyn Ephemeris) -> Result<Nominal, CampaignError> {
     let bad = |e: crate::tour::nominal::DesignError| CampaignError::Nominal {
         path: "re-converged on the tabulated ephemeris".into(),
         message: e.to_string(),

@@ -66,10 +66,9 @@ fn clenshaw<const M: usize>(c: [&Segment; M], s: f64) -> [[f64; 3]; M] {
     core::array::from_fn(|j| core::array::from_fn(|i| c[j][0][i] + s * b1[j][i] - b2[j][i]))
 }
 
-/// The Chebyshev–Gauss node `j` of `N = COEFFS`, and `π (j + ½)/N`.
-fn node(j: usize) -> (f64, f64) {
-    let theta = core::f64::consts::PI * (j as f64 + 0.5) / COEFFS as f64;
-    (theta.cos(), theta)
+/// `θⱼ = π (j + ½)/N` of the Chebyshev–Gauss node `j` of `N = COEFFS`.
+fn theta(j: usize) -> f64 {
+    core::f64::consts::PI * (j as f64 + 0.5) / COEFFS as f64
 }
 
 impl<E: Ephemeris> ChebyshevEphemeris<E> {
@@ -81,17 +80,19 @@ impl<E: Ephemeris> ChebyshevEphemeris<E> {
             }
         }
         let segments = (((to.0 - from.0) / SEGMENT_S).ceil().max(1.0)) as usize;
+        // cos(k θⱼ), the same for every segment: the fit's weights.
+        let weights: [[f64; COEFFS]; COEFFS] = core::array::from_fn(|k| core::array::from_fn(|j| (k as f64 * theta(j)).cos()));
         let mut series: [Vec<Segment>; 6] = Default::default();
         for (body, out) in TABULATED.iter().zip(series.iter_mut()) {
             for n in 0..segments {
                 let mid = from.0 + (n as f64 + 0.5) * SEGMENT_S;
                 let mut samples = [[0.0; 3]; COEFFS];
                 for (j, x) in samples.iter_mut().enumerate() {
-                    *x = source.position(*body, Epoch(mid + 0.5 * SEGMENT_S * node(j).0))?;
+                    *x = source.position(*body, Epoch(mid + 0.5 * SEGMENT_S * theta(j).cos()))?;
                 }
                 out.push(core::array::from_fn(|k| {
                     core::array::from_fn(|axis| {
-                        let sum: f64 = samples.iter().enumerate().map(|(j, x)| x[axis] * (k as f64 * node(j).1).cos()).sum();
+                        let sum: f64 = samples.iter().zip(&weights[k]).map(|(x, w)| x[axis] * w).sum();
                         sum * if k == 0 { 1.0 } else { 2.0 } / COEFFS as f64
                     })
                 }));
