@@ -1,15 +1,23 @@
 //! One FMU instance, independent of the FMI version: the variables, the
 //! call-sequence state machine, the executive, its saved states.
 //!
-//! A step from `t` to `t + h` delivers the inputs that are new (a
-//! measurement whose `meas.epoch` differs from the last delivered one,
-//! then a fix likewise), then advances the executive to `t + h`. An input
-//! the executive refuses is logged and counted (`count.refused_inputs`);
-//! the step still completes with a warning, and the executive's state is
-//! as before that input (it never half-applies one). A step without input
-//! that ends exactly on the next OD cut-off does not advance the
-//! executive, so that the arc stays open for the fix the master delivers
-//! with the following step (the cut-off is the start of that step).
+//! A step from `t` to `t + h` takes the inputs that are new (a
+//! measurement whose `meas.epoch` or `meas.type` differs from the last
+//! delivered one, then a fix whose `fix.epoch` does), each at its own
+//! epoch, which may lie anywhere up to `t + h`; then it advances the
+//! executive to `t + h`. An input the executive refuses is logged and
+//! counted (`count.refused_inputs`); the step still completes with a
+//! warning, and the executive's state is as before that input (it never
+//! half-applies one).
+//!
+//! No master's step loses a TCM. A TCM is computed at its cut-off: with
+//! the on-board filter by a tick at the cut-off when a step passes it,
+//! with ground fixes when the fix arrives, for the arc stays open until
+//! it does (however late: the TCM is then commanded after its epoch, and
+//! that is logged as a warning, as is a TCM whose epoch passes while its
+//! fix is awaited). A command stays out (`cmd.valid`) until the master
+//! starts a step at or after its epoch, so a master on a fixed grid sees
+//! it at least once; one it sees only after its epoch is logged.
 //!
 //! The `uplink` input carries the ground's updates as frames back to back
 //! (FMI 3.0 Binary; FMI 2.0 the same bytes in hexadecimal in a String).
@@ -21,9 +29,9 @@
 //! (legs and updates included) and the last uplink delivered.
 
 use crate::variables::{vr, Causality, Start, Ty, VARIABLES};
-use guidance_core::exec::{Executive, Input, Memory, NavFix, Output};
+use guidance_core::exec::{Executive, Input, ManeuverCommand, Memory, NavFix};
 use guidance_core::frame::frame_len;
-use guidance_core::od::{Measurement, Observable, Observer};
+use guidance_core::od::{Measurement, NavState, Observable, Observer};
 use guidance_core::plan::{GuidanceLaw, NavSource, Plan};
 use guidance_core::tg::TgSettings;
 use guidance_core::uplink::Standby;
@@ -106,12 +114,24 @@ pub struct Snapshot {
     last_fix: Option<f64>,
     last_meas: Option<(f64, i32)>,
     last_uplink: Option<Value>,
+    overdue: Option<u8>,
     plan_file: String,
     plan_crc: u32,
 }
 
+/// What the executive's steps within one communication step came to.
+#[derive(Debug, Clone, Copy, Default)]
+struct StepSum {
+    /// Their status words, or-ed.
+    status: u32,
+    /// The first command.
+    command: Option<ManeuverCommand>,
+    /// The last estimate.
+    estimate: Option<NavState>,
+}
+
 /// Magic of a serialised FMU state.
-const STATE_MAGIC: &[u8; 8] = b"GCFMUST3";
+const STATE_MAGIC: &[u8; 8] = b"GCFMUST4";
 
 /// One instance.
 pub struct Instance {
@@ -130,6 +150,8 @@ pub struct Instance {
     last_meas: Option<(f64, i32)>,
     /// The `uplink` value last delivered.
     last_uplink: Option<Value>,
+    /// The TCM whose epoch passed without its fix, once logged.
+    overdue: Option<u8>,
     /// Where uplink frames are decoded.
     standby: Box<Standby<12, 24, 256>>,
     logger: Logger,
@@ -221,6 +243,7 @@ impl Instance {
             last_fix: None,
             last_meas: None,
             last_uplink: None,
+            overdue: None,
             standby: Box::new(Standby::new()),
             logger,
             debug_logging: false,
@@ -342,6 +365,7 @@ impl Instance {
         self.last_fix = None;
         self.last_meas = None;
         self.last_uplink = None;
+        self.overdue = None;
         self.mode = Mode::Instantiated;
         Ok(())
     }
@@ -444,10 +468,10 @@ impl Instance {
         self.time
     }
 
-    fn refresh_outputs(&mut self, out: Option<&Output>) {
+    fn refresh_outputs(&mut self, step: Option<&StepSum>) {
         let Some(exec) = &self.exec else { return };
         let st = exec.state();
-        let nav = out.map_or(st.nav, |o| o.estimate);
+        let nav = step.and_then(|s| s.estimate).unwrap_or(st.nav);
         let next = exec.next_cutoff().map_or(exec.plan().end.0, |e| e.0);
         let c = st.counters;
         self.set_real(EST_EPOCH, nav.epoch.0);
@@ -465,10 +489,10 @@ impl Instance {
             self.set_integer(COUNT_USED + k as u32, i32::try_from(*n).unwrap_or(i32::MAX));
         }
         self.set_real(TIME, self.time);
-        let Some(o) = out else { return };
-        self.set_integer(STATUS, o.status as i32);
-        self.values[CMD_VALID as usize] = Value::Boolean(o.command.is_some());
-        if let Some(cmd) = o.command {
+        let Some(step) = step else { return };
+        self.set_integer(STATUS, step.status as i32);
+        if let Some(cmd) = step.command {
+            self.values[CMD_VALID as usize] = Value::Boolean(true);
             let dv = cmd.dv.mps();
             self.set_integer(CMD_TCM, i32::from(cmd.tcm));
             self.set_real(CMD_EPOCH, cmd.epoch.0);
@@ -484,6 +508,12 @@ impl Instance {
 
     /// Step from `t` by `h`; `Ok(true)` when an input was refused (a
     /// warning), `Ok(false)` when all went well.
+    ///
+    /// In order: a command whose epoch the master has reached (`t ≥
+    /// cmd.epoch`) is withdrawn; new uplink frames are applied; each new
+    /// input takes effect at its own epoch (`meas.epoch`, `fix.epoch`),
+    /// after the cut-offs before it have been closed; then the executive
+    /// is advanced to `t + h` ([`Instance::advance`]).
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<bool, CallError> {
         self.sequence("doStep", &[Mode::StepComplete])?;
         if !(h >= 0.0 && h.is_finite()) {
@@ -494,12 +524,52 @@ impl Instance {
         if (t - self.time).abs() > 1e-6 + 4.0 * f64::EPSILON * self.time.abs() {
             return Err(CallError::Argument(format!("communication point {t} s is not the FMU's time {} s", self.time)));
         }
-        let epoch = Epoch(t + h);
-        if let Some(v) = self.values.get_mut(CMD_VALID as usize) {
-            *v = Value::Boolean(false);
+        let end = Epoch(t + h);
+        if self.boolean(CMD_VALID) && self.real(CMD_EPOCH) <= t {
+            self.values[CMD_VALID as usize] = Value::Boolean(false);
         }
         let refused_before = self.integer(COUNT_REFUSED);
-        self.deliver_uplink(epoch);
+        self.deliver_uplink(end);
+        let mut step = StepSum::default();
+        let mut input_at_end = false;
+        for input in self.new_inputs() {
+            let at = match &input {
+                Input::Measurement(m) => m.epoch,
+                Input::Fix(f) => f.epoch,
+                Input::Tick => end,
+            };
+            if at > end {
+                self.refuse(&format!("at {} s: {input:?} refused: its epoch {} s is after the step's end", end.0, at.0));
+                continue;
+            }
+            self.close_arcs_before(at, &mut step);
+            input_at_end |= self.run(at, &input, &mut step) && at == end;
+        }
+        // An input taken at the step's end is the executive's step there.
+        if !input_at_end {
+            self.advance(end, &mut step);
+        }
+        self.time = end.0;
+        if let Some(cmd) = step.command {
+            if cmd.epoch.0 < end.0 {
+                self.log(
+                    Level::Warning,
+                    "logStatusWarning",
+                    &format!(
+                        "TCM {} is commanded for {} s, which the master has passed (its step ends at {} s): \
+                         step to cmd.epoch to execute it on time",
+                        cmd.tcm, cmd.epoch.0, end.0
+                    ),
+                );
+            }
+        }
+        self.refresh_outputs(Some(&step));
+        Ok(self.integer(COUNT_REFUSED) != refused_before)
+    }
+
+    /// The measurement and the fix the master set since the last step
+    /// (new epoch, or new type for a measurement), in that order.
+    fn new_inputs(&mut self) -> Vec<Input> {
         let mut inputs = Vec::new();
         // A measurement is new when its epoch or its type is (range and
         // range rate share their epochs).
@@ -531,33 +601,94 @@ impl Instance {
             self.last_fix = Some(self.real(FIX_EPOCH));
             inputs.push(Input::Fix(NavFix { epoch: Epoch(self.real(FIX_EPOCH)), dx: self.reals(FIX_DX), var: self.reals(FIX_VAR) }));
         }
-        // With ground fixes, a step that ends on the cut-off without its fix
-        // leaves the arc open: the master delivers the fix "at the cut-off"
-        // with the step that starts there. With the on-board filter the
-        // tick at the cut-off closes the arc on the filter's estimate.
-        let awaits_fix = self.exec.as_ref().is_some_and(|e| e.plan().nav == NavSource::GroundFix && e.next_cutoff() == Some(epoch));
-        if inputs.is_empty() && !awaits_fix {
-            inputs.push(Input::Tick);
+        inputs
+    }
+
+    /// One executive step, summed into `step`; `false` (logged and
+    /// counted) if the executive refused it.
+    fn run(&mut self, epoch: Epoch, input: &Input, step: &mut StepSum) -> bool {
+        let Some(exec) = self.exec.as_mut() else { return false };
+        match exec.step(epoch, input) {
+            Ok(o) => {
+                step.status |= o.status;
+                step.command = step.command.or(o.command);
+                step.estimate = Some(o.estimate);
+                true
+            }
+            Err(e) => {
+                self.refuse(&format!("at {} s: {input:?} refused: {e}", epoch.0));
+                false
+            }
         }
-        let mut last = None;
-        let mut command = None;
-        for input in &inputs {
-            let Some(exec) = self.exec.as_mut() else { return Err(CallError::Sequence("no executive".into())) };
-            match exec.step(epoch, input) {
-                Ok(o) => {
-                    command = command.or(o.command);
-                    let mut o = o;
-                    o.command = command;
-                    last = Some(o);
+    }
+
+    /// The next cut-off still open, the TCM it serves and that TCM's
+    /// epoch.
+    fn open_arc(&self) -> Option<(Epoch, u8, Epoch)> {
+        let exec = self.exec.as_ref()?;
+        let k = exec.state().next_tcm;
+        exec.plan().tcms.get(usize::from(k)).map(|s| (s.od_end, k, s.epoch))
+    }
+
+    /// Close every arc whose cut-off lies before an input at `at`, each
+    /// by a tick at its cut-off: with the on-board filter on its estimate;
+    /// with ground fixes without a fix (the input shows it did not come),
+    /// which is logged.
+    fn close_arcs_before(&mut self, at: Epoch, step: &mut StepSum) {
+        while let Some((cutoff, k, _)) = self.open_arc().filter(|(c, _, _)| *c < at) {
+            if self.ground_fixes() {
+                self.log(
+                    Level::Warning,
+                    "logStatusWarning",
+                    &format!(
+                        "TCM {k}: no fix came for its arc (cut-off {} s) before an input of {} s; it is not commanded",
+                        cutoff.0, at.0
+                    ),
+                );
+            }
+            if !self.run(cutoff, &Input::Tick, step) {
+                break;
+            }
+        }
+    }
+
+    /// Advance the executive to the step's end `end`. With the on-board
+    /// filter each cut-off passed is closed by a tick at the cut-off
+    /// itself, so that its TCM is computed before its epoch whatever the
+    /// master's step; then a tick at `end` (one that ends on a cut-off
+    /// closes that arc). With ground fixes an arc whose cut-off has come
+    /// stays open until its fix arrives, however late: the executive is
+    /// not advanced past it, and a TCM whose epoch passes without its fix
+    /// is logged once.
+    fn advance(&mut self, end: Epoch, step: &mut StepSum) {
+        if self.ground_fixes() {
+            if let Some((cutoff, k, epoch)) = self.open_arc().filter(|(c, _, _)| *c <= end) {
+                if end >= epoch && self.overdue != Some(k) {
+                    self.overdue = Some(k);
+                    self.log(
+                        Level::Warning,
+                        "logStatusWarning",
+                        &format!(
+                            "TCM {k} (epoch {} s) is due and no fix has come for its arc (cut-off {} s): \
+                             it will be commanded, late, when the fix comes",
+                            epoch.0, cutoff.0
+                        ),
+                    );
                 }
-                Err(e) => {
-                    self.refuse(&format!("at {} s: {input:?} refused: {e}", epoch.0));
+                return;
+            }
+        } else {
+            while let Some((cutoff, _, _)) = self.open_arc().filter(|(c, _, _)| *c < end) {
+                if !self.run(cutoff, &Input::Tick, step) {
+                    return;
                 }
             }
         }
-        self.time = epoch.0;
-        self.refresh_outputs(last.as_ref());
-        Ok(self.integer(COUNT_REFUSED) != refused_before)
+        self.run(end, &Input::Tick, step);
+    }
+
+    fn ground_fixes(&self) -> bool {
+        self.exec.as_ref().is_some_and(|e| e.plan().nav == NavSource::GroundFix)
     }
 
     /// Apply the `uplink` frames if their content is new.
@@ -618,6 +749,7 @@ impl Instance {
             last_fix: self.last_fix,
             last_meas: self.last_meas,
             last_uplink: self.last_uplink.clone(),
+            overdue: self.overdue,
             plan_file: self.plan_file.clone(),
             plan_crc: self.plan_crc,
         }
@@ -656,6 +788,7 @@ impl Instance {
         self.last_fix = s.last_fix;
         self.last_meas = s.last_meas;
         self.last_uplink = s.last_uplink.clone();
+        self.overdue = s.overdue;
         Ok(())
     }
 }

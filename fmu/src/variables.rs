@@ -109,7 +109,7 @@ pub const VARIABLES: [Variable; 79] = [
     p("gate_nis", "", "Innovation gate on the normalised innovation squared; <= 0: as the plan says", R(0.0)),
     // Inputs: a navigation fix.
     i("fix.valid", "", "A navigation fix is present (delivered once per new fix.epoch)", B(false)),
-    i("fix.epoch", "s", "Fix epoch, TDB s past J2000 (the end of the current OD arc)", R(0.0)),
+    i("fix.epoch", "s", "Fix epoch, TDB s past J2000: the end of the open OD arc (next_cutoff); the fix takes effect at this epoch", R(0.0)),
     i("fix.dx", "km", "Estimated deviation from the nominal, x", R(0.0)),
     i("fix.dy", "km", "Estimated deviation, y", R(0.0)),
     i("fix.dz", "km", "Estimated deviation, z", R(0.0)),
@@ -125,7 +125,7 @@ pub const VARIABLES: [Variable; 79] = [
     // Inputs: one tracking or optical measurement.
     i("meas.valid", "", "A measurement is present (delivered once per new meas.epoch or meas.type)", B(false)),
     i("meas.type", "", "1 range (km), 2 range rate (km/s), 3 right ascension (rad), 4 declination (rad)", I(1)),
-    i("meas.epoch", "s", "Measurement epoch, TDB s past J2000 (a node of the plan)", R(0.0)),
+    i("meas.epoch", "s", "Measurement epoch, TDB s past J2000 (a node of the plan, at most the step's end); the measurement takes effect at this epoch", R(0.0)),
     i("meas.value", "", "Measured value, km, km/s or rad by meas.type", R(0.0)),
     i("meas.sigma", "", "Its 1-sigma noise, same unit", R(1.0)),
     i("meas.obs_x", "km", "Observer position x", R(0.0)),
@@ -143,7 +143,7 @@ the next step, once per new content; FMI 2.0: the bytes as a string of hexadecim
         Start::Binary,
     ),
     // Outputs: the maneuver command.
-    o("cmd.valid", "", "A maneuver was commanded in the last step", B(false)),
+    o("cmd.valid", "", "A commanded maneuver is pending: true from the step that commanded it until a step starts at or after cmd.epoch", B(false)),
     o("cmd.tcm", "", "TCM index of the last command (0-based), -1 before any", I(-1)),
     o("cmd.epoch", "s", "Execution epoch of the last command, TDB s past J2000", R(0.0)),
     o("cmd.dv_x", "m/s", "Last commanded impulse, x (inertial)", R(0.0)),
@@ -185,8 +185,8 @@ the next step, once per new content; FMI 2.0: the bytes as a string of hexadecim
     o("est.P56", "km2/s2", "Covariance of the estimate, element (vy, vz)", R(0.0)),
     o("est.P66", "km2/s2", "Covariance of the estimate, element (vz, vz)", R(0.0)),
     // Outputs: status and counters.
-    o("status", "", "Status bits of the last step (guidance_core::exec::status)", I(0)),
-    o("next_cutoff", "s", "Epoch of the next OD cut-off, or the plan end when the timeline is done", R(0.0)),
+    o("status", "", "Status bits of the executive's steps within the last step, or-ed (guidance_core::exec::status)", I(0)),
+    o("next_cutoff", "s", "Cut-off of the open OD arc (with ground fixes it stays open, and may lie in the past, until its fix comes), or the plan end when the timeline is done", R(0.0)),
     o("count.measurements_used", "", "Measurements used by the filter", I(0)),
     o("count.measurements_rejected", "", "Measurements rejected by the gate", I(0)),
     o("count.fixes", "", "Navigation fixes accepted", I(0)),

@@ -60,6 +60,7 @@ class Slave:
             self.s.instantiate(callbacks=callbacks)
 
     def initialise(self, start):
+        self.last = None
         if self.v3:
             self.s.enterInitializationMode(startTime=start)
         else:
@@ -80,7 +81,9 @@ class Slave:
             self.s.setString(r, [frames.hex()])
 
     def step(self, t, h, fix=None):
-        """Step from t by h, delivering `fix` first; the command if one came."""
+        """Step from t by h, delivering `fix` first; the command if a new
+        one is out (the FMU keeps one out until the master reaches its
+        epoch)."""
         if fix is not None:
             vals = [fix["epoch"], *fix["dx"], *fix["var"]]
             vrs = [self.vr[n] for n in FIX]
@@ -90,7 +93,9 @@ class Slave:
         if self.s.getBoolean([self.vr["cmd.valid"]])[0]:
             tcm = (self.s.getInt32 if self.v3 else self.s.getInteger)([self.vr["cmd.tcm"]])[0]
             v = self.real(["cmd.epoch", "cmd.dv_x", "cmd.dv_y", "cmd.dv_z"])
-            return (tcm, v[0], (v[1], v[2], v[3]))
+            if tcm != self.last:
+                self.last = tcm
+                return (tcm, v[0], (v[1], v[2], v[3]))
         return None
 
     def steps(self, fixes, t, stop=None):
@@ -112,20 +117,22 @@ class Slave:
     def time(self):
         return self.real(["time"])[0]
 
+    # A state goes with the last command this side reported.
     def get_state(self):
-        return self.s.getFMUState() if self.v3 else self.s.getFMUstate()
+        return (self.s.getFMUState() if self.v3 else self.s.getFMUstate()), self.last
 
     def set_state(self, st):
-        (self.s.setFMUState if self.v3 else self.s.setFMUstate)(st)
+        (self.s.setFMUState if self.v3 else self.s.setFMUstate)(st[0])
+        self.last = st[1]
 
     def free_state(self, st):
-        (self.s.freeFMUState if self.v3 else self.s.freeFMUstate)(st)
+        (self.s.freeFMUState if self.v3 else self.s.freeFMUstate)(st[0])
 
     def serialize(self, st):
-        return (self.s.serializeFMUState if self.v3 else self.s.serializeFMUstate)(st)
+        return (self.s.serializeFMUState if self.v3 else self.s.serializeFMUstate)(st[0]), st[1]
 
     def deserialize(self, blob):
-        return (self.s.deserializeFMUState if self.v3 else self.s.deSerializeFMUstate)(blob)
+        return (self.s.deserializeFMUState if self.v3 else self.s.deSerializeFMUstate)(blob[0]), blob[1]
 
 
 def check_fmu(fmu):
@@ -149,11 +156,21 @@ def check_fmu(fmu):
         for r in rows:
             f.write(",".join(str(int(v)) if isinstance(v, bool) else repr(float(v)) for v in r) + "\n")
     outputs = ["cmd.valid", "cmd.tcm", "cmd.epoch", "cmd.dv_x", "cmd.dv_y", "cmd.dv_z", "count.refused_inputs", "count.fixes"]
-    res = simulate_fmu(fmu, start_time=start, stop_time=stop, output_interval=21600.0, input=read_csv(csv), output=outputs)
+    # On fixed grids of 1 h, 6 h, 1 day and 3 days (a fix then comes up to
+    # 3 days after its cut-off, after its TCM's epoch): every TCM commanded,
+    # each command seen at least once and equal to the in-process one.
+    signals = read_csv(csv)
     shutil.rmtree(os.path.dirname(csv), ignore_errors=True)
-    got = [(int(r["cmd.tcm"]), float(r["cmd.epoch"]), (float(r["cmd.dv_x"]), float(r["cmd.dv_y"]), float(r["cmd.dv_z"]))) for r in res if r["cmd.valid"]]
-    check(f"{tag}: simulate_fmu commands the in-process maneuvers bit for bit", got == expected, f"{got} vs {expected}")
-    check(f"{tag}: no input refused", int(res[-1]["count.refused_inputs"]) == 0 and int(res[-1]["count.fixes"]) == len(expected))
+    for grid in (3600.0, 21600.0, 86400.0, 3 * 86400.0):
+        res = simulate_fmu(fmu, start_time=start, stop_time=stop, output_interval=grid, input=signals, output=outputs)
+        got = []
+        for r in res:
+            c = (int(r["cmd.tcm"]), float(r["cmd.epoch"]), (float(r["cmd.dv_x"]), float(r["cmd.dv_y"]), float(r["cmd.dv_z"])))
+            if r["cmd.valid"] and (not got or got[-1][0] != c[0]):
+                got.append(c)
+        check(f"{tag}: simulate_fmu on a {grid / 3600:g} h grid commands the in-process maneuvers bit for bit", got == expected, f"{got} vs {expected}")
+        check(f"{tag}: {grid / 3600:g} h grid: every fix taken, none refused",
+              int(res[-1]["count.refused_inputs"]) == 0 and int(res[-1]["count.fixes"]) == len(expected))
 
     unzip = extract(fmu)
     a, b = Slave(md, unzip, "a"), Slave(md, unzip, "b")
@@ -168,6 +185,20 @@ def check_fmu(fmu):
     a.s.reset()
     a.initialise(start)
     check(f"{tag}: reset then re-initialise flies the same", a.fly(case["fixes"], start, stop) == expected)
+
+    # The fix delivered with the step from the cut-off that ends on the
+    # TCM's epoch, or one second after it: commanded all the same; the
+    # second is seen past its epoch, which is logged as a warning.
+    f0 = case["fixes"][0]
+    for past in (0.0, 1.0):
+        a.s.reset()
+        a.initialise(start)
+        messages.clear()
+        a.step(start, f0["epoch"] - start)
+        got = a.step(f0["epoch"], expected[0][1] + past - f0["epoch"], f0)
+        check(f"{tag}: a step from the cut-off to {past:g} s past the TCM commands it", got == expected[0], f"{got} vs {expected[0]}")
+        check(f"{tag}: {past:g} s past: a late command is logged (and only then)",
+              any("master has passed" in m for _, _, m in messages) == (past > 0), f"{messages}")
 
     # Save after the second TCM, fly on, restore (saved and deserialised), fly on again.
     a.s.reset()
@@ -190,7 +221,7 @@ def check_fmu(fmu):
     a.free_state(restored)
     # The executive's whole memory: the chain's legs (42 numbers each) dominate.
     bound = 4096 + 8 * 42 * case["nodes"]
-    check(f"{tag}: serialised state holds the memory in {len(blob)} bytes (< {bound})", 0 < len(blob) < bound)
+    check(f"{tag}: serialised state holds the memory in {len(blob[0])} bytes (< {bound})", 0 < len(blob[0]) < bound)
 
     # The ground's updates through `uplink`: a guidance update for TCM 1
     # and one for another plan; the first changes TCM 1 as in process, the

@@ -95,30 +95,35 @@ fn with_the_filter_plan_every_measurement_counts_and_the_cutoff_step_closes_the_
         })
         .to_vec();
     let mut exec = Executive::new(plan.clone()).unwrap();
+    let deliver = |me: &mut Instance| {
+        for m in &made {
+            let kind = if m.kind == Observable::Range { 1 } else { 2 };
+            let o = m.observer;
+            let reals = [m.epoch.0, m.value, m.sigma, o.r[0], o.r[1], o.r[2], o.v[0], o.v[1], o.v[2]];
+            let names = [
+                "meas.epoch",
+                "meas.value",
+                "meas.sigma",
+                "meas.obs_x",
+                "meas.obs_y",
+                "meas.obs_z",
+                "meas.obs_vx",
+                "meas.obs_vy",
+                "meas.obs_vz",
+            ];
+            me.set(&names.map(vr), reals.iter().map(|v| Value::Real(*v)).collect()).unwrap();
+            me.set(&[vr("meas.type"), vr("meas.valid")], vec![Value::Integer(kind), Value::Boolean(true)]).unwrap();
+            me.do_step(me.time(), m.epoch.0 - me.time()).unwrap();
+        }
+        me.set(&[vr("meas.valid")], vec![Value::Boolean(false)]).unwrap();
+    };
+    deliver(&mut me);
     for m in &made {
-        let kind = if m.kind == Observable::Range { 1 } else { 2 };
-        let o = m.observer;
-        let reals = [m.epoch.0, m.value, m.sigma, o.r[0], o.r[1], o.r[2], o.v[0], o.v[1], o.v[2]];
-        let names = [
-            "meas.epoch",
-            "meas.value",
-            "meas.sigma",
-            "meas.obs_x",
-            "meas.obs_y",
-            "meas.obs_z",
-            "meas.obs_vx",
-            "meas.obs_vy",
-            "meas.obs_vz",
-        ];
-        me.set(&names.map(vr), reals.iter().map(|v| Value::Real(*v)).collect()).unwrap();
-        me.set(&[vr("meas.type"), vr("meas.valid")], vec![Value::Integer(kind), Value::Boolean(true)]).unwrap();
-        me.do_step(me.time(), m.epoch.0 - me.time()).unwrap();
         exec.step(m.epoch, &Input::Measurement(*m)).unwrap();
     }
     // Both measurements were used (they share their epoch).
     assert_eq!(me.get(&[vr("count.measurements_used")], Ty::Integer).unwrap(), vec![Value::Integer(2)]);
     // The step that ends on the cut-off closes the arc and commands TCM 1.
-    me.set(&[vr("meas.valid")], vec![Value::Boolean(false)]).unwrap();
     me.do_step(me.time(), arc.od_end.0 - me.time()).unwrap();
     let want = exec.step(arc.od_end, &Input::Tick).unwrap();
     let cmd = want.command.unwrap();
@@ -130,6 +135,115 @@ fn with_the_filter_plan_every_measurement_counts_and_the_cutoff_step_closes_the_
     let p = me.get(&names.iter().map(|n| vr(n)).collect::<Vec<_>>(), Ty::Real).unwrap();
     let want_p: Vec<Value> = (0..6).flat_map(|i| (i..6).map(move |j| (i, j))).map(|(i, j)| Value::Real(want.estimate.p[i][j])).collect();
     assert_eq!(p, want_p);
+    // One step from the last measurement to a day past the TCM's epoch
+    // closes the arc at its cut-off all the same: the same command.
+    let mut late = Instance::new("u", &dir, std::rc::Rc::new(|_, _, _| {})).unwrap();
+    late.enter_initialization().unwrap();
+    late.set(&[vr("plan_file")], vec![Value::String("plan-filter.gcpl".into())]).unwrap();
+    late.exit_initialization().unwrap();
+    deliver(&mut late);
+    late.do_step(late.time(), arc.epoch.0 + 86400.0 - late.time()).unwrap();
+    assert_eq!(late.get(&[vr("cmd.valid")], Ty::Boolean).unwrap(), vec![Value::Boolean(true)]);
+    assert_eq!(late.get(&["cmd.dv_x_kms", "cmd.dv_y_kms", "cmd.dv_z_kms"].map(vr), Ty::Real).unwrap(), dv);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// With ground fixes no step of the master loses a TCM: a fix delivered
+/// with a step that ends on the TCM's epoch or after it, a fix that comes
+/// after the epoch, and an arc whose fix never comes, each against the
+/// in-process executive; a command stays out until the master reaches its
+/// epoch; what is late is logged as a warning.
+#[test]
+fn no_step_of_the_master_loses_a_tcm() {
+    use guidance_core::exec::{status, Executive, Input, NavFix};
+    let dir = resources("burns");
+    let plan = Campaign::new(Scenario { samples: 1, ..Scenario::reference() }).unwrap().plan(Law::Tg).unwrap().clone();
+    let (s0, s1) = (plan.tcms[0], plan.tcms[1]);
+    let fix = |epoch| NavFix { epoch, dx: [150.0, -60.0, 25.0, 2e-4, -1e-4, 5e-5], var: [16.0, 16.0, 16.0, 1.6e-11, 1.6e-11, 1.6e-11] };
+    let in_process = |fixes: &[NavFix]| {
+        let mut exec = Executive::new(plan.clone()).unwrap();
+        let mut last = None;
+        for f in fixes {
+            if exec.next_cutoff() != Some(f.epoch) {
+                exec.step(exec.next_cutoff().unwrap(), &Input::Tick).unwrap();
+            }
+            last = exec.step(f.epoch, &Input::Fix(*f)).unwrap().command;
+        }
+        last.unwrap()
+    };
+    let log = std::rc::Rc::new(std::cell::RefCell::new(Vec::<String>::new()));
+    let fresh = || {
+        log.borrow_mut().clear();
+        let sink = log.clone();
+        let mut me = Instance::new("t", &dir, std::rc::Rc::new(move |_, _, m: &str| sink.borrow_mut().push(m.to_string()))).unwrap();
+        me.enter_initialization().unwrap();
+        me.exit_initialization().unwrap();
+        me
+    };
+    let set_fix = |me: &mut Instance, f: &NavFix| {
+        let names: Vec<u32> = (0..13).map(|k| vr("fix.epoch") + k).collect();
+        me.set(&names, [f.epoch.0].into_iter().chain(f.dx).chain(f.var).map(Value::Real).collect()).unwrap();
+        me.set(&[vr("fix.valid")], vec![Value::Boolean(true)]).unwrap();
+    };
+    let command = |me: &Instance| {
+        let valid = me.get(&[vr("cmd.valid")], Ty::Boolean).unwrap() == vec![Value::Boolean(true)];
+        let v = me.get(&["cmd.epoch", "cmd.dv_x_kms", "cmd.dv_y_kms", "cmd.dv_z_kms"].map(vr), Ty::Real).unwrap();
+        let v: Vec<f64> = v.iter().map(|x| if let Value::Real(x) = x { *x } else { f64::NAN }).collect();
+        valid.then(|| (v[0], [v[1], v[2], v[3]]))
+    };
+    let status = |me: &Instance| match me.get(&[vr("status")], Ty::Integer).unwrap()[0] {
+        Value::Integer(s) => s as u32,
+        _ => 0,
+    };
+    let warned = |what: &str| log.borrow().iter().any(|m| m.contains(what));
+    let want = in_process(&[fix(s0.od_end)]);
+    // The fix with the step from the cut-off that ends on the TCM's epoch,
+    // one second after it, a day after it: commanded, as in process; the
+    // last two are seen past their epoch, which is logged.
+    for past in [0.0, 1.0, 86400.0] {
+        let mut me = fresh();
+        me.do_step(me.time(), s0.od_end.0 - me.time()).unwrap();
+        set_fix(&mut me, &fix(s0.od_end));
+        me.do_step(me.time(), s0.epoch.0 + past - me.time()).unwrap();
+        assert_eq!(command(&me), Some((s0.epoch.0, want.dv.0)), "a step ending {past} s past the TCM");
+        assert_eq!(status(&me) & (status::COMMANDED | status::MISSED), status::COMMANDED);
+        assert_eq!(warned("which the master has passed"), past > 0.0, "{:?}", log.borrow());
+    }
+    // A command stays out until a step starts at its epoch.
+    let mut me = fresh();
+    me.do_step(me.time(), s0.od_end.0 - me.time()).unwrap();
+    set_fix(&mut me, &fix(s0.od_end));
+    for h in [600.0, 3600.0] {
+        me.do_step(me.time(), h).unwrap();
+        assert_eq!(command(&me), Some((s0.epoch.0, want.dv.0)));
+    }
+    me.do_step(me.time(), s0.epoch.0 - me.time()).unwrap();
+    assert!(command(&me).is_some(), "seen at its epoch");
+    me.do_step(me.time(), 60.0).unwrap();
+    assert_eq!(command(&me), None, "withdrawn once the master has reached it");
+    // A fix that comes a day after the TCM's epoch: the arc waited (logged
+    // once, next_cutoff still the cut-off), and the TCM is commanded.
+    let mut me = fresh();
+    for _ in 0..2 {
+        me.do_step(me.time(), s0.epoch.0 + 43200.0 - me.time()).unwrap();
+    }
+    assert_eq!(log.borrow().iter().filter(|m| m.contains("no fix has come")).count(), 1, "{:?}", log.borrow());
+    assert_eq!(me.get(&[vr("next_cutoff")], Ty::Real).unwrap(), vec![Value::Real(s0.od_end.0)]);
+    set_fix(&mut me, &fix(s0.od_end));
+    me.do_step(me.time(), 600.0).unwrap();
+    assert_eq!(command(&me), Some((s0.epoch.0, want.dv.0)), "commanded late");
+    assert!(warned("which the master has passed"));
+    // No fix for TCM 1; the fix for TCM 2 closes TCM 1's arc without a
+    // command (logged) and TCM 2 is the executive's after the same.
+    let want = in_process(&[fix(s1.od_end)]);
+    let mut me = fresh();
+    me.do_step(me.time(), s1.od_end.0 - me.time()).unwrap();
+    set_fix(&mut me, &fix(s1.od_end));
+    me.do_step(me.time(), 600.0).unwrap();
+    assert_eq!(command(&me), Some((s1.epoch.0, want.dv.0)));
+    assert!(warned("TCM 0: no fix came"), "{:?}", log.borrow());
+    assert_eq!(status(&me) & status::NO_FIX, status::NO_FIX);
+    assert_eq!(me.get(&[vr("count.refused_inputs")], Ty::Integer).unwrap(), vec![Value::Integer(0)]);
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -35,12 +35,16 @@ fn documentation(version: &str) -> String {
 <p>The on-board guidance executive: it runs the navigation timeline of the uplinked plan (resources/plan.gcpl, fed by \
 navigation fixes; resources/plan-filter.gcpl, its own filter fed by tracking measurements: set plan_file), \
 takes navigation fixes or measurements, and commands the trajectory-correction maneuvers of target or differential guidance.</p>\n\
-<p>Time is TDB seconds past J2000. A step from t to t + h delivers a new measurement (meas.valid with a new meas.epoch \
-or meas.type), then a new fix (fix.valid with a new fix.epoch), then advances the executive to t + h. A fix must be at the end of the \
-current OD arc (see next_cutoff); with ground fixes a step that ends on the cut-off without its fix leaves the arc open, with \
-the on-board filter (plan-filter.gcpl) that step closes the arc. The estimate and its covariance (est.P11 … est.P66, upper \
-triangle) are outputs. A refused input is logged, counted in count.refused_inputs and answered with a warning. \
-cmd.valid is true in the step that commanded a maneuver; cmd.* keep the last command.</p>\n\
+<p>Time is TDB seconds past J2000. A step from t to t + h takes a new measurement (meas.valid with a new meas.epoch \
+or meas.type), then a new fix (fix.valid with a new fix.epoch), each at its own epoch (at most t + h), then advances the \
+executive to t + h. A fix must be for the open OD arc (its epoch is next_cutoff). No step of the master loses a TCM: each is \
+computed at its arc's cut-off. With the on-board filter (plan-filter.gcpl) a step that reaches or passes a cut-off closes \
+that arc at the cut-off on the filter's estimate (a measurement taken at the step's end, on the cut-off, leaves it open for \
+the next one). With ground fixes (plan.gcpl) the arc stays open until its fix arrives, however late; a TCM whose epoch \
+passes before its fix, or whose command the master sees only after its epoch, is logged as a warning. cmd.valid is true \
+from the step that commanded a maneuver until the master starts a step at or after cmd.epoch, so a master on any fixed \
+grid sees every command; cmd.* keep the last command. The estimate and its covariance (est.P11 … est.P66, upper triangle) \
+are outputs. A refused input is logged, counted in count.refused_inputs and answered with a warning.</p>\n\
 <p>The ground's updates arrive through uplink: reference updates (frames starting GCRU) and guidance updates (GCGU), \
 each magic, version, length, postcard payload and CRC-32, back to back. FMI 3.0 carries them as a Binary input; FMI 2.0, \
 which has no binary type, as a String input of the same bytes in hexadecimal digits. When uplink holds new content, the \
