@@ -8,6 +8,7 @@
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
 use sim_host::links::fmu::FmuImport;
+use sim_host::links::{FlightLink, InProcess, LinkError, Mark};
 use std::path::Path;
 use std::process::Command;
 
@@ -62,8 +63,8 @@ fn re_centred_guidance_through_the_fmu_uplink_equals_the_in_process_one() {
 #[test]
 fn with_the_filter_in_the_loop_the_fmu_gives_the_in_process_knowledge() {
     // The reference filter campaign as it flies by default: the ground
-    // re-centres the filter arc by arc (the link replays the FMU back to
-    // each arc's start) and the laws at every TCM.
+    // re-centres the filter arc by arc (the link restores the FMU's own
+    // saved state at each arc's start) and the laws at every TCM.
     through_the_fmu_and_in_process("filter", "50", &["--nav", "filter"]);
 }
 
@@ -78,4 +79,47 @@ fn an_fmu_with_another_plan_is_refused_by_name() {
     let fmi2 = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/fmu/guidance_executive-fmi2.fmu");
     let err = FmuImport::load(Path::new(fmi2), c.plan(sim_host::tour::uplink::Law::Tg).unwrap()).err().unwrap();
     assert!(err.contains("FMI 2.0"), "{err}");
+}
+
+/// The link saves the FMU's own state and restores it: the steps after a
+/// restore answer as those after the save, and as the in-process
+/// executive; a corrupt state is refused with the FMU's reason and
+/// changes nothing.
+#[test]
+fn the_link_restores_the_fmus_own_state() {
+    use guidance_core::exec::{Executive, Input, NavFix};
+    let fmu = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/fmu/guidance_executive-fmi3.fmu");
+    let c = Campaign::new(Scenario { samples: 1, ..Scenario::reference() }).unwrap();
+    let plan = c.plan(sim_host::tour::uplink::Law::Tg).unwrap().clone();
+    let mut link = FmuImport::load(Path::new(fmu), &plan).unwrap().link(sim_host::tour::uplink::Law::Tg, &plan).unwrap();
+    let mut exec = InProcess(Executive::new(plan.clone()).unwrap());
+    let fix = |k: usize| {
+        let s = (k + 1) as f64;
+        let dx = [120.0 * s, -40.0 * s, 15.0, 2e-4, -1e-4 * s, 5e-5];
+        Input::Fix(NavFix { epoch: plan.tcms[k].od_end, dx, var: [16.0, 16.0, 16.0, 1.6e-11, 1.6e-11, 1.6e-11] })
+    };
+    let epoch = |k: usize| plan.tcms[k].od_end;
+    assert_eq!(link.step(epoch(0), &fix(0)).unwrap(), exec.step(epoch(0), &fix(0)).unwrap());
+    let saved = link.save().unwrap();
+    let in_process = exec.save().unwrap();
+    let after: Vec<_> = (1..3).map(|k| link.step(epoch(k), &fix(k)).unwrap()).collect();
+    assert!(after.iter().all(|r| r.command.is_some()));
+    link.load(&saved).unwrap();
+    exec.load(&in_process).unwrap();
+    for (k, want) in (1..3).zip(&after) {
+        assert_eq!(&link.step(epoch(k), &fix(k)).unwrap(), want, "TCM {k} after the restore");
+        assert_eq!(&exec.step(epoch(k), &fix(k)).unwrap(), want, "TCM {k} in process");
+    }
+    let mut corrupt = saved.clone();
+    if let Mark::State { bytes, .. } = &mut corrupt.mark {
+        bytes.truncate(bytes.len() / 2);
+    }
+    match link.load(&corrupt) {
+        Err(LinkError::Link(why)) => assert!(why.contains("corrupt serialised FMU state"), "{why}"),
+        other => panic!("a corrupt state restored: {other:?}"),
+    }
+    // Nothing changed: the next TCM as in process.
+    assert_eq!(link.step(epoch(3), &fix(3)).unwrap(), exec.step(epoch(3), &fix(3)).unwrap());
+    link.load(&saved).unwrap();
+    assert_eq!(&link.step(epoch(1), &fix(1)).unwrap(), &after[0]);
 }

@@ -3,8 +3,10 @@
 //! the in-process executive (`sim-host campaign --link fmu=PATH`).
 //!
 //! A step to epoch `t` with an input sets the FMU's `fix.*` or `meas.*`
-//! inputs and calls `doStep` from the FMU's time to `t`; the reply is read
-//! from `cmd.*` (the impulse in km/s, the executive's own bits), `status`
+//! inputs and calls `doStep` from the FMU's time to `t` (the FMU takes an
+//! input at its own epoch, here `t`); the reply is read from `cmd.*` (the
+//! impulse in km/s, the executive's own bits; the FMU keeps a command out
+//! until its epoch, and the link reports it once), `status`
 //! and the estimate (`est.epoch`, `est.dx` … `est.dvz`, the covariance
 //! `est.Pij`). A refused input shows as a new `count.refused_inputs`. The
 //! FMU must carry the campaign's plan among its resources (`plan.gcpl`,
@@ -16,18 +18,16 @@
 //! before that step's input: a guidance update sent before a fix serves
 //! the fix's TCM, as in process.
 //!
-//! The filter's re-centring passes fly an arc again from a saved state.
-//! `fmi` 0.8 does not expose `fmi3GetFMUState` and its kin (they are
-//! compiled out), so the link saves by counting the steps since the
-//! reset and restores by resetting the FMU and replaying them, uplinks
-//! included: the executive is deterministic, so it comes back bit for bit,
-//! at the cost of the replayed steps (measured in the README).
+//! The filter's re-centring passes fly an arc again from a saved state:
+//! the FMU's own, serialised (`fmi3GetFMUState`, `fmi3SerializeFMUState`,
+//! and back), which holds the executive's whole memory. `fmi` 0.8 compiles
+//! those calls out of its instance type, so the link makes its calls on
+//! the FMU's raw C API ([`crate::links::fmi3`]).
 
-use crate::links::{replay_to, send_update, Event, FlightLink, GuidanceFrame, LinkError, Mark, Replay, Reply, Snapshot, Update};
+use crate::links::fmi3::{CallError, Instance};
+use crate::links::{send_update, FlightLink, GuidanceFrame, LinkError, Mark, Reply, Snapshot, Update, Uplink};
 use crate::tour::uplink::Law;
 use fmi::fmi3::import::Fmi3Import;
-use fmi::fmi3::instance::InstanceCS;
-use fmi::fmi3::{CoSimulation, Common, Fmi3Model, GetSet};
 use fmi::traits::FmiImport;
 use guidance_core::exec::{Input, ManeuverCommand};
 use guidance_core::od::{NavState, Observable};
@@ -52,6 +52,7 @@ struct Refs {
     cmd: [u32; 4],
     status: u32,
     refused: u32,
+    time: u32,
     uplink: u32,
     plan_file: u32,
     est: [u32; 7],
@@ -95,8 +96,8 @@ pub struct FmuImport {
     plan_file: std::ffi::CString,
 }
 
-fn link_err(what: &str) -> impl Fn(fmi::fmi3::Fmi3Error) -> LinkError + '_ {
-    move |e| LinkError::Link(format!("{what}: {e:?}"))
+fn link_err(what: &str) -> impl Fn(CallError) -> LinkError + '_ {
+    move |e| LinkError::Link(format!("{what}: {e}"))
 }
 
 impl FmuImport {
@@ -132,6 +133,7 @@ impl FmuImport {
             cmd,
             status: find("status")?,
             refused: find("count.refused_inputs")?,
+            time: find("time")?,
             uplink: find("uplink")?,
             plan_file: find("plan_file")?,
             est: many(&EST)?.try_into().map_err(|_| "est variables".to_string())?,
@@ -164,7 +166,7 @@ impl FmuImport {
         if plan.tcms != self.plan.tcms || plan.rows != self.plan.rows {
             return Err("the FMU carries another plan than the one asked for".into());
         }
-        let inst = self.import.instantiate_cs("guidance_executive", false, false, false, false, &[]).map_err(|e| e.to_string())?;
+        let inst = Instance::new(&self.import, "guidance_executive")?;
         let q = match plan.law {
             GuidanceLaw::Differential { q_s2 } => q_s2,
             GuidanceLaw::Target(_) => -1.0,
@@ -178,8 +180,8 @@ impl FmuImport {
             start: plan.start.0,
             time: plan.start.0,
             refused: 0,
+            commanded: None,
             pending: Vec::new(),
-            history: Vec::new(),
             _import: self.import.clone(),
         };
         link.initialise().map_err(|e| e.to_string())?;
@@ -189,7 +191,7 @@ impl FmuImport {
 
 /// One FMU instance as a [`FlightLink`].
 pub struct FmuLink {
-    inst: InstanceCS,
+    inst: Instance,
     refs: Refs,
     law: Law,
     q: f64,
@@ -197,10 +199,10 @@ pub struct FmuLink {
     start: f64,
     time: f64,
     refused: i32,
+    /// The TCM last reported as commanded since the reset.
+    commanded: Option<i32>,
     /// Update frames for the next step's `uplink`.
     pending: Vec<u8>,
-    /// Every frame and step since the reset: what a load replays.
-    history: Vec<Event>,
     _import: Arc<Fmi3Import>,
 }
 
@@ -211,13 +213,13 @@ impl FmuLink {
             Law::Dg => 2,
         };
         let r = self.refs;
-        self.inst.set_int32(&[r.law], &[law]).map_err(link_err("set law"))?;
-        self.inst.set_float64(&[r.dg_q], &[self.q]).map_err(link_err("set dg_q"))?;
-        self.inst.set_string(&[r.plan_file], core::slice::from_ref(&self.plan_file)).map_err(link_err("set plan_file"))?;
-        self.inst.enter_initialization_mode(None, self.start, None).map_err(link_err("enter initialization"))?;
-        self.inst.exit_initialization_mode().map_err(link_err("exit initialization"))?;
+        self.inst.set_i32(&[r.law], &[law]).map_err(link_err("set law"))?;
+        self.inst.set_f64(&[r.dg_q], &[self.q]).map_err(link_err("set dg_q"))?;
+        self.inst.set_string(r.plan_file, &self.plan_file).map_err(link_err("set plan_file"))?;
+        self.inst.initialise(self.start).map_err(link_err("initialisation"))?;
         self.time = self.start;
         self.refused = 0;
+        self.commanded = None;
         self.pending.clear();
         Ok(())
     }
@@ -226,8 +228,8 @@ impl FmuLink {
     fn estimate(&mut self) -> Result<NavState, LinkError> {
         let r = self.refs;
         let (mut est, mut est_p) = ([0.0; 7], [0.0; 21]);
-        self.inst.get_float64(&r.est, &mut est).map_err(link_err("get est"))?;
-        self.inst.get_float64(&r.est_p, &mut est_p).map_err(link_err("get est.P"))?;
+        self.inst.get_f64(&r.est, &mut est).map_err(link_err("get est"))?;
+        self.inst.get_f64(&r.est_p, &mut est_p).map_err(link_err("get est.P"))?;
         let mut p = [[0.0; 6]; 6];
         for ((i, j), v) in upper().zip(est_p) {
             p[i][j] = v;
@@ -237,14 +239,9 @@ impl FmuLink {
     }
 }
 
-impl Replay for FmuLink {
-    fn events(&mut self) -> &mut Vec<Event> {
-        &mut self.history
-    }
-
+impl Uplink for FmuLink {
     /// Queue the frame for the next step's uplink.
     fn frame(&mut self, bytes: &[u8]) -> Result<(), LinkError> {
-        self.history.push(Event::Frame(bytes.to_vec()));
         self.pending.extend_from_slice(bytes);
         Ok(())
     }
@@ -260,8 +257,8 @@ impl FlightLink for FmuLink {
                 v[0] = f.epoch.0;
                 v[1..7].copy_from_slice(&f.dx);
                 v[7..].copy_from_slice(&f.var);
-                self.inst.set_float64(&r.fix, &v).map_err(link_err("set fix"))?;
-                self.inst.set_boolean(&[r.fix_valid], &[true]).map_err(link_err("set fix.valid"))?;
+                self.inst.set_f64(&r.fix, &v).map_err(link_err("set fix"))?;
+                self.inst.set_bool(&[r.fix_valid], &[true]).map_err(link_err("set fix.valid"))?;
             }
             Input::Measurement(m) => {
                 let kind = match m.kind {
@@ -272,35 +269,36 @@ impl FlightLink for FmuLink {
                 };
                 let (o, w) = (m.observer.r, m.observer.v);
                 let v = [m.epoch.0, m.value, m.sigma, o[0], o[1], o[2], w[0], w[1], w[2]];
-                self.inst.set_float64(&r.meas, &v).map_err(link_err("set meas"))?;
-                self.inst.set_int32(&[r.meas_type], &[kind]).map_err(link_err("set meas.type"))?;
-                self.inst.set_boolean(&[r.meas_valid], &[true]).map_err(link_err("set meas.valid"))?;
+                self.inst.set_f64(&r.meas, &v).map_err(link_err("set meas"))?;
+                self.inst.set_i32(&[r.meas_type], &[kind]).map_err(link_err("set meas.type"))?;
+                self.inst.set_bool(&[r.meas_valid], &[true]).map_err(link_err("set meas.valid"))?;
             }
         }
-        self.history.push(Event::Step(epoch, *input));
         let frames = !self.pending.is_empty();
         if frames {
-            self.inst.set_binary(&[r.uplink], &[self.pending.as_slice()]).map_err(link_err("set uplink"))?;
+            self.inst.set_binary(r.uplink, &self.pending).map_err(link_err("set uplink"))?;
         }
-        let (mut event, mut terminate, mut early, mut last) = (false, false, false, 0.0);
-        self.inst
-            .do_step(self.time, epoch.0 - self.time, true, &mut event, &mut terminate, &mut early, &mut last)
-            .map_err(link_err("doStep"))?;
+        self.inst.do_step(self.time, epoch.0 - self.time).map_err(link_err("doStep"))?;
         self.time = epoch.0;
         self.pending.clear();
         let mut refused = [0];
-        self.inst.get_int32(&[r.refused], &mut refused).map_err(link_err("get count.refused_inputs"))?;
+        self.inst.get_i32(&[r.refused], &mut refused).map_err(link_err("get count.refused_inputs"))?;
+        let said = self.inst.take_messages();
         if refused[0] != self.refused {
             self.refused = refused[0];
             let what = if frames { "an uplinked update or " } else { "" };
-            return Err(LinkError::Refused(format!("the FMU refused {what}{input:?} at {} s (see its log)", epoch.0)));
+            return Err(LinkError::Refused(format!("the FMU refused {what}{input:?} at {} s: {}", epoch.0, said.join("; "))));
         }
         let (mut valid, mut tcm, mut status, mut cmd) = ([false], [0], [0], [0.0; 4]);
-        self.inst.get_boolean(&[r.cmd_valid], &mut valid).map_err(link_err("get cmd.valid"))?;
-        self.inst.get_int32(&[r.cmd_tcm], &mut tcm).map_err(link_err("get cmd.tcm"))?;
-        self.inst.get_int32(&[r.status], &mut status).map_err(link_err("get status"))?;
-        self.inst.get_float64(&r.cmd, &mut cmd).map_err(link_err("get cmd"))?;
-        let command = valid[0].then(|| ManeuverCommand {
+        self.inst.get_bool(&[r.cmd_valid], &mut valid).map_err(link_err("get cmd.valid"))?;
+        self.inst.get_i32(&[r.cmd_tcm], &mut tcm).map_err(link_err("get cmd.tcm"))?;
+        self.inst.get_i32(&[r.status], &mut status).map_err(link_err("get status"))?;
+        self.inst.get_f64(&r.cmd, &mut cmd).map_err(link_err("get cmd"))?;
+        let new = valid[0] && self.commanded != Some(tcm[0]);
+        if new {
+            self.commanded = Some(tcm[0]);
+        }
+        let command = new.then(|| ManeuverCommand {
             tcm: u8::try_from(tcm[0]).unwrap_or(u8::MAX),
             epoch: Epoch(cmd[0]),
             dv: DeltaV([cmd[1], cmd[2], cmd[3]]),
@@ -309,17 +307,32 @@ impl FlightLink for FmuLink {
     }
 
     fn reset(&mut self) -> Result<(), LinkError> {
-        self.history.clear();
         self.inst.reset().map_err(link_err("reset"))?;
         self.initialise()
     }
 
     fn save(&mut self) -> Result<Snapshot, LinkError> {
-        Ok(Snapshot { nav: self.estimate()?, mark: Mark::Replay(self.history.len()) })
+        let bytes = self.inst.save().map_err(link_err("save the FMU state"))?;
+        Ok(Snapshot { nav: self.estimate()?, mark: Mark::State { bytes, queued: self.pending.clone() } })
     }
 
+    /// The FMU state back; the link's own count of refusals and of the
+    /// last command reported are the FMU's outputs then.
     fn load(&mut self, state: &Snapshot) -> Result<(), LinkError> {
-        replay_to(self, state)
+        let Mark::State { bytes, queued } = &state.mark else { return Err(LinkError::Link("a saved state of another link".into())) };
+        if let Err(e) = self.inst.load(bytes) {
+            let said = self.inst.take_messages();
+            return Err(LinkError::Link(format!("restore the FMU state: {e}: {}", said.join("; "))));
+        }
+        let r = self.refs;
+        let (mut time, mut counts) = ([0.0], [0, 0]);
+        self.inst.get_f64(&[r.time], &mut time).map_err(link_err("get time"))?;
+        self.inst.get_i32(&[r.refused, r.cmd_tcm], &mut counts).map_err(link_err("get count.refused_inputs"))?;
+        self.time = time[0];
+        self.refused = counts[0];
+        self.commanded = (counts[1] >= 0).then_some(counts[1]);
+        self.pending.clone_from(queued);
+        Ok(())
     }
 
     fn update_reference(&mut self, update: &Update) -> Result<(), LinkError> {

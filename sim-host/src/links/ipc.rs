@@ -17,7 +17,7 @@
 //! steps since the reset and restores by resetting the flight process and
 //! replaying them ([`Replay`]).
 
-use crate::links::{replay_to, send_update, Event, FlightLink, GuidanceFrame, LinkError, Mark, Replay, Reply, Snapshot, Update};
+use crate::links::{replay_to, send_update, Event, FlightLink, GuidanceFrame, LinkError, Mark, Replay, Reply, Snapshot, Update, Uplink};
 use guidance_core::exec::{Input, ManeuverCommand};
 use guidance_core::od::NavState;
 use guidance_core::plan::Plan;
@@ -277,7 +277,9 @@ impl Replay for IpcLink {
     fn events(&mut self) -> &mut Vec<Event> {
         &mut self.history
     }
+}
 
+impl Uplink for IpcLink {
     /// Send the frame in chunks; the reply to the last one says whether
     /// the flight process applied it.
     fn frame(&mut self, bytes: &[u8]) -> Result<(), LinkError> {

@@ -5,6 +5,8 @@
 //! over shared memory ([`ipc`], feature `ipc-link`) a third.
 
 #[cfg(feature = "fmu-link")]
+pub mod fmi3;
+#[cfg(feature = "fmu-link")]
 pub mod fmu;
 #[cfg(feature = "ipc-link")]
 pub mod ipc;
@@ -33,6 +35,14 @@ pub enum Mark {
     /// The number of steps since the reset: the link resets and replays
     /// them (the executive is deterministic, so it comes back bit for bit).
     Replay(usize),
+    /// The flight software's own serialised state (an FMU's), and the
+    /// update frames the link had queued for the next step.
+    State {
+        /// The serialised state.
+        bytes: Vec<u8>,
+        /// The frames queued.
+        queued: Vec<u8>,
+    },
 }
 /// A reference update at the plan's chain capacity.
 pub type Update = ReferenceUpdate<256>;
@@ -105,18 +115,23 @@ pub enum Event {
     Step(Epoch, Input),
 }
 
-/// A link whose flight software cannot hand its state out: it saves by
-/// counting [`Event`]s and restores by resetting and replaying them (the
-/// executive is deterministic, so it comes back bit for bit).
-pub trait Replay: FlightLink {
-    /// The events since the reset.
-    fn events(&mut self) -> &mut Vec<Event>;
-    /// Uplink one update frame, recorded as an [`Event::Frame`].
+/// A link that carries the ground's updates as their encoded frames.
+pub trait Uplink: FlightLink {
+    /// Uplink one update frame (a link that replays records it as an
+    /// [`Event::Frame`]).
     fn frame(&mut self, bytes: &[u8]) -> Result<(), LinkError>;
 }
 
+/// A link whose flight software cannot hand its state out: it saves by
+/// counting [`Event`]s and restores by resetting and replaying them (the
+/// executive is deterministic, so it comes back bit for bit).
+pub trait Replay: Uplink {
+    /// The events since the reset.
+    fn events(&mut self) -> &mut Vec<Event>;
+}
+
 /// Encode an update with `encode` and uplink it through `link`.
-pub fn send_update<L: Replay + ?Sized>(link: &mut L, encode: impl FnOnce(&mut [u8]) -> Option<usize>) -> Result<(), LinkError> {
+pub fn send_update<L: Uplink + ?Sized>(link: &mut L, encode: impl FnOnce(&mut [u8]) -> Option<usize>) -> Result<(), LinkError> {
     let mut buf = vec![0u8; 1 << 20];
     let n = encode(&mut buf).ok_or_else(|| LinkError::Link("an update frame exceeds 1 MiB".into()))?;
     link.frame(buf.get(..n).unwrap_or_default())
@@ -170,7 +185,7 @@ impl FlightLink for InProcess {
     fn load(&mut self, state: &Snapshot) -> Result<(), LinkError> {
         match &state.mark {
             Mark::Memory(m) => self.0.restore_memory(m).map_err(|e| LinkError::Refused(e.to_string())),
-            Mark::Replay(_) => Err(LinkError::Link("a replay mark of another link".into())),
+            _ => Err(LinkError::Link("a saved state of another link".into())),
         }
     }
 }
