@@ -3,10 +3,10 @@
 use clap::{Parser, Subcommand};
 use guidance_core::plan::NavSource;
 use guidance_core::Epoch;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use sim_host::campaign::report;
+use sim_host::campaign::progress::Progress;
 use sim_host::campaign::scenario::{NavMode, Scenario};
 use sim_host::campaign::summary::Summary;
+use sim_host::campaign::{interrupt, report};
 use sim_host::campaign::{Campaign, CampaignError, LinkFactory, Manifest, Shard};
 use sim_host::physics::dop853::Tolerances;
 use sim_host::physics::dynamics::{Dynamics, ForceSettings};
@@ -81,7 +81,7 @@ enum Command {
         #[arg(long)]
         scenario: Option<PathBuf>,
         /// Samples per law (overrides the scenario).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
         samples: Option<u64>,
         /// Campaign seed (overrides the scenario).
         #[arg(long)]
@@ -143,6 +143,10 @@ enum Command {
         /// With --link ipc: longest wait for a reply, ms.
         #[arg(long, default_value_t = 5000)]
         link_timeout_ms: u64,
+        /// Seconds between progress lines when stderr is not a terminal
+        /// (a file, a pipe, a Slurm log); on a terminal a bar is drawn.
+        #[arg(long, value_name = "SECONDS", default_value = "10", allow_negative_numbers = true, value_parser = positive)]
+        progress_every: f64,
     },
     /// Merge the finished parts of a campaign directory into
     /// summary.json and report.html.
@@ -157,7 +161,7 @@ enum Command {
         /// The campaign's --out directory.
         dir: PathBuf,
         /// Map the parts to the shards of a K/N run.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
         shards: Option<u64>,
     },
     /// Redraw report.html of a campaign directory from its parts.
@@ -190,7 +194,7 @@ enum Command {
         #[arg(long)]
         stm: bool,
         /// Relative and absolute tolerance.
-        #[arg(long, default_value_t = 1e-12)]
+        #[arg(long, default_value = "1e-12", allow_negative_numbers = true, value_parser = positive)]
         tol: f64,
         /// Write here instead of stdout.
         #[arg(long)]
@@ -346,6 +350,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             link,
             restart,
             link_timeout_ms,
+            progress_every,
         } => {
             let mut sc = match &scenario {
                 Some(p) => Scenario::load(p).map_err(|e| e.to_string())?,
@@ -385,7 +390,8 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 None => Shard::ALL,
             };
             let link = LinkChoice { name: link, restart, timeout: std::time::Duration::from_millis(link_timeout_ms) };
-            run_campaign(sc, shard, threads, &out, &link)?;
+            let every = std::time::Duration::from_secs_f64(progress_every);
+            return run_campaign(sc, shard, threads, &out, &link, every);
         }
         Command::Status { dir, shards } => {
             let m = Manifest::load(&dir).map_err(|e| e.to_string())?;
@@ -401,7 +407,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 st.missing.len(),
                 st.stale.len()
             );
-            if let Some(n) = shards.filter(|&n| n > 0) {
+            if let Some(n) = shards {
                 for k in 0..n {
                     let mine = |v: &[u64]| v.iter().filter(|&&p| p % n == k).count();
                     let stale = st.stale.iter().filter(|(p, _)| p % n == k).count();
@@ -472,8 +478,34 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Fly the parts of `shard`, then merge if every part is done.
-fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path, link: &LinkChoice) -> Result<(), String> {
+/// A whole number of at least 1.
+fn at_least_one(text: &str) -> Result<u64, String> {
+    match text.trim().parse::<i128>() {
+        Ok(n) if n >= 1 => u64::try_from(n).map_err(|_| format!("{n} is too large")),
+        Ok(n) => Err(format!("{n}: expected a whole number of at least 1")),
+        Err(_) => Err(format!("{text:?}: expected a whole number of at least 1")),
+    }
+}
+
+/// A finite number above 0.
+fn positive(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        Ok(x) => Err(format!("{x}: expected a number above 0")),
+        Err(_) => Err(format!("{text:?}: expected a number above 0")),
+    }
+}
+
+/// Fly the parts of `shard`, then merge if every part is done. On SIGINT
+/// or SIGTERM: drop the part in flight, say what is stored, exit 130.
+fn run_campaign(
+    sc: Scenario,
+    shard: Shard,
+    threads: Option<usize>,
+    out: &Path,
+    link: &LinkChoice,
+    every: std::time::Duration,
+) -> Result<ExitCode, String> {
     let t0 = Instant::now();
     let campaign = Campaign::new(sc).map_err(|e| e.to_string())?;
     let m = &campaign.manifest;
@@ -494,16 +526,25 @@ fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path, 
         eprintln!("  TCM {}: OD {} .. {}, TCM {} (before {})", k + 1, t.od_start_tdb, t.od_end_tdb, t.tcm_tdb, t.before);
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().map_err(|e| e.to_string())?;
-    let bar = ProgressBar::with_draw_target(Some(campaign.shard_samples(shard)), ProgressDrawTarget::stderr());
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} samples, {per_sec}, eta {eta}")
-            .map_err(|e| e.to_string())?
-            .progress_chars("=> "),
-    );
     let t1 = Instant::now();
     let factory = link_factory(&campaign, link)?;
-    let (flown, found) = pool.install(|| campaign.run(out, shard, factory.as_ref(), &|| bar.inc(1))).map_err(|e| e.to_string())?;
-    bar.finish_and_clear();
+    let progress = Progress::new("samples", campaign.shard_samples(shard), every);
+    interrupt::install();
+    let run = pool.install(|| campaign.run(out, shard, factory.as_ref(), &|failed| progress.add(failed)));
+    progress.finish();
+    let (flown, found) = match run {
+        Err(CampaignError::Interrupted) => {
+            let st = m.status(out);
+            eprintln!(
+                "interrupted: {} of {} parts are stored in {} (the part in flight was dropped); the same command resumes from them",
+                st.done.len(),
+                m.parts,
+                out.display()
+            );
+            return Ok(ExitCode::from(130));
+        }
+        other => other.map_err(|e| e.to_string())?,
+    };
     let secs = t1.elapsed().as_secs_f64();
     let n = campaign.shard_samples(shard);
     eprintln!(
@@ -524,7 +565,7 @@ fn run_campaign(sc: Scenario, shard: Shard, threads: Option<usize>, out: &Path, 
         }
         Err(e) => return Err(e.to_string()),
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `--link` and its options.

@@ -24,7 +24,7 @@ fn tmp(name: &str) -> PathBuf {
 /// Run `shard` of `c` into `dir` on a pool of `threads`.
 fn run(c: &Campaign, dir: &Path, shard: Shard, threads: usize) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-    pool.install(|| c.run(dir, shard, &in_process, &|| {})).unwrap();
+    pool.install(|| c.run(dir, shard, &in_process, &|_| {})).unwrap();
 }
 
 /// Merge `dir` as `sim-host merge` does; the summary's bytes.
@@ -75,24 +75,31 @@ fn one_thread_two_threads_and_four_shards_give_the_same_bits() {
     // A different campaign refuses the directory.
     let other = Campaign::new(Scenario { seed: 7, ..small(8, 2) }).unwrap();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let err = pool.install(|| other.run(&a, Shard::ALL, &in_process, &|| {})).unwrap_err();
+    let err = pool.install(|| other.run(&a, Shard::ALL, &in_process, &|_| {})).unwrap_err();
     assert!(err.to_string().contains("different campaign"), "{err}");
     for d in [a, b, s] {
         let _ = std::fs::remove_dir_all(d);
     }
 }
 
-#[test]
-fn a_killed_campaign_resumes_to_the_uninterrupted_result() {
-    let bin = env!("CARGO_BIN_EXE_sim-host");
-    let (killed, clean) = (tmp("killed"), tmp("clean"));
-    let scenario = killed.with_extension("toml");
-    std::fs::write(&scenario, "samples = 48\npart_size = 4\nbootstrap = 200\n").unwrap();
-    let args = |out: &Path| {
-        let mut c = Command::new(bin);
-        c.args(["campaign", "--threads", "1", "--scenario"]).arg(&scenario).arg("--out").arg(out);
+/// A small scenario file beside `dir` (`samples` in parts of 4) and the
+/// CLI command that flies it on one thread into a given directory.
+fn cli_campaign(dir: &Path, samples: u64, extra: &'static [&'static str]) -> (PathBuf, impl Fn(&Path) -> Command) {
+    let scenario = dir.with_extension("toml");
+    std::fs::write(&scenario, format!("samples = {samples}\npart_size = 4\nbootstrap = 200\n")).unwrap();
+    let file = scenario.clone();
+    let command = move |out: &Path| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_sim-host"));
+        c.args(["campaign", "--threads", "1"]).args(extra).arg("--scenario").arg(&file).arg("--out").arg(out);
         c
     };
+    (scenario, command)
+}
+
+#[test]
+fn a_killed_campaign_resumes_to_the_uninterrupted_result() {
+    let (killed, clean) = (tmp("killed"), tmp("clean"));
+    let (scenario, args) = cli_campaign(&killed, 48, &[]);
     let mut child = args(&killed).stderr(std::process::Stdio::null()).stdout(std::process::Stdio::null()).spawn().unwrap();
     let t0 = std::time::Instant::now();
     let done = |d: &Path| {
@@ -387,4 +394,63 @@ fn bad_guidance_settings_are_refused_by_name() {
         assert!(!bad.status.success() && err.contains(says), "{args:?}: {err}");
     }
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Without a terminal the campaign logs plain progress lines; SIGINT drops
+/// the part in flight and names the parts stored, exit status 130; the
+/// same command then resumes to the uninterrupted result.
+#[test]
+fn an_interrupted_campaign_says_what_is_stored_and_the_same_command_resumes() {
+    let (stopped, clean) = (tmp("sigint"), tmp("sigint-clean"));
+    let (scenario, args) = cli_campaign(&stopped, 24, &["--progress-every", "0.05"]);
+    let log = stopped.with_extension("log");
+    let child = args(&stopped).stderr(std::fs::File::create(&log).unwrap()).stdout(std::process::Stdio::null()).spawn().unwrap();
+    let done = |d: &Path| {
+        std::fs::read_dir(d.join("samples"))
+            .map_or(0, |r| r.filter_map(Result::ok).filter(|e| e.file_name().to_string_lossy().ends_with(".parquet")).count())
+    };
+    let t0 = std::time::Instant::now();
+    while done(&stopped) < 2 && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert!(Command::new("kill").arg("-INT").arg(child.id().to_string()).status().unwrap().success());
+    let status = child.wait_with_output().unwrap().status;
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(status.code(), Some(130), "{text}");
+    let stored = done(&stopped);
+    assert!((2..6).contains(&stored), "{stored} parts stored at the interrupt");
+    assert!(text.contains(&format!("interrupted: {stored} of 6 parts are stored")) && text.contains("the same command resumes"), "{text}");
+    assert!(text.lines().any(|l| l.starts_with("progress: ") && l.contains("/24 samples") && l.contains("left")), "{text}");
+    assert!(!stopped.join("summary.json").exists());
+    let rerun = args(&stopped).output().unwrap();
+    assert!(rerun.status.success());
+    assert!(String::from_utf8_lossy(&rerun.stderr).contains(&format!("{stored} found done")));
+    assert!(args(&clean).output().unwrap().status.success());
+    assert_eq!(std::fs::read(stopped.join("summary.json")).unwrap(), std::fs::read(clean.join("summary.json")).unwrap());
+    for d in [stopped, clean] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+    let _ = std::fs::remove_file(scenario);
+    let _ = std::fs::remove_file(log);
+}
+
+/// Numbers out of range reach their validators, which name the input and
+/// the rule (clap alone took "-3" for an unknown flag).
+#[test]
+fn out_of_range_numbers_are_refused_by_name() {
+    let bin = env!("CARGO_BIN_EXE_sim-host");
+    let cases: [(&[&str], &str); 4] = [
+        (&["campaign", "--samples", "-3"], "'--samples <SAMPLES>': -3: expected a whole number of at least 1"),
+        (&["campaign", "--progress-every", "0"], "'--progress-every <SECONDS>': 0: expected a number above 0"),
+        (&["status", "--shards", "0", "."], "'--shards <SHARDS>': 0: expected a whole number of at least 1"),
+        (
+            &["propagate", "--from", "2030-01-01", "--to", "2030-01-02", "--state", "1,2,3,4,5,6", "--tol", "-1"],
+            "'--tol <TOL>': -1: expected a number above 0",
+        ),
+    ];
+    for (args, want) in cases {
+        let out = Command::new(bin).args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(want), "{args:?}: {err}");
+    }
 }

@@ -246,7 +246,7 @@ fn on_the_reference_campaign_the_recentred_filter_is_consistent_at_every_arc_end
     let c = Campaign::new(sc).unwrap();
     let dir = std::env::temp_dir().join(format!("sim-host-recentre-nees-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    c.run(&dir, sim_host::campaign::Shard::ALL, &in_process, &|| {}).unwrap();
+    c.run(&dir, sim_host::campaign::Shard::ALL, &in_process, &|_| {}).unwrap();
     let m = &c.manifest;
     let summary = sim_host::campaign::summary::Summary::of(m, &m.read_all(&dir).unwrap());
     let _ = std::fs::remove_dir_all(&dir);

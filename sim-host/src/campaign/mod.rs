@@ -18,6 +18,8 @@
 //! comparison ([`compare`]).
 
 pub mod compare;
+pub mod interrupt;
+pub mod progress;
 pub mod report;
 pub mod rng;
 pub mod sample;
@@ -101,6 +103,10 @@ pub enum CampaignError {
         /// The first missing part.
         first: u64,
     },
+    /// A stop was requested ([`interrupt`]): the part in flight was
+    /// dropped, the parts stored before it are kept.
+    #[error("interrupted")]
+    Interrupted,
     /// A bad `--shard`.
     #[error("shard {0}: expected K/N with 0 ≤ K < N (\"/N\" takes K from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX)")]
     Shard(String),
@@ -511,8 +517,10 @@ impl Campaign {
     /// Fly part `p` in parallel on the current rayon pool; records in
     /// (sample, law) order. The part is cut into one run of consecutive
     /// samples per thread, each flown on links made once for it (a link
-    /// may be a process). `tick` is called after each sample.
-    pub fn run_part(&self, p: u64, make: &LinkFactory, tick: &(dyn Fn() + Sync)) -> Result<Vec<Record>, CampaignError> {
+    /// may be a process). `tick` is called after each sample with the
+    /// number of its laws that failed. A stop requested ([`interrupt`])
+    /// ends the part with [`CampaignError::Interrupted`] at the next sample.
+    pub fn run_part(&self, p: u64, make: &LinkFactory, tick: &(dyn Fn(u64) + Sync)) -> Result<Vec<Record>, CampaignError> {
         let samples: Vec<u64> = self.part_samples(p).collect();
         let chunk = samples.len().div_ceil(rayon::current_num_threads().max(1)).max(1);
         let runs: Vec<Result<Vec<Record>, CampaignError>> = samples
@@ -521,22 +529,28 @@ impl Campaign {
                 let mut links = self.links(make)?;
                 let mut out = Vec::with_capacity(run.len() * self.plans.len());
                 for &i in run {
-                    out.extend(self.fly(&mut links, i)?);
-                    tick();
+                    if interrupt::requested() {
+                        return Err(CampaignError::Interrupted);
+                    }
+                    let records = self.fly(&mut links, i)?;
+                    tick(records.iter().filter(|r| !r.error.is_empty()).count() as u64);
+                    out.extend(records);
                 }
                 Ok(out)
             })
             .collect();
         let mut out = Vec::new();
         for r in runs {
-            out.extend(r?);
+            // A link lost to the signal (a flight process gets it too) is
+            // the interrupt, not a failure.
+            out.extend(r.map_err(|e| if interrupt::requested() { CampaignError::Interrupted } else { e })?);
         }
         Ok(out)
     }
 
     /// Fly the parts of `shard` not yet stored in `dir`, storing each as
     /// it completes. Returns (parts flown, parts found done).
-    pub fn run(&self, dir: &Path, shard: Shard, make: &LinkFactory, tick: &(dyn Fn() + Sync)) -> Result<(u64, u64), CampaignError> {
+    pub fn run(&self, dir: &Path, shard: Shard, make: &LinkFactory, tick: &(dyn Fn(u64) + Sync)) -> Result<(u64, u64), CampaignError> {
         self.manifest.write_or_check(dir)?;
         let (mut flown, mut found) = (0, 0);
         for p in (shard.index..self.manifest.parts).step_by(shard.count as usize) {
@@ -545,7 +559,7 @@ impl Campaign {
             if self.manifest.part_done(&path, p) {
                 found += 1;
                 for _ in self.part_samples(p) {
-                    tick();
+                    tick(0);
                 }
                 continue;
             }

@@ -1,0 +1,31 @@
+//! SIGINT and SIGTERM as a request to stop. A campaign asks
+//! [`requested`] between samples: it drops the part in flight (which was
+//! not stored), stores nothing half-written, and says what is stored and
+//! that the same command resumes. A second signal ends the process at
+//! once (exit status 130).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static REQUESTED: AtomicBool = AtomicBool::new(false);
+
+/// The handler: only an atomic swap and `_exit`, both async-signal-safe.
+extern "C" fn on_signal(_signal: libc::c_int) {
+    if REQUESTED.swap(true, Ordering::SeqCst) {
+        // SAFETY: `_exit` is async-signal-safe.
+        unsafe { libc::_exit(130) }
+    }
+}
+
+/// Catch SIGINT and SIGTERM from now on.
+pub fn install() {
+    let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: the handler is async-signal-safe (see `on_signal`).
+        unsafe { libc::signal(signal, handler) };
+    }
+}
+
+/// Whether a stop was requested.
+pub fn requested() -> bool {
+    REQUESTED.load(Ordering::Relaxed)
+}
