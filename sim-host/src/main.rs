@@ -20,7 +20,15 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "sim-host", version, about = "Jovian tour simulator: nominal design, propagation, uplink and navigation campaigns")]
+#[command(
+    name = "sim-host",
+    version,
+    about = "Jovian tour simulator: nominal design, propagation, uplink and navigation campaigns",
+    after_help = "Examples:\n  \
+sim-host campaign                                     the reference campaign, both laws, into campaign-europa/\n  \
+sim-host campaign --nav filter --samples 200 --out runs/filter\n                                                        the on-board filter in the loop, 200 samples per law\n  \
+sim-host status runs/filter                           which parts are done, missing or corrupt"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -80,10 +88,12 @@ enum Command {
         /// Scenario TOML (default: the built-in reference scenario).
         #[arg(long)]
         scenario: Option<PathBuf>,
-        /// Samples per law (overrides the scenario).
+        /// Samples per law (overrides the scenario's; the reference
+        /// scenario's: 1000).
         #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
         samples: Option<u64>,
-        /// Campaign seed (overrides the scenario).
+        /// Campaign seed (overrides the scenario's; the reference
+        /// scenario's: 20300901).
         #[arg(long)]
         seed: Option<u64>,
         /// Laws to fly, e.g. tg,dg (overrides the scenario).
@@ -397,7 +407,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             let m = Manifest::load(&dir).map_err(|e| e.to_string())?;
             let st = m.status(&dir);
             println!(
-                "{}: campaign {} ({}), {} parts of {} samples: {} done, {} missing, {} stale temporaries",
+                "{}: campaign {} ({}), {} parts of {} samples: {} done, {} missing ({} of them corrupt), {} stale temporaries",
                 dir.display(),
                 m.scenario.name,
                 m.fingerprint,
@@ -405,6 +415,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 m.scenario.part_size,
                 st.done.len(),
                 st.missing.len(),
+                st.corrupt.len(),
                 st.stale.len()
             );
             if let Some(n) = shards {
@@ -421,7 +432,10 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 }
             }
             for p in &st.missing {
-                println!("part {p}: missing (samples {:?})", m.part_samples(*p));
+                match st.corrupt.iter().find(|(q, _)| q == p) {
+                    Some((_, why)) => println!("part {p}: corrupt (samples {:?}): {why}", m.part_samples(*p)),
+                    None => println!("part {p}: missing (samples {:?})", m.part_samples(*p)),
+                }
             }
             for (p, t) in &st.stale {
                 println!("part {p}: stale temporary {}", t.display());

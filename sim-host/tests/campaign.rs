@@ -209,15 +209,25 @@ fn status_names_done_missing_and_stale_parts() {
     // A writer of part 2 killed mid-write.
     let stale = dir.join("samples").join(".part-00002.parquet.tmp-999999");
     std::fs::write(&stale, b"half a parquet file").unwrap();
+    // Part 0 there but not parquet: corrupt, with the reader's reason.
+    std::fs::write(part_path(&dir, 0), b"PAR1 not really").unwrap();
     let m = Manifest::load(&dir).unwrap();
     let st = m.status(&dir);
     assert_eq!((st.done.as_slice(), st.missing.as_slice()), (&[1][..], &[0, 2][..]));
     assert_eq!(st.stale, vec![(2, stale.clone())]);
+    assert_eq!(st.corrupt.iter().map(|(p, _)| *p).collect::<Vec<_>>(), vec![0]);
     // The CLI says the same and exits 3 (incomplete).
     let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["status", "--shards", "3"]).arg(&dir).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(3), "{text}");
-    for line in ["1 done, 2 missing, 1 stale", "shard 0/3: missing (0 of 1 parts done)", "shard 1/3: done", "shard 2/3: stale"] {
+    for line in [
+        "1 done, 2 missing (1 of them corrupt), 1 stale",
+        "shard 0/3: missing (0 of 1 parts done)",
+        "shard 1/3: done",
+        "shard 2/3: stale",
+        "part 0: corrupt (samples 0..2): ",
+        "part 2: missing",
+    ] {
         assert!(text.contains(line), "{line:?} not in:\n{text}");
     }
     // Flying shard 2 removes the temporary; then every part is done.
@@ -236,6 +246,26 @@ fn the_shard_index_comes_from_the_scheduler_when_not_given() {
         let e = Shard::parse(bad, None).unwrap_err().to_string();
         assert!(e.contains("SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX"), "{e}");
     }
+    assert!(Shard::parse("/4", None).unwrap_err().to_string().contains("neither is set"));
+}
+
+/// A directory that is not a campaign's, and an --out that is a file, are
+/// named as such.
+#[test]
+fn directories_that_are_not_campaigns_are_named() {
+    let dir = tmp("not-a-campaign");
+    std::fs::create_dir_all(&dir).unwrap();
+    for cmd in ["status", "merge", "report"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).arg(cmd).arg(&dir).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains("is not a campaign directory: it has no campaign.json"), "{cmd}: {err}");
+    }
+    let file = dir.join("a-file");
+    std::fs::write(&file, b"").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["campaign", "--samples", "1", "--out"]).arg(&file).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("is a file; it must name a directory"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
@@ -453,4 +483,22 @@ fn out_of_range_numbers_are_refused_by_name() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && err.contains(want), "{args:?}: {err}");
     }
+}
+
+/// The help gives the defaults a campaign takes from the reference
+/// scenario, and the top level gives examples.
+#[test]
+fn the_help_shows_the_reference_defaults_and_examples() {
+    let help = |args: &[&str]| {
+        String::from_utf8_lossy(&Command::new(env!("CARGO_BIN_EXE_sim-host")).args(args).output().unwrap().stdout).into_owned()
+    };
+    let r = Scenario::reference();
+    let campaign = help(&["campaign", "--help"]).split_whitespace().collect::<Vec<_>>().join(" ");
+    for want in
+        [format!("the reference scenario's: {}", r.samples), format!("the reference scenario's: {}", r.seed), "[default: 10]".into()]
+    {
+        assert!(campaign.contains(&want), "{want:?} not in campaign --help");
+    }
+    assert!(help(&["propagate", "--help"]).contains("[default: 1e-12]"));
+    assert!(help(&["--help"]).contains("Examples:\n  sim-host campaign "));
 }

@@ -107,6 +107,15 @@ pub enum CampaignError {
     /// dropped, the parts stored before it are kept.
     #[error("interrupted")]
     Interrupted,
+    /// `--shard /N` without the scheduler's index.
+    #[error("shard {0}: \"/N\" takes K from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX, and neither is set; give K/N")]
+    ShardIndexUnset(String),
+    /// A directory argument that is not a campaign's.
+    #[error("{0} is not a campaign directory: it has no campaign.json (`sim-host campaign --out DIR` makes one)")]
+    NotACampaign(PathBuf),
+    /// `--out` names a file.
+    #[error("--out {0} is a file; it must name a directory")]
+    NotADirectory(PathBuf),
     /// A bad `--shard`.
     #[error("shard {0}: expected K/N with 0 ≤ K < N (\"/N\" takes K from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX)")]
     Shard(String),
@@ -180,7 +189,7 @@ impl Shard {
     pub fn parse(s: &str, env_index: Option<&str>) -> Result<Shard, CampaignError> {
         let bad = || CampaignError::Shard(s.to_string());
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
-        let k = if k.is_empty() { env_index.ok_or_else(bad)? } else { k };
+        let k = if k.is_empty() { env_index.ok_or_else(|| CampaignError::ShardIndexUnset(s.to_string()))? } else { k };
         let (index, count) = (k.trim().parse::<u64>().map_err(|_| bad())?, n.trim().parse::<u64>().map_err(|_| bad())?);
         if count == 0 || index >= count {
             return Err(bad());
@@ -611,6 +620,9 @@ pub struct PartsStatus {
     pub done: Vec<u64>,
     /// Parts not stored (or stored by another campaign, or unreadable).
     pub missing: Vec<u64>,
+    /// Of the parts not stored, those whose file is there but unreadable
+    /// or another campaign's: (part, why).
+    pub corrupt: Vec<(u64, String)>,
     /// Temporaries of a writer that did not finish: (part, file). A rerun
     /// of the part's shard removes them.
     pub stale: Vec<(u64, PathBuf)>,
@@ -656,6 +668,9 @@ impl Manifest {
     /// Write `dir/campaign.json`, or check that the one there is ours.
     fn write_or_check(&self, dir: &Path) -> Result<(), CampaignError> {
         let path = dir.join("campaign.json");
+        if dir.exists() && !dir.is_dir() {
+            return Err(CampaignError::NotADirectory(dir.to_path_buf()));
+        }
         if path.exists() {
             let found = Manifest::load(dir)?;
             if found.fingerprint != self.fingerprint {
@@ -675,6 +690,9 @@ impl Manifest {
     /// Read `dir/campaign.json`.
     pub fn load(dir: &Path) -> Result<Manifest, CampaignError> {
         let path = dir.join("campaign.json");
+        if !path.exists() {
+            return Err(CampaignError::NotACampaign(dir.to_path_buf()));
+        }
         let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
         serde_json::from_str(&text)
             .map_err(|e| CampaignError::Io { path: path.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })
@@ -753,6 +771,13 @@ impl Manifest {
                 st.done.push(p);
             } else {
                 st.missing.push(p);
+                if path.exists() {
+                    let why = match read_metadata(&path) {
+                        Err(e) => e.to_string(),
+                        Ok(_) => "a part of another campaign, or of another part number".to_string(),
+                    };
+                    st.corrupt.push((p, why));
+                }
             }
             st.stale.extend(leftovers(&path).into_iter().map(|t| (p, t)));
         }
