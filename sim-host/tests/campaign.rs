@@ -76,7 +76,8 @@ fn one_thread_two_threads_and_four_shards_give_the_same_bits() {
     let other = Campaign::new(Scenario { seed: 7, ..small(8, 2) }).unwrap();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let err = pool.install(|| other.run(&a, Shard::ALL, &in_process, &|_| {})).unwrap_err();
-    assert!(err.to_string().contains("different campaign"), "{err}");
+    let seed = Scenario::reference().seed;
+    assert!(err.to_string().contains("different campaign") && err.to_string().contains(&format!("seed: {seed} → 7")), "{err}");
     for d in [a, b, s] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -501,4 +502,27 @@ fn the_help_shows_the_reference_defaults_and_examples() {
     }
     assert!(help(&["propagate", "--help"]).contains("[default: 1e-12]"));
     assert!(help(&["--help"]).contains("Examples:\n  sim-host campaign "));
+}
+
+/// The same campaign with more samples in the same directory reuses the
+/// parts it has, flies the new ones (and the last one again when its range
+/// grew), and gives the bytes of the larger campaign flown in one go.
+#[test]
+fn a_campaign_grows_in_its_directory() {
+    let (grown, once) = (tmp("grown"), tmp("grown-once"));
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let fly = |samples: u64, dir: &Path| {
+        let c = Campaign::new(small(samples, 4)).unwrap();
+        pool.install(|| c.run(dir, Shard::ALL, &in_process, &|_| {})).unwrap()
+    };
+    assert_eq!(fly(6, &grown), (2, 0));
+    // Parts 0..4 (kept), 4..6 → 4..8 (flown again), 8..10 (new).
+    assert_eq!(fly(10, &grown), (2, 1));
+    assert_eq!(fly(10, &once), (3, 0));
+    assert_eq!(merge(&grown), merge(&once));
+    assert_eq!(parts(&grown, 3), parts(&once, 3));
+    assert_eq!(std::fs::read(grown.join("campaign.json")).unwrap(), std::fs::read(once.join("campaign.json")).unwrap());
+    for d in [grown, once] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }

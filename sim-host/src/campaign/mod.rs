@@ -82,7 +82,7 @@ pub enum CampaignError {
         source: std::io::Error,
     },
     /// The output directory holds another campaign.
-    #[error("{dir} holds a different campaign ({found}); this one is {expected}: choose another --out")]
+    #[error("{dir} holds a different campaign ({found}); this one is {expected}{}: choose another --out", differs_text(.differs))]
     Mismatch {
         /// Directory.
         dir: PathBuf,
@@ -90,6 +90,8 @@ pub enum CampaignError {
         found: String,
         /// Ours.
         expected: String,
+        /// The settings that differ, "key: stored → this one's".
+        differs: Vec<String>,
     },
     /// Merge before every shard finished.
     #[error("{dir}: {missing} of {parts} parts not finished yet (first missing: part {first})")]
@@ -302,6 +304,48 @@ fn tracking_schedule(
         .map_err(|e| CampaignError::Nominal { path: "ephemeris".into(), message: e.to_string() })
 }
 
+fn differs_text(differs: &[String]) -> String {
+    if differs.is_empty() {
+        String::new()
+    } else {
+        format!("; they differ in {}", differs.join(", "))
+    }
+}
+
+/// Where `found` and `ours` differ, as `path: found → ours` with dotted
+/// paths below `path` (objects key by key; arrays and values whole).
+fn differences(found: &serde_json::Value, ours: &serde_json::Value, path: &str, out: &mut Vec<String>) {
+    use serde_json::Value;
+    match (found, ours) {
+        (Value::Object(a), Value::Object(b)) => {
+            let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let sub = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                differences(a.get(k).unwrap_or(&Value::Null), b.get(k).unwrap_or(&Value::Null), &sub, out);
+            }
+        }
+        (a, b) if a != b => {
+            let short = |v: &Value| {
+                let t = v.to_string();
+                if t.chars().count() > 40 {
+                    format!("{}…", t.chars().take(40).collect::<String>())
+                } else {
+                    t
+                }
+            };
+            out.push(format!("{path}: {} → {}", short(a), short(b)));
+        }
+        _ => {}
+    }
+}
+
+/// The stored sample range of a part, as its metadata says it.
+fn range_text(r: &std::ops::Range<u64>) -> String {
+    format!("{}..{}", r.start, r.end)
+}
+
 /// FNV-1a, 64 bit, of `bytes`, as hex.
 fn fingerprint(bytes: &[u8]) -> String {
     let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
@@ -362,7 +406,10 @@ impl Campaign {
         let opps: Vec<Opportunity> = timeline(&nominal, &settings);
         let targets: Vec<Target> = settings.targets.clone().unwrap_or_else(|| default_targets(&nominal));
         let targeted = |l: &str, q| targets.iter().any(|t| t.event == l && t.quantity == q);
-        let mut ident = serde_json::to_vec(&scenario).unwrap_or_default();
+        // Every sample's draws are those of (seed, index) alone, so the
+        // sample count is not part of the campaign's identity: the same
+        // campaign with more samples reuses the parts it has.
+        let mut ident = serde_json::to_vec(&Scenario { samples: 0, ..scenario.clone() }).unwrap_or_default();
         ident.extend(serde_json::to_vec(&nominal).unwrap_or_default());
         // Filter campaigns store a knowledge history: parts of a build
         // without it are another layout, so another campaign.
@@ -573,7 +620,9 @@ impl Campaign {
                 continue;
             }
             let rows = self.run_part(p, make, tick)?;
-            write_part(&path, &self.layout(), &rows, &[("campaign", self.manifest.fingerprint.clone()), ("part", p.to_string())])?;
+            let meta =
+                [("campaign", self.manifest.fingerprint.clone()), ("part", p.to_string()), ("samples", range_text(&self.part_samples(p)))];
+            write_part(&path, &self.layout(), &rows, &meta)?;
             flown += 1;
         }
         Ok((flown, found))
@@ -674,13 +723,25 @@ impl Manifest {
         if path.exists() {
             let found = Manifest::load(dir)?;
             if found.fingerprint != self.fingerprint {
+                let mut differs = Vec::new();
+                let json = |s: &Scenario| serde_json::to_value(s).unwrap_or_default();
+                differences(&json(&found.scenario), &json(&self.scenario), "", &mut differs);
+                differs.retain(|d| !d.starts_with("samples:"));
+                if differs.is_empty() {
+                    differs.push("the nominal or the build (the scenarios are the same)".into());
+                }
                 return Err(CampaignError::Mismatch {
                     dir: dir.to_path_buf(),
                     found: found.fingerprint,
                     expected: self.fingerprint.clone(),
+                    differs,
                 });
             }
-            return Ok(());
+            if found == *self {
+                return Ok(());
+            }
+            // The same campaign with another sample count: its parts stay,
+            // the last one is flown again if its range changed.
         }
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         let text = serde_json::to_string_pretty(self).unwrap_or_default();
@@ -698,10 +759,14 @@ impl Manifest {
             .map_err(|e| CampaignError::Io { path: path.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })
     }
 
-    /// A part file is complete and belongs to this campaign.
+    /// A part file is complete, belongs to this campaign and holds the
+    /// part's samples.
     fn part_done(&self, path: &Path, p: u64) -> bool {
+        let has = |kv: &[(String, String)], key: &str, value: &str| kv.iter().any(|(k, v)| k == key && v == value);
         read_metadata(path).is_ok_and(|kv| {
-            kv.iter().any(|(k, v)| k == "campaign" && *v == self.fingerprint) && kv.iter().any(|(k, v)| k == "part" && *v == p.to_string())
+            has(&kv, "campaign", &self.fingerprint)
+                && has(&kv, "part", &p.to_string())
+                && has(&kv, "samples", &range_text(&self.part_samples(p)))
         })
     }
 
@@ -724,6 +789,7 @@ impl Manifest {
                     dir: path,
                     found: format!("{} part {}", value("campaign"), value("part")),
                     expected: self.fingerprint.clone(),
+                    differs: Vec::new(),
                 });
             }
             all.extend(read_part(&path, &layout)?.into_iter().map(|r| (p, r)));
