@@ -65,6 +65,12 @@ enum Command {
         /// Guidance law of the plan.
         #[arg(long, value_enum)]
         law: Law,
+        /// The plan a campaign of this scenario flies for --law (its
+        /// nominal, timeline, navigation and targets): a scenario TOML, or
+        /// "reference" for the built-in one. Without it: the default
+        /// timeline on --nominal.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["nominal", "onboard", "end_state"])]
+        scenario: Option<String>,
         /// Nominal file (default: the built-in one).
         #[arg(long)]
         nominal: Option<PathBuf>,
@@ -194,7 +200,8 @@ enum Command {
         /// Start epoch, ISO (TDB unless a scale is given).
         #[arg(long)]
         from: String,
-        /// End epoch, ISO.
+        /// End epoch, ISO; before --from, the propagation runs backwards
+        /// in time.
         #[arg(long)]
         to: String,
         /// State: x,y,z,vx,vy,vz in km and km/s, Jupiter-centred ICRF.
@@ -242,6 +249,24 @@ fn print_table(n: &Nominal) {
             p.4,
             p.5,
             p.6
+        );
+    }
+    // The design meets each altitude and 6E1's latitude by construction;
+    // the other angles are free, and a reader comparing with the planned
+    // table should be told.
+    let off = |a: f64, b: f64| (a - b + 180.0).rem_euclid(360.0) - 180.0;
+    let far: Vec<String> = n
+        .events
+        .iter()
+        .zip(PLANNED)
+        .filter(|(e, p)| off(e.longitude_deg, p.5).abs() > 10.0)
+        .map(|(e, p)| format!("{} {:.0}° against {:.0}°", e.label, e.longitude_deg, p.5))
+        .collect();
+    if !far.is_empty() {
+        println!(
+            "longitudes are not design targets (each altitude and 6E1's latitude are): they fall where the feasible tour nearest \
+             its Lambert-arc guess puts them, so {} differ from the planned table",
+            far.join(", ")
         );
     }
     println!("EU1 at {}: {:.3} m/s (planned 19.452 m/s)", iso_tdb(n.maneuver.epoch), n.eu1_dv_mps);
@@ -307,21 +332,44 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             std::fs::write(&oem, kvn).map_err(|e| format!("{}: {e}", oem.display()))?;
             eprintln!("wrote {} and {}", out.display(), oem.display());
         }
-        Command::Uplink { law, nominal, onboard, end_state, out, frame } => {
-            let text = match &nominal {
-                Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
-                None => sim_host::tour::nominal::BUILTIN_NOMINAL_JSON.to_string(),
+        Command::Uplink { law, scenario, nominal, onboard, end_state, out, frame } => {
+            let (plan, rows) = match &scenario {
+                Some(file) => {
+                    let sc = if file == "reference" {
+                        Scenario::reference()
+                    } else {
+                        Scenario::load(Path::new(file)).map_err(|e| e.to_string())?
+                    };
+                    let c = Campaign::new(Scenario { laws: vec![law], ..sc }).map_err(|e| e.to_string())?;
+                    let plan = c.plan(law).ok_or("the scenario builds no plan for this law")?.clone();
+                    let rows = c
+                        .manifest
+                        .timeline
+                        .iter()
+                        .map(|t| [t.od_start_tdb.clone(), t.od_end_tdb.clone(), t.tcm_tdb.clone(), t.before.clone()])
+                        .collect();
+                    (plan, rows)
+                }
+                None => {
+                    let text = match &nominal {
+                        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
+                        None => sim_host::tour::nominal::BUILTIN_NOMINAL_JSON.to_string(),
+                    };
+                    let n: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
+                    let settings = UplinkSettings {
+                        nav: if onboard { NavSource::OnboardFilter } else { NavSource::GroundFix },
+                        target_end_state: end_state,
+                        ..UplinkSettings::default()
+                    };
+                    let (plan, opps) = build_plan(&n, &eph, law, &settings).map_err(|e| e.to_string())?;
+                    let rows =
+                        opps.iter().map(|o| [iso_tdb(o.od_start), iso_tdb(o.od_end), iso_tdb(o.tcm), o.before.clone()]).collect::<Vec<_>>();
+                    (plan, rows)
+                }
             };
-            let n: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
-            let settings = UplinkSettings {
-                nav: if onboard { NavSource::OnboardFilter } else { NavSource::GroundFix },
-                target_end_state: end_state,
-                ..UplinkSettings::default()
-            };
-            let (plan, opps) = build_plan(&n, &eph, law, &settings).map_err(|e| e.to_string())?;
             println!("{:<4} {:<31} {:<31} {:<31} before", "TCM", "OD arc start", "cut-off", "TCM epoch");
-            for (k, o) in opps.iter().enumerate() {
-                println!("{:<4} {:<31} {:<31} {:<31} {}", k + 1, iso_tdb(o.od_start), iso_tdb(o.od_end), iso_tdb(o.tcm), o.before);
+            for (k, [start, end, tcm, before]) in rows.iter().enumerate() {
+                println!("{:<4} {start:<31} {end:<31} {tcm:<31} {before}", k + 1);
             }
             for k in 0..plan.tcms.len() {
                 if let Some(p) = plan.posedness(k) {
@@ -464,6 +512,9 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 let summary: Summary = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
                 let name = d.file_name().map_or_else(|| d.display().to_string(), |n| n.to_string_lossy().into_owned());
                 c.push(sim_host::campaign::compare::Compared { label: name, summary });
+            }
+            for d in sim_host::campaign::compare::differences(&c) {
+                eprintln!("note: {d}");
             }
             println!("{}", sim_host::campaign::compare::text(&c));
             std::fs::write(&out, sim_host::campaign::compare::html(&c)).map_err(|e| format!("{}: {e}", out.display()))?;

@@ -370,6 +370,10 @@ fn compare_puts_the_surrogate_and_the_filter_side_by_side() {
     let html = s.with_extension("html");
     let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).arg("compare").arg(&s).arg(&f).arg("--out").arg(&html).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // What differs is said, on stderr and in the page.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("note: sim-host-campaign-cmp-filter") && err.contains("in nav: \"surrogate\" → \"filter\""), "{err}");
+    assert!(std::fs::read_to_string(&html).unwrap().contains("<b>Note:</b>"));
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
     let lines: Vec<&str> = text.lines().collect();

@@ -132,3 +132,23 @@ fn legs_converge_with_tolerance_and_return_when_reversed() {
         assert!(r < 1e-3, "leg {i}: returned {r} km from the periapsis");
     }
 }
+
+/// `sim-host nominal` says why its longitudes differ from the planned
+/// table: they are not design targets.
+#[test]
+fn the_nominal_table_explains_its_untargeted_longitudes() {
+    let dir = std::env::temp_dir().join(format!("sim-host-nominal-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sim-host"))
+        .args(["nominal", "--out"])
+        .arg(dir.join("n.json"))
+        .arg("--oem")
+        .arg(dir.join("n.oem"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("longitudes are not design targets") && text.contains("5G5 88° against 273°"), "{text}");
+    assert!(!text.contains("6E1 185°"), "6E1 is within 10° of its planned longitude: {text}");
+    let _ = std::fs::remove_dir_all(dir);
+}

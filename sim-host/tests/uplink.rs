@@ -178,3 +178,37 @@ fn dg_stms_equal_the_composed_chain() {
         }
     }
 }
+
+/// `uplink --scenario` writes the plan the scenario's campaign flies: the
+/// reference campaign's five TCMs, its plan frame byte for byte (the plain
+/// `uplink` builds the default three-TCM timeline on the stored nominal).
+#[test]
+fn uplink_with_a_scenario_writes_the_campaigns_plan() {
+    use sim_host::campaign::scenario::Scenario;
+    use sim_host::campaign::Campaign;
+    let dir = std::env::temp_dir().join(format!("sim-host-uplink-scenario-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (json, frame) = (dir.join("plan.json"), dir.join("plan.gcpl"));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sim-host"))
+        .args(["uplink", "--law", "tg", "--scenario", "reference", "--out"])
+        .arg(&json)
+        .arg("--frame")
+        .arg(&frame)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let c = Campaign::new(Scenario { samples: 1, ..Scenario::reference() }).unwrap();
+    let plan = c.plan(Law::Tg).unwrap();
+    let mut buf = vec![0u8; 1 << 17];
+    assert_eq!(std::fs::read(&frame).unwrap(), plan.encode(&mut buf).unwrap());
+    assert_eq!(plan.tcms.len(), c.manifest.timeline.len());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(text.lines().filter(|l| l.starts_with(char::is_numeric)).count(), plan.tcms.len(), "{text}");
+    // It takes the nominal and navigation from the scenario alone.
+    let clash = std::process::Command::new(env!("CARGO_BIN_EXE_sim-host"))
+        .args(["uplink", "--law", "tg", "--scenario", "reference", "--onboard"])
+        .output()
+        .unwrap();
+    assert!(!clash.status.success() && String::from_utf8_lossy(&clash.stderr).contains("cannot be used with"));
+    let _ = std::fs::remove_dir_all(dir);
+}

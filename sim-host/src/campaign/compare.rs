@@ -134,6 +134,22 @@ pub fn text(c: &[Compared]) -> String {
     table(c).text()
 }
 
+/// What each campaign after the first differs from it in (samples, seed,
+/// scenario settings), one line each; empty when they agree. A reader
+/// must know that 20 samples stand beside 100, or that the seeds differ.
+pub fn differences(c: &[Compared]) -> Vec<String> {
+    let Some(first) = c.first() else { return Vec::new() };
+    let json = |x: &Compared| serde_json::to_value(&x.summary.campaign.scenario).unwrap_or_default();
+    c.iter()
+        .skip(1)
+        .filter_map(|x| {
+            let mut d = Vec::new();
+            super::differences(&json(first), &json(x), "", &mut d);
+            (!d.is_empty()).then(|| format!("{} differs from {} in {}", x.label, first.label, d.join(", ")))
+        })
+        .collect()
+}
+
 /// The side-by-side table as a self-contained HTML page.
 pub fn html(c: &[Compared]) -> String {
     let mut h = String::from(
@@ -155,7 +171,11 @@ td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}th{background:#eee}
             m.fingerprint
         );
     }
-    h.push_str("</ul>\n<p>Knowledge rows: RMS over the samples of the estimate's true error at each arc end and the mean 1σ of its covariance (the surrogate's own covariance, or the filter's), per radial / along / cross-track axis, and the 1σ on the Earth line-of-sight axes; NEES of a consistent filter lies in its bounds.</p>\n");
+    h.push_str("</ul>\n");
+    for d in differences(c) {
+        let _ = writeln!(h, "<p><b>Note:</b> {}</p>", esc(&d));
+    }
+    h.push_str("<p>Knowledge rows: RMS over the samples of the estimate's true error at each arc end and the mean 1σ of its covariance (the surrogate's own covariance, or the filter's), per radial / along / cross-track axis, and the 1σ on the Earth line-of-sight axes; NEES of a consistent filter lies in its bounds.</p>\n");
     h.push_str(&table(c).html());
     h + "</body></html>\n"
 }

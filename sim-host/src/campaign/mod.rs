@@ -314,7 +314,7 @@ fn differs_text(differs: &[String]) -> String {
 
 /// Where `found` and `ours` differ, as `path: found → ours` with dotted
 /// paths below `path` (objects key by key; arrays and values whole).
-fn differences(found: &serde_json::Value, ours: &serde_json::Value, path: &str, out: &mut Vec<String>) {
+pub(crate) fn differences(found: &serde_json::Value, ours: &serde_json::Value, path: &str, out: &mut Vec<String>) {
     use serde_json::Value;
     match (found, ours) {
         (Value::Object(a), Value::Object(b)) => {
