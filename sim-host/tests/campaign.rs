@@ -530,3 +530,49 @@ fn a_campaign_grows_in_its_directory() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// Every figure of the report is a non-empty SVG whose text is at least
+/// 12 px and whose two axis labels each give a unit (", unit" or
+/// "(dimensionless)"); the flyby before any TCM says why the laws
+/// coincide.
+#[test]
+fn the_report_figures_read_at_a_glance() {
+    use sim_host::campaign::scenario::NavMode;
+    let dir = tmp("figures");
+    run(&Campaign::new(Scenario { nav: NavMode::Filter, ..small(6, 3) }).unwrap(), &dir, Shard::ALL, 2);
+    merge(&dir);
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    let svgs: Vec<&str> = html.split("<svg").skip(1).map(|s| s.split("</svg>").next().unwrap()).collect();
+    assert!(svgs.len() >= 12, "{} figures", svgs.len());
+    // The attribute's value, and a text element's content.
+    let attr = |tag: &str, name: &str| tag.split(&format!("{name}=\"")).nth(1).and_then(|v| v.split('"').next()).map(str::to_string);
+    for svg in &svgs {
+        let texts: Vec<(f64, String)> = svg
+            .split("<text")
+            .skip(1)
+            .map(|t| {
+                let (tag, rest) = t.split_once('>').unwrap();
+                let size: f64 = attr(tag, "font-size").unwrap().parse().unwrap();
+                (size, rest.split("</text>").next().unwrap().trim().to_string())
+            })
+            .collect();
+        assert!(texts.len() > 10, "an empty figure");
+        assert!(texts.iter().all(|(px, _)| *px >= 12.0), "text under 12 px: {texts:?}");
+        // The axis labels are the texts of their own size (between the
+        // ticks' and the title's).
+        let sizes: std::collections::BTreeSet<u64> = texts.iter().map(|(px, _)| (px * 1000.0) as u64).collect();
+        let axis = *sizes.iter().nth(1).unwrap();
+        let labels: Vec<&String> = texts.iter().filter(|(px, _)| (px * 1000.0) as u64 == axis).map(|(_, t)| t).collect();
+        assert_eq!(labels.len(), 2, "{labels:?}");
+        for l in labels {
+            let unit = l.rsplit_once(", ").is_some_and(|(_, u)| !u.is_empty() && !u.contains(' ')) || l.ends_with("(dimensionless)");
+            assert!(unit, "axis label without a unit: {l:?}");
+            assert!(!l.contains('_'), "a raw column key: {l:?}");
+        }
+        // Tick labels: no "500.0".
+        assert!(texts.iter().all(|(_, t)| !(t.ends_with(".0") && t[..t.len() - 2].parse::<f64>().is_ok())), "{texts:?}");
+    }
+    // (The note is wrapped over several text lines.)
+    assert!(html.contains("No TCM comes before 5G5:"));
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -18,6 +18,7 @@
 //! comparison ([`compare`]).
 
 pub mod compare;
+pub mod figure;
 pub mod interrupt;
 pub mod progress;
 pub mod report;

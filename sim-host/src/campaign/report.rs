@@ -2,13 +2,16 @@
 //! `report.html` (tables in the paper's layout, TG beside DG, and SVG
 //! figures drawn with plotters): PDF and CDF of the stochastic Δv with
 //! their kernel estimates and gamma fits, a histogram of every flyby
-//! error, the dispersion at each flyby.
+//! error (over the bulk of the sample, the count outside stated), the
+//! dispersion at each flyby, and with the filter the knowledge and NEES
+//! over the timeline. The figures themselves are [`crate::campaign::figure`]'s.
 
+use crate::campaign::figure::{figure, Series};
 use crate::campaign::stats::{kde_cdf, kde_pdf, silverman, sorted, Cost, Spread};
 use crate::campaign::store::Record;
 use crate::campaign::summary::{ArcKnowledge, HistoryPoint, LawSummary, Summary, QUANTITIES};
 use crate::campaign::{write_atomic, CampaignError, FlybyRow};
-use plotters::prelude::*;
+use plotters::style::{RGBColor, BLACK};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -181,79 +184,6 @@ fn spread_text(s: &Spread) -> String {
     format!("{:.3} ± {:.3} [{:.3}, {:.3}]", s.mean, s.std, s.p2_5, s.p97_5)
 }
 
-/// A series of a line figure.
-struct Series {
-    name: String,
-    color: RGBColor,
-    points: Vec<(f64, f64)>,
-    dashed: bool,
-}
-
-fn bounds(points: impl Iterator<Item = (f64, f64)>) -> Option<(f64, f64, f64, f64)> {
-    let mut b: Option<(f64, f64, f64, f64)> = None;
-    for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
-        b = Some(b.map_or((x, x, y, y), |(a, bx, c, d)| (a.min(x), bx.max(x), c.min(y), d.max(y))));
-    }
-    b.map(|(a, b, c, d)| {
-        let (px, py) = ((b - a).max(1e-12) * 0.03, (d - c).max(1e-12) * 0.05);
-        (a - px, b + px, c.min(0.0), d + py)
-    })
-}
-
-/// An SVG line figure; `scatter` draws points instead of lines.
-fn figure(title: &str, x_label: &str, y_label: &str, series: &[Series], scatter: bool) -> String {
-    let mut svg = String::new();
-    let Some((x0, x1, mut y0, y1)) = bounds(series.iter().flat_map(|s| s.points.iter().copied())) else {
-        return String::new();
-    };
-    if scatter {
-        y0 = series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
-        y0 -= (y1 - y0).abs() * 0.05 + 1e-12;
-    }
-    {
-        let root = SVGBackend::with_string(&mut svg, (560, 360)).into_drawing_area();
-        let draw = || -> Result<(), Box<dyn std::error::Error + '_>> {
-            root.fill(&WHITE)?;
-            let mut chart = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 16))
-                .margin(10)
-                .x_label_area_size(40)
-                .y_label_area_size(60)
-                .build_cartesian_2d(x0..x1, y0..y1)?;
-            chart.configure_mesh().x_desc(x_label).y_desc(y_label).light_line_style(WHITE.mix(0.0)).draw()?;
-            for s in series {
-                let c = s.color;
-                let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
-                // A line breaks where a point is not finite.
-                let runs: Vec<Vec<(f64, f64)>> = if scatter {
-                    vec![s.points.iter().filter(finite).copied().collect()]
-                } else {
-                    s.points.split(|p| !finite(&p)).filter(|r| !r.is_empty()).map(<[_]>::to_vec).collect()
-                };
-                for (i, run) in runs.into_iter().enumerate() {
-                    let ann = if scatter {
-                        chart.draw_series(run.into_iter().map(|p| Circle::new(p, 2, c.mix(0.5).filled())))?
-                    } else if s.dashed {
-                        chart.draw_series(DashedLineSeries::new(run, 6, 4, c.stroke_width(2)))?
-                    } else {
-                        chart.draw_series(LineSeries::new(run, c.stroke_width(2)))?
-                    };
-                    if i == 0 {
-                        ann.label(s.name.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
-                    }
-                }
-            }
-            chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
-            root.present()?;
-            Ok(())
-        };
-        if draw().is_err() {
-            return String::new();
-        }
-    }
-    svg
-}
-
 /// A histogram as a density step line over `bins` equal bins of `lo..hi`.
 fn histogram(x: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<(f64, f64)> {
     let w = (hi - lo) / bins as f64;
@@ -335,8 +265,8 @@ fn dv_figures(s: &Summary, records: &[Record]) -> (String, String) {
         }
     }
     (
-        figure("PDF of the stochastic Δv", "Σ‖Δv‖, m/s", "density, 1/(m/s)", &pdf, false),
-        figure("CDF of the stochastic Δv", "Σ‖Δv‖, m/s", "probability", &cdf, false),
+        figure("PDF of the stochastic Δv", "Σ‖Δv‖, m/s", "density, 1/(m/s)", &pdf, false, &[]),
+        figure("CDF of the stochastic Δv", "Σ‖Δv‖, m/s", "probability (dimensionless)", &cdf, false, &[]),
     )
 }
 
@@ -349,13 +279,54 @@ fn error_histogram(s: &Summary, records: &[Record], e: usize, q: usize) -> Strin
     if all.is_empty() {
         return String::new();
     }
-    let (lo, hi) = (crate::campaign::stats::percentile(&all, 0.005), crate::campaign::stats::percentile(&all, 0.995));
-    let (lo, hi) = if hi > lo { (lo, hi) } else { (lo - 1e-9, hi + 1e-9) };
+    let (lo, hi) = bulk(&all);
     let series: Vec<Series> = cols
         .iter()
         .map(|(k, v)| Series { name: law_label(k).into(), color: color(k), points: histogram(v, lo, hi, 40), dashed: false })
         .collect();
-    figure(&format!("{label} {} error", QUANTITIES[q].replace('_', " ")), QUANTITIES[q], "density", &series, false)
+    let outside = all.iter().filter(|&&v| v < lo || v > hi).count();
+    let mut notes = before_any_tcm(s, e);
+    if outside > 0 {
+        let verb = if outside == 1 { "lies" } else { "lie" };
+        notes.push(format!("{outside} of {} samples {verb} outside the range shown.", all.len()));
+    }
+    let (what, unit) = QUANTITY_LABELS[q];
+    let title = format!("{label} C/A {what} error");
+    figure(&title, &format!("C/A {what} error, {unit}"), &format!("density, 1/{unit}"), &series, false, &notes)
+}
+
+/// The note of a flyby that comes before the first TCM: every law flies
+/// the same trajectory to it (ISO epochs of one format compare as text).
+fn before_any_tcm(s: &Summary, e: usize) -> Vec<String> {
+    let m = &s.campaign;
+    match (m.flybys.get(e), m.timeline.first()) {
+        (Some(f), Some(t)) if s.laws.len() > 1 && f.epoch_tdb < t.tcm_tdb => {
+            vec![format!("No TCM comes before {}: the laws fly the same trajectory to it.", f.label)]
+        }
+        _ => Vec::new(),
+    }
+}
+
+/// The name and unit of each flyby quantity ([`QUANTITIES`]) for a reader.
+const QUANTITY_LABELS: [(&str, &str); 3] = [("epoch", "s"), ("altitude", "km"), ("latitude", "°")];
+
+/// The range of a heavy-tailed sample's bulk: the quartiles widened by 3
+/// interquartile ranges, within the data (Tukey's far-out fences); the
+/// 0.5 and 99.5 % percentiles when the quartiles coincide.
+fn bulk(sorted: &[f64]) -> (f64, f64) {
+    use crate::campaign::stats::percentile;
+    let (q1, q3) = (percentile(sorted, 0.25), percentile(sorted, 0.75));
+    let (min, max) = (sorted.first().copied().unwrap_or(0.0), sorted.last().copied().unwrap_or(0.0));
+    let (lo, hi) = if q3 > q1 {
+        ((q1 - 3.0 * (q3 - q1)).max(min), (q3 + 3.0 * (q3 - q1)).min(max))
+    } else {
+        (percentile(sorted, 0.005), percentile(sorted, 0.995))
+    };
+    if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 1e-9, hi + 1e-9)
+    }
 }
 
 /// Altitude error against C/A epoch error at flyby `e`.
@@ -376,7 +347,7 @@ fn dispersion(s: &Summary, records: &[Record], e: usize) -> String {
             dashed: false,
         })
         .collect();
-    figure(&format!("{label} dispersion at C/A"), "C/A epoch error, s", "altitude error, km", &series, true)
+    figure(&format!("{label} dispersion at C/A"), "C/A epoch error, s", "C/A altitude error, km", &series, true, &before_any_tcm(s, e))
 }
 
 /// Colours of the radial, along-track and cross-track axes.
@@ -418,7 +389,8 @@ fn knowledge_figure(s: &Summary, key: &str, l: &LawSummary, velocity: bool) -> S
         series.push(Series { name: format!("{name} 3σ"), color: AXIS_COLORS[a], points, dashed: true });
     }
     let (what, unit) = if velocity { ("velocity", "m/s") } else { ("position", "km") };
-    figure(&format!("{} {what} knowledge, RTN", law_label(key)), "days from the phase start", &format!("log₁₀ {unit}"), &series, false)
+    let y = format!("log₁₀ of the {what} error, {unit}");
+    figure(&format!("{} {what} knowledge, RTN", law_label(key)), "days from the phase start, d", &y, &series, false, &[])
 }
 
 /// Mean NEES over the timeline for every law, with the 95 % bounds of a
@@ -443,7 +415,19 @@ fn nees_figure(s: &Summary) -> String {
         let points = vec![(first.day, lo), (last.day, lo), (f64::NAN, f64::NAN), (first.day, hi), (last.day, hi)];
         series.push(Series { name: "95 % bounds, χ²(6N)/N".into(), color: BLACK, points, dashed: true });
     }
-    figure("Filter consistency: mean NEES (6 if consistent)", "days from the phase start", "log₁₀ NEES", &series, false)
+    let notes = if m.scenario.nav == crate::campaign::scenario::NavMode::Surrogate {
+        vec!["With the OD surrogate the estimate and its covariance do not depend on the law.".to_string()]
+    } else {
+        Vec::new()
+    };
+    figure(
+        "Filter consistency: mean NEES (6 if consistent)",
+        "days from the phase start, d",
+        "log₁₀ NEES (dimensionless)",
+        &series,
+        false,
+        &notes,
+    )
 }
 
 fn esc(s: &str) -> String {
