@@ -19,6 +19,8 @@ command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
 command -v arm-none-eabi-size >/dev/null || missing+=(binutils-arm-none-eabi)
 # libclang: the rust-fmi importer behind sim-host's fmu-link feature generates its bindings with bindgen.
 ls /usr/lib/llvm-*/lib/libclang.so >/dev/null 2>&1 || missing+=(libclang-dev)
+# chromium: the campaign report is opened headless and its console read.
+command -v chromium >/dev/null || missing+=(chromium)
 if [ ${#missing[@]} -gt 0 ]; then
   say "Debian packages: ${missing[*]}"
   as_root apt-get update -qq

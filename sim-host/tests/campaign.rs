@@ -576,3 +576,26 @@ fn the_report_figures_read_at_a_glance() {
     assert!(html.contains("No TCM comes before 5G5:"));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The report opens in headless Chromium without a console message, and
+/// the DOM it builds holds every figure.
+#[test]
+fn the_report_opens_in_a_browser_without_console_errors() {
+    let dir = tmp("browser");
+    run(&Campaign::new(small(4, 2)).unwrap(), &dir, Shard::ALL, 2);
+    merge(&dir);
+    let report = dir.join("report.html");
+    let out = Command::new("chromium")
+        .args(["--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0", "--dump-dom"])
+        .arg(format!("file://{}", report.display()))
+        .output()
+        .expect("chromium runs (./scripts/test-all.sh installs Debian's chromium)");
+    let (dom, log) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{log}");
+    let console: Vec<&str> = log.lines().filter(|l| l.contains("CONSOLE") || l.contains("Uncaught")).collect();
+    assert!(console.is_empty(), "console messages: {console:?}");
+    let html = std::fs::read_to_string(&report).unwrap();
+    assert!(html.matches("<svg").count() >= 8);
+    assert_eq!(dom.matches("<svg").count(), html.matches("<svg").count(), "figures lost by the browser's parser");
+    let _ = std::fs::remove_dir_all(dir);
+}
