@@ -532,12 +532,7 @@ impl Instance {
         self.deliver_uplink(end);
         let mut step = StepSum::default();
         let mut input_at_end = false;
-        for input in self.new_inputs() {
-            let at = match &input {
-                Input::Measurement(m) => m.epoch,
-                Input::Fix(f) => f.epoch,
-                Input::Tick => end,
-            };
+        for (at, input) in self.new_inputs() {
             if at > end {
                 self.refuse(&format!("at {} s: {input:?} refused: its epoch {} s is after the step's end", end.0, at.0));
                 continue;
@@ -568,8 +563,9 @@ impl Instance {
     }
 
     /// The measurement and the fix the master set since the last step
-    /// (new epoch, or new type for a measurement), in that order.
-    fn new_inputs(&mut self) -> Vec<Input> {
+    /// (new epoch, or new type for a measurement), in that order, each
+    /// with its own epoch.
+    fn new_inputs(&mut self) -> Vec<(Epoch, Input)> {
         let mut inputs = Vec::new();
         // A measurement is new when its epoch or its type is (range and
         // range rate share their epochs).
@@ -586,20 +582,25 @@ impl Instance {
             match kind {
                 Some(kind) => {
                     let obs: [f64; 6] = self.reals(MEAS_OBS);
-                    inputs.push(Input::Measurement(Measurement {
-                        epoch: Epoch(self.real(MEAS_EPOCH)),
-                        kind,
-                        value: self.real(MEAS_VALUE),
-                        sigma: self.real(MEAS_SIGMA),
-                        observer: Observer { r: [obs[0], obs[1], obs[2]], v: [obs[3], obs[4], obs[5]] },
-                    }));
+                    let epoch = Epoch(self.real(MEAS_EPOCH));
+                    inputs.push((
+                        epoch,
+                        Input::Measurement(Measurement {
+                            epoch,
+                            kind,
+                            value: self.real(MEAS_VALUE),
+                            sigma: self.real(MEAS_SIGMA),
+                            observer: Observer { r: [obs[0], obs[1], obs[2]], v: [obs[3], obs[4], obs[5]] },
+                        }),
+                    ));
                 }
                 None => self.refuse(&format!("meas.type = {}: expected 1..4", self.integer(MEAS_TYPE))),
             }
         }
         if self.boolean(FIX_VALID) && self.last_fix != Some(self.real(FIX_EPOCH)) {
             self.last_fix = Some(self.real(FIX_EPOCH));
-            inputs.push(Input::Fix(NavFix { epoch: Epoch(self.real(FIX_EPOCH)), dx: self.reals(FIX_DX), var: self.reals(FIX_VAR) }));
+            let epoch = Epoch(self.real(FIX_EPOCH));
+            inputs.push((epoch, Input::Fix(NavFix { epoch, dx: self.reals(FIX_DX), var: self.reals(FIX_VAR) })));
         }
         inputs
     }
@@ -630,10 +631,10 @@ impl Instance {
         exec.plan().tcms.get(usize::from(k)).map(|s| (s.od_end, k, s.epoch))
     }
 
-    /// Close every arc whose cut-off lies before an input at `at`, each
-    /// by a tick at its cut-off: with the on-board filter on its estimate;
-    /// with ground fixes without a fix (the input shows it did not come),
-    /// which is logged.
+    /// Close every arc whose cut-off lies before `at` (an input's epoch,
+    /// or with the filter the step's end), each by a tick at its cut-off:
+    /// with the on-board filter on its estimate; with ground fixes without
+    /// a fix (the input shows it did not come), which is logged.
     fn close_arcs_before(&mut self, at: Epoch, step: &mut StepSum) {
         while let Some((cutoff, k, _)) = self.open_arc().filter(|(c, _, _)| *c < at) {
             if self.ground_fixes() {
@@ -678,11 +679,7 @@ impl Instance {
                 return;
             }
         } else {
-            while let Some((cutoff, _, _)) = self.open_arc().filter(|(c, _, _)| *c < end) {
-                if !self.run(cutoff, &Input::Tick, step) {
-                    return;
-                }
-            }
+            self.close_arcs_before(end, step);
         }
         self.run(end, &Input::Tick, step);
     }

@@ -455,7 +455,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             let m = Manifest::load(&dir).map_err(|e| e.to_string())?;
             let st = m.status(&dir);
             println!(
-                "{}: campaign {} ({}), {} parts of {} samples: {} done, {} missing ({} of them corrupt), {} stale temporaries",
+                "{}: campaign {} ({}), {} parts of {} samples: {} done, {} missing ({} of them corrupt, {} outdated), {} stale temporaries",
                 dir.display(),
                 m.scenario.name,
                 m.fingerprint,
@@ -464,6 +464,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 st.done.len(),
                 st.missing.len(),
                 st.corrupt.len(),
+                st.outdated.len(),
                 st.stale.len()
             );
             if let Some(n) = shards {
@@ -480,9 +481,13 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 }
             }
             for p in &st.missing {
-                match st.corrupt.iter().find(|(q, _)| q == p) {
-                    Some((_, why)) => println!("part {p}: corrupt (samples {:?}): {why}", m.part_samples(*p)),
-                    None => println!("part {p}: missing (samples {:?})", m.part_samples(*p)),
+                let samples = m.part_samples(*p);
+                if let Some((_, why)) = st.corrupt.iter().find(|(q, _)| q == p) {
+                    println!("part {p}: corrupt (samples {samples:?}): {why}");
+                } else if let Some((_, stored)) = st.outdated.iter().find(|(q, _)| q == p) {
+                    println!("part {p}: outdated (holds samples {stored}, the part is now {samples:?}; the next run flies it again)");
+                } else {
+                    println!("part {p}: missing (samples {samples:?})");
                 }
             }
             for (p, t) in &st.stale {

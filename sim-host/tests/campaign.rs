@@ -222,7 +222,7 @@ fn status_names_done_missing_and_stale_parts() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(3), "{text}");
     for line in [
-        "1 done, 2 missing (1 of them corrupt), 1 stale",
+        "1 done, 2 missing (1 of them corrupt, 0 outdated), 1 stale",
         "shard 0/3: missing (0 of 1 parts done)",
         "shard 1/3: done",
         "shard 2/3: stale",
@@ -520,6 +520,10 @@ fn a_campaign_grows_in_its_directory() {
         pool.install(|| c.run(dir, Shard::ALL, &in_process, &|_| {})).unwrap()
     };
     assert_eq!(fly(6, &grown), (2, 0));
+    // At 10 samples, before flying: part 1 holds 4..6 of the 4..8 it must.
+    let grown_manifest = Campaign::new(small(10, 4)).unwrap().manifest;
+    let st = grown_manifest.status(&grown);
+    assert_eq!((st.done, st.missing, st.corrupt, st.outdated), (vec![0], vec![1, 2], vec![], vec![(1, "4..6".to_string())]));
     // Parts 0..4 (kept), 4..6 → 4..8 (flown again), 8..10 (new).
     assert_eq!(fly(10, &grown), (2, 1));
     assert_eq!(fly(10, &once), (3, 0));

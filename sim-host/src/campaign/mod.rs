@@ -673,9 +673,25 @@ pub struct PartsStatus {
     /// Of the parts not stored, those whose file is there but unreadable
     /// or another campaign's: (part, why).
     pub corrupt: Vec<(u64, String)>,
+    /// Of the parts not stored, those of this campaign at another sample
+    /// count (the last part before it grew): (part, the range it holds).
+    /// The next run flies them again.
+    pub outdated: Vec<(u64, String)>,
     /// Temporaries of a writer that did not finish: (part, file). A rerun
     /// of the part's shard removes them.
     pub stale: Vec<(u64, PathBuf)>,
+}
+
+/// What a part's file holds.
+enum PartFile {
+    /// This campaign's part, complete.
+    Done,
+    /// No file.
+    Absent,
+    /// This campaign's part at another sample count: the range it holds.
+    Outdated(String),
+    /// Unreadable, or another campaign's: why.
+    Foreign(String),
 }
 
 /// The temporaries a writer of the part file `path` left (`.NAME.tmp-PID`).
@@ -760,15 +776,29 @@ impl Manifest {
             .map_err(|e| CampaignError::Io { path: path.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })
     }
 
+    /// What the file of part `p` holds, from its metadata alone.
+    fn part_file(&self, path: &Path, p: u64) -> PartFile {
+        if !path.exists() {
+            return PartFile::Absent;
+        }
+        let kv = match read_metadata(path) {
+            Ok(kv) => kv,
+            Err(e) => return PartFile::Foreign(e.to_string()),
+        };
+        let value = |key: &str| kv.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str());
+        if value("campaign") != Some(self.fingerprint.as_str()) || value("part") != Some(p.to_string().as_str()) {
+            return PartFile::Foreign("a part of another campaign, or of another part number".into());
+        }
+        match value("samples") {
+            Some(r) if r == range_text(&self.part_samples(p)) => PartFile::Done,
+            stored => PartFile::Outdated(stored.unwrap_or("no sample range").to_string()),
+        }
+    }
+
     /// A part file is complete, belongs to this campaign and holds the
     /// part's samples.
     fn part_done(&self, path: &Path, p: u64) -> bool {
-        let has = |kv: &[(String, String)], key: &str, value: &str| kv.iter().any(|(k, v)| k == key && v == value);
-        read_metadata(path).is_ok_and(|kv| {
-            has(&kv, "campaign", &self.fingerprint)
-                && has(&kv, "part", &p.to_string())
-                && has(&kv, "samples", &range_text(&self.part_samples(p)))
-        })
+        matches!(self.part_file(path, p), PartFile::Done)
     }
 
     /// Every record of the campaign stored in `dir`, in (sample, law)
@@ -834,16 +864,15 @@ impl Manifest {
         let mut st = PartsStatus::default();
         for p in 0..self.parts {
             let path = part_path(dir, p);
-            if self.part_done(&path, p) {
-                st.done.push(p);
-            } else {
-                st.missing.push(p);
-                if path.exists() {
-                    let why = match read_metadata(&path) {
-                        Err(e) => e.to_string(),
-                        Ok(_) => "a part of another campaign, or of another part number".to_string(),
-                    };
-                    st.corrupt.push((p, why));
+            match self.part_file(&path, p) {
+                PartFile::Done => st.done.push(p),
+                other => {
+                    st.missing.push(p);
+                    match other {
+                        PartFile::Foreign(why) => st.corrupt.push((p, why)),
+                        PartFile::Outdated(stored) => st.outdated.push((p, stored)),
+                        _ => {}
+                    }
                 }
             }
             st.stale.extend(leftovers(&path).into_iter().map(|t| (p, t)));

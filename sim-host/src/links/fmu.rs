@@ -320,10 +320,7 @@ impl FlightLink for FmuLink {
     /// last command reported are the FMU's outputs then.
     fn load(&mut self, state: &Snapshot) -> Result<(), LinkError> {
         let Mark::State { bytes, queued } = &state.mark else { return Err(LinkError::Link("a saved state of another link".into())) };
-        if let Err(e) = self.inst.load(bytes) {
-            let said = self.inst.take_messages();
-            return Err(LinkError::Link(format!("restore the FMU state: {e}: {}", said.join("; "))));
-        }
+        self.inst.load(bytes).map_err(link_err("restore the FMU state"))?;
         let r = self.refs;
         let (mut time, mut counts) = ([0.0], [0, 0]);
         self.inst.get_f64(&[r.time], &mut time).map_err(link_err("get time"))?;
