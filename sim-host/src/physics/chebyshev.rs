@@ -119,6 +119,10 @@ impl<E: Ephemeris> ChebyshevEphemeris<E> {
 }
 
 impl<E: Ephemeris> Ephemeris for ChebyshevEphemeris<E> {
+    fn describe(&self) -> String {
+        format!("{}, tabulated over the phase", self.source.describe())
+    }
+
     /// The source's state.
     fn state(&self, body: Body, epoch: Epoch) -> Result<BodyState, EphemerisError> {
         self.source.state(body, epoch)
@@ -189,6 +193,10 @@ mod tests {
             let (a, w) = (421_800.0, 2.0 * core::f64::consts::PI / (1.769_137_786 * 86_400.0));
             let (s, c) = (w * epoch.0).sin_cos();
             Ok([a * c, a * s, 0.1 * a * s, -a * w * s, a * w * c, 0.1 * a * w * c])
+        }
+
+        fn describe(&self) -> String {
+            "a fast circle".into()
         }
     }
 

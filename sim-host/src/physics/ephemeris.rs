@@ -48,6 +48,14 @@ pub enum EphemerisError {
     /// The ephemeris has no data for this body.
     #[error("no ephemeris data for {0:?}")]
     UnknownBody(Body),
+    /// An SPK kernel, checked over the phase when opened, gave no state.
+    #[error("the SPK kernel gave no state of {body:?} at {epoch_s} s TDB past J2000")]
+    Kernel {
+        /// The body asked.
+        body: Body,
+        /// The epoch asked, s TDB past J2000.
+        epoch_s: f64,
+    },
 }
 
 /// Positions and velocities of bodies relative to Jupiter.
@@ -67,6 +75,9 @@ pub trait Ephemeris: Sync {
     fn positions(&self, bodies: &[Body], epoch: Epoch, out: &mut [[f64; 3]]) -> Result<(), EphemerisError> {
         bodies.iter().zip(out.iter_mut()).try_for_each(|(b, o)| self.position(*b, epoch).map(|x| *o = x))
     }
+
+    /// What this ephemeris is, as the outputs that used it state it.
+    fn describe(&self) -> String;
 }
 
 /// Mean elements of a Galilean moon on its Laplace plane (ephemeris-data.md).
@@ -290,5 +301,9 @@ impl Ephemeris for AnalyticEphemeris {
     fn position(&self, body: Body, epoch: Epoch) -> Result<[f64; 3], EphemerisError> {
         Self::check(epoch.0)?;
         Ok(Self::position(body, epoch.0))
+    }
+
+    fn describe(&self) -> String {
+        "embedded analytic (ephemeris-data.md)".into()
     }
 }

@@ -1,10 +1,11 @@
 //! The physics layer: bodies and their constants, the analytic ephemeris
-//! (SPICE kernels behind `spice`), time scales, the force model with its
+//! and SPICE kernels (behind `spice`) chosen per group of bodies, time scales, the force model with its
 //! Jacobian, the DOP853 integrator with dense output, and propagation with
 //! maneuvers, the STM and closest-approach events.
 
 pub mod body;
 pub mod chebyshev;
+pub mod choice;
 pub mod dop853;
 pub mod dynamics;
 pub mod ephemeris;

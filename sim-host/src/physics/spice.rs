@@ -1,14 +1,24 @@
-//! SPICE kernels as the ephemeris (feature `spice`), read by `anise`: the
-//! user's SPK files (e.g. a Jovian satellite kernel with de440s), loaded
-//! from paths they give; nothing is downloaded. States are geometric
-//! (no aberration), Jupiter's centre (NAIF 599) as observer, J2000 axes
-//! (ICRF at this level), at TDB epochs (SPICE ET).
+//! One SPK kernel (feature `spice`), read by `anise`: the user's file,
+//! loaded from the path they give; nothing is downloaded. States are
+//! geometric (no aberration), J2000 axes (ICRF at this level), at TDB
+//! epochs (SPICE ET).
+//!
+//! A kernel is checked before it is used ([`SpkFile::check`]): the body
+//! is in it, its segments span the epochs asked, and it evaluates at
+//! every day of them. A truncated file, a text kernel, a PCK given for an
+//! SPK, a kernel of another era or one without the body are so refused
+//! with the file and the body named, before any trajectory is flown.
 
 use crate::physics::body::Body;
-use crate::physics::ephemeris::{BodyState, Ephemeris, EphemerisError};
+use crate::physics::ephemeris::{BodyState, DAY_S};
+use crate::physics::time::iso_tdb;
 use anise::constants::orientations::J2000;
 use anise::prelude::{Almanac, Frame};
 use guidance_core::Epoch;
+
+/// NAIF id of the Jupiter system barycentre, the centre of the planetary
+/// kernels' Jupiter (DE440 has no body 599).
+pub const JUPITER_BARYCENTRE: i32 = 5;
 
 /// NAIF id of a body.
 pub const fn naif_id(body: Body) -> i32 {
@@ -23,46 +33,147 @@ pub const fn naif_id(body: Body) -> i32 {
     }
 }
 
-/// An ephemeris from SPK kernels.
-pub struct SpiceEphemeris {
-    almanac: Almanac,
-}
-
-/// A kernel that could not be loaded.
-#[derive(Debug, thiserror::Error)]
-#[error("SPICE kernel {path}: {reason}")]
-pub struct KernelError {
-    /// The file.
-    pub path: String,
-    /// What anise said.
-    pub reason: String,
-}
-
-impl SpiceEphemeris {
-    /// Load every kernel of `paths`.
-    pub fn load(paths: &[&str]) -> Result<Self, KernelError> {
-        let mut almanac = Almanac::default();
-        for p in paths {
-            almanac = almanac.load(p).map_err(|e| KernelError { path: (*p).to_string(), reason: e.to_string() })?;
-        }
-        Ok(SpiceEphemeris { almanac })
+/// A name for NAIF id `id` in messages.
+pub fn naif_name(id: i32) -> String {
+    let known = [Body::Jupiter, Body::Io, Body::Europa, Body::Ganymede, Body::Callisto, Body::Sun, Body::Earth];
+    match known.iter().find(|b| naif_id(**b) == id) {
+        Some(b) => format!("{} (NAIF {id})", b.name()),
+        None if id == JUPITER_BARYCENTRE => format!("the Jupiter barycentre (NAIF {id})"),
+        None => format!("NAIF {id}"),
     }
 }
 
-impl Ephemeris for SpiceEphemeris {
-    fn state(&self, body: Body, epoch: Epoch) -> Result<BodyState, EphemerisError> {
-        if !epoch.0.is_finite() {
-            return Err(EphemerisError::NonFiniteEpoch(epoch.0));
+/// Why a kernel was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KernelError {
+    /// The file could not be read.
+    #[error("SPK kernel {path}: cannot be read: {reason}")]
+    Unreadable {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// The file is not an SPK kernel anise reads (a text kernel, a PCK, a
+    /// truncated DAF).
+    #[error("SPK kernel {path}: not a readable SPK file: {reason}")]
+    NotSpk {
+        /// The file.
+        path: String,
+        /// What anise said.
+        reason: String,
+    },
+    /// The kernel has no segment of the body.
+    #[error("SPK kernel {path} has no data for {body}")]
+    MissingBody {
+        /// The file.
+        path: String,
+        /// The body, named with its NAIF id.
+        body: String,
+    },
+    /// The kernel's segments of the body do not span the epochs needed.
+    #[error("SPK kernel {path} covers {body} {covered}, not {needed} as the phase needs")]
+    Coverage {
+        /// The file.
+        path: String,
+        /// The body, named with its NAIF id.
+        body: String,
+        /// The span of the body's segments, `from … to …`, ISO TDB.
+        covered: String,
+        /// The span needed, the same way.
+        needed: String,
+    },
+    /// A state inside the coverage could not be evaluated (a gap, a
+    /// damaged segment, no chain to the observer).
+    #[error("SPK kernel {path}: {state}: {reason}")]
+    Query {
+        /// The file.
+        path: String,
+        /// The state asked: body and observer with their NAIF ids, and
+        /// the epoch, ISO TDB.
+        state: String,
+        /// What anise said.
+        reason: String,
+    },
+}
+
+/// One SPK kernel, loaded.
+pub struct SpkFile {
+    path: String,
+    almanac: Almanac,
+}
+
+impl SpkFile {
+    /// Load the kernel at `path`; refused if it cannot be read or holds no
+    /// SPK data.
+    pub fn load(path: &str) -> Result<SpkFile, KernelError> {
+        let meta = std::fs::metadata(path).map_err(|e| KernelError::Unreadable { path: path.into(), reason: e.to_string() })?;
+        if !meta.is_file() {
+            return Err(KernelError::Unreadable { path: path.into(), reason: "not a file".into() });
         }
-        if body == Body::Jupiter {
-            return Ok([0.0; 6]);
+        let not_spk = |reason: String| KernelError::NotSpk { path: path.into(), reason };
+        // anise asserts on some malformed headers: a panic there is a
+        // refusal of the file, not of the run.
+        let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Almanac::default().load(path)))
+            .map_err(|_| not_spk("the file's structure is damaged".into()))?
+            .map_err(|e| not_spk(e.to_string()))?;
+        if loaded.num_loaded_spk() == 0 {
+            return Err(not_spk("it holds no SPK data (an orientation or other kernel?)".into()));
         }
+        Ok(SpkFile { path: path.into(), almanac: loaded })
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    /// Check that `target` relative to `observer` (NAIF ids) is in the
+    /// kernel over `[from, to]` and evaluates at both ends and every day
+    /// between.
+    pub fn check(&self, target: i32, observer: i32, from: Epoch, to: Epoch) -> Result<(), KernelError> {
+        for id in [target, observer] {
+            if id == JUPITER_BARYCENTRE && target != JUPITER_BARYCENTRE {
+                continue; // the frame's origin, checked through the target's chain
+            }
+            let (start, end) =
+                self.almanac.spk_domain(id).map_err(|_| KernelError::MissingBody { path: self.path.clone(), body: naif_name(id) })?;
+            if start.to_tdb_seconds() > from.0 || end.to_tdb_seconds() < to.0 {
+                let span = |a: Epoch, b: Epoch| format!("from {} to {}", iso_tdb(a), iso_tdb(b));
+                return Err(KernelError::Coverage {
+                    path: self.path.clone(),
+                    body: naif_name(id),
+                    covered: span(Epoch(start.to_tdb_seconds()), Epoch(end.to_tdb_seconds())),
+                    needed: span(from, to),
+                });
+            }
+        }
+        let days = ((to.0 - from.0) / DAY_S).ceil().max(0.0) as usize;
+        let epochs = (0..=days).map(|k| Epoch((from.0 + k as f64 * DAY_S).min(to.0)));
+        for t in epochs {
+            self.state(target, observer, t)?;
+        }
+        Ok(())
+    }
+
+    /// State of `target` relative to `observer` (NAIF ids), km and km/s.
+    pub fn state(&self, target: i32, observer: i32, epoch: Epoch) -> Result<BodyState, KernelError> {
         let t = hifitime::Epoch::from_tdb_seconds(epoch.0);
-        let s = self
-            .almanac
-            .translate(Frame::new(naif_id(body), J2000), Frame::new(naif_id(Body::Jupiter), J2000), t, None)
-            .map_err(|_| EphemerisError::UnknownBody(body))?;
+        let query = || self.almanac.translate(Frame::new(target, J2000), Frame::new(observer, J2000), t, None);
+        let failed = |reason: String| KernelError::Query {
+            path: self.path.clone(),
+            state: format!("{} relative to {} at {}", naif_name(target), naif_name(observer), iso_tdb(epoch)),
+            reason,
+        };
+        let s = std::panic::catch_unwind(std::panic::AssertUnwindSafe(query))
+            .map_err(|_| failed("the segment's data is damaged".into()))?
+            .map_err(|e| failed(e.to_string()))?;
         let (r, v) = (s.radius_km, s.velocity_km_s);
-        Ok([r[0], r[1], r[2], v[0], v[1], v[2]])
+        let x = [r[0], r[1], r[2], v[0], v[1], v[2]];
+        if x.iter().all(|c| c.is_finite()) {
+            Ok(x)
+        } else {
+            Err(failed("the kernel gave a non-finite state".into()))
+        }
     }
 }

@@ -790,7 +790,7 @@ impl Shooting<'_> {
         }
         Ok(Nominal {
             format_version: NOMINAL_FORMAT,
-            ephemeris: "embedded analytic (ephemeris-data.md)".into(),
+            ephemeris: self.eph().describe(),
             forces: self.prop.dynamics.forces,
             tolerances: self.prop.tol,
             spec: self.spec.clone(),
