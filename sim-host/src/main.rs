@@ -8,9 +8,10 @@ use sim_host::campaign::scenario::{NavMode, Scenario};
 use sim_host::campaign::summary::Summary;
 use sim_host::campaign::{interrupt, report};
 use sim_host::campaign::{Campaign, CampaignError, LinkFactory, Manifest, Shard};
+use sim_host::physics::choice::{ChosenEphemeris, EphemerisChoice, Source};
 use sim_host::physics::dop853::Tolerances;
 use sim_host::physics::dynamics::{Dynamics, ForceSettings};
-use sim_host::physics::ephemeris::AnalyticEphemeris;
+use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
 use sim_host::physics::propagate::Propagator;
 use sim_host::physics::time::{iso_tdb, parse_epoch};
 use sim_host::tour::nominal::{Nominal, Shooting, TourSpec};
@@ -41,6 +42,8 @@ enum Command {
     /// Load (or design with --design) the Europa-phase nominal, verify it by
     /// re-propagation, print its flyby table beside the planned one.
     Nominal {
+        #[command(flatten)]
+        ephemeris: EphemerisArgs,
         /// Design from scratch instead of loading the stored nominal.
         #[arg(long)]
         design: bool,
@@ -94,6 +97,8 @@ enum Command {
         /// Scenario TOML (default: the built-in reference scenario).
         #[arg(long)]
         scenario: Option<PathBuf>,
+        #[command(flatten)]
+        ephemeris: EphemerisArgs,
         /// Samples per law (overrides the scenario's; the reference
         /// scenario's: 1000).
         #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
@@ -197,6 +202,8 @@ enum Command {
     },
     /// Propagate a state in the full model; JSON to stdout or --out.
     Propagate {
+        #[command(flatten)]
+        ephemeris: EphemerisArgs,
         /// Start epoch, ISO (TDB unless a scale is given).
         #[arg(long)]
         from: String,
@@ -217,6 +224,70 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// The ephemeris: `compare` puts the embedded one beside a kernel.
+    Ephemeris {
+        #[command(subcommand)]
+        action: EphemerisAction,
+    },
+}
+
+#[derive(Subcommand)]
+enum EphemerisAction {
+    /// Over the nominal's phase: the embedded Sun, Earth and moons against
+    /// the chosen ephemeris (km, arcsec, m/s), the Sun's pull on the
+    /// spacecraft, a propagation of the phase on each, and the station's
+    /// range and range-rate.
+    Compare {
+        #[command(flatten)]
+        ephemeris: EphemerisArgs,
+        /// Nominal file (default: the built-in one).
+        #[arg(long)]
+        nominal: Option<PathBuf>,
+        /// Also write the comparison as JSON here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// Where each group of bodies' ephemeris comes from.
+#[derive(clap::Args, Clone, Default)]
+struct EphemerisArgs {
+    /// The Sun and the Earth: "embedded" (the analytic ephemeris) or a
+    /// planetary SPK kernel such as de440.bsp (feature spice; overrides
+    /// the scenario's ephemeris.planets).
+    #[arg(long, value_name = "embedded|FILE")]
+    planets: Option<String>,
+    /// The Galilean moons: "embedded" or a Jovian satellite SPK kernel
+    /// such as jup365.bsp (feature spice; overrides ephemeris.moons).
+    #[arg(long, value_name = "embedded|FILE")]
+    moons: Option<String>,
+}
+
+impl EphemerisArgs {
+    /// `c` with the flags given put over it.
+    fn over(&self, mut c: EphemerisChoice) -> EphemerisChoice {
+        if let Some(p) = &self.planets {
+            c.planets = Source::from(p.clone());
+        }
+        if let Some(m) = &self.moons {
+            c.moons = Source::from(m.clone());
+        }
+        c
+    }
+
+    /// The choice, opened over `spec`'s phase with the campaigns' margin.
+    fn open(&self, spec: &TourSpec) -> Result<ChosenEphemeris, String> {
+        let margin = 2.0 * sim_host::physics::ephemeris::DAY_S;
+        self.over(EphemerisChoice::default()).open(Epoch(spec.start.0 - margin), Epoch(spec.end.0 + margin)).map_err(|e| e.to_string())
+    }
+}
+
+fn read_nominal(file: Option<&Path>) -> Result<Nominal, String> {
+    let text = match file {
+        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        None => sim_host::tour::nominal::BUILTIN_NOMINAL_JSON.to_string(),
+    };
+    serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))
 }
 
 /// The planned events (scenario-juice-europa.md): label, date, altitude
@@ -292,10 +363,10 @@ fn oem_epochs(n: &Nominal) -> Vec<Epoch> {
 fn run(cli: Cli) -> Result<ExitCode, String> {
     let eph = AnalyticEphemeris;
     match cli.command {
-        Command::Nominal { design, min_eu1, file, out, oem } => {
-            let shooting = |tol| Shooting::new(TourSpec::europa_phase(), &eph, tol);
+        Command::Nominal { ephemeris, design, min_eu1, file, out, oem } => {
             let nominal = if design {
-                let s = shooting(Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
+                let eph = ephemeris.open(&TourSpec::europa_phase())?;
+                let s = Shooting::new(TourSpec::europa_phase(), &eph, Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
                 let mut d =
                     s.solve(|i, r| eprintln!("shooting iteration {i}: largest scaled residual {r:.3e}")).map_err(|e| e.to_string())?;
                 if min_eu1 > 0 {
@@ -303,32 +374,54 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 }
                 s.nominal(&d).map_err(|e| e.to_string())?
             } else {
-                let text = match &file {
-                    Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
-                    None => sim_host::tour::nominal::BUILTIN_NOMINAL_JSON.to_string(),
-                };
-                let stored: Nominal = serde_json::from_str(&text).map_err(|e| format!("nominal file: {e}"))?;
-                // Verify: rebuild from the stored periapses and re-propagate.
+                let stored = read_nominal(file.as_deref())?;
+                let eph = ephemeris.open(&stored.spec)?;
                 let s = Shooting::new(stored.spec.clone(), &eph, stored.tolerances);
-                let again = s.nominal(&stored.design()).map_err(|e| e.to_string())?;
-                for (a, b) in again.events.iter().zip(&stored.events) {
-                    if (a.altitude_km - b.altitude_km).abs() > 1e-2 || (a.epoch.0 - b.epoch.0).abs() > 1e-2 {
-                        return Err(format!(
-                            "stored nominal does not re-propagate: {} at {} km vs {} km",
-                            a.label, a.altitude_km, b.altitude_km
-                        ));
+                if stored.ephemeris == eph.describe() {
+                    // Verify: rebuild from the stored periapses and re-propagate.
+                    let again = s.nominal(&stored.design()).map_err(|e| e.to_string())?;
+                    for (a, b) in again.events.iter().zip(&stored.events) {
+                        if (a.altitude_km - b.altitude_km).abs() > 1e-2 || (a.epoch.0 - b.epoch.0).abs() > 1e-2 {
+                            return Err(format!(
+                                "stored nominal does not re-propagate: {} at {} km vs {} km",
+                                a.label, a.altitude_km, b.altitude_km
+                            ));
+                        }
                     }
+                    again
+                } else {
+                    // Shot on another ephemeris: its legs meet only there.
+                    let d = s.reconverge(&stored.design()).map_err(|e| {
+                        format!("the stored nominal ({}) does not re-converge on {}: {e}", stored.ephemeris, eph.describe())
+                    })?;
+                    let again = s.nominal(&d).map_err(|e| e.to_string())?;
+                    let shifts: Vec<String> = again
+                        .events
+                        .iter()
+                        .zip(&stored.events)
+                        .map(|(a, b)| format!("{} {:+.1} s", a.label, a.epoch.0 - b.epoch.0))
+                        .collect();
+                    eprintln!(
+                        "re-converged from the stored nominal ({}) on {}: EU1 {:.3} → {:.3} m/s ({:+.2} mm/s), C/A epochs {}",
+                        stored.ephemeris,
+                        again.ephemeris,
+                        stored.eu1_dv_mps,
+                        again.eu1_dv_mps,
+                        1e3 * (again.eu1_dv_mps - stored.eu1_dv_mps),
+                        shifts.join(", ")
+                    );
+                    again
                 }
-                again
             };
+            let eph = ephemeris.open(&nominal.spec)?;
             print_table(&nominal);
             let json = serde_json::to_string_pretty(&nominal).map_err(|e| e.to_string())?;
             std::fs::write(&out, json).map_err(|e| format!("{}: {e}", out.display()))?;
             let epochs = oem_epochs(&nominal);
             let states = NominalFlow::new(&nominal, &eph).and_then(|f| f.states(&epochs)).map_err(|e| e.to_string())?;
             let rows: Vec<(Epoch, [f64; 6])> = epochs.into_iter().zip(states).collect();
-            let kvn = sim_host::tour::oem::to_kvn("JUICE-LIKE", &rows, "Europa-phase nominal of sim-host, embedded analytic ephemeris")
-                .map_err(|e| e.to_string())?;
+            let comment = format!("Europa-phase nominal of sim-host, ephemeris: {}", nominal.ephemeris);
+            let kvn = sim_host::tour::oem::to_kvn("JUICE-LIKE", &rows, &comment).map_err(|e| e.to_string())?;
             std::fs::write(&oem, kvn).map_err(|e| format!("{}: {e}", oem.display()))?;
             eprintln!("wrote {} and {}", out.display(), oem.display());
         }
@@ -391,6 +484,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
         }
         Command::Campaign {
             scenario,
+            ephemeris,
             samples,
             seed,
             laws,
@@ -414,6 +508,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 Some(p) => Scenario::load(p).map_err(|e| e.to_string())?,
                 None => Scenario::reference(),
             };
+            sc.ephemeris = ephemeris.over(sc.ephemeris);
             sc.samples = samples.unwrap_or(sc.samples);
             sc.seed = seed.unwrap_or(sc.seed);
             if let Some(l) = laws {
@@ -525,9 +620,11 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             std::fs::write(&out, sim_host::campaign::compare::html(&c)).map_err(|e| format!("{}: {e}", out.display()))?;
             eprintln!("wrote {}", out.display());
         }
-        Command::Propagate { from, to, state, stm, tol, out } => {
+        Command::Propagate { ephemeris, from, to, state, stm, tol, out } => {
             let (t0, t1) = (parse_epoch(&from).map_err(|e| e.to_string())?, parse_epoch(&to).map_err(|e| e.to_string())?);
             let x0: [f64; 6] = state.try_into().map_err(|_| "--state needs six numbers".to_string())?;
+            let span = TourSpec { start: Epoch(t0.0.min(t1.0)), end: Epoch(t0.0.max(t1.0)), ..TourSpec::europa_phase() };
+            let eph = ephemeris.open(&span)?;
             let prop = Propagator {
                 dynamics: Dynamics::new(&eph, ForceSettings::FULL),
                 tol: Tolerances { rtol: tol, atol: tol, ..Tolerances::default() },
@@ -536,12 +633,23 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             let s = &traj.samples[0];
             let json = serde_json::json!({
                 "from_tdb": iso_tdb(t0), "to_tdb": iso_tdb(t1), "epoch_tdb_s": s.epoch.0,
-                "state_km_kms": s.state, "stm": s.stm.map(|m| m.0), "stats": traj.stats,
+                "state_km_kms": s.state, "stm": s.stm.map(|m| m.0), "stats": traj.stats, "ephemeris": eph.describe(),
             });
             let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
             match out {
                 Some(p) => std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?,
                 None => println!("{text}"),
+            }
+        }
+        Command::Ephemeris { action: EphemerisAction::Compare { ephemeris, nominal, out } } => {
+            let n = read_nominal(nominal.as_deref())?;
+            let other = ephemeris.open(&n.spec)?;
+            let c = sim_host::studies::ephemeris::compare(&n, &ChosenEphemeris::embedded(), &other).map_err(|e| e.to_string())?;
+            println!("{}", c.table());
+            if let Some(p) = out {
+                let json = serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?;
+                std::fs::write(&p, json).map_err(|e| format!("{}: {e}", p.display()))?;
+                eprintln!("wrote {}", p.display());
             }
         }
     }
@@ -592,6 +700,7 @@ fn run_campaign(
         shard.count,
         t0.elapsed().as_secs_f64()
     );
+    eprintln!("  ephemeris: {}", m.ephemeris);
     for (k, t) in m.timeline.iter().enumerate() {
         eprintln!("  TCM {}: OD {} .. {}, TCM {} (before {})", k + 1, t.od_start_tdb, t.od_end_tdb, t.tcm_tdb, t.before);
     }
@@ -734,6 +843,13 @@ fn emit_sbatch_script(sc: &Scenario, job: &SbatchJob, file: &Path) -> Result<(),
     cmd.extend(["--guidance".into(), guidance, "--guidance-passes".into(), sc.guidance.passes.to_string()]);
     cmd.extend(["--shard".into(), format!("/{}", job.tasks), "--threads".into(), "\"${SLURM_CPUS_PER_TASK}\"".into()]);
     cmd.extend(["--link".into(), quote(job.link)]);
+    for (flag, source) in [("--planets", &sc.ephemeris.planets), ("--moons", &sc.ephemeris.moons)] {
+        let arg = match source {
+            Source::Embedded => "embedded".into(),
+            Source::Spk(p) => path_arg(&abs(Path::new(p))?),
+        };
+        cmd.extend([flag.into(), arg]);
+    }
     let partition = job.partition.map_or(String::new(), |p| format!("#SBATCH --partition={p}\n"));
     let script = format!(
         "#!/bin/bash\n\

@@ -39,8 +39,9 @@ use crate::links::{FlightLink, InProcess, LinkError};
 use crate::navigation::tracking::{Schedule, TrackingSettings};
 use crate::physics::body::Body;
 use crate::physics::chebyshev::ChebyshevEphemeris;
+use crate::physics::choice::{ChoiceError, ChosenEphemeris};
 use crate::physics::dynamics::Dynamics;
-use crate::physics::ephemeris::{AnalyticEphemeris, Ephemeris, DAY_S};
+use crate::physics::ephemeris::{Ephemeris, DAY_S};
 use crate::physics::propagate::Propagator;
 use crate::physics::time::iso_tdb;
 use crate::tour::nominal::{Nominal, Shooting};
@@ -60,6 +61,9 @@ pub enum CampaignError {
     /// The scenario is invalid.
     #[error("scenario: {0}")]
     Scenario(#[from] ScenarioError),
+    /// The scenario's ephemeris could not be opened.
+    #[error("scenario: {0}")]
+    Ephemeris(Box<ChoiceError>),
     /// The nominal could not be loaded.
     #[error("nominal {path}: {message}")]
     Nominal {
@@ -217,6 +221,9 @@ pub struct Manifest {
     pub fingerprint: String,
     /// The scenario, as run.
     pub scenario: Scenario,
+    /// The ephemeris flown on, as [`Ephemeris::describe`] says it.
+    #[serde(default)]
+    pub ephemeris: String,
     /// TCMs per sample.
     pub tcms: usize,
     /// The timeline.
@@ -282,7 +289,7 @@ pub struct Campaign {
     /// Per law: its plan and the plan's id.
     plans: Vec<(Law, Plan, u32)>,
     end_state: [f64; 6],
-    eph: ChebyshevEphemeris<AnalyticEphemeris>,
+    eph: ChebyshevEphemeris<ChosenEphemeris>,
 }
 
 /// The tracking schedule of the timeline of `settings` along the nominal:
@@ -375,9 +382,7 @@ fn flown_on(stored: Nominal, eph: &dyn Ephemeris) -> Result<Nominal, CampaignErr
     let shooting =
         Shooting { spec: stored.spec.clone(), prop: Propagator { dynamics: Dynamics::new(eph, stored.forces), tol: stored.tolerances } };
     let design = shooting.reconverge(&stored.design()).map_err(bad)?;
-    let mut nominal = shooting.nominal(&design).map_err(bad)?;
-    nominal.ephemeris = format!("{}, tabulated over the phase", stored.ephemeris);
-    Ok(nominal)
+    shooting.nominal(&design).map_err(bad)
 }
 
 impl Campaign {
@@ -388,7 +393,9 @@ impl Campaign {
         // Every trajectory of the campaign flies within the phase: the
         // ephemeris tabulated over it, with a margin for the flyby searches.
         let margin = 2.0 * DAY_S;
-        let eph = ChebyshevEphemeris::fit(AnalyticEphemeris, Epoch(nominal.spec.start.0 - margin), Epoch(nominal.spec.end.0 + margin))
+        let span = (Epoch(nominal.spec.start.0 - margin), Epoch(nominal.spec.end.0 + margin));
+        let source = scenario.ephemeris.open(span.0, span.1).map_err(|e| CampaignError::Ephemeris(Box::new(e)))?;
+        let eph = ChebyshevEphemeris::fit(source, span.0, span.1)
             .map_err(|e| CampaignError::Nominal { path: "ephemeris".into(), message: e.to_string() })?;
         let nominal = flown_on(nominal, &eph)?;
         let mut settings = scenario.uplink()?;
@@ -419,6 +426,7 @@ impl Campaign {
         }
         let manifest = Manifest {
             fingerprint: fingerprint(&ident),
+            ephemeris: nominal.ephemeris.clone(),
             tcms: opps.len(),
             timeline: opps
                 .iter()
@@ -609,6 +617,9 @@ impl Campaign {
     /// it completes. Returns (parts flown, parts found done).
     pub fn run(&self, dir: &Path, shard: Shard, make: &LinkFactory, tick: &(dyn Fn(u64) + Sync)) -> Result<(u64, u64), CampaignError> {
         self.manifest.write_or_check(dir)?;
+        // The nominal as flown (re-converged on the campaign's ephemeris).
+        let nominal = serde_json::to_string_pretty(&self.nominal).unwrap_or_default();
+        write_atomic(&dir.join("nominal.json"), nominal.as_bytes())?;
         let (mut flown, mut found) = (0, 0);
         for p in (shard.index..self.manifest.parts).step_by(shard.count as usize) {
             let path = part_path(dir, p);

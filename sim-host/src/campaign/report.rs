@@ -462,6 +462,9 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
         sc.errors.tcm_magnitude_pct,
         sc.errors.tcm_pointing_deg,
     );
+    if !m.ephemeris.is_empty() {
+        let _ = writeln!(h, "<p>Ephemeris: {}.</p>", esc(&m.ephemeris));
+    }
     h.push_str("<h2>Navigation timeline</h2>\n<table><tr><th>TCM</th><th>OD arc start</th><th>cut-off</th><th>TCM epoch (TDB)</th><th>before</th></tr>\n");
     for (k, t) in m.timeline.iter().enumerate() {
         let _ = writeln!(

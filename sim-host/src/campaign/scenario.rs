@@ -1,5 +1,6 @@
 //! A campaign scenario as a TOML file: campaign size and seed, the error
-//! models' 1σ, the navigation timeline rules and the guidance targets.
+//! models' 1σ, the navigation timeline rules, the guidance targets and
+//! the ephemeris.
 //! Every key is optional (the built-in Europa phase of
 //! scenario-juice-europa.md fills the gaps), unknown keys are refused, and
 //! [`Scenario::validate`] checks every value against the tour before any
@@ -10,6 +11,7 @@
 
 use crate::campaign::sample::ErrorModel;
 use crate::navigation::tracking::TrackingSettings;
+use crate::physics::choice::EphemerisChoice;
 use crate::tour::nominal::Nominal;
 use crate::tour::uplink::{check_targets, BeforeCa, Law, Target, UplinkSettings};
 use guidance_core::plan::NavSource;
@@ -52,6 +54,11 @@ pub struct Scenario {
     pub filter: FilterSettings,
     /// What each law is linearised about.
     pub guidance: GuidanceSettings,
+    /// Where each group of bodies' ephemeris comes from (left out of the
+    /// file and of the campaign's identity when all embedded, as before
+    /// there was a choice).
+    #[serde(skip_serializing_if = "EphemerisChoice::is_embedded")]
+    pub ephemeris: EphemerisChoice,
 }
 
 /// What a guidance law is linearised about.
@@ -266,6 +273,7 @@ impl Default for Scenario {
             tracking: TrackingSettings::default(),
             filter: FilterSettings::default(),
             guidance: GuidanceSettings::default(),
+            ephemeris: EphemerisChoice::default(),
         }
     }
 }
