@@ -13,10 +13,12 @@
 //! | [`ground`] | the ground's updates of the filter's chain and of the guidance |
 //! | [`campaign`] | samples, scenarios, stored parts, statistics, summary, report, compare |
 //! | [`links`] | the flight software as the simulator sees it: in process, FMU, iceoryx2 |
+//! | [`studies`] | what a modelling choice does: the ephemeris against a kernel |
 
 pub mod campaign;
 pub mod ground;
 pub mod links;
 pub mod navigation;
 pub mod physics;
+pub mod studies;
 pub mod tour;
