@@ -29,7 +29,7 @@ pub mod stats;
 pub mod store;
 pub mod summary;
 
-use crate::campaign::sample::{Draws, SampleError, SampleResult, Setup, TcmGuidance, Tracking};
+use crate::campaign::sample::{Draws, SampleError, SampleResult, Setup, TcmGuidance, Tracking, Uncertain};
 use crate::campaign::scenario::{NavMode, Scenario, ScenarioError};
 use crate::campaign::store::{
     history_row, knowledge_row, law_name, read_metadata, read_part, write_part, GuidanceColumns, Layout, Record, StoreError, HISTORY,
@@ -224,6 +224,9 @@ pub struct Manifest {
     /// The ephemeris flown on, as [`Ephemeris::describe`] says it.
     #[serde(default)]
     pub ephemeris: String,
+    /// The samples' inputs when they are a design's points, not draws.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub design: Option<String>,
     /// TCMs per sample.
     pub tcms: usize,
     /// The timeline.
@@ -290,6 +293,22 @@ pub struct Campaign {
     plans: Vec<(Law, Plan, u32)>,
     end_state: [f64; 6],
     eph: ChebyshevEphemeris<ChosenEphemeris>,
+    design: Design,
+}
+
+/// Where each sample's standard-normal inputs come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Design {
+    /// Sample `i` draws from the stream `(seed, i)` ([`Draws::new`]).
+    Random,
+    /// Sample `i` is point `i`: `points[i][k]` at `inputs[k]`, every other
+    /// draw zero ([`Draws::at`]), e.g. a quadrature rule's points.
+    Points {
+        /// The inputs the points set.
+        inputs: Vec<Uncertain>,
+        /// The points.
+        points: Vec<Vec<f64>>,
+    },
 }
 
 /// The tracking schedule of the timeline of `settings` along the nominal:
@@ -427,6 +446,7 @@ impl Campaign {
         let manifest = Manifest {
             fingerprint: fingerprint(&ident),
             ephemeris: nominal.ephemeris.clone(),
+            design: None,
             tcms: opps.len(),
             timeline: opps
                 .iter()
@@ -458,7 +478,41 @@ impl Campaign {
             }),
             scenario,
         };
-        Ok(Campaign { manifest, schedule, nominal, plans, end_state, eph })
+        Ok(Campaign { manifest, schedule, nominal, plans, end_state, eph, design: Design::Random })
+    }
+
+    /// This campaign flying the points of a design named `label` (e.g.
+    /// "CUT6, d = 9") instead of random draws: one sample per point, the
+    /// identity and the directory its own.
+    pub fn with_points(mut self, label: &str, inputs: Vec<Uncertain>, points: Vec<Vec<f64>>) -> Campaign {
+        let mut ident = self.manifest.fingerprint.clone().into_bytes();
+        ident.extend(label.bytes());
+        ident.extend(inputs.iter().flat_map(|i| i.name().into_bytes()));
+        ident.extend(points.iter().flatten().flat_map(|x| x.to_le_bytes()));
+        let m = &mut self.manifest;
+        m.fingerprint = fingerprint(&ident);
+        m.scenario.samples = points.len() as u64;
+        m.parts = m.scenario.samples.div_ceil(m.scenario.part_size);
+        m.design = Some(format!("{label}: {} points in {} inputs", points.len(), inputs.len()));
+        self.design = Design::Points { inputs, points };
+        self
+    }
+
+    /// This campaign with `n` samples per law (the sample count is not
+    /// part of its identity).
+    pub fn with_samples(mut self, n: u64) -> Campaign {
+        let m = &mut self.manifest;
+        m.scenario.samples = n;
+        m.parts = n.div_ceil(m.scenario.part_size);
+        self
+    }
+
+    /// The draws of sample `i`.
+    pub fn draws(&self, i: u64) -> Draws {
+        match &self.design {
+            Design::Random => Draws::new(self.manifest.scenario.seed, i),
+            Design::Points { inputs, points } => Draws::at(inputs, points.get(i as usize).map_or(&[][..], |p| &p[..])),
+        }
     }
 
     /// The plan flown with `law`.
@@ -496,7 +550,7 @@ impl Campaign {
     /// cannot restart stops the campaign with the link's error, naming
     /// the tick.
     pub fn fly(&self, links: &mut [Box<dyn FlightLink>], i: u64) -> Result<Vec<Record>, CampaignError> {
-        let draws = Draws::new(self.manifest.scenario.seed, i);
+        let draws = self.draws(i);
         let k = self.manifest.tcms;
         let nf = self.manifest.flybys.len();
         let mut out = Vec::with_capacity(self.plans.len());

@@ -106,6 +106,92 @@ impl Draws {
             tcm: core::array::from_fn(|_| core::array::from_fn(|_| n())),
         }
     }
+
+    /// Draws with `xi[k]` at `inputs[k]` and zero elsewhere: a quadrature
+    /// point flown through the same error models.
+    pub fn at(inputs: &[Uncertain], xi: &[f64]) -> Draws {
+        let mut d = Draws { initial: [0.0; 6], eu1: [0.0; 3], od: [[0.0; 6]; SLOTS], tcm: [[0.0; 3]; SLOTS] };
+        for (input, x) in inputs.iter().zip(xi) {
+            if let Some(slot) = d.slot(*input) {
+                *slot = *x;
+            }
+        }
+        d
+    }
+
+    /// The values of `inputs`.
+    pub fn inputs(&self, inputs: &[Uncertain]) -> Vec<f64> {
+        let mut d = self.clone();
+        inputs.iter().map(|i| d.slot(*i).map_or(0.0, |x| *x)).collect()
+    }
+
+    fn slot(&mut self, input: Uncertain) -> Option<&mut f64> {
+        match input {
+            Uncertain::Initial(a) => self.initial.get_mut(a as usize),
+            Uncertain::Eu1(a) => self.eu1.get_mut(a as usize),
+            Uncertain::Od { slot, axis } => self.od.get_mut(slot as usize)?.get_mut(axis as usize),
+            Uncertain::Tcm { slot, axis } => self.tcm.get_mut(slot as usize)?.get_mut(axis as usize),
+        }
+    }
+}
+
+/// One standard-normal input of a sample: a component of its [`Draws`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Uncertain {
+    /// Initial state, axis 0–5 (position x, y, z, velocity x, y, z).
+    Initial(u8),
+    /// EU1 execution: 0 magnitude, 1 and 2 pointing.
+    Eu1(u8),
+    /// The OD error at cut-off `slot`, axis 0–5 (line-of-sight frame).
+    Od {
+        /// TCM slot.
+        slot: u8,
+        /// Axis.
+        axis: u8,
+    },
+    /// The execution error of TCM `slot`: 0 magnitude, 1 and 2 pointing.
+    Tcm {
+        /// TCM slot.
+        slot: u8,
+        /// Axis.
+        axis: u8,
+    },
+}
+
+impl Uncertain {
+    /// Its name in tables: `initial.3`, `eu1.0`, `od2.5`, `tcm1.0`.
+    pub fn name(self) -> String {
+        match self {
+            Uncertain::Initial(a) => format!("initial.{a}"),
+            Uncertain::Eu1(a) => format!("eu1.{a}"),
+            Uncertain::Od { slot, axis } => format!("od{slot}.{axis}"),
+            Uncertain::Tcm { slot, axis } => format!("tcm{slot}.{axis}"),
+        }
+    }
+}
+
+/// The inputs the error model `e` makes uncertain (a σ above zero), for
+/// `tcms` TCM slots, in the draws' fixed order.
+pub fn uncertain_inputs(e: &ErrorModel, tcms: usize) -> Vec<Uncertain> {
+    let mut v = Vec::new();
+    v.extend((0..3).filter(|_| e.initial_position_km > 0.0).map(Uncertain::Initial));
+    v.extend((3..6).filter(|_| e.initial_velocity_kms > 0.0).map(Uncertain::Initial));
+    v.extend((0..1).filter(|_| e.eu1_magnitude > 0.0).map(Uncertain::Eu1));
+    v.extend((1..3).filter(|_| e.eu1_pointing_deg > 0.0).map(Uncertain::Eu1));
+    for slot in 0..tcms.min(SLOTS) as u8 {
+        let (r, rv, t, tv) = (e.od_radial_km > 0.0, e.od_radial_kms > 0.0, e.od_transverse_km > 0.0, e.od_transverse_kms > 0.0);
+        // Axes: position radial, along, cross; velocity radial, along, cross.
+        for (axis, on) in [r, t, t, rv, tv, tv].into_iter().enumerate() {
+            if on {
+                v.push(Uncertain::Od { slot, axis: axis as u8 });
+            }
+        }
+    }
+    for slot in 0..tcms.min(SLOTS) as u8 {
+        v.extend((0..1).filter(|_| e.tcm_magnitude > 0.0).map(|axis| Uncertain::Tcm { slot, axis }));
+        v.extend((1..3).filter(|_| e.tcm_pointing_deg > 0.0).map(|axis| Uncertain::Tcm { slot, axis }));
+    }
+    v
 }
 
 /// `Δv` executed with magnitude error `m` (fraction) and pointing angles
