@@ -13,6 +13,7 @@
 //! | [`ground`] | the ground's updates of the filter's chain and of the guidance |
 //! | [`campaign`] | samples, scenarios, stored parts, statistics, summary, report, compare |
 //! | [`links`] | the flight software as the simulator sees it: in process, FMU, iceoryx2 |
+//! | [`uq`] | uncertainty quantification without Monte Carlo: CUT points, Hermite chaos, PCE-CUT runs |
 //! | [`studies`] | what a modelling choice does: the ephemeris against a kernel |
 
 pub mod campaign;
@@ -22,3 +23,4 @@ pub mod navigation;
 pub mod physics;
 pub mod studies;
 pub mod tour;
+pub mod uq;

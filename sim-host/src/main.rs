@@ -16,6 +16,8 @@ use sim_host::physics::propagate::Propagator;
 use sim_host::physics::time::{iso_tdb, parse_epoch};
 use sim_host::tour::nominal::{Nominal, Shooting, TourSpec};
 use sim_host::tour::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
+use sim_host::uq::cut::CutRule;
+use sim_host::uq::run::{Method, Settings as UqSettings};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -223,6 +225,66 @@ enum Command {
         /// Write here instead of stdout.
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// The CUT quadrature rules (methods.md §6): with --dim the rule's
+    /// radii, weights, point count and largest moment residual over every
+    /// monomial up to its degree; without, for which dimensions 1..=16 it
+    /// has a solution with every weight positive.
+    Cut {
+        /// 4 or 6.
+        #[arg(long, default_value_t = 6)]
+        order: u32,
+        /// Dimension d.
+        #[arg(long)]
+        dim: Option<usize>,
+    },
+    /// Uncertainty quantification without Monte Carlo (methods.md §6):
+    /// fly the CUT points (or random samples for pce-ls) as a campaign of
+    /// the scenario, fit polynomial chaos expansions of every law's TCM
+    /// sizes, total Δv and flyby errors, sample them, write uq.json and
+    /// uq.html; with --against, beside a Monte Carlo campaign's truth.
+    Uq {
+        /// Scenario TOML (default: the built-in reference scenario);
+        /// nav must be "surrogate". The inputs are its errors with σ > 0.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        #[command(flatten)]
+        ephemeris: EphemerisArgs,
+        /// The fit: quadrature on CUT4 or CUT6 points, or least squares.
+        #[arg(long, value_enum, default_value = "pce-cut6")]
+        method: Method,
+        /// Total order p (default: 3 for pce-cut6, 2 for pce-cut4 and
+        /// pce-ls).
+        #[arg(long)]
+        order: Option<usize>,
+        /// With pce-ls: samples flown (default: twice the terms).
+        #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
+        samples: Option<u64>,
+        /// Draws of the surrogate for its statistics (seeded by the
+        /// scenario's seed).
+        #[arg(long, default_value_t = 100_000, allow_negative_numbers = true, value_parser = at_least_one)]
+        draws: u64,
+        /// Laws to fly, e.g. tg,dg (overrides the scenario).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        laws: Option<Vec<Law>>,
+        /// A Monte Carlo campaign directory of the same scenario: its
+        /// statistics as the truth, and the error of Monte Carlo with as
+        /// many flights as this run.
+        #[arg(long, value_name = "DIR")]
+        against: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output directory (the flights are stored as a campaign's parts:
+        /// a rerun skips the finished ones).
+        #[arg(long, default_value = "uq-europa")]
+        out: PathBuf,
+        /// The flight software, as for campaign.
+        #[arg(long, default_value = "inprocess")]
+        link: String,
+        /// Seconds between progress lines when stderr is not a terminal.
+        #[arg(long, value_name = "SECONDS", default_value = "10", allow_negative_numbers = true, value_parser = positive)]
+        progress_every: f64,
     },
     /// The ephemeris: `compare` puts the embedded one beside a kernel.
     Ephemeris {
@@ -544,7 +606,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             };
             let link = LinkChoice { name: link, restart, timeout: std::time::Duration::from_millis(link_timeout_ms) };
             let every = std::time::Duration::from_secs_f64(progress_every);
-            return run_campaign(sc, shard, threads, &out, &link, every);
+            return run_campaign(sc, shard, &Flight { threads, out: &out, link: &link, every });
         }
         Command::Status { dir, shards } => {
             let m = Manifest::load(&dir).map_err(|e| e.to_string())?;
@@ -641,6 +703,47 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 None => println!("{text}"),
             }
         }
+        Command::Cut { order, dim } => match dim {
+            Some(d) => {
+                let r = CutRule::new(order, d).map_err(|e| e.to_string())?;
+                let names = ["r1", "r2", "r3"];
+                println!("CUT{order} in {d} dimensions: {} points (exact to degree {})", r.points.len(), r.exact_degree());
+                for (n, x) in names.iter().zip(&r.radii) {
+                    println!("  {n} = {x:.15}");
+                }
+                for (k, w) in r.weights.iter().enumerate() {
+                    println!("  w{k} = {w:.15e}");
+                }
+                println!("largest moment residual over every monomial of degree ≤ {}: {:.3e}", r.exact_degree(), r.moment_residual());
+            }
+            None => {
+                let ok = sim_host::uq::cut::positive_dimensions(order);
+                if order != 4 && order != 6 {
+                    return Err(sim_host::uq::cut::CutError::UnknownOrder(order).to_string());
+                }
+                println!("{:>3} {:>7} {:>14}", "d", "points", "w0");
+                for d in 1..=16 {
+                    match ok.contains(&d).then(|| CutRule::new(order, d)) {
+                        Some(Ok(r)) => println!("{d:>3} {:>7} {:>14.6e}", r.points.len(), r.weights[0]),
+                        _ => println!("{d:>3} {:>7} {:>14}", CutRule::expected_points(order, d), "no positive solution"),
+                    }
+                }
+            }
+        },
+        Command::Uq { scenario, ephemeris, method, order, samples, draws, laws, against, threads, out, link, progress_every } => {
+            let mut sc = match &scenario {
+                Some(p) => Scenario::load(p).map_err(|e| e.to_string())?,
+                None => Scenario::reference(),
+            };
+            sc.ephemeris = ephemeris.over(sc.ephemeris);
+            if let Some(l) = laws {
+                sc.laws = l;
+            }
+            let settings = UqSettings { method, order: order.unwrap_or(method.default_order()), samples, draws: draws as usize };
+            let link = LinkChoice { name: link, restart: false, timeout: std::time::Duration::from_millis(5000) };
+            let every = std::time::Duration::from_secs_f64(progress_every);
+            return run_uq(sc, settings, against.as_deref(), &Flight { threads, out: &out, link: &link, every });
+        }
         Command::Ephemeris { action: EphemerisAction::Compare { ephemeris, nominal, out } } => {
             let n = read_nominal(nominal.as_deref())?;
             let other = ephemeris.open(&n.spec)?;
@@ -676,16 +779,72 @@ fn positive(text: &str) -> Result<f64, String> {
 
 /// Fly the parts of `shard`, then merge if every part is done. On SIGINT
 /// or SIGTERM: drop the part in flight, say what is stored, exit 130.
-fn run_campaign(
-    sc: Scenario,
-    shard: Shard,
-    threads: Option<usize>,
-    out: &Path,
-    link: &LinkChoice,
-    every: std::time::Duration,
-) -> Result<ExitCode, String> {
+fn run_campaign(sc: Scenario, shard: Shard, fly: &Flight) -> Result<ExitCode, String> {
     let t0 = Instant::now();
     let campaign = Campaign::new(sc).map_err(|e| e.to_string())?;
+    let m = &campaign.manifest;
+    let out = fly.out;
+    announce(&campaign, shard, t0);
+    if let Some(code) = fly_parts(&campaign, shard, fly)? {
+        return Ok(code);
+    }
+    match m.read_all(out) {
+        Ok(records) => {
+            let summary = Summary::of(m, &records);
+            report::write(out, &summary, &records, true).map_err(|e| e.to_string())?;
+            print_summary(&summary);
+            eprintln!("wrote {} and {}", out.join("summary.json").display(), out.join("report.html").display());
+        }
+        Err(CampaignError::Incomplete { missing, parts, .. }) => {
+            eprintln!("{missing} of {parts} parts are still to fly in other shards; then: sim-host merge {}", out.display());
+        }
+        Err(e) => return Err(e.to_string()),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A PCE run: check everything (the Monte Carlo campaign compared with
+/// included), fly the points, fit, sample, write uq.json and uq.html.
+fn run_uq(sc: Scenario, settings: UqSettings, against: Option<&Path>, fly: &Flight) -> Result<ExitCode, String> {
+    let t0 = Instant::now();
+    let out = fly.out;
+    let seed = sc.seed;
+    let run = sim_host::uq::run::prepare(sc, settings).map_err(|e| e.to_string())?;
+    let mc = match against {
+        Some(dir) => {
+            let m = Manifest::load(dir).map_err(|e| e.to_string())?;
+            sim_host::uq::run::same_scenario(&run.campaign.manifest, &m).map_err(|e| format!("{}: {e}", dir.display()))?;
+            let records = m.read_all(dir).map_err(|e| e.to_string())?;
+            Some((m, records))
+        }
+        None => None,
+    };
+    announce(&run.campaign, Shard::ALL, t0);
+    eprintln!(
+        "  {}: order {}, {} terms in {} inputs ({})",
+        settings.method.name(),
+        run.basis.order,
+        run.basis.len(),
+        run.inputs.len(),
+        run.inputs.iter().map(|i| i.name()).collect::<Vec<_>>().join(" ")
+    );
+    if let Some(code) = fly_parts(&run.campaign, Shard::ALL, fly)? {
+        return Ok(code);
+    }
+    let records = run.campaign.manifest.read_all(out).map_err(|e| e.to_string())?;
+    let t1 = Instant::now();
+    let fitted = run.fit(&records, seed, mc.as_ref().map(|(m, r)| (m, &r[..]))).map_err(|e| e.to_string())?;
+    eprintln!("fitted and sampled {} times in {:.2} s", settings.draws, t1.elapsed().as_secs_f64());
+    let names = sim_host::uq::run::output_names(&run.campaign.manifest);
+    let shown: Vec<&str> = names.iter().map(String::as_str).filter(|n| !n.ends_with(".epoch_s")).collect();
+    println!("{}", fitted.result.table(&shown));
+    sim_host::uq::report::write(out, &fitted, &names, mc.as_ref().map(|(_, r)| &r[..])).map_err(|e| e.to_string())?;
+    eprintln!("wrote {} and {}", out.join("uq.json").display(), out.join("uq.html").display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The campaign's header lines: identity, size, ephemeris, timeline.
+fn announce(campaign: &Campaign, shard: Shard, t0: Instant) {
     let m = &campaign.manifest;
     eprintln!(
         "campaign {} ({}): {} samples × {} laws, seed {}, {} parts of {}, shard {}/{}, prepared in {:.1} s",
@@ -701,12 +860,23 @@ fn run_campaign(
         t0.elapsed().as_secs_f64()
     );
     eprintln!("  ephemeris: {}", m.ephemeris);
+    if let Some(d) = &m.design {
+        eprintln!("  samples: {d}");
+    }
     for (k, t) in m.timeline.iter().enumerate() {
         eprintln!("  TCM {}: OD {} .. {}, TCM {} (before {})", k + 1, t.od_start_tdb, t.od_end_tdb, t.tcm_tdb, t.before);
     }
+}
+
+/// Fly the parts of `shard` not yet stored, with progress; on SIGINT or
+/// SIGTERM drop the part in flight, say what is stored and give exit
+/// status 130.
+fn fly_parts(campaign: &Campaign, shard: Shard, fly: &Flight) -> Result<Option<ExitCode>, String> {
+    let m = &campaign.manifest;
+    let Flight { threads, out, link, every } = *fly;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().map_err(|e| e.to_string())?;
     let t1 = Instant::now();
-    let factory = link_factory(&campaign, link)?;
+    let factory = link_factory(campaign, link)?;
     let progress = Progress::new("samples", campaign.shard_samples(shard), every);
     interrupt::install();
     let run = pool.install(|| campaign.run(out, shard, factory.as_ref(), &|failed| progress.add(failed)));
@@ -720,7 +890,7 @@ fn run_campaign(
                 m.parts,
                 out.display()
             );
-            return Ok(ExitCode::from(130));
+            return Ok(Some(ExitCode::from(130)));
         }
         other => other.map_err(|e| e.to_string())?,
     };
@@ -732,19 +902,16 @@ fn run_campaign(
         pool.current_num_threads(),
         n as f64 * m.scenario.laws.len() as f64 / secs
     );
-    match m.read_all(out) {
-        Ok(records) => {
-            let summary = Summary::of(m, &records);
-            report::write(out, &summary, &records, true).map_err(|e| e.to_string())?;
-            print_summary(&summary);
-            eprintln!("wrote {} and {}", out.join("summary.json").display(), out.join("report.html").display());
-        }
-        Err(CampaignError::Incomplete { missing, parts, .. }) => {
-            eprintln!("{missing} of {parts} parts are still to fly in other shards; then: sim-host merge {}", out.display());
-        }
-        Err(e) => return Err(e.to_string()),
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(None)
+}
+
+/// How the parts are flown: threads, directory, link, progress cadence.
+#[derive(Clone, Copy)]
+struct Flight<'a> {
+    threads: Option<usize>,
+    out: &'a Path,
+    link: &'a LinkChoice,
+    every: std::time::Duration,
 }
 
 /// `--link` and its options.

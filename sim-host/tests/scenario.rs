@@ -32,7 +32,14 @@ fn every_shipped_scenario_file_loads_and_builds_its_campaign() {
     names.sort();
     assert_eq!(
         names,
-        ["europa-filter-camera.toml", "europa-latitude-targets.toml", "europa-reference.toml", "europa-small-dispersion.toml"]
+        [
+            "europa-filter-camera.toml",
+            "europa-latitude-targets.toml",
+            "europa-perfect-knowledge.toml",
+            "europa-reference.toml",
+            "europa-small-dispersion-perfect-knowledge.toml",
+            "europa-small-dispersion.toml"
+        ]
     );
 }
 

@@ -23,7 +23,7 @@ pub fn write(dir: &Path, s: &Summary, records: &[Record], with_summary: bool) ->
     write_atomic(&dir.join("report.html"), html(s, records).as_bytes())
 }
 
-fn law_label(key: &str) -> &'static str {
+pub(crate) fn law_label(key: &str) -> &'static str {
     if key == "tg" {
         "TG"
     } else {
@@ -31,7 +31,7 @@ fn law_label(key: &str) -> &'static str {
     }
 }
 
-fn color(key: &str) -> RGBColor {
+pub(crate) fn color(key: &str) -> RGBColor {
     if key == "tg" {
         RGBColor(31, 119, 180)
     } else {
@@ -40,7 +40,7 @@ fn color(key: &str) -> RGBColor {
 }
 
 /// `c` halfway to white.
-fn light(c: RGBColor) -> RGBColor {
+pub(crate) fn light(c: RGBColor) -> RGBColor {
     let f = |v: u8| ((u16::from(v) + 255) / 2) as u8;
     RGBColor(f(c.0), f(c.1), f(c.2))
 }
@@ -430,7 +430,7 @@ fn nees_figure(s: &Summary) -> String {
     )
 }
 
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
