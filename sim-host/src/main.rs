@@ -267,6 +267,11 @@ enum Command {
         /// Laws to fly, e.g. tg,dg (overrides the scenario).
         #[arg(long, value_enum, value_delimiter = ',')]
         laws: Option<Vec<Law>>,
+        /// Seed of the surrogate's draws and of pce-ls's samples
+        /// (overrides the scenario's; give one other than the Monte Carlo
+        /// campaign's, so that the regression samples are not the truth's).
+        #[arg(long)]
+        seed: Option<u64>,
         /// A Monte Carlo campaign directory of the same scenario: its
         /// statistics as the truth, and the error of Monte Carlo with as
         /// many flights as this run.
@@ -730,7 +735,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 }
             }
         },
-        Command::Uq { scenario, ephemeris, method, order, samples, draws, laws, against, threads, out, link, progress_every } => {
+        Command::Uq { scenario, ephemeris, method, order, samples, draws, laws, seed, against, threads, out, link, progress_every } => {
             let mut sc = match &scenario {
                 Some(p) => Scenario::load(p).map_err(|e| e.to_string())?,
                 None => Scenario::reference(),
@@ -739,6 +744,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             if let Some(l) = laws {
                 sc.laws = l;
             }
+            sc.seed = seed.unwrap_or(sc.seed);
             let settings = UqSettings { method, order: order.unwrap_or(method.default_order()), samples, draws: draws as usize };
             let link = LinkChoice { name: link, restart: false, timeout: std::time::Duration::from_millis(5000) };
             let every = std::time::Duration::from_secs_f64(progress_every);
@@ -835,8 +841,8 @@ fn run_uq(sc: Scenario, settings: UqSettings, against: Option<&Path>, fly: &Flig
     let t1 = Instant::now();
     let fitted = run.fit(&records, seed, mc.as_ref().map(|(m, r)| (m, &r[..]))).map_err(|e| e.to_string())?;
     eprintln!("fitted and sampled {} times in {:.2} s", settings.draws, t1.elapsed().as_secs_f64());
-    let names = sim_host::uq::run::output_names(&run.campaign.manifest);
-    let shown: Vec<&str> = names.iter().map(String::as_str).filter(|n| !n.ends_with(".epoch_s")).collect();
+    let names = sim_host::uq::run::sampled_names(&run.campaign.manifest);
+    let shown: Vec<&str> = names.iter().map(String::as_str).filter(|n| !n.ends_with(".epoch_s") && !n.contains(".dv_")).collect();
     println!("{}", fitted.result.table(&shown));
     sim_host::uq::report::write(out, &fitted, &names, mc.as_ref().map(|(_, r)| &r[..])).map_err(|e| e.to_string())?;
     eprintln!("wrote {} and {}", out.join("uq.json").display(), out.join("uq.html").display());

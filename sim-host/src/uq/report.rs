@@ -3,25 +3,39 @@
 
 use crate::campaign::figure::{figure, Series};
 use crate::campaign::report::{color, esc, law_label, light};
-use crate::campaign::stats::sorted;
+use crate::campaign::stats::{percentile, sorted};
 use crate::campaign::store::{law_name, Record};
 use crate::campaign::{write_atomic, CampaignError};
-use crate::uq::run::{Fitted, UqResult};
+use crate::uq::run::{Fitted, UqResult, COMPONENTS};
+use plotters::style::RGBColor;
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// The outputs drawn as CDFs.
 pub const FIGURES: [&str; 3] = ["dv_total_mps", "6E1.latitude_deg", "7E2.altitude_km"];
 
-/// An empirical CDF of `x` as at most 400 steps.
-fn cdf(x: &[f64]) -> Vec<(f64, f64)> {
+/// An empirical CDF of `x` as at most 400 steps, inside `[lo, hi]`.
+fn cdf(x: &[f64], (lo, hi): (f64, f64)) -> Vec<(f64, f64)> {
     let s = sorted(x);
     let n = s.len();
     let step = n.div_ceil(400).max(1);
-    (0..n).step_by(step).chain([n.saturating_sub(1)]).map(|j| (s[j], (j + 1) as f64 / n as f64)).collect()
+    (0..n)
+        .step_by(step)
+        .chain([n.saturating_sub(1)])
+        .map(|j| (s[j], (j + 1) as f64 / n as f64))
+        .filter(|(v, _)| *v >= lo && *v <= hi)
+        .collect()
 }
 
-/// Write `uq.json` and `uq.html` into `dir`; `mc` is the Monte Carlo
+/// The 0.5 % and 99.5 % points of every sample drawn: the tails of a few
+/// failed re-centrings would otherwise flatten the curves.
+fn window(all: &[&[f64]]) -> (f64, f64) {
+    let s = sorted(&all.iter().flat_map(|x| x.iter().copied()).filter(|v| v.is_finite()).collect::<Vec<_>>());
+    (percentile(&s, 0.005), percentile(&s, 0.995))
+}
+
+/// Write `uq.json` and `uq.html` into `dir`; `names` are the sampled
+/// columns' ([`crate::uq::run::sampled_names`]), `mc` the Monte Carlo
 /// campaign compared with, if any.
 pub fn write(dir: &Path, f: &Fitted, names: &[String], mc: Option<&[Record]>) -> Result<(), CampaignError> {
     let json = serde_json::to_string_pretty(&f.result).unwrap_or_default();
@@ -92,11 +106,15 @@ the surrogate sampled {7} times (seed {8}).</p>\n",
     h.push_str("</table>\n<h2>Distributions</h2>\n<div class=\"figs\">");
     for name in FIGURES {
         let Some(k) = names.iter().position(|n| n == name) else { continue };
-        let mut series = Vec::new();
+        let from_components = names.iter().position(|n| *n == format!("{name}{COMPONENTS}")).unwrap_or(usize::MAX);
+        let mut curves: Vec<(String, RGBColor, Vec<f64>, bool)> = Vec::new();
         for (law, cols) in &f.sampled {
             let c = color(law);
             if let Some(col) = cols.get(k) {
-                series.push(Series { name: format!("{} PCE", law_label(law)), color: c, points: cdf(col), dashed: true });
+                curves.push((format!("{} PCE", law_label(law)), c, col.clone(), true));
+            }
+            if let Some(col) = cols.get(from_components) {
+                curves.push((format!("{} PCE{COMPONENTS}", law_label(law)), light(c), col.clone(), true));
             }
             if let Some(recs) = mc {
                 let x: Vec<f64> = recs
@@ -106,16 +124,15 @@ the surrogate sampled {7} times (seed {8}).</p>\n",
                     .filter(|v| v.is_finite())
                     .collect();
                 if !x.is_empty() {
-                    series.push(Series {
-                        name: format!("{} Monte Carlo ({})", law_label(law), x.len()),
-                        color: light(c),
-                        points: cdf(&x),
-                        dashed: false,
-                    });
+                    curves.push((format!("{} Monte Carlo ({})", law_label(law), x.len()), light(c), x, false));
                 }
             }
         }
-        h.push_str(&figure(&format!("CDF of {name}"), name, "probability (dimensionless)", &series, false, &[]));
+        let w = window(&curves.iter().map(|c| &c.2[..]).collect::<Vec<_>>());
+        let series: Vec<Series> =
+            curves.into_iter().map(|(name, color, x, dashed)| Series { name, color, points: cdf(&x, w), dashed }).collect();
+        let note = ["0.5–99.5 % of all samples shown".to_string()];
+        h.push_str(&figure(&format!("CDF of {name}"), name, "probability (dimensionless)", &series, false, &note));
     }
     h.push_str("</div>\n</body></html>\n");
     h

@@ -159,14 +159,31 @@ pub fn prepare(scenario: Scenario, settings: Settings) -> Result<Prepared, UqErr
     Ok(Prepared { campaign, inputs, basis, rule, settings })
 }
 
-/// The outputs expanded per law: each TCM's ‖Δv‖, their sum, and each
-/// flyby's C/A epoch, altitude and latitude errors.
+/// The outputs expanded per law: each TCM's ‖Δv‖, their sum, each
+/// flyby's C/A epoch, altitude and latitude errors, and each TCM's Δv
+/// components (ICRF). A norm is a cone at Δv = 0, which no polynomial
+/// follows; the components are smooth, so the norms are also derived
+/// from their sampled expansions ([`COMPONENTS`]).
 pub fn output_names(m: &Manifest) -> Vec<String> {
     let mut v: Vec<String> = (1..=m.tcms).map(|k| format!("tcm{k}_dv_mps")).collect();
     v.push("dv_total_mps".into());
     for f in &m.flybys {
         v.extend([format!("{}.epoch_s", f.label), format!("{}.altitude_km", f.label), format!("{}.latitude_deg", f.label)]);
     }
+    for k in 1..=m.tcms {
+        v.extend(["x", "y", "z"].map(|a| format!("tcm{k}.dv_{a}_mps")));
+    }
+    v
+}
+
+/// The suffix of an output derived from the sampled component expansions.
+pub const COMPONENTS: &str = " from components";
+
+/// Every sampled column's name: [`output_names`], then each ‖Δv_k‖ and
+/// the total derived from the components.
+pub fn sampled_names(m: &Manifest) -> Vec<String> {
+    let mut v = output_names(m);
+    v.extend((1..=m.tcms).map(|k| format!("tcm{k}_dv_mps{COMPONENTS}")).chain([format!("dv_total_mps{COMPONENTS}")]));
     v
 }
 
@@ -175,6 +192,7 @@ pub fn record_outputs(r: &Record) -> Vec<f64> {
     let mut v: Vec<f64> = r.tcm_dv_mps.iter().map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).collect();
     v.push(r.total_dv_mps);
     v.extend(r.flybys.iter().flatten());
+    v.extend(r.tcm_dv_mps.iter().flatten());
     v
 }
 
@@ -342,6 +360,7 @@ impl Prepared {
         };
         let flights = laws.values().map(Vec::len).max().unwrap_or(0);
         let mut out = BTreeMap::new();
+        let mut derived: BTreeMap<String, Vec<Vec<f64>>> = sampled.keys().map(|l| (l.clone(), Vec::new())).collect();
         for (law, es) in &expansions {
             let cols = &sampled[law];
             let mut results = Vec::new();
@@ -360,6 +379,29 @@ impl Prepared {
                     decay: e.decay(&self.basis),
                     against,
                 });
+            }
+            // Each ‖Δv_k‖ and their sum from the sampled components.
+            let tcms = m.tcms;
+            let base = tcms + 1 + 3 * m.flybys.len();
+            let norms: Vec<Vec<f64>> = (0..tcms)
+                .map(|k| {
+                    let c = |a: usize| cols.get(base + 3 * k + a).map_or(&[][..], |v| &v[..]);
+                    c(0).iter().zip(c(1)).zip(c(2)).map(|((x, y), z)| (x * x + y * y + z * z).sqrt()).collect()
+                })
+                .collect();
+            let total: Vec<f64> = (0..self.settings.draws).map(|j| norms.iter().map(|n| n.get(j).copied().unwrap_or(0.0)).sum()).collect();
+            for (direct, x) in norms.iter().chain([&total]).enumerate() {
+                if let Some(cols) = derived.get_mut(law) {
+                    cols.push(x.clone());
+                }
+                let pce = Four::of(x);
+                let s = sorted(x);
+                let against = truth.as_ref().and_then(|(_, t)| t.get(law)).map(|rs| {
+                    let y: Vec<f64> = rs.iter().map(|r| record_outputs(r).get(direct).copied().unwrap_or(f64::NAN)).collect();
+                    against(&y, pce, flights)
+                });
+                let name = format!("{}{COMPONENTS}", names.get(direct).cloned().unwrap_or_default());
+                results.push(OutputResult { name, pce, p50: percentile(&s, 0.5), p99: percentile(&s, 0.99), decay: Vec::new(), against });
             }
             out.insert(law.clone(), results);
         }
@@ -380,6 +422,11 @@ impl Prepared {
             seed,
             laws: out,
         };
+        for (law, cols) in derived {
+            if let Some(s) = sampled.get_mut(&law) {
+                s.extend(cols);
+            }
+        }
         Ok(Fitted { result, sampled })
     }
 }
@@ -388,7 +435,8 @@ impl Prepared {
 pub struct Fitted {
     /// The statistics.
     pub result: UqResult,
-    /// Per law, per output ([`output_names`]): the surrogate's draws.
+    /// Per law, per output ([`output_names`], then each ‖Δv_k‖ and the
+    /// total [`COMPONENTS`]): the surrogate's draws.
     pub sampled: BTreeMap<String, Vec<Vec<f64>>>,
 }
 
