@@ -76,7 +76,7 @@ the surrogate sampled {7} times (seed {8}).</p>\n",
     for (law, c) in &r.condition {
         let _ = writeln!(h, "<p>{}: condition number of the regression matrix {c:.3e}.</p>", law_label(law));
     }
-    h.push_str("<h2>Statistics</h2>\n<p>PCE: mean c<sub>0</sub> and σ from the coefficients, percentiles from the sampled surrogate. Against Monte Carlo: the truth from every sample, and the ratio of the PCE's error to the RMS error of Monte Carlo with as many flights (disjoint blocks, each against the other samples); below 1 the PCE is the better use of the flights.</p>\n<table><tr><th>law</th><th>output</th><th>mean</th><th>σ</th><th>p95</th><th>KQE p95</th><th>MC mean</th><th>MC σ</th><th>MC p95</th><th>ratio mean</th><th>ratio σ</th><th>ratio p95</th><th>ratio KQE</th><th>σ share per order</th></tr>\n");
+    h.push_str("<h2>Statistics</h2>\n<p>PCE: mean c<sub>0</sub> and σ from the coefficients, percentiles from the sampled surrogate. Against Monte Carlo: the truth from every sample, and the ratio of the PCE's error to the RMS error of Monte Carlo with as many flights (disjoint blocks, each against the other samples); below 1 the PCE is the better use of the flights. σ unexplained: the share of the output’s σ over the flights left in the fit’s residuals, near 0 for a response the basis follows.</p>\n<table><tr><th>law</th><th>output</th><th>mean</th><th>σ</th><th>p95</th><th>KQE p95</th><th>MC mean</th><th>MC σ</th><th>MC p95</th><th>ratio mean</th><th>ratio σ</th><th>ratio p95</th><th>ratio KQE</th><th>σ share per order</th><th>σ unexplained</th></tr>\n");
     for (law, rows) in &r.laws {
         for o in rows {
             let p = o.pce;
@@ -100,7 +100,12 @@ the surrogate sampled {7} times (seed {8}).</p>\n",
                 }
                 None => h.push_str("<td></td><td></td><td></td><td></td><td></td><td></td><td></td>"),
             }
-            let _ = writeln!(h, "<td>{}</td></tr>", o.decay.iter().map(|d| format!("{d:.3}")).collect::<Vec<_>>().join(" "));
+            let unexplained = o.unexplained.map_or(String::new(), |u| format!("{u:.3}"));
+            let _ = writeln!(
+                h,
+                "<td>{}</td><td>{unexplained}</td></tr>",
+                o.decay.iter().map(|d| format!("{d:.3}")).collect::<Vec<_>>().join(" ")
+            );
         }
     }
     h.push_str("</table>\n<h2>Distributions</h2>\n<div class=\"figs\">");

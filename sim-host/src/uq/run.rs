@@ -235,6 +235,10 @@ pub struct OutputResult {
     pub p99: f64,
     /// Per order 1…p, the share of σ it carries.
     pub decay: Vec<f64>,
+    /// The share of the output's σ over the flights that the expansion
+    /// leaves in its residuals, `‖y − ŷ‖/σ_y` (weighted as the fit is):
+    /// near 0 for a smooth response, 1 for one the basis cannot follow.
+    pub unexplained: Option<f64>,
     /// Against Monte Carlo, when one was given.
     pub against: Option<Against>,
 }
@@ -324,17 +328,19 @@ impl Prepared {
         let laws = by_law(records, false)?;
         let mut expansions: BTreeMap<String, Vec<Expansion>> = BTreeMap::new();
         let mut condition = BTreeMap::new();
+        let mut unexplained: BTreeMap<String, Vec<f64>> = BTreeMap::new();
         for (law, rs) in &laws {
             let ys: Vec<Vec<f64>> = rs.iter().map(|r| record_outputs(r)).collect();
-            let e = match &self.rule {
-                Some(rule) => quadrature(&self.basis, rule, &ys)?,
+            let xi: Vec<Vec<f64>> = rs.iter().map(|r| self.campaign.draws(r.sample).inputs(&self.inputs)).collect();
+            let (e, weights) = match &self.rule {
+                Some(rule) => (quadrature(&self.basis, rule, &ys)?, rule.point_weights.clone()),
                 None => {
-                    let xi: Vec<Vec<f64>> = rs.iter().map(|r| self.campaign.draws(r.sample).inputs(&self.inputs)).collect();
                     let reg = least_squares(&self.basis, &xi, &ys)?;
                     condition.insert(law.clone(), reg.condition);
-                    reg.expansions
+                    (reg.expansions, vec![1.0 / xi.len() as f64; xi.len()])
                 }
             };
+            unexplained.insert(law.clone(), unexplained_share(&self.basis, &e, &xi, &ys, &weights));
             expansions.insert(law.clone(), e);
         }
         // The surrogate, every law on the same draws.
@@ -377,6 +383,7 @@ impl Prepared {
                     p50: percentile(&s, 0.5),
                     p99: percentile(&s, 0.99),
                     decay: e.decay(&self.basis),
+                    unexplained: unexplained.get(law).and_then(|u| u.get(k).copied()),
                     against,
                 });
             }
@@ -401,7 +408,8 @@ impl Prepared {
                     against(&y, pce, flights)
                 });
                 let name = format!("{}{COMPONENTS}", names.get(direct).cloned().unwrap_or_default());
-                results.push(OutputResult { name, pce, p50: percentile(&s, 0.5), p99: percentile(&s, 0.99), decay: Vec::new(), against });
+                let (p50, p99) = (percentile(&s, 0.5), percentile(&s, 0.99));
+                results.push(OutputResult { name, pce, p50, p99, decay: Vec::new(), unexplained: None, against });
             }
             out.insert(law.clone(), results);
         }
@@ -438,6 +446,25 @@ pub struct Fitted {
     /// Per law, per output ([`output_names`], then each ‖Δv_k‖ and the
     /// total [`COMPONENTS`]): the surrogate's draws.
     pub sampled: BTreeMap<String, Vec<Vec<f64>>>,
+}
+
+/// Per output, `√(Σ w (y − ŷ)²) / √(Σ w (y − ȳ)²)` over the flights.
+fn unexplained_share(basis: &Basis, e: &[Expansion], xi: &[Vec<f64>], ys: &[Vec<f64>], w: &[f64]) -> Vec<f64> {
+    let psi: Vec<Vec<f64>> = xi.iter().map(|x| basis.eval(x)).collect();
+    e.iter()
+        .enumerate()
+        .map(|(k, ex)| {
+            let y = |q: usize| ys[q].get(k).copied().unwrap_or(f64::NAN);
+            let mean: f64 = (0..ys.len()).map(|q| w[q] * y(q)).sum();
+            let var: f64 = (0..ys.len()).map(|q| w[q] * (y(q) - mean).powi(2)).sum();
+            let res: f64 = (0..ys.len()).map(|q| w[q] * (y(q) - ex.value(&psi[q])).powi(2)).sum();
+            if var > 0.0 {
+                (res / var).sqrt()
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 /// The Monte Carlo campaign must fly the run's scenario (its name, seed,
@@ -505,7 +532,8 @@ impl UqResult {
                     }
                     None => s += &format!(" {:>10} {:>10} {:>10} | {:>9} {:>9} {:>9} {:>9}", "", "", "", "", "", "", ""),
                 }
-                s += &format!("  {}\n", r.decay.iter().map(|d| format!("{d:.3}")).collect::<Vec<_>>().join(" "));
+                let unexplained = r.unexplained.map_or(String::new(), |u| format!(" (σ unexplained {u:.3})"));
+                s += &format!("  {}{unexplained}\n", r.decay.iter().map(|d| format!("{d:.3}")).collect::<Vec<_>>().join(" "));
             }
         }
         s
