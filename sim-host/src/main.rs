@@ -30,7 +30,9 @@ use std::time::Instant;
     after_help = "Examples:\n  \
 sim-host campaign                                     the reference campaign, both laws, into campaign-europa/\n  \
 sim-host campaign --nav filter --samples 200 --out runs/filter\n                                                        the on-board filter in the loop, 200 samples per law\n  \
-sim-host status runs/filter                           which parts are done, missing or corrupt"
+sim-host status runs/filter                           which parts are done, missing or corrupt\n  \
+sim-host uq --scenario sim-host/data/europa-perfect-knowledge.toml --against truth-pk\n                                                        PCE-CUT6 on 1203 flights per law, beside a Monte Carlo truth\n  \
+sim-host ephemeris compare --planets de440.bsp        the embedded ephemeris against DE440 (feature spice)"
 )]
 struct Cli {
     #[command(subcommand)]
