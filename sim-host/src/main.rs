@@ -433,18 +433,10 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
     let eph = AnalyticEphemeris;
     match cli.command {
         Command::Nominal { ephemeris, design, min_eu1, file, out, oem } => {
-            let nominal = if design {
-                let eph = ephemeris.open(&TourSpec::europa_phase())?;
-                let s = Shooting::new(TourSpec::europa_phase(), &eph, Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
-                let mut d =
-                    s.solve(|i, r| eprintln!("shooting iteration {i}: largest scaled residual {r:.3e}")).map_err(|e| e.to_string())?;
-                if min_eu1 > 0 {
-                    d = s.minimise_maneuver(&d, min_eu1, |i, v| eprintln!("|EU1| iteration {i}: {v:.4} m/s")).map_err(|e| e.to_string())?;
-                }
-                s.nominal(&d).map_err(|e| e.to_string())?
-            } else {
-                let stored = read_nominal(file.as_deref())?;
-                let eph = ephemeris.open(&stored.spec)?;
+            // One ephemeris, opened once, over the phase designed or stored.
+            let stored = if design { None } else { Some(read_nominal(file.as_deref())?) };
+            let eph = ephemeris.open(stored.as_ref().map_or(&TourSpec::europa_phase(), |n| &n.spec))?;
+            let nominal = if let Some(stored) = stored {
                 let s = Shooting::new(stored.spec.clone(), &eph, stored.tolerances);
                 if stored.ephemeris == eph.describe() {
                     // Verify: rebuild from the stored periapses and re-propagate.
@@ -481,8 +473,15 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                     );
                     again
                 }
+            } else {
+                let s = Shooting::new(TourSpec::europa_phase(), &eph, Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
+                let mut d =
+                    s.solve(|i, r| eprintln!("shooting iteration {i}: largest scaled residual {r:.3e}")).map_err(|e| e.to_string())?;
+                if min_eu1 > 0 {
+                    d = s.minimise_maneuver(&d, min_eu1, |i, v| eprintln!("|EU1| iteration {i}: {v:.4} m/s")).map_err(|e| e.to_string())?;
+                }
+                s.nominal(&d).map_err(|e| e.to_string())?
             };
-            let eph = ephemeris.open(&nominal.spec)?;
             print_table(&nominal);
             let json = serde_json::to_string_pretty(&nominal).map_err(|e| e.to_string())?;
             std::fs::write(&out, json).map_err(|e| format!("{}: {e}", out.display()))?;

@@ -360,8 +360,13 @@ impl Prepared {
                 }
             }
         }
-        let truth = match mc {
-            Some((mm, recs)) => Some((same_scenario(m, mm)?, by_law(recs, true)?)),
+        // The truth's outputs per law, column by column, read once.
+        let truth: Option<BTreeMap<String, Vec<Vec<f64>>>> = match mc {
+            Some((mm, recs)) => {
+                same_scenario(m, mm)?;
+                let by = by_law(recs, true)?;
+                Some(by.into_iter().map(|(law, rs)| (law, columns(&rs, names.len()))).collect())
+            }
             None => None,
         };
         let flights = laws.values().map(Vec::len).max().unwrap_or(0);
@@ -373,10 +378,7 @@ impl Prepared {
             for (k, (e, col)) in es.iter().zip(cols).enumerate() {
                 let s = sorted(col);
                 let pce = Four { mean: e.mean(), std: e.std(), p95: percentile(&s, 0.95), kqe95: kqe(&s, 0.95) };
-                let against = truth.as_ref().and_then(|(_, t)| t.get(law)).map(|rs| {
-                    let x: Vec<f64> = rs.iter().map(|r| record_outputs(r).get(k).copied().unwrap_or(f64::NAN)).collect();
-                    against(&x, pce, flights)
-                });
+                let against = truth.as_ref().and_then(|t| t.get(law)?.get(k)).map(|x| against(x, pce, flights));
                 results.push(OutputResult {
                     name: names.get(k).cloned().unwrap_or_default(),
                     pce,
@@ -403,10 +405,7 @@ impl Prepared {
                 }
                 let pce = Four::of(x);
                 let s = sorted(x);
-                let against = truth.as_ref().and_then(|(_, t)| t.get(law)).map(|rs| {
-                    let y: Vec<f64> = rs.iter().map(|r| record_outputs(r).get(direct).copied().unwrap_or(f64::NAN)).collect();
-                    against(&y, pce, flights)
-                });
+                let against = truth.as_ref().and_then(|t| t.get(law)?.get(direct)).map(|y| against(y, pce, flights));
                 let name = format!("{}{COMPONENTS}", names.get(direct).cloned().unwrap_or_default());
                 let (p50, p99) = (percentile(&s, 0.5), percentile(&s, 0.99));
                 results.push(OutputResult { name, pce, p50, p99, decay: Vec::new(), unexplained: None, against });
@@ -446,6 +445,18 @@ pub struct Fitted {
     /// Per law, per output ([`output_names`], then each ‖Δv_k‖ and the
     /// total [`COMPONENTS`]): the surrogate's draws.
     pub sampled: BTreeMap<String, Vec<Vec<f64>>>,
+}
+
+/// The `n` outputs of `records`, one column per output.
+fn columns(records: &[&Record], n: usize) -> Vec<Vec<f64>> {
+    let mut cols = vec![Vec::with_capacity(records.len()); n];
+    for r in records {
+        let row = record_outputs(r);
+        for (k, c) in cols.iter_mut().enumerate() {
+            c.push(row.get(k).copied().unwrap_or(f64::NAN));
+        }
+    }
+    cols
 }
 
 /// Per output, `√(Σ w (y − ŷ)²) / √(Σ w (y − ȳ)²)` over the flights.
