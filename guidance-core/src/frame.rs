@@ -62,6 +62,9 @@ pub enum MessageError {
     Frame(FrameError),
     /// The payload is not a valid encoding or exceeds a capacity.
     Payload,
+    /// The payload decodes, but not from the one encoding of what it
+    /// holds (an over-long varint): it was not written by an encoder.
+    NonCanonical,
 }
 
 impl fmt::Display for MessageError {
@@ -69,6 +72,7 @@ impl fmt::Display for MessageError {
         match self {
             MessageError::Frame(e) => write!(f, "{e}"),
             MessageError::Payload => write!(f, "payload is not a valid encoding or exceeds a capacity"),
+            MessageError::NonCanonical => write!(f, "payload is not the canonical encoding of what it holds"),
         }
     }
 }
@@ -135,20 +139,54 @@ pub fn frame_len(bytes: &[u8]) -> Result<usize, FrameError> {
     HEADER.checked_add(len).and_then(|n| n.checked_add(TRAILER)).ok_or(FrameError::Truncated)
 }
 
-/// Read the payload of a checked frame with `read`, which must take every
-/// byte of it.
-pub(crate) fn decode_with(
+/// Read the payload of a checked frame into `value` with `read`, which
+/// must take every byte of it; the payload must then be exactly the
+/// encoding of `value` ([`encodes_to`]).
+pub(crate) fn decode_with<T: Serialize>(
     magic: [u8; 4],
     version: u16,
     bytes: &[u8],
-    read: impl FnOnce(&mut Reader<'_>) -> Result<(), ()>,
+    value: &mut T,
+    read: impl FnOnce(&mut T, &mut Reader<'_>) -> Result<(), ()>,
 ) -> Result<(), MessageError> {
-    let mut r = Reader(payload(magic, version, bytes).map_err(MessageError::Frame)?);
-    read(&mut r).map_err(|()| MessageError::Payload)?;
-    if r.is_done() {
-        Ok(())
-    } else {
-        Err(MessageError::Payload)
+    let payload = payload(magic, version, bytes).map_err(MessageError::Frame)?;
+    let mut r = Reader(payload);
+    read(value, &mut r).map_err(|()| MessageError::Payload)?;
+    if !r.is_done() {
+        return Err(MessageError::Payload);
+    }
+    if !encodes_to(value, payload) {
+        return Err(MessageError::NonCanonical);
+    }
+    Ok(())
+}
+
+/// `true` when the postcard encoding of `value` is exactly `bytes`,
+/// compared byte by byte as it is serialised (no buffer). postcard reads
+/// an over-long varint (`0x80 0x00` for 0) as the short one; this is what
+/// refuses such a payload, so that every accepted frame re-encodes to
+/// itself and one message has one frame.
+pub(crate) fn encodes_to<T: Serialize>(value: &T, bytes: &[u8]) -> bool {
+    postcard::serialize_with_flavor(value, SameBytes(bytes)).unwrap_or(false)
+}
+
+/// A postcard flavor that consumes `expected` as bytes are written and
+/// stops at the first that differs.
+struct SameBytes<'a>(&'a [u8]);
+
+impl postcard::ser_flavors::Flavor for SameBytes<'_> {
+    type Output = bool;
+    fn try_push(&mut self, data: u8) -> postcard::Result<()> {
+        match self.0.split_first() {
+            Some((&b, rest)) if b == data => {
+                self.0 = rest;
+                Ok(())
+            }
+            _ => Err(postcard::Error::SerializeBufferFull),
+        }
+    }
+    fn finalize(self) -> postcard::Result<bool> {
+        Ok(self.0.is_empty())
     }
 }
 

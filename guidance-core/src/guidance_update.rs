@@ -299,7 +299,7 @@ impl<const T: usize, const R: usize, const L: usize> GuidanceUpdate<T, R, L> {
     /// bad payload leaves `self` partly written: decode into a standby
     /// slot, [`GuidanceUpdate::check`] it, and switch to it on success.
     pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), MessageError> {
-        frame::decode_with(UPDATE_MAGIC, UPDATE_VERSION, bytes, |r| self.read_fields(r))
+        frame::decode_with(UPDATE_MAGIC, UPDATE_VERSION, bytes, self, |u, r| u.read_fields(r))
     }
 
     /// The postcard layout of the struct, field by field.

@@ -284,6 +284,9 @@ pub enum DecodeError {
     },
     /// The payload is not a valid plan encoding (or exceeds a capacity).
     Payload,
+    /// The payload decodes, but is not the canonical encoding of the plan
+    /// it holds (an over-long varint).
+    NonCanonical,
     /// The plan decodes but fails validation.
     Invalid(PlanError),
 }
@@ -301,6 +304,7 @@ impl fmt::Display for DecodeError {
                 write!(f, "plan frame corrupted: CRC {computed:#010x}, frame says {stored:#010x}")
             }
             DecodeError::Payload => write!(f, "plan payload is not a valid encoding or exceeds a capacity"),
+            DecodeError::NonCanonical => write!(f, "plan payload is not the canonical encoding of the plan it holds"),
             DecodeError::Invalid(e) => write!(f, "invalid plan: {e}"),
         }
     }
@@ -625,6 +629,9 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         self.read_fields(&mut r).map_err(|()| DecodeError::Payload)?;
         if !r.is_done() {
             return Err(DecodeError::Payload);
+        }
+        if !frame::encodes_to(self, payload) {
+            return Err(DecodeError::NonCanonical);
         }
         self.validate().map_err(DecodeError::Invalid)
     }

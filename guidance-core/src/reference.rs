@@ -191,12 +191,12 @@ impl<const K: usize> ReferenceUpdate<K> {
     /// payload leaves `self` partly written: decode into a standby slot
     /// and apply it only once it decodes.
     pub fn decode_into(&mut self, bytes: &[u8]) -> Result<(), MessageError> {
-        frame::decode_with(REFERENCE_MAGIC, REFERENCE_VERSION, bytes, |r: &mut Reader<'_>| {
-            self.plan_id = r.take()?;
-            self.first = r.take()?;
-            r.list(&mut self.legs)?;
-            self.noise_node = r.take()?;
-            self.noise = r.take()?;
+        frame::decode_with(REFERENCE_MAGIC, REFERENCE_VERSION, bytes, self, |u, r: &mut Reader<'_>| {
+            u.plan_id = r.take()?;
+            u.first = r.take()?;
+            r.list(&mut u.legs)?;
+            u.noise_node = r.take()?;
+            u.noise = r.take()?;
             Ok(())
         })
     }

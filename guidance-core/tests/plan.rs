@@ -86,6 +86,30 @@ fn frame_errors_are_typed() {
     assert!(plan.encode(&mut [0u8; 100]).is_err());
 }
 
+/// `payload` in a frame with a correct length and CRC.
+fn sealed(payload: &[u8]) -> Vec<u8> {
+    let mut out = b"GCPL".to_vec();
+    out.extend(guidance_core::plan::PLAN_VERSION.to_le_bytes());
+    out.extend(u32::try_from(payload.len()).unwrap().to_le_bytes());
+    out.extend(payload);
+    out.extend(guidance_core::crc::crc32(&out).to_le_bytes());
+    out
+}
+
+#[test]
+fn a_sealed_frame_with_an_over_long_varint_is_refused() {
+    let bytes = frame(&tg_plan());
+    let payload = &bytes[10..bytes.len() - 4];
+    // The payload starts with the plan's version, a one-byte varint.
+    assert_eq!(u16::from(payload[0]), guidance_core::plan::PLAN_VERSION);
+    assert_eq!(Plan::<12, 24, 256>::decode(&sealed(payload)).unwrap(), tg_plan(), "resealing alone changes nothing");
+    // The same number as two bytes: postcard reads it, the decoder refuses it.
+    let mut long = vec![payload[0] | 0x80, 0x00];
+    long.extend(&payload[1..]);
+    assert_eq!(postcard::take_from_bytes::<u16>(&long).unwrap().0, guidance_core::plan::PLAN_VERSION);
+    assert_eq!(Plan::<12, 24, 256>::decode(&sealed(&long)), Err(DecodeError::NonCanonical));
+}
+
 #[test]
 fn decoding_into_a_slot_leaves_it_unchanged_when_the_frame_is_damaged() {
     let dg = reference_plan(GuidanceLaw::Differential { q_s2: 1e10 }, NavSource::GroundFix);

@@ -13,6 +13,8 @@
 //! Time belongs to the simulator: the flight process never reads a clock
 //! for its logic, only to notice a silent peer.
 
+pub mod flight;
+
 use core::time::Duration;
 use guidance_core::exec::{Input, NavFix};
 use guidance_core::od::{Measurement, Observable, Observer};
@@ -101,6 +103,9 @@ pub struct TickRequest {
     /// A chunk of an update frame.
     pub uplink: [u8; UPLINK_CHUNK],
 }
+
+/// Bytes of a [`TickRequest`] in shared memory.
+pub const REQUEST_BYTES: usize = 8 + 4 + 4 + 8 + 8 + 8 + 48 + 48 + 4 + 4 + 8 + 8 + 8 + 48 + 4 + 4 + UPLINK_CHUNK;
 
 /// Longest reason carried by a response.
 pub const MESSAGE_BYTES: usize = 160;
@@ -203,6 +208,99 @@ impl TickRequest {
                 observer: [m.observer.r[0], m.observer.r[1], m.observer.r[2], m.observer.v[0], m.observer.v[1], m.observer.v[2]],
                 ..TickRequest::new(session, tick, kind::MEASUREMENT, epoch)
             },
+        }
+    }
+
+    /// The request as written by [`TickRequest::step`], [`TickRequest::new`]
+    /// or [`TickRequest::uplink`] from what it carries: every field its
+    /// kind does not use zero (a reset's and shutdown's epoch too).
+    pub fn canonical(&self) -> Result<TickRequest, String> {
+        let epoch = Epoch(self.epoch);
+        match self.kind {
+            kind::TICK | kind::FIX | kind::MEASUREMENT => Ok(TickRequest::step(self.session, self.tick, epoch, &self.input()?)),
+            kind::RESET | kind::SHUTDOWN => Ok(TickRequest::new(self.session, self.tick, self.kind, Epoch(0.0))),
+            kind::UPLINK => {
+                let n = (self.uplink_len as usize).min(UPLINK_CHUNK);
+                let mut r = TickRequest::new(self.session, self.tick, kind::UPLINK, Epoch(0.0));
+                r.uplink[..n].copy_from_slice(&self.uplink[..n]);
+                r.uplink_len = self.uplink_len;
+                r.uplink_last = u32::from(self.uplink_last != 0);
+                Ok(r)
+            }
+            k => Err(format!("request kind {k} (0..5)")),
+        }
+    }
+
+    /// The request's image in shared memory: `repr(C)`, fields in order,
+    /// little-endian, no padding ([`REQUEST_BYTES`]).
+    pub fn to_bytes(&self) -> [u8; REQUEST_BYTES] {
+        let mut out = [0u8; REQUEST_BYTES];
+        let mut at = 0;
+        let mut put = |b: &[u8]| {
+            out[at..at + b.len()].copy_from_slice(b);
+            at += b.len();
+        };
+        put(&self.session.to_le_bytes());
+        put(&self.schema.to_le_bytes());
+        put(&self.kind.to_le_bytes());
+        put(&self.tick.to_le_bytes());
+        for v in [self.epoch, self.fix_epoch].iter().chain(&self.fix_dx).chain(&self.fix_var) {
+            put(&v.to_le_bytes());
+        }
+        put(&self.meas_type.to_le_bytes());
+        put(&self.reserved.to_le_bytes());
+        for v in [self.meas_epoch, self.meas_value, self.meas_sigma].iter().chain(&self.observer) {
+            put(&v.to_le_bytes());
+        }
+        put(&self.uplink_len.to_le_bytes());
+        put(&self.uplink_last.to_le_bytes());
+        put(&self.uplink);
+        out
+    }
+
+    /// The request whose image is `b` ([`TickRequest::to_bytes`]); every
+    /// image is some request.
+    pub fn from_bytes(b: &[u8; REQUEST_BYTES]) -> TickRequest {
+        let mut at = 0;
+        let mut take = |n: usize| {
+            let s = &b[at..at + n];
+            at += n;
+            s
+        };
+        let mut u64_ = || u64::from_le_bytes(take(8).try_into().unwrap_or_default());
+        let (session, schema_kind) = (u64_(), u64_());
+        let tick = u64_();
+        let mut f = || f64::from_bits(u64_());
+        let (epoch, fix_epoch) = (f(), f());
+        let fix_dx = core::array::from_fn(|_| f());
+        let fix_var = core::array::from_fn(|_| f());
+        let types = u64_();
+        let mut f = || f64::from_bits(u64_());
+        let (meas_epoch, meas_value, meas_sigma) = (f(), f(), f());
+        let observer = core::array::from_fn(|_| f());
+        let lens = u64_();
+        let mut uplink = [0u8; UPLINK_CHUNK];
+        uplink.copy_from_slice(&b[REQUEST_BYTES - UPLINK_CHUNK..]);
+        let lo = |v: u64| v as u32;
+        let hi = |v: u64| (v >> 32) as u32;
+        TickRequest {
+            session,
+            schema: lo(schema_kind),
+            kind: hi(schema_kind),
+            tick,
+            epoch,
+            fix_epoch,
+            fix_dx,
+            fix_var,
+            meas_type: lo(types),
+            reserved: hi(types),
+            meas_epoch,
+            meas_value,
+            meas_sigma,
+            observer,
+            uplink_len: lo(lens),
+            uplink_last: hi(lens),
+            uplink,
         }
     }
 

@@ -14,10 +14,9 @@
 //! 3 simulator silent, 4 link failure.
 
 use core::time::Duration;
-use guidance_core::exec::Executive;
 use guidance_core::plan::Plan;
-use guidance_core::uplink::Standby;
-use hil_sim::{kind, outcome, Channel, Names, TickRequest, TickResponse, SCHEMA_VERSION, UPLINK_CHUNK, UPLINK_MAX};
+use hil_sim::flight::Flight;
+use hil_sim::{kind, outcome, Channel, Names, TickRequest, TickResponse};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -53,79 +52,10 @@ fn args() -> Result<Args, String> {
     })
 }
 
-/// The flight software: the executive, the slots its update frames are
-/// decoded into, and the frame being assembled from uplink chunks.
-struct Flight {
-    exec: Executive,
-    standby: Box<Standby<12, 24, 256>>,
-    frame: Vec<u8>,
-}
-
-/// The reply of the flight software to one request.
-fn answer(flight: &mut Flight, session: u64, req: &TickRequest) -> TickResponse {
-    let exec = &mut flight.exec;
-    if req.schema != SCHEMA_VERSION {
-        return TickResponse::to(req, outcome::MALFORMED, &format!("schema {} (this flight process speaks {SCHEMA_VERSION})", req.schema));
-    }
-    if req.session != session {
-        return TickResponse::to(req, outcome::MALFORMED, &format!("session {} (this flight process serves {session})", req.session));
-    }
-    if req.kind == kind::RESET {
-        exec.reset();
-        flight.frame.clear();
-        return TickResponse::to(req, outcome::OK, "");
-    }
-    if req.kind == kind::UPLINK {
-        let n = req.uplink_len as usize;
-        if n > UPLINK_CHUNK || flight.frame.len() + n > UPLINK_MAX {
-            flight.frame.clear();
-            return TickResponse::to(
-                req,
-                outcome::MALFORMED,
-                &format!("uplink chunk of {n} bytes: a chunk holds {UPLINK_CHUNK}, a frame {UPLINK_MAX}"),
-            );
-        }
-        flight.frame.extend_from_slice(&req.uplink[..n]);
-        if req.uplink_last == 0 {
-            return TickResponse::to(req, outcome::OK, "");
-        }
-        let frame = std::mem::take(&mut flight.frame);
-        return match exec.uplink(&frame, &mut flight.standby) {
-            Ok(_) => TickResponse::to(req, outcome::OK, ""),
-            Err(e) => TickResponse::to(req, outcome::REFUSED, &e.to_string()),
-        };
-    }
-    if req.kind == kind::SHUTDOWN {
-        return TickResponse::to(req, outcome::OK, "");
-    }
-    let input = match req.input() {
-        Ok(i) => i,
-        Err(e) => return TickResponse::to(req, outcome::MALFORMED, &e),
-    };
-    match exec.step(guidance_core::Epoch(req.epoch), &input) {
-        Ok(out) => {
-            let mut r = TickResponse::to(req, outcome::OK, "");
-            r.status = out.status;
-            r.est_epoch = out.estimate.epoch.0;
-            r.est_dx = out.estimate.dx;
-            r.est_p = out.estimate.p;
-            if let Some(c) = out.command {
-                r.cmd_valid = 1;
-                r.cmd_tcm = u32::from(c.tcm);
-                r.cmd_epoch = c.epoch.0;
-                r.cmd_dv_kms = c.dv.0;
-            }
-            r
-        }
-        Err(e) => TickResponse::to(req, outcome::REFUSED, &e.to_string()),
-    }
-}
-
 fn run(a: Args) -> Result<ExitCode, (u8, String)> {
     let bytes = std::fs::read(&a.plan).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
     let plan = Plan::decode(&bytes).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
-    let exec = Executive::new(plan).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
-    let mut flight = Flight { exec, standby: Box::new(Standby::new()), frame: Vec::new() };
+    let mut flight = Flight::new(plan, a.session).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
     let ch = Channel::open(&a.names, "flight").map_err(|e| (4, e))?;
     // iceoryx2 installs its SIGTERM/SIGINT handlers at the first query,
     // not when the node is made: query before the server appears, so a
@@ -145,7 +75,7 @@ fn run(a: Args) -> Result<ExitCode, (u8, String)> {
         while let Some(req) = ports.server.receive().map_err(|e| (4, format!("receive: {e:?}")))? {
             let t0 = Instant::now();
             let payload: TickRequest = *req;
-            let mut r = if a.echo { TickResponse::to(&payload, outcome::OK, "") } else { answer(&mut flight, a.session, &payload) };
+            let mut r = if a.echo { TickResponse::to(&payload, outcome::OK, "") } else { flight.answer(&payload) };
             r.service_ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
             req.send_copy(r).map_err(|e| (4, format!("respond: {e:?}")))?;
             drop(req);
