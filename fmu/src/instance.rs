@@ -130,8 +130,8 @@ struct StepSum {
     estimate: Option<NavState>,
 }
 
-/// Magic of a serialised FMU state.
-const STATE_MAGIC: &[u8; 8] = b"GCFMUST4";
+/// Magic of a serialised FMU state. 5: a CRC-32 trailer.
+const STATE_MAGIC: &[u8; 8] = b"GCFMUST5";
 
 /// One instance.
 pub struct Instance {
@@ -810,17 +810,35 @@ pub fn unhex(text: &str) -> Result<Vec<u8>, String> {
 }
 
 impl Snapshot {
-    /// Bytes: a magic, then postcard.
+    /// Bytes: a magic, the postcard encoding, and the CRC-32 (LE) of every
+    /// byte before it, so that a state damaged in the importer's keeping
+    /// is refused rather than restored.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut v = STATE_MAGIC.to_vec();
         v.extend(postcard::to_allocvec(self).unwrap_or_default());
+        let crc = guidance_core::crc::crc32(&v);
+        v.extend(crc.to_le_bytes());
         v
     }
 
-    /// From [`Snapshot::to_bytes`].
+    /// From [`Snapshot::to_bytes`]: the magic, the CRC, a payload that
+    /// decodes and is the canonical encoding of what it holds.
     pub fn from_bytes(b: &[u8]) -> Result<Snapshot, CallError> {
-        let body =
-            b.strip_prefix(STATE_MAGIC.as_slice()).ok_or_else(|| CallError::Argument("not a serialised FMU state of this FMU".into()))?;
-        postcard::from_bytes(body).map_err(|e| CallError::Argument(format!("corrupt serialised FMU state: {e}")))
+        let corrupt = |why: String| CallError::Argument(format!("corrupt serialised FMU state: {why}"));
+        if !b.starts_with(STATE_MAGIC) {
+            return Err(CallError::Argument("not a serialised FMU state of this FMU".into()));
+        }
+        let (head, tail) = b.split_at_checked(b.len().saturating_sub(4)).ok_or_else(|| corrupt("truncated".into()))?;
+        let body = head.get(STATE_MAGIC.len()..).ok_or_else(|| corrupt("truncated".into()))?;
+        let stored = u32::from_le_bytes(tail.try_into().map_err(|_| corrupt("truncated".into()))?);
+        let computed = guidance_core::crc::crc32(head);
+        if stored != computed {
+            return Err(corrupt(format!("CRC {computed:#010x}, the state says {stored:#010x}")));
+        }
+        let snap: Snapshot = postcard::from_bytes(body).map_err(|e| corrupt(e.to_string()))?;
+        if postcard::to_allocvec(&snap).ok().as_deref() != Some(body) {
+            return Err(corrupt("not the canonical encoding of what it holds".into()));
+        }
+        Ok(snap)
     }
 }

@@ -345,6 +345,9 @@ fn uplinked_updates_fly_as_in_process_and_a_bad_uplink_changes_nothing() {
             let at = bytes.windows(guid.len()).position(|w| w == guid.as_bytes()).unwrap() + 1;
             let mut other = bytes.clone();
             other[at] = if other[at] == b'0' { b'1' } else { b'0' };
+            let sealed = other.len() - 4;
+            let crc = guidance_core::crc::crc32(&other[..sealed]);
+            other[sealed..].copy_from_slice(&crc.to_le_bytes());
             let before = b.snapshot();
             let err = b.restore(&Snapshot::from_bytes(&other).unwrap()).unwrap_err();
             assert!(err.to_string().contains("another FMU build"), "{err}");
@@ -352,6 +355,9 @@ fn uplinked_updates_fly_as_in_process_and_a_bad_uplink_changes_nothing() {
             corrupt.truncate(bytes.len() / 2);
             assert!(Snapshot::from_bytes(&corrupt).unwrap_err().to_string().contains("corrupt serialised FMU state"));
             assert!(Snapshot::from_bytes(b"GCFMUST2old").is_err(), "an older state format");
+            let mut flipped = bytes.clone();
+            flipped[bytes.len() / 2] ^= 4;
+            assert!(Snapshot::from_bytes(&flipped).unwrap_err().to_string().contains("CRC"), "one bit flipped");
             assert_eq!(b.snapshot(), before, "a refused state changed the instance");
             // Refused uplinks: each logged and counted, the command the
             // plan's own.
