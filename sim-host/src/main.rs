@@ -628,7 +628,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 st.missing.len(),
                 st.corrupt.len(),
                 st.outdated.len(),
-                st.stale.len()
+                st.stale.len() + st.stale_files.len()
             );
             if let Some(n) = shards {
                 for k in 0..n {
@@ -655,6 +655,9 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             }
             for (p, t) in &st.stale {
                 println!("part {p}: stale temporary {}", t.display());
+            }
+            for t in &st.stale_files {
+                println!("stale temporary {} (its file is whole; remove it)", t.display());
             }
             return Ok(if st.missing.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(3) });
         }

@@ -592,7 +592,9 @@ impl Campaign {
     }
 
     /// Fly one sample. If the link itself failed (not a refusal): restart
-    /// it and fly the sample again, or, if it cannot restart, fail the
+    /// it and fly the sample again, up to [`RESTARTS`] times (a flight
+    /// process lost twice in one sample is not a reason to lose the
+    /// sample; one lost every time is); if it cannot restart, fail the
     /// campaign with the link's error.
     fn fly_one(
         &self,
@@ -604,7 +606,19 @@ impl Campaign {
         draws: &Draws,
     ) -> Result<Result<SampleResult, SampleError>, CampaignError> {
         let setup = self.setup(law, plan, plan_id);
-        let result = setup.fly(link, i, draws);
+        let mut result = setup.fly(link, i, draws);
+        for attempt in 1..=RESTARTS {
+            let Err(SampleError::Link(LinkError::Link(why))) = &result else { break };
+            match link.restart() {
+                Ok(()) => {
+                    eprintln!("sample {i}: {why}; flight software restarted, flying the sample again (attempt {attempt} of {RESTARTS})");
+                    result = setup.fly(link, i, draws);
+                }
+                // A flight process lost while starting: start another.
+                Err(e) if attempt < RESTARTS => eprintln!("sample {i}: {why}; the restart failed ({e}), starting again"),
+                Err(e) => return Err(CampaignError::Link(format!("sample {i}: {why} ({e})"))),
+            }
+        }
         if let Ok(r) = &result {
             for (k, g) in r.guidance.iter().enumerate() {
                 if let TcmGuidance::FellBack(why) = g {
@@ -612,16 +626,7 @@ impl Campaign {
                 }
             }
         }
-        match result {
-            Err(SampleError::Link(LinkError::Link(why))) => {
-                if let Err(e) = link.restart() {
-                    return Err(CampaignError::Link(format!("sample {i}: {why} ({e})")));
-                }
-                eprintln!("sample {i}: {why}; flight software restarted, flying the sample again");
-                Ok(setup.fly(link, i, draws))
-            }
-            other => Ok(other),
-        }
+        Ok(result)
     }
 
     /// The record layout.
@@ -745,6 +750,10 @@ pub struct PartsStatus {
     /// Temporaries of a writer that did not finish: (part, file). A rerun
     /// of the part's shard removes them.
     pub stale: Vec<(u64, PathBuf)>,
+    /// Temporaries of the campaign's own files (`campaign.json`,
+    /// `summary.json`, the report) whose writer did not finish; the files
+    /// themselves are whole (they are renamed into place).
+    pub stale_files: Vec<PathBuf>,
 }
 
 /// What a part's file holds.
@@ -774,6 +783,10 @@ fn remove_leftovers(path: &Path) {
         let _ = std::fs::remove_file(t);
     }
 }
+
+/// Restarts of the flight software for one sample before it is recorded
+/// as failed by its link's error.
+pub const RESTARTS: u32 = 4;
 
 /// `dir/samples/part-NNNNN.parquet`.
 pub fn part_path(dir: &Path, p: u64) -> PathBuf {
@@ -942,6 +955,14 @@ impl Manifest {
             }
             st.stale.extend(leftovers(&path).into_iter().map(|t| (p, t)));
         }
+        let temporary = |e: &std::fs::DirEntry| {
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            name.starts_with('.') && name.contains(".tmp-")
+        };
+        let mut own: Vec<PathBuf> = std::fs::read_dir(dir).into_iter().flatten().flatten().filter(temporary).map(|e| e.path()).collect();
+        own.sort();
+        st.stale_files = own;
         st
     }
 }

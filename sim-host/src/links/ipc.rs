@@ -82,18 +82,31 @@ struct Leftovers {
 impl Drop for Leftovers {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.plan_file);
-        for dir in [Path::new("/dev/shm"), Path::new(&self.names.root)] {
-            for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-                if entry.file_name().to_string_lossy().starts_with(&self.names.prefix) {
-                    let _ = std::fs::remove_file(entry.path());
-                }
+        let shm = Path::new("/dev/shm");
+        for entry in std::fs::read_dir(shm).into_iter().flatten().flatten() {
+            if entry.file_name().to_string_lossy().starts_with(&self.names.prefix) {
+                let _ = std::fs::remove_file(entry.path());
             }
         }
-        // Empty directories only: other links of this process may live on.
-        for sub in ["services", "nodes", ""] {
-            let _ = std::fs::remove_dir(Path::new(&self.names.root).join(sub));
+        remove_prefixed(Path::new(&self.names.root), &self.names.prefix);
+    }
+}
+
+/// Remove the files under `dir` whose names start with `prefix`, at any
+/// depth (iceoryx2 keeps a dead node's files in a directory named by the
+/// node's id), then the directories left empty, `dir` last. Another
+/// prefix's files, and so their directories, stay: other links of this
+/// process may live on.
+fn remove_prefixed(dir: &Path, prefix: &str) {
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let path = entry.path();
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            remove_prefixed(&path, prefix);
+        } else if entry.file_name().to_string_lossy().starts_with(prefix) {
+            let _ = std::fs::remove_file(path);
         }
     }
+    let _ = std::fs::remove_dir(dir);
 }
 
 fn link_err(e: impl std::fmt::Display) -> LinkError {
