@@ -75,15 +75,18 @@ pub unsafe fn refuse(h: *mut c_void, why: &'static str) -> c_int {
     unsafe { with(h, |_| Err(CallError::Sequence(why.into()))) }
 }
 
-/// `n` elements at `p` (empty for null or zero).
+/// `n` elements at `p` (empty for zero); a null `p` with `n > 0` is an
+/// argument error, not an empty array.
 ///
 /// # Safety
 /// `p` points to `n` valid elements when non-null.
-pub unsafe fn slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
-    if n == 0 || p.is_null() {
-        &[]
+pub unsafe fn slice<'a, T>(p: *const T, n: usize) -> Result<&'a [T], CallError> {
+    if n == 0 {
+        Ok(&[])
+    } else if p.is_null() {
+        Err(null_array(n))
     } else {
-        unsafe { std::slice::from_raw_parts(p, n) }
+        Ok(unsafe { std::slice::from_raw_parts(p, n) })
     }
 }
 
@@ -91,12 +94,18 @@ pub unsafe fn slice<'a, T>(p: *const T, n: usize) -> &'a [T] {
 ///
 /// # Safety
 /// As [`slice`], and the elements are not aliased.
-pub unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> &'a mut [T] {
-    if n == 0 || p.is_null() {
-        &mut []
+pub unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Result<&'a mut [T], CallError> {
+    if n == 0 {
+        Ok(&mut [])
+    } else if p.is_null() {
+        Err(null_array(n))
     } else {
-        unsafe { std::slice::from_raw_parts_mut(p, n) }
+        Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
     }
+}
+
+fn null_array(n: usize) -> CallError {
+    CallError::Argument(format!("a null array where {n} elements were promised"))
 }
 
 /// A C string as `&str` (`""` for null or invalid UTF-8).
@@ -146,8 +155,8 @@ pub fn c_message(category: &str, message: &str, escape_percent: bool) -> (CStrin
 pub unsafe fn get_values<T>(h: *mut c_void, vr: *const u32, n: usize, out: *mut T, ty: Ty, conv: impl Fn(Value) -> Option<T>) -> c_int {
     unsafe {
         with(h, |me| {
-            let vals = me.get(slice(vr, n), ty)?;
-            for (o, v) in slice_mut(out, n).iter_mut().zip(vals) {
+            let vals = me.get(slice(vr, n)?, ty)?;
+            for (o, v) in slice_mut(out, n)?.iter_mut().zip(vals) {
                 *o = conv(v).ok_or_else(|| CallError::Argument("type mismatch".into()))?;
             }
             Ok(OK)
@@ -160,7 +169,7 @@ pub unsafe fn get_values<T>(h: *mut c_void, vr: *const u32, n: usize, out: *mut 
 /// # Safety
 /// `vr` and `vals` point to `n` elements.
 pub unsafe fn set_values<T: Copy>(h: *mut c_void, vr: *const u32, n: usize, vals: *const T, conv: impl Fn(T) -> Value) -> c_int {
-    unsafe { with(h, |me| me.set(slice(vr, n), slice(vals, n).iter().map(|&v| conv(v)).collect()).map(|_| OK)) }
+    unsafe { with(h, |me| me.set(slice(vr, n)?, slice(vals, n)?.iter().map(|&v| conv(v)).collect()).map(|_| OK)) }
 }
 
 /// Read strings: the pointers stay valid until the next call.
@@ -170,12 +179,12 @@ pub unsafe fn set_values<T: Copy>(h: *mut c_void, vr: *const u32, n: usize, vals
 pub unsafe fn get_strings(h: *mut c_void, vr: *const u32, n: usize, out: *mut *const c_char) -> c_int {
     unsafe {
         with(h, |me| {
-            let vals = me.get(slice(vr, n), Ty::String)?;
+            let vals = me.get(slice(vr, n)?, Ty::String)?;
             me.string_buffer = vals
                 .into_iter()
                 .map(|x| if let Value::String(s) = x { CString::new(s).unwrap_or_default() } else { CString::default() })
                 .collect();
-            for (o, s) in slice_mut(out, n).iter_mut().zip(&me.string_buffer) {
+            for (o, s) in slice_mut(out, n)?.iter_mut().zip(&me.string_buffer) {
                 *o = s.as_ptr();
             }
             Ok(OK)
@@ -281,7 +290,7 @@ pub unsafe fn deserialize_state(h: *mut c_void, bytes: *const u8, size: usize, s
             if state.is_null() {
                 return Err(CallError::Argument("null FMU state pointer".into()));
             }
-            let snap = Snapshot::from_bytes(slice(bytes, size))?;
+            let snap = Snapshot::from_bytes(slice(bytes, size)?)?;
             *state = Box::into_raw(Box::new(snap)) as *mut c_void;
             Ok(OK)
         })
@@ -312,10 +321,13 @@ pub fn instantiate(name: &str, token: &str, resources: &std::path::Path, logging
 ///
 /// # Safety
 /// `h` as [`with`]; `cats` are NUL-terminated strings.
-pub unsafe fn set_debug_logging(h: *mut c_void, on: bool, cats: &[*const c_char]) -> c_int {
+///
+/// # Safety
+/// `cats` points to `n` C strings when non-null.
+pub unsafe fn set_debug_logging(h: *mut c_void, on: bool, cats: *const *const c_char, n: usize) -> c_int {
     unsafe {
         with(h, |me| {
-            for &cat in cats {
+            for &cat in slice(cats, n)? {
                 let name = str_of(cat);
                 if !crate::LOG_CATEGORIES.iter().any(|(c, _)| *c == name) {
                     return Err(CallError::Argument(format!("unknown log category {name:?}")));

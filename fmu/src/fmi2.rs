@@ -12,7 +12,7 @@
 
 #![allow(non_snake_case, non_camel_case_types, clippy::missing_safety_doc)]
 
-use crate::abi::{self, c_message, get_strings, get_values, path_of_uri, refuse, set_values, slice, str_of, with, OK, WARNING};
+use crate::abi::{self, c_message, get_strings, get_values, path_of_uri, refuse, set_values, str_of, with, OK, WARNING};
 use crate::instance::{CallError, Level, Value};
 use crate::variables::Ty;
 use std::ffi::{c_char, c_int, c_uint, c_void, CString};
@@ -77,7 +77,7 @@ pub extern "C" fn fmi2GetVersion() -> *const c_char {
 /// Log categories: each must be declared; `on` turns debug logging on.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetDebugLogging(c: fmi2Component, on: fmi2Boolean, n: usize, cats: *const fmi2String) -> fmi2Status {
-    unsafe { crate::abi::set_debug_logging(c, on != 0, slice(cats, n)) }
+    unsafe { crate::abi::set_debug_logging(c, on != 0, cats, n) }
 }
 
 /// Instantiate: checks the type, the GUID and the plan in the resources.

@@ -51,7 +51,7 @@ pub extern "C" fn fmi3GetVersion() -> *const c_char {
 /// Log categories: each must be declared; `on` turns debug logging on.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi3SetDebugLogging(i: fmi3Instance, on: fmi3Boolean, n: usize, cats: *const fmi3String) -> fmi3Status {
-    unsafe { abi::set_debug_logging(i, on, slice(cats, n)) }
+    unsafe { abi::set_debug_logging(i, on, cats, n) }
 }
 
 /// Refused: model exchange is not provided.
@@ -304,9 +304,9 @@ pub unsafe extern "C" fn fmi3GetBinary(
     unsafe {
         counted(i, n, nv, || {
             with(i, |me| {
-                let vals = me.get(slice(vr, n), Ty::Binary)?;
+                let vals = me.get(slice(vr, n)?, Ty::Binary)?;
                 me.binary_buffer = vals.into_iter().map(|x| if let Value::Binary(b) = x { b } else { Vec::new() }).collect();
-                for ((size, p), b) in slice_mut(sizes, n).iter_mut().zip(slice_mut(v, n)).zip(&me.binary_buffer) {
+                for ((size, p), b) in slice_mut(sizes, n)?.iter_mut().zip(slice_mut(v, n)?).zip(&me.binary_buffer) {
                     *size = b.len();
                     *p = b.as_ptr();
                 }
@@ -329,8 +329,12 @@ pub unsafe extern "C" fn fmi3SetBinary(
     unsafe {
         counted(i, n, nv, || {
             with(i, |me| {
-                let vals = slice(sizes, n).iter().zip(slice(v, n)).map(|(&size, &p)| Value::Binary(slice(p, size).to_vec())).collect();
-                me.set(slice(vr, n), vals).map(|_| OK)
+                let vals = slice(sizes, n)?
+                    .iter()
+                    .zip(slice(v, n)?)
+                    .map(|(&size, &p)| slice(p, size).map(|b| Value::Binary(b.to_vec())))
+                    .collect::<Result<_, _>>()?;
+                me.set(slice(vr, n)?, vals).map(|_| OK)
             })
         })
     }

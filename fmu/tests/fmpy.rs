@@ -71,3 +71,24 @@ fn fmpy_validates_and_flies_the_fmu_like_the_in_process_executive() {
     println!("{}", String::from_utf8_lossy(&out.stdout));
     assert!(out.status.success(), "fmpy_check.py failed (./scripts/test-all.sh installs fmpy):\n{}", String::from_utf8_lossy(&out.stderr));
 }
+
+/// Every FMI function in every state where the standard forbids it, null
+/// and out-of-range arguments, and seeded random call sequences, through
+/// fmpy's low-level API (`fmpy_sequences.py`): an error with a logged
+/// reason, the instance usable or cleanly reset, never a crash.
+#[test]
+fn fmpy_drives_both_fmus_through_illegal_call_sequences() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+    let fmus: Vec<String> = ["2", "3"].iter().map(|v| format!("{root}/target/fmu/guidance_executive-fmi{v}.fmu")).collect();
+    for fmu in &fmus {
+        assert!(std::path::Path::new(fmu).exists(), "{fmu} missing: run `cargo fmu` first (./scripts/test-all.sh does)");
+    }
+    let out = Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fmpy_sequences.py"))
+        .args(&fmus)
+        .args(["--walks", "3000", "--seed", "1"])
+        .output()
+        .expect("python3 runs");
+    println!("{}", String::from_utf8_lossy(&out.stdout));
+    assert!(out.status.success(), "fmpy_sequences.py failed (status {:?}):\n{}", out.status, String::from_utf8_lossy(&out.stderr));
+}
