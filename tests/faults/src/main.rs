@@ -57,7 +57,8 @@ fn fuzz(targets: &[String], inputs: u64, seed: u64, threads: usize) -> Result<bo
         return Err(format!("unknown target {bad:?} (one of {})", targets::NAMES.join(", ")));
     }
     let plans = targets::Plans::reference()?;
-    let resources = std::env::temp_dir().join(format!("faults-fmu-{}", std::process::id()));
+    // The FMU's resources, written once: workers only read them.
+    let resources = targets::fmu_resources(&plans, &std::env::temp_dir().join(format!("faults-fmu-{}", std::process::id())))?;
     let mut clean = true;
     println!("seed {seed}, {inputs} inputs per decoder, {threads} threads");
     for name in names {
@@ -70,7 +71,7 @@ fn fuzz(targets: &[String], inputs: u64, seed: u64, threads: usize) -> Result<bo
                 "guidance-tg" => Box::new(targets::UplinkTarget::guidance(&plans.tg)?),
                 "guidance-dg" => Box::new(targets::UplinkTarget::guidance(&plans.dg)?),
                 "ipc" => Box::new(targets::IpcTarget::new(&plans)?),
-                _ => Box::new(targets::FmuTarget::new(&plans, &targets::fmu_resources(&plans, &resources)?)?),
+                _ => Box::new(targets::FmuTarget::new(&plans, &resources)?),
             })
         };
         let probe = make(name)?;
