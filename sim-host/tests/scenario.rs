@@ -33,6 +33,7 @@ fn every_shipped_scenario_file_loads_and_builds_its_campaign() {
     assert_eq!(
         names,
         [
+            "europa-explicit-tcms.toml",
             "europa-filter-camera.toml",
             "europa-latitude-targets.toml",
             "europa-perfect-knowledge.toml",
@@ -84,6 +85,29 @@ fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
         ("bad-linearisation", "[guidance]\ntg = \"osculating\"\n", &["osculating", "nominal", "recentred"][..]),
         ("too-many-passes", "[guidance]\npasses = 12\n", &["guidance.passes = 12", "from 1 to 8"][..]),
         ("unknown-guidance-key", "[guidance]\npass = 2\n", &["unknown field", "pass"][..]),
+        // Explicit TCM epochs: each rule broken names the TCM.
+        ("tcm-unreadable", "[timeline]\ntcm_epochs = [\"2030-13-45\"]\n", &["timeline.tcm_epochs: TCM 1", "2030-13-45"][..]),
+        ("tcm-outside", "[timeline]\ntcm_epochs = [\"2031-01-01\"]\n", &["TCM 1", "outside the phase"][..]),
+        (
+            "tcm-order",
+            "[timeline]\ntcm_epochs = [\"2030-09-14T10:00:00\", \"2030-09-11T02:00:00\"]\n",
+            &["TCM 2 at 2030-09-11T02:00:00", "not after TCM 1"][..],
+        ),
+        (
+            "tcm-near-ca",
+            "[timeline]\ntcm_epochs = [\"2030-09-11T06:00:00\", \"2030-09-15T12:00:00\"]\n",
+            &["TCM 2 at 2030-09-15T12:00:00", "3 before the C/A of 6E1"][..],
+        ),
+        (
+            "tcm-after-ca",
+            "[timeline]\ntcm_epochs = [\"2030-09-09T00:00:00\"]\n",
+            &["TCM 1", "5 days after the C/A of 5G5 (od_after_ca_days)", "min_arc_days"][..],
+        ),
+        (
+            "tcm-arc",
+            "[timeline]\ntcm_epochs = [\"2030-09-11T06:00:00\", \"2030-09-13T12:00:00\"]\n",
+            &["TCM 2", "from TCM 1", "min_arc_days is 0.5"][..],
+        ),
     ] {
         let (err, made) = cli(name, toml);
         for w in wants {
@@ -91,4 +115,27 @@ fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
         }
         assert!(!made, "{name}: the output directory was created");
     }
+}
+
+/// The rule-based TCM epochs, given explicitly, make the same timeline
+/// (arcs, cut-offs, the events prepared) as the rules themselves, and the
+/// shipped file with them to the second flies the same TCM count.
+#[test]
+fn explicit_tcm_epochs_equal_to_the_rules_give_the_rules_timeline() {
+    use sim_host::tour::uplink::{check_timeline, timeline};
+    let sc = Scenario::reference();
+    let n = sim_host::tour::nominal::builtin().unwrap();
+    let rules = sc.uplink().unwrap();
+    let by_rules = timeline(&n, &rules);
+    assert_eq!(by_rules.len(), 5);
+    let explicit = sim_host::tour::uplink::UplinkSettings { tcm_epochs: Some(by_rules.iter().map(|o| o.tcm).collect()), ..rules.clone() };
+    assert_eq!(check_timeline(&n, &explicit).unwrap(), by_rules);
+    assert_eq!(timeline(&n, &explicit), by_rules);
+    // Moved by a day, TCM 3 keeps its event and its arc ends a day later.
+    let mut epochs: Vec<_> = by_rules.iter().map(|o| o.tcm).collect();
+    epochs[2].0 += 86_400.0;
+    let moved = check_timeline(&n, &sim_host::tour::uplink::UplinkSettings { tcm_epochs: Some(epochs), ..rules }).unwrap();
+    assert_eq!(moved[2].before, by_rules[2].before);
+    assert_eq!(moved[2].od_end.0 - by_rules[2].od_end.0, 86_400.0);
+    assert_eq!(moved[3].od_start.0 - by_rules[3].od_start.0, 86_400.0, "TCM 4's arc starts at the moved TCM 3");
 }

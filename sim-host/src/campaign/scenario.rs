@@ -15,6 +15,7 @@ use crate::physics::choice::EphemerisChoice;
 use crate::tour::nominal::Nominal;
 use crate::tour::uplink::{check_targets, BeforeCa, Law, Target, UplinkSettings};
 use guidance_core::plan::NavSource;
+use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -237,7 +238,7 @@ pub struct Sigmas {
 }
 
 /// The timeline rules (the paper's table 4).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Timeline {
     /// The last TCM (or cut-off) before a C/A, days before it.
@@ -254,6 +255,11 @@ pub struct Timeline {
     pub min_arc_days: f64,
     /// Also a TCM as soon as the first arc after a flyby allows.
     pub early_tcm: bool,
+    /// TCM epochs, ISO (`"2030-09-11T02:19:12 TDB"`), in time order,
+    /// instead of the rules above; each must still meet them (cut-off,
+    /// `before_ca_days`, `od_after_ca_days`, `min_arc_days`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub tcm_epochs: Vec<String>,
 }
 
 impl Default for Scenario {
@@ -323,6 +329,7 @@ impl Default for Timeline {
             cycle_days: 7.0,
             min_arc_days: 0.5,
             early_tcm: true,
+            tcm_epochs: Vec::new(),
         }
     }
 }
@@ -359,6 +366,9 @@ pub enum ScenarioError {
     /// A target that the tour cannot have.
     #[error("targets: {0}")]
     Target(String),
+    /// Explicit TCM epochs that break a timeline rule, or do not parse.
+    #[error("{0}")]
+    Timeline(crate::tour::uplink::TimelineError),
 }
 
 impl Scenario {
@@ -451,7 +461,8 @@ impl Scenario {
         }
         self.check_passes()?;
         let targets = self.parsed_targets()?;
-        check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))
+        check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))?;
+        crate::tour::uplink::check_timeline(n, &self.uplink()?).map(|_| ()).map_err(ScenarioError::Timeline)
     }
 
     /// The ground's pass counts: `filter.recentre_passes` within
@@ -467,6 +478,20 @@ impl Scenario {
             }
         }
         Ok(())
+    }
+
+    /// The explicit TCM epochs, if any.
+    fn tcm_epochs(&self) -> Result<Option<Vec<Epoch>>, ScenarioError> {
+        let e = &self.timeline.tcm_epochs;
+        if e.is_empty() {
+            return Ok(None);
+        }
+        let parse = |(k, text): (usize, &String)| {
+            crate::physics::time::parse_epoch(text).map_err(|err| {
+                ScenarioError::Timeline(crate::tour::uplink::TimelineError { tcm: k + 1, epoch: text.clone(), why: err.to_string() })
+            })
+        };
+        e.iter().enumerate().map(parse).collect::<Result<Vec<_>, _>>().map(Some)
     }
 
     fn parsed_targets(&self) -> Result<Vec<Target>, ScenarioError> {
@@ -502,6 +527,7 @@ impl Scenario {
             cycle_days: t.cycle_days,
             min_arc_days: t.min_arc_days,
             targets: Some(self.parsed_targets()?),
+            tcm_epochs: self.tcm_epochs()?,
             ..self.navigation()
         })
     }

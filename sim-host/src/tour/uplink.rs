@@ -100,6 +100,10 @@ pub struct UplinkSettings {
     /// Guidance targets (`None`: the paper's table 5).
     #[serde(default)]
     pub targets: Option<Vec<Target>>,
+    /// TCM epochs given explicitly instead of by the rules; the rules'
+    /// constraints still apply ([`check_timeline`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tcm_epochs: Option<Vec<Epoch>>,
     /// First OD after a C/A, days after it.
     pub od_after_ca_days: f64,
     /// Cut-off: end of an OD arc to its TCM, days.
@@ -156,6 +160,7 @@ impl Default for UplinkSettings {
             before_ca: BeforeCa::Tcm,
             early_tcm: false,
             targets: None,
+            tcm_epochs: None,
             od_after_ca_days: 5.0,
             cutoff_days: 2.0,
             cycle_days: 7.0,
@@ -238,24 +243,121 @@ pub enum UplinkError {
     /// The plan fails its own validation.
     #[error("plan: {0}")]
     Plan(PlanError),
+    /// Explicit TCM epochs break a timeline rule.
+    #[error("{0}")]
+    Timeline(#[from] TimelineError),
 }
 
-/// The timeline of TCM opportunities for `n` under the rules of `s`.
-pub fn timeline(n: &Nominal, s: &UplinkSettings) -> Vec<Opportunity> {
-    let mut out = Vec::new();
-    // Interval boundaries: (epoch, label) of start, flybys, end.
+/// An explicit TCM epoch that breaks a timeline rule.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("timeline.tcm_epochs: TCM {tcm} at {epoch}: {why}")]
+pub struct TimelineError {
+    /// The TCM, 1-based.
+    pub tcm: usize,
+    /// Its epoch, ISO TDB.
+    pub epoch: String,
+    /// The rule and by how much it is missed.
+    pub why: String,
+}
+
+/// Interval boundaries of the phase: (epoch, label, is a C/A) of the
+/// start, every flyby and the end.
+fn marks(n: &Nominal) -> Vec<(f64, String, bool)> {
     let mut marks: Vec<(f64, String, bool)> = vec![(n.spec.start.0, "start".into(), false)];
     marks.extend(n.events.iter().map(|e| (e.epoch.0, e.label.clone(), true)));
     marks.push((n.spec.end.0, "end".into(), false));
+    marks
+}
+
+/// The latest TCM of the interval that ends at `next` under the rules of
+/// `s`: `before_ca_days` before a C/A (or its cut-off there, with
+/// `before_ca = "od_end"`), a cut-off before the phase end.
+fn latest_tcm(next: &(f64, String, bool), s: &UplinkSettings) -> f64 {
+    match (next.2, s.before_ca) {
+        (true, BeforeCa::Tcm) => next.0 - s.tcm_before_ca_days * DAY_S,
+        (true, BeforeCa::OdEnd) => next.0 - (s.tcm_before_ca_days - s.cutoff_days) * DAY_S,
+        (false, _) => next.0 - s.cutoff_days * DAY_S,
+    }
+}
+
+/// The earliest start of an OD arc after `prev`: the phase start, or
+/// `od_after_ca_days` after a C/A.
+fn earliest_arc(prev: &(f64, String, bool), s: &UplinkSettings) -> f64 {
+    if prev.2 {
+        prev.0 + s.od_after_ca_days * DAY_S
+    } else {
+        prev.0
+    }
+}
+
+/// The opportunities of the explicit TCM epochs of `s`: each TCM's OD arc
+/// runs from the later of the previous TCM and the earliest arc start of
+/// its interval to a cut-off before it. Each epoch must be inside the
+/// phase, after the previous TCM, no later than the rules' latest TCM of
+/// its interval, and leave an arc of at least `min_arc_days`; the first
+/// rule broken is named, with its TCM and by how much.
+pub fn check_timeline(n: &Nominal, s: &UplinkSettings) -> Result<Vec<Opportunity>, TimelineError> {
+    let Some(epochs) = &s.tcm_epochs else { return Ok(timeline(n, s)) };
+    let marks = marks(n);
+    let mut out = Vec::new();
+    let mut previous: Option<f64> = None;
+    for (k, t) in epochs.iter().map(|e| e.0).enumerate() {
+        let fail = |why: String| TimelineError { tcm: k + 1, epoch: crate::physics::time::iso_tdb(Epoch(t)), why };
+        let days = |x: f64| x / DAY_S;
+        if !t.is_finite() || t <= n.spec.start.0 || t >= n.spec.end.0 {
+            return Err(fail("outside the phase".into()));
+        }
+        if let Some(p) = previous.filter(|&p| t <= p) {
+            return Err(fail(format!("not after TCM {} ({})", k, crate::physics::time::iso_tdb(Epoch(p)))));
+        }
+        let i = marks.iter().rposition(|m| m.0 < t).unwrap_or(0);
+        let (prev, next) = (&marks[i], &marks[(i + 1).min(marks.len() - 1)]);
+        let latest = latest_tcm(next, s);
+        if t > latest {
+            let rule = if next.2 {
+                format!("{} before the C/A of {}", s.tcm_before_ca_days, next.1)
+            } else {
+                format!("{} (a cut-off) before the phase end", s.cutoff_days)
+            };
+            return Err(fail(format!("{:.3} days after the latest TCM the rules allow, {rule}", days(t - latest))));
+        }
+        let earliest = earliest_arc(prev, s);
+        let arc_start = previous.map_or(earliest, |p| p.max(earliest));
+        let od_end = t - s.cutoff_days * DAY_S;
+        if od_end - arc_start < s.min_arc_days * DAY_S {
+            let from = if previous.is_some_and(|p| p >= earliest) {
+                format!("TCM {}", k)
+            } else if prev.2 {
+                format!("{} days after the C/A of {} (od_after_ca_days)", s.od_after_ca_days, prev.1)
+            } else {
+                "the phase start".to_string()
+            };
+            return Err(fail(format!(
+                "its OD arc, from {from} to its cut-off {} days before it, is {:.3} days long; min_arc_days is {}",
+                s.cutoff_days,
+                days(od_end - arc_start),
+                s.min_arc_days
+            )));
+        }
+        out.push(Opportunity { od_start: Epoch(arc_start), od_end: Epoch(od_end), tcm: Epoch(t), before: next.1.clone() });
+        previous = Some(t);
+    }
+    Ok(out)
+}
+
+/// The timeline of TCM opportunities for `n` under the rules of `s`, or
+/// from its explicit TCM epochs when it has them (empty if they break a
+/// rule: [`check_timeline`] says which).
+pub fn timeline(n: &Nominal, s: &UplinkSettings) -> Vec<Opportunity> {
+    if s.tcm_epochs.is_some() {
+        return check_timeline(n, s).unwrap_or_default();
+    }
+    let mut out = Vec::new();
+    let marks = marks(n);
     for w in marks.windows(2) {
         let (prev, next) = (&w[0], &w[1]);
-        // An arc may start at the phase start, or od_after_ca after a C/A.
-        let earliest = if prev.2 { prev.0 + s.od_after_ca_days * DAY_S } else { prev.0 };
-        let last = match (next.2, s.before_ca) {
-            (true, BeforeCa::Tcm) => next.0 - s.tcm_before_ca_days * DAY_S,
-            (true, BeforeCa::OdEnd) => next.0 - (s.tcm_before_ca_days - s.cutoff_days) * DAY_S,
-            (false, _) => next.0 - s.cutoff_days * DAY_S,
-        };
+        let earliest = earliest_arc(prev, s);
+        let last = latest_tcm(next, s);
         let lead = (s.cutoff_days + s.min_arc_days) * DAY_S;
         let mut tcms = Vec::new();
         let mut t = last;
@@ -426,7 +528,7 @@ pub fn check_targets(n: &Nominal, targets: &[Target]) -> Result<(), UplinkError>
 
 /// Build the plan for `law` along the nominal `n`.
 pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings) -> Result<(Plan, Vec<Opportunity>), UplinkError> {
-    let opps = timeline(n, s);
+    let opps = check_timeline(n, s)?;
     if opps.is_empty() {
         return Err(UplinkError::NoTcm);
     }
