@@ -456,10 +456,13 @@ impl Channel {
         Ok(Channel { node, rr, to_flight, to_sim })
     }
 
-    /// The simulator's ports.
+    /// The simulator's ports. The client never blocks on a flight process
+    /// that does not take its requests (a stopped or hung one: iceoryx2
+    /// would retry the delivery for ever); it drops the request, and the
+    /// simulator's timeout on the reply reports the process hung.
     pub fn sim_ports(&self) -> Result<SimPorts, String> {
         Ok(SimPorts {
-            client: self.rr.client_builder().create().map_err(err("client"))?,
+            client: self.rr.client_builder().backpressure_strategy(BackpressureStrategy::DiscardData).create().map_err(err("client"))?,
             wake_flight: self.to_flight.notifier_builder().create().map_err(err("notifier"))?,
             woken: self.to_sim.listener_builder().create().map_err(err("listener"))?,
         })
@@ -468,7 +471,8 @@ impl Channel {
     /// The flight process's ports.
     pub fn flight_ports(&self) -> Result<FlightPorts, String> {
         Ok(FlightPorts {
-            server: self.rr.server_builder().create().map_err(err("server"))?,
+            // Nor does the flight process block on a simulator gone silent.
+            server: self.rr.server_builder().backpressure_strategy(BackpressureStrategy::DiscardData).create().map_err(err("server"))?,
             wake_sim: self.to_sim.notifier_builder().create().map_err(err("notifier"))?,
             woken: self.to_flight.listener_builder().create().map_err(err("listener"))?,
         })

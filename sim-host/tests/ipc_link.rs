@@ -194,3 +194,39 @@ fn flight_processes_of_a_killed_simulator_exit_within_their_timeout() {
     assert!(run(&d, 200, &["--link", "ipc"]).status.success());
     let _ = std::fs::remove_dir_all(d);
 }
+
+/// A stopped flight process (SIGSTOP) is reported hung at every tick
+/// within the timeout, however many ticks are sent to it: the simulator
+/// never blocks on a server that does not take its requests (iceoryx2
+/// would otherwise retry the delivery for ever once the stopped server's
+/// buffer holds a request), and a restart flies on.
+#[test]
+fn a_stopped_flight_process_is_reported_hung_at_every_tick_and_never_blocks_the_simulator() {
+    use guidance_core::exec::Input;
+    use sim_host::links::ipc::{IpcLink, IpcSettings};
+    use sim_host::links::FlightLink;
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let c = sim_host::campaign::Campaign::new(sim_host::campaign::scenario::Scenario {
+            samples: 1,
+            ..sim_host::campaign::scenario::Scenario::reference()
+        })
+        .unwrap();
+        let plan = c.plan(sim_host::tour::uplink::Law::Tg).unwrap().clone();
+        let settings = IpcSettings { binary: hil_sim(), timeout: Duration::from_millis(400), restart: true };
+        let mut link = IpcLink::spawn(&settings, &plan).unwrap();
+        let epoch = guidance_core::Epoch(plan.start.0 + 3600.0);
+        link.step(epoch, &Input::Tick).unwrap();
+        assert!(Command::new("kill").args(["-STOP", &link.flight_pid().to_string()]).status().unwrap().success());
+        for k in 0..3 {
+            let t0 = Instant::now();
+            let e = link.step(epoch, &Input::Tick).unwrap_err().to_string();
+            assert!(e.contains("hung"), "tick {k}: {e}");
+            assert!(t0.elapsed() < Duration::from_secs(3), "tick {k} took {:?}", t0.elapsed());
+        }
+        link.restart().unwrap();
+        link.step(epoch, &Input::Tick).unwrap();
+        tx.send(()).unwrap();
+    });
+    rx.recv_timeout(Duration::from_secs(60)).expect("the simulator blocked on a stopped flight process");
+}

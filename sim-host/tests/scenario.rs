@@ -96,7 +96,7 @@ fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
         (
             "tcm-near-ca",
             "[timeline]\ntcm_epochs = [\"2030-09-11T06:00:00\", \"2030-09-15T12:00:00\"]\n",
-            &["TCM 2 at 2030-09-15T12:00:00", "3 before the C/A of 6E1"][..],
+            &["TCM 2 at 2030-09-15T12:00:00", "3 days before the C/A of 6E1"][..],
         ),
         (
             "tcm-after-ca",

@@ -315,9 +315,9 @@ pub fn check_timeline(n: &Nominal, s: &UplinkSettings) -> Result<Vec<Opportunity
         let latest = latest_tcm(next, s);
         if t > latest {
             let rule = if next.2 {
-                format!("{} before the C/A of {}", s.tcm_before_ca_days, next.1)
+                format!("{} days before the C/A of {}", s.tcm_before_ca_days, next.1)
             } else {
-                format!("{} (a cut-off) before the phase end", s.cutoff_days)
+                format!("{} days (a cut-off) before the phase end", s.cutoff_days)
             };
             return Err(fail(format!("{:.3} days after the latest TCM the rules allow, {rule}", days(t - latest))));
         }
