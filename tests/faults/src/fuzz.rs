@@ -36,12 +36,18 @@ impl Verdict {
 pub trait Target {
     /// Valid inputs to mutate.
     fn corpus(&self) -> &[Vec<u8>];
-    /// Where the length field lies; whether inputs keep their size.
-    fn shape(&self) -> Shape;
+    /// Where the length field lies; whether inputs keep their size (by
+    /// default, an uplink frame's).
+    fn shape(&self) -> Shape {
+        crate::targets::FRAME
+    }
     /// Give a mutated input a correct checksum (and, with `length`, a
-    /// correct length field), so that its payload reaches the decoder.
-    /// `false` when the input has no envelope to seal.
-    fn reseal(&self, v: &mut Vec<u8>, length: bool) -> bool;
+    /// correct length field), so that its payload reaches the decoder
+    /// (by default, an uplink frame's envelope). `false` when the input has
+    /// no envelope to seal.
+    fn reseal(&self, v: &mut Vec<u8>, length: bool) -> bool {
+        crate::targets::seal_frame(v, length)
+    }
     /// Decode `input` and check what the decoder did with it; `sealed`
     /// says the envelope was resealed after the mutation.
     fn check(&mut self, input: &[u8], sealed: bool) -> Verdict;

@@ -265,18 +265,16 @@ pub fn campaign(a: &Args) -> Result<bool, String> {
             .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
             .count() as u64;
         let left = STARTUP + wall.saturating_sub(STARTUP).mul_f64(parts.saturating_sub(stored) as f64 / parts as f64);
-        let started = Instant::now();
-        let deadline = started + left.mul_f64(0.5 * (r.uniform() + 1.0));
+        let deadline = Instant::now() + left.mul_f64(0.5 * (r.uniform() + 1.0));
         let status = loop {
             if let Some(st) = wait_exit(&mut child) {
                 break Some(st);
             }
             if kills < a.kills {
                 let writing = aim_at_write && !temporaries(&out).is_empty();
-                // An aimed kill that saw no write by twice its instant
-                // falls back to the instant.
-                let late = Instant::now() >= deadline + (deadline - started);
-                if writing || (!aim_at_write && Instant::now() >= deadline) || late {
+                // An aimed kill that has seen no write by its instant
+                // lands there.
+                if writing || Instant::now() >= deadline {
                     let _ = child.kill();
                     let _ = child.wait();
                     kills += 1;

@@ -65,7 +65,7 @@ fn encoded(f: impl FnOnce(&mut [u8]) -> Option<usize>) -> Vec<u8> {
 }
 
 /// Seal an uplink frame: the length field (with `length`) and the CRC.
-fn seal_frame(v: &mut [u8], length: bool) -> bool {
+pub fn seal_frame(v: &mut [u8], length: bool) -> bool {
     let n = v.len();
     if n < 14 {
         return false;
@@ -83,7 +83,8 @@ fn crc_holds(v: &[u8]) -> bool {
     v.len() >= 4 && crc32(&v[..v.len() - 4]).to_le_bytes() == v[v.len() - 4..]
 }
 
-const FRAME: Shape = Shape { length_at: Some(6), fixed_size: false };
+/// The uplink frame's envelope: a u32 length at byte 6.
+pub const FRAME: Shape = Shape { length_at: Some(6), fixed_size: false };
 
 /// The outcome of an accepted input and the violation, if any.
 fn accepted(corpus: &[Vec<u8>], input: &[u8], sealed: bool, reencoded: &[u8]) -> Verdict {
@@ -129,12 +130,6 @@ impl PlanTarget {
 impl Target for PlanTarget {
     fn corpus(&self) -> &[Vec<u8>] {
         &self.corpus
-    }
-    fn shape(&self) -> Shape {
-        FRAME
-    }
-    fn reseal(&self, v: &mut Vec<u8>, length: bool) -> bool {
-        seal_frame(v, length)
     }
     fn check(&mut self, input: &[u8], sealed: bool) -> Verdict {
         let verdict = match self.slot.decode_into(input) {
@@ -235,12 +230,6 @@ impl UplinkTarget {
 impl Target for UplinkTarget {
     fn corpus(&self) -> &[Vec<u8>] {
         &self.corpus
-    }
-    fn shape(&self) -> Shape {
-        FRAME
-    }
-    fn reseal(&self, v: &mut Vec<u8>, length: bool) -> bool {
-        seal_frame(v, length)
     }
     fn check(&mut self, input: &[u8], sealed: bool) -> Verdict {
         let before = self.exec.memory();
