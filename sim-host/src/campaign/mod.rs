@@ -594,8 +594,9 @@ impl Campaign {
     /// Fly one sample. If the link itself failed (not a refusal): restart
     /// it and fly the sample again, up to [`RESTARTS`] times (a flight
     /// process lost twice in one sample is not a reason to lose the
-    /// sample; one lost every time is); if it cannot restart, fail the
-    /// campaign with the link's error.
+    /// sample; one lost every time is); a restart lost while starting is
+    /// retried within the same count; if none can start, the campaign
+    /// fails with the link's error.
     fn fly_one(
         &self,
         law: Law,
@@ -785,8 +786,13 @@ fn remove_leftovers(path: &Path) {
 }
 
 /// Restarts of the flight software for one sample before it is recorded
-/// as failed by its link's error.
-pub const RESTARTS: u32 = 4;
+/// as failed by its link's error. A flight software that crashes on a
+/// sample does so every time, and is told by 8 failures as well as by 2;
+/// a process lost to something outside (a kill, the machine) may be lost
+/// again within the same sample when such losses come about as often as
+/// samples end (measured: `faults kill-flight`, a loss every 0.4 s, lost
+/// up to 7 times in one sample of 400).
+pub const RESTARTS: u32 = 8;
 
 /// `dir/samples/part-NNNNN.parquet`.
 pub fn part_path(dir: &Path, p: u64) -> PathBuf {

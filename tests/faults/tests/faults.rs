@@ -113,7 +113,7 @@ fn needs_binaries() {
 #[test]
 fn a_campaign_survives_flight_processes_killed_and_stopped_at_random_instants() {
     needs_binaries();
-    let (ok, text) = faults(&["kill-flight", "--kills", "8", "--stops", "1", "--samples", "16", "--seed", "3"]);
+    let (ok, text) = faults(&["kill-flight", "--kills", "8", "--stops", "1", "--samples", "24", "--gap-ms", "300", "--seed", "3"]);
     assert!(ok, "{text}");
     assert!(text.contains("1 SIGSTOPs delivered"), "{text}");
 }
