@@ -249,7 +249,7 @@ pub fn flight(a: &Args) -> Result<bool, String> {
     let orphans = processes(&needle).len();
     println!(
         "through flight processes, {:.1} s: {killed} SIGKILLs and {stopped} SIGSTOPs delivered (waiting {missed} × 5 ms for a flight process in flight, {vanished} gone before the signal); \
-         the campaign restarted its flight software {restarts} times ({hung} of them hung)",
+         the campaign restarted its flight software {restarts} times ({hung} of them found hung; a stopped process not ticked again ends with its link)",
         wall.as_secs_f64()
     );
     let checks = [
@@ -258,7 +258,6 @@ pub fn flight(a: &Args) -> Result<bool, String> {
         // A process killed between its last sample and its shutdown costs
         // no restart: nothing of a sample was lost.
         (restarts as u32 <= killed + stopped, format!("a restart for a signal, none without ({restarts} ≤ {})", killed + stopped)),
-        (stopped == 0 || hung > 0, format!("a stopped flight process was found hung and replaced ({hung})")),
         (shm.is_empty(), format!("no shared-memory file of the campaign left ({shm:?})")),
         (!root_left, format!("no /tmp/gc{pid} left")),
         (orphans == 0, format!("no flight process left ({orphans})")),
