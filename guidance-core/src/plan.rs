@@ -115,10 +115,17 @@ pub struct Node {
     pub stm: Stm,
 }
 
+/// TCM opportunities the flight plan holds.
+pub const MAX_TCMS: usize = 12;
+/// Target and trigger rows (and targeted events) the flight plan holds.
+pub const MAX_ROWS: usize = 24;
+/// Nominal chain nodes the flight plan holds.
+pub const MAX_NODES: usize = 256;
+
 /// The uplinked plan with capacities `T` TCMs, `R` rows and events, `K`
 /// chain nodes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Plan<const T: usize = 12, const R: usize = 24, const K: usize = 256> {
+pub struct Plan<const T: usize = MAX_TCMS, const R: usize = MAX_ROWS, const K: usize = MAX_NODES> {
     /// Format version, [`PLAN_VERSION`].
     pub version: u16,
     /// Guidance law.

@@ -42,7 +42,7 @@ fn truth_model(c: &mut Criterion) {
         for rtol in [1e-10, 1e-11] {
             let prop = Propagator { dynamics, tol: Tolerances { rtol, atol: rtol, ..Tolerances::default() } };
             for stm in [false, true] {
-                let run = || prop.propagate(n.spec.start, &n.start_state, &[n.spec.end], &[n.maneuver], &[], stm);
+                let run = || prop.propagate(n.spec.start, &n.start_state, &[n.spec.end], &n.maneuvers, &[], stm);
                 if let Ok(tr) = run() {
                     eprintln!(
                         "nominal 44 d on the {name} ephemeris, rtol {rtol:e}, stm {stm}: {} steps, {} rejected, {} evaluations",

@@ -43,7 +43,7 @@ struct Cli {
 #[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
-    /// Load (or design with --design) the Europa-phase nominal, verify it by
+    /// Load (or design with --design) a nominal, verify it by
     /// re-propagation, print its flyby table beside the planned one.
     Nominal {
         #[command(flatten)]
@@ -51,6 +51,10 @@ enum Command {
         /// Design from scratch instead of loading the stored nominal.
         #[arg(long)]
         design: bool,
+        /// With --design: the tour file to design (default: the built-in
+        /// Europa phase, sim-host/data/tour-europa.toml).
+        #[arg(long, requires = "design", value_name = "FILE")]
+        tour: Option<PathBuf>,
         /// With --design: then lower |EU1| over the free parameters for at
         /// most this many iterations (moves the untargeted latitudes).
         #[arg(long, default_value_t = 0)]
@@ -344,10 +348,10 @@ impl EphemerisArgs {
         c
     }
 
-    /// The choice, opened over `spec`'s phase with the campaigns' margin.
-    fn open(&self, spec: &TourSpec) -> Result<ChosenEphemeris, String> {
+    /// The choice, opened over `start..end` with the campaigns' margin.
+    fn open(&self, start: Epoch, end: Epoch) -> Result<ChosenEphemeris, String> {
         let margin = 2.0 * sim_host::physics::ephemeris::DAY_S;
-        self.over(EphemerisChoice::default()).open(Epoch(spec.start.0 - margin), Epoch(spec.end.0 + margin)).map_err(|e| e.to_string())
+        self.over(EphemerisChoice::default()).open(Epoch(start.0 - margin), Epoch(end.0 + margin)).map_err(|e| e.to_string())
     }
 }
 
@@ -368,7 +372,13 @@ const PLANNED: [(&str, &str, f64, f64, f64, f64, f64); 4] = [
     ("8C1", "2030-10-13", 412.0, 5.0, 0.0, 108.0, 19.7),
 ];
 
+/// The flyby table of `n`: beside the planned table of the spec for the
+/// built-in Europa phase, beside the tour file's planned epochs otherwise.
 fn print_table(n: &Nominal) {
+    if n.spec != TourSpec::europa_phase() {
+        print_tour_table(n);
+        return;
+    }
     println!(
         "{:<4} {:<27} {:>9} {:>9} {:>8} {:>8} {:>8} | planned: {:<10} {:>6} {:>4} {:>5} {:>5} {:>5}",
         "", "C/A epoch", "alt km", "v∞ km/s", "lat °", "lon °", "P d", "date", "alt", "v∞", "lat", "lon", "P"
@@ -409,12 +419,47 @@ fn print_table(n: &Nominal) {
             far.join(", ")
         );
     }
-    println!("EU1 at {}: {:.3} m/s (planned 19.452 m/s)", iso_tdb(n.maneuver.epoch), n.eu1_dv_mps);
+    for (m, dv) in n.maneuvers.iter().zip(&n.maneuvers_dv_mps) {
+        println!("EU1 at {}: {dv:.3} m/s (planned 19.452 m/s)", iso_tdb(m.epoch));
+    }
+    print_whole_phase(n);
+}
+
+fn print_whole_phase(n: &Nominal) {
     let m = &n.whole_phase_misses;
     println!(
         "one propagation of the whole phase from the start state misses the altitudes by {} m (the flybys amplify rounding 10³–10⁴× each)",
         m.iter().take(n.events.len()).map(|v| format!("{:.3}", 1e3 * v)).collect::<Vec<_>>().join(", ")
     );
+}
+
+/// The flyby table of a tour from a file: each C/A beside its planned
+/// epoch, then the maneuvers.
+fn print_tour_table(n: &Nominal) {
+    println!("{}", n.spec.name);
+    println!(
+        "{:<6} {:<9} {:<27} {:>9} {:>9} {:>8} {:>8} {:>8} {:>10}",
+        "", "moon", "C/A epoch", "alt km", "v∞ km/s", "lat °", "lon °", "P d", "shift h"
+    );
+    for (e, f) in n.events.iter().zip(&n.spec.flybys) {
+        println!(
+            "{:<6} {:<9} {:<27} {:>9.3} {:>9.3} {:>8.3} {:>8.2} {:>8.2} {:>+10.2}",
+            e.label,
+            f.body.name(),
+            e.epoch_tdb,
+            e.altitude_km,
+            e.vinf_kms,
+            e.latitude_deg,
+            e.longitude_deg,
+            e.period_after_days,
+            (e.epoch.0 - f.epoch_guess.0) / 3600.0
+        );
+    }
+    for ((m, spec), dv) in n.maneuvers.iter().zip(&n.spec.maneuvers).zip(&n.maneuvers_dv_mps) {
+        let how = if spec.fixed_dv_kms.is_some() { "fixed" } else { "designed" };
+        println!("{} at {}: {dv:.3} m/s ({how})", spec.label, iso_tdb(m.epoch));
+    }
+    print_whole_phase(n);
 }
 
 /// OEM sampling: hourly, every 2 minutes within 3 hours of each C/A.
@@ -432,10 +477,15 @@ fn oem_epochs(n: &Nominal) -> Vec<Epoch> {
 fn run(cli: Cli) -> Result<ExitCode, String> {
     let eph = AnalyticEphemeris;
     match cli.command {
-        Command::Nominal { ephemeris, design, min_eu1, file, out, oem } => {
+        Command::Nominal { ephemeris, design, tour, min_eu1, file, out, oem } => {
             // One ephemeris, opened once, over the phase designed or stored.
             let stored = if design { None } else { Some(read_nominal(file.as_deref())?) };
-            let eph = ephemeris.open(stored.as_ref().map_or(&TourSpec::europa_phase(), |n| &n.spec))?;
+            let spec = match (&stored, &tour) {
+                (Some(n), _) => n.spec.clone(),
+                (None, Some(p)) => TourSpec::load(p).map_err(|e| e.to_string())?,
+                (None, None) => TourSpec::europa_phase(),
+            };
+            let eph = ephemeris.open(spec.start, spec.end)?;
             let nominal = if let Some(stored) = stored {
                 let s = Shooting::new(stored.spec.clone(), &eph, stored.tolerances);
                 if stored.ephemeris == eph.describe() {
@@ -466,21 +516,23 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                         "re-converged from the stored nominal ({}) on {}: EU1 {:.3} → {:.3} m/s ({:+.2} mm/s), C/A epochs {}",
                         stored.ephemeris,
                         again.ephemeris,
-                        stored.eu1_dv_mps,
-                        again.eu1_dv_mps,
-                        1e3 * (again.eu1_dv_mps - stored.eu1_dv_mps),
+                        stored.maneuvers_dv_mps.iter().sum::<f64>(),
+                        again.maneuvers_dv_mps.iter().sum::<f64>(),
+                        1e3 * (again.maneuvers_dv_mps.iter().sum::<f64>() - stored.maneuvers_dv_mps.iter().sum::<f64>()),
                         shifts.join(", ")
                     );
                     again
                 }
             } else {
-                let s = Shooting::new(TourSpec::europa_phase(), &eph, Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
+                let s = Shooting::new(spec, &eph, Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
                 let mut d =
                     s.solve(|i, r| eprintln!("shooting iteration {i}: largest scaled residual {r:.3e}")).map_err(|e| e.to_string())?;
                 if min_eu1 > 0 {
-                    d = s.minimise_maneuver(&d, min_eu1, |i, v| eprintln!("|EU1| iteration {i}: {v:.4} m/s")).map_err(|e| e.to_string())?;
+                    d = s.minimise_maneuver(&d, min_eu1, |i, v| eprintln!("|Δv| iteration {i}: {v:.4} m/s")).map_err(|e| e.to_string())?;
                 }
-                s.nominal(&d).map_err(|e| e.to_string())?
+                let n = s.nominal(&d).map_err(|e| e.to_string())?;
+                s.check(&n).map_err(|e| format!("{}: {e}", n.spec.name))?;
+                n
             };
             print_table(&nominal);
             let json = serde_json::to_string_pretty(&nominal).map_err(|e| e.to_string())?;
@@ -488,8 +540,8 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             let epochs = oem_epochs(&nominal);
             let states = NominalFlow::new(&nominal, &eph).and_then(|f| f.states(&epochs)).map_err(|e| e.to_string())?;
             let rows: Vec<(Epoch, [f64; 6])> = epochs.into_iter().zip(states).collect();
-            let comment = format!("Europa-phase nominal of sim-host, ephemeris: {}", nominal.ephemeris);
-            let kvn = sim_host::tour::oem::to_kvn("JUICE-LIKE", &rows, &comment).map_err(|e| e.to_string())?;
+            let comment = format!("{} nominal of sim-host, ephemeris: {}", nominal.spec.name, nominal.ephemeris);
+            let kvn = sim_host::tour::oem::to_kvn(&nominal.spec.spacecraft, &rows, &comment).map_err(|e| e.to_string())?;
             std::fs::write(&oem, kvn).map_err(|e| format!("{}: {e}", oem.display()))?;
             eprintln!("wrote {} and {}", out.display(), oem.display());
         }
@@ -694,8 +746,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
         Command::Propagate { ephemeris, from, to, state, stm, tol, out } => {
             let (t0, t1) = (parse_epoch(&from).map_err(|e| e.to_string())?, parse_epoch(&to).map_err(|e| e.to_string())?);
             let x0: [f64; 6] = state.try_into().map_err(|_| "--state needs six numbers".to_string())?;
-            let span = TourSpec { start: Epoch(t0.0.min(t1.0)), end: Epoch(t0.0.max(t1.0)), ..TourSpec::europa_phase() };
-            let eph = ephemeris.open(&span)?;
+            let eph = ephemeris.open(Epoch(t0.0.min(t1.0)), Epoch(t0.0.max(t1.0)))?;
             let prop = Propagator {
                 dynamics: Dynamics::new(&eph, ForceSettings::FULL),
                 tol: Tolerances { rtol: tol, atol: tol, ..Tolerances::default() },
@@ -756,7 +807,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
         }
         Command::Ephemeris { action: EphemerisAction::Compare { ephemeris, nominal, out } } => {
             let n = read_nominal(nominal.as_deref())?;
-            let other = ephemeris.open(&n.spec)?;
+            let other = ephemeris.open(n.spec.start, n.spec.end)?;
             let c = sim_host::studies::ephemeris::compare(&n, &ChosenEphemeris::embedded(), &other).map_err(|e| e.to_string())?;
             println!("{}", c.table());
             if let Some(p) = out {

@@ -44,7 +44,7 @@ impl Case {
             plan: &self.plan,
             plan_id: self.plan.id(),
             flybys: &self.n.events,
-            maneuvers: std::slice::from_ref(&self.n.maneuver),
+            maneuvers: &self.n.maneuvers,
             end_state: self.end,
         };
         let cut = self.plan.node_at(self.plan.tcms[k].od_end).unwrap();
@@ -82,7 +82,7 @@ impl Case {
         let nom = self.plan.nodes[self.plan.node_at(slot.od_end).unwrap()].nominal;
         let x: [f64; 6] = core::array::from_fn(|i| nom[i] + dx[i]);
         let mut mans = vec![Maneuver { epoch: slot.epoch, dv_kms: dv.0 }];
-        mans.extend([self.n.maneuver].into_iter().filter(|m| m.epoch.0 > slot.od_end.0 && m.epoch.0 <= to.0));
+        mans.extend(self.n.maneuvers.iter().copied().filter(|m| m.epoch.0 > slot.od_end.0 && m.epoch.0 <= to.0));
         let spec = [ApproachSpec { body, max_distance_km: 2e5 }];
         let tr = self.prop().propagate(slot.od_end, &x, &[to], &mans, &spec, false).unwrap();
         (tr.samples[0].state, tr.approaches)

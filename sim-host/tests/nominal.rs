@@ -44,7 +44,7 @@ fn designed_nominal_meets_every_target_on_its_legs() {
     }
     // The 4:1 Europa resonance between 6E1 and 7E2: about 14.2 days.
     assert!((n.events[1].period_after_days - 14.2).abs() < 0.5);
-    assert!(n.eu1_dv_mps > 1.0 && n.eu1_dv_mps < 50.0, "EU1 {} m/s", n.eu1_dv_mps);
+    assert!(n.maneuvers_dv_mps[0] > 1.0 && n.maneuvers_dv_mps[0] < 50.0, "EU1 {} m/s", n.maneuvers_dv_mps[0]);
     // One propagation of the whole phase holds the first two flybys to
     // 10 m; beyond, each flyby's 10³–10⁴ amplification of rounding takes over.
     assert!(n.whole_phase_misses[0].abs() < 0.010 && n.whole_phase_misses[1].abs() < 0.010, "{:?}", n.whole_phase_misses);
@@ -58,7 +58,7 @@ fn minimising_the_maneuver_lowers_it_and_stays_feasible() {
     let mut seen = Vec::new();
     let m = s.minimise_maneuver(&d, 5, |_, v| seen.push(v)).unwrap();
     let norm = |v: &[f64; 3]| 1e3 * v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    assert!(norm(&m.maneuver_kms) < norm(&d.maneuver_kms) - 0.1, "{} → {} m/s", norm(&d.maneuver_kms), norm(&m.maneuver_kms));
+    assert!(norm(&m.maneuvers_kms[0]) < norm(&d.maneuvers_kms[0]) - 0.1, "{} → {} m/s", norm(&d.maneuvers_kms[0]), norm(&m.maneuvers_kms[0]));
     assert!(seen.windows(2).all(|w| w[1] <= w[0]), "{seen:?}");
     assert!(m.residual < 5e-5, "infeasible: {}", m.residual);
     let n = s.nominal(&m).unwrap();
@@ -89,7 +89,7 @@ fn leg(n: &Nominal, i: usize) -> (Epoch, [f64; 6], Epoch, Vec<Maneuver>) {
     let eph = AnalyticEphemeris;
     let f = &n.spec.flybys[i];
     let x = n.periapses[i].state(&eph, f.body, f.altitude_km).unwrap();
-    let mans = if i == n.spec.maneuver_leg { vec![n.maneuver] } else { vec![] };
+    let mans: Vec<Maneuver> = n.spec.maneuver_on(i).map(|k| n.maneuvers[k]).into_iter().collect();
     let end = n.periapses.get(i + 1).map_or(n.spec.end, |p| Epoch(p.epoch.0 + 3600.0));
     (n.periapses[i].epoch, x, end, mans)
 }

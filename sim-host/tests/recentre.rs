@@ -64,7 +64,7 @@ fn flight() -> Flight {
     let burns = vec![
         tcm(0, [4e-6, -3e-6, 2e-6]),
         tcm(1, [-1e-6, 2e-6, 5e-7]),
-        Burn { maneuver: n.maneuver, magnitude: 0.01, pointing_rad: 0.5f64.to_radians() },
+        Burn { maneuver: n.maneuvers[0], magnitude: 0.01, pointing_rad: 0.5f64.to_radians() },
     ];
     let mut s = Stream::new(31, 0);
     let sigma = [5.0, 5.0, 5.0, 1e-5, 1e-5, 1e-5];

@@ -109,7 +109,7 @@ fn sensitivity_rows_are_derivatives_of_the_targets() {
         let e = plan.events.iter().position(|e| e.epoch.0 > slot.epoch.0).unwrap();
         let ev = &plan.events[e];
         let body = n.events[e].body;
-        let mans: Vec<Maneuver> = [n.maneuver].into_iter().filter(|m| m.epoch.0 > slot.epoch.0 && m.epoch.0 < ev.epoch.0).collect();
+        let mans: Vec<Maneuver> = n.maneuvers.iter().copied().filter(|m| m.epoch.0 > slot.epoch.0 && m.epoch.0 < ev.epoch.0).collect();
         let fly = |k: usize, dv: f64| {
             let mut x = x_j;
             x[3 + k] += dv;

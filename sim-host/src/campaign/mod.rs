@@ -515,6 +515,11 @@ impl Campaign {
         }
     }
 
+    /// The nominal flown (re-converged on the campaign's ephemeris).
+    pub fn nominal(&self) -> &Nominal {
+        &self.nominal
+    }
+
     /// The plan flown with `law`.
     pub fn plan(&self, law: Law) -> Option<&Plan> {
         self.plans.iter().find(|(l, _, _)| *l == law).map(|(_, p, _)| p)

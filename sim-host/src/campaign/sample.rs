@@ -32,9 +32,9 @@ pub struct ErrorModel {
     pub initial_position_km: f64,
     /// Initial velocity, each axis, km/s.
     pub initial_velocity_kms: f64,
-    /// EU1 magnitude, fraction.
+    /// Deterministic maneuvers' (EU1's) magnitude, fraction.
     pub eu1_magnitude: f64,
-    /// EU1 pointing, each of two axes, degrees.
+    /// Their pointing, each of two axes, degrees.
     pub eu1_pointing_deg: f64,
     /// OD position error along the Earth line of sight, km.
     pub od_radial_km: f64,
@@ -85,11 +85,17 @@ impl ErrorModel {
 /// Capacity of TCM slots drawn per sample (the plan's capacity).
 const SLOTS: usize = 12;
 
-/// A sample's standard-normal draws, in their fixed order.
+/// Deterministic maneuvers whose execution errors a sample draws.
+pub const MANEUVERS: usize = 4;
+
+/// A sample's standard-normal draws, in their fixed order: the initial
+/// state, the first maneuver, the OD errors, the TCMs, then the later
+/// maneuvers (after the rest, so that a tour's first maneuver draws as
+/// the single-maneuver Europa phase always has).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Draws {
     initial: [f64; 6],
-    eu1: [f64; 3],
+    maneuvers: [[f64; 3]; MANEUVERS],
     od: [[f64; 6]; SLOTS],
     tcm: [[f64; 3]; SLOTS],
 }
@@ -99,18 +105,21 @@ impl Draws {
     pub fn new(seed: u64, index: u64) -> Draws {
         let mut s = Stream::new(seed, index);
         let mut n = || s.normal();
-        Draws {
-            initial: core::array::from_fn(|_| n()),
-            eu1: core::array::from_fn(|_| n()),
-            od: core::array::from_fn(|_| core::array::from_fn(|_| n())),
-            tcm: core::array::from_fn(|_| core::array::from_fn(|_| n())),
+        let initial = core::array::from_fn(|_| n());
+        let mut maneuvers = [[0.0; 3]; MANEUVERS];
+        maneuvers[0] = core::array::from_fn(|_| n());
+        let od = core::array::from_fn(|_| core::array::from_fn(|_| n()));
+        let tcm = core::array::from_fn(|_| core::array::from_fn(|_| n()));
+        for m in maneuvers.iter_mut().skip(1) {
+            *m = core::array::from_fn(|_| n());
         }
+        Draws { initial, maneuvers, od, tcm }
     }
 
     /// Draws with `xi[k]` at `inputs[k]` and zero elsewhere: a quadrature
     /// point flown through the same error models.
     pub fn at(inputs: &[Uncertain], xi: &[f64]) -> Draws {
-        let mut d = Draws { initial: [0.0; 6], eu1: [0.0; 3], od: [[0.0; 6]; SLOTS], tcm: [[0.0; 3]; SLOTS] };
+        let mut d = Draws { initial: [0.0; 6], maneuvers: [[0.0; 3]; MANEUVERS], od: [[0.0; 6]; SLOTS], tcm: [[0.0; 3]; SLOTS] };
         for (input, x) in inputs.iter().zip(xi) {
             if let Some(slot) = d.slot(*input) {
                 *slot = *x;
@@ -128,7 +137,7 @@ impl Draws {
     fn slot(&mut self, input: Uncertain) -> Option<&mut f64> {
         match input {
             Uncertain::Initial(a) => self.initial.get_mut(a as usize),
-            Uncertain::Eu1(a) => self.eu1.get_mut(a as usize),
+            Uncertain::Maneuver { index, axis } => self.maneuvers.get_mut(index as usize)?.get_mut(axis as usize),
             Uncertain::Od { slot, axis } => self.od.get_mut(slot as usize)?.get_mut(axis as usize),
             Uncertain::Tcm { slot, axis } => self.tcm.get_mut(slot as usize)?.get_mut(axis as usize),
         }
@@ -140,8 +149,14 @@ impl Draws {
 pub enum Uncertain {
     /// Initial state, axis 0–5 (position x, y, z, velocity x, y, z).
     Initial(u8),
-    /// EU1 execution: 0 magnitude, 1 and 2 pointing.
-    Eu1(u8),
+    /// Execution of the tour's deterministic maneuver `index` (EU1 is 0):
+    /// axis 0 magnitude, 1 and 2 pointing.
+    Maneuver {
+        /// The maneuver, in the tour's order.
+        index: u8,
+        /// Axis.
+        axis: u8,
+    },
     /// The OD error at cut-off `slot`, axis 0–5 (line-of-sight frame).
     Od {
         /// TCM slot.
@@ -159,11 +174,11 @@ pub enum Uncertain {
 }
 
 impl Uncertain {
-    /// Its name in tables: `initial.3`, `eu1.0`, `od2.5`, `tcm1.0`.
+    /// Its name in tables: `initial.3`, `maneuver0.1`, `od2.5`, `tcm1.0`.
     pub fn name(self) -> String {
         match self {
             Uncertain::Initial(a) => format!("initial.{a}"),
-            Uncertain::Eu1(a) => format!("eu1.{a}"),
+            Uncertain::Maneuver { index, axis } => format!("maneuver{index}.{axis}"),
             Uncertain::Od { slot, axis } => format!("od{slot}.{axis}"),
             Uncertain::Tcm { slot, axis } => format!("tcm{slot}.{axis}"),
         }
@@ -171,13 +186,19 @@ impl Uncertain {
 }
 
 /// The inputs the error model `e` makes uncertain (a σ above zero), for
-/// `tcms` TCM slots, in the draws' fixed order.
-pub fn uncertain_inputs(e: &ErrorModel, tcms: usize) -> Vec<Uncertain> {
+/// `tcms` TCM slots and `maneuvers` deterministic maneuvers, in the draws'
+/// fixed order.
+pub fn uncertain_inputs(e: &ErrorModel, tcms: usize, maneuvers: usize) -> Vec<Uncertain> {
     let mut v = Vec::new();
     v.extend((0..3).filter(|_| e.initial_position_km > 0.0).map(Uncertain::Initial));
     v.extend((3..6).filter(|_| e.initial_velocity_kms > 0.0).map(Uncertain::Initial));
-    v.extend((0..1).filter(|_| e.eu1_magnitude > 0.0).map(Uncertain::Eu1));
-    v.extend((1..3).filter(|_| e.eu1_pointing_deg > 0.0).map(Uncertain::Eu1));
+    let execution = |v: &mut Vec<Uncertain>, index: u8| {
+        v.extend((0..1).filter(|_| e.eu1_magnitude > 0.0).map(|axis| Uncertain::Maneuver { index, axis }));
+        v.extend((1..3).filter(|_| e.eu1_pointing_deg > 0.0).map(|axis| Uncertain::Maneuver { index, axis }));
+    };
+    if maneuvers > 0 {
+        execution(&mut v, 0);
+    }
     for slot in 0..tcms.min(SLOTS) as u8 {
         let (r, rv, t, tv) = (e.od_radial_km > 0.0, e.od_radial_kms > 0.0, e.od_transverse_km > 0.0, e.od_transverse_kms > 0.0);
         // Axes: position radial, along, cross; velocity radial, along, cross.
@@ -190,6 +211,9 @@ pub fn uncertain_inputs(e: &ErrorModel, tcms: usize) -> Vec<Uncertain> {
     for slot in 0..tcms.min(SLOTS) as u8 {
         v.extend((0..1).filter(|_| e.tcm_magnitude > 0.0).map(|axis| Uncertain::Tcm { slot, axis }));
         v.extend((1..3).filter(|_| e.tcm_pointing_deg > 0.0).map(|axis| Uncertain::Tcm { slot, axis }));
+    }
+    for index in 1..maneuvers.min(MANEUVERS) as u8 {
+        execution(&mut v, index);
     }
     v
 }
@@ -448,7 +472,7 @@ impl Setup<'_> {
             plan: self.plan,
             plan_id: self.plan_id,
             flybys: &self.nominal.events,
-            maneuvers: core::slice::from_ref(&self.nominal.maneuver),
+            maneuvers: &self.nominal.maneuvers,
             end_state: self.end_state,
         };
         match ground.iterate(k, a, &dx, passes, Some(&start).filter(|s| !s.is_empty()).map(|s| s.as_slice())) {
@@ -483,15 +507,15 @@ impl Setup<'_> {
         ];
         let mut x: [f64; 6] = core::array::from_fn(|k| n.start_state[k] + sig[k] * draws.initial[k]);
         let d2r = core::f64::consts::PI / 180.0;
-        let eu1 = Maneuver {
-            epoch: n.maneuver.epoch,
-            dv_kms: executed(
-                &n.maneuver.dv_kms,
-                e.eu1_magnitude * draws.eu1[0],
-                e.eu1_pointing_deg * d2r * draws.eu1[1],
-                e.eu1_pointing_deg * d2r * draws.eu1[2],
-            ),
-        };
+        let deterministic: Vec<Maneuver> = n
+            .maneuvers
+            .iter()
+            .zip(&draws.maneuvers)
+            .map(|(m, d)| Maneuver {
+                epoch: m.epoch,
+                dv_kms: executed(&m.dv_kms, e.eu1_magnitude * d[0], e.eu1_pointing_deg * d2r * d[1], e.eu1_pointing_deg * d2r * d[2]),
+            })
+            .collect();
         // Wider than the design's 2e4 km: dispersed flybys pass farther.
         let specs = crate::tour::nominal::approach_specs(&n.spec, 5e4);
         let mut approaches: Vec<Approach> = Vec::new();
@@ -500,7 +524,7 @@ impl Setup<'_> {
         let mut fly_through =
             |x: &mut [f64; 6], t: &mut Epoch, to: &[Epoch], extra: Option<Maneuver>| -> Result<Vec<[f64; 6]>, SampleError> {
                 let end = to.last().copied().unwrap_or(*t);
-                let mut mans = vec![eu1];
+                let mut mans = deterministic.clone();
                 mans.extend(extra);
                 let mans: Vec<Maneuver> = mans.into_iter().filter(|m| m.epoch.0 > t.0 && m.epoch.0 <= end.0).collect();
                 let tr = self.prop.propagate(*t, x, to, &mans, &specs, false)?;
@@ -513,10 +537,14 @@ impl Setup<'_> {
         let nominal_at = |epoch: Epoch| self.plan.node_at(epoch).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal);
         let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
         let ground = Ground { prop: &self.prop, plan: self.plan, plan_id: self.plan_id };
-        // What the ground knows of the maneuvers: the nominal EU1 and every
+        // What the ground knows of the maneuvers: the tour's deterministic maneuvers and every
         // commanded TCM, with their execution 1σ; and the anchor of the
         // next arc's reference (node, estimated state).
-        let mut burns = vec![Burn { maneuver: n.maneuver, magnitude: e.eu1_magnitude, pointing_rad: e.eu1_pointing_deg * d2r }];
+        let mut burns: Vec<Burn> = n
+            .maneuvers
+            .iter()
+            .map(|&maneuver| Burn { maneuver, magnitude: e.eu1_magnitude, pointing_rad: e.eu1_pointing_deg * d2r })
+            .collect();
         let mut anchor = (0, self.plan.nodes.first().map_or(n.start_state, |nd| nd.nominal));
         let mut counts = TrackingCounts::default();
         let mut arc_ends = Vec::new();

@@ -219,9 +219,9 @@ pub struct Sigmas {
     pub initial_position_km: f64,
     /// Initial velocity, each axis, m/s.
     pub initial_velocity_mps: f64,
-    /// EU1 magnitude, percent.
+    /// Deterministic maneuvers' (EU1's) magnitude, percent.
     pub eu1_magnitude_pct: f64,
-    /// EU1 pointing, each of two axes, degrees.
+    /// Their pointing, each of two axes, degrees.
     pub eu1_pointing_deg: f64,
     /// OD position along the Earth line of sight, km.
     pub od_radial_km: f64,

@@ -166,7 +166,7 @@ pub fn compare(nominal: &Nominal, reference: &dyn Ephemeris, other: &dyn Ephemer
     let epochs: Vec<Epoch> = stops.iter().map(|s| s.1).collect();
     let whole = |eph: &dyn Ephemeris| {
         let p = Propagator { dynamics: crate::physics::dynamics::Dynamics::new(eph, nominal.forces), tol: nominal.tolerances };
-        p.propagate(nominal.spec.start, &nominal.start_state, &epochs, &[nominal.maneuver], &[], false).map_err(failed)
+        p.propagate(nominal.spec.start, &nominal.start_state, &epochs, &nominal.maneuvers, &[], false).map_err(failed)
     };
     let (wa, wb) = (whole(reference)?, whole(other)?);
     let whole_phase_km = stops

@@ -2,6 +2,7 @@
 //! seeds), the navigation timeline and the plan the executive flies, and
 //! the CCSDS OEM export.
 
+pub mod file;
 pub mod lambert;
 pub mod nominal;
 pub mod oem;

@@ -31,6 +31,16 @@ fn add(a: &V3, b: &V3, s: f64) -> V3 {
     [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
 }
 
+/// A C/A quantity a guidance target row drives to its nominal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetQuantity {
+    /// Altitude above the mean radius.
+    Altitude,
+    /// Latitude on the body's orbit plane.
+    Latitude,
+}
+
 /// A flyby of the tour and its targets.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FlybySpec {
@@ -38,28 +48,66 @@ pub struct FlybySpec {
     pub label: String,
     /// The flyby body.
     pub body: Body,
-    /// First guess of the C/A epoch.
+    /// Planned C/A epoch: the design's first guess.
     pub epoch_guess: Epoch,
-    /// C/A altitude target, km.
+    /// C/A altitude, km: met by construction.
     pub altitude_km: f64,
-    /// C/A latitude target, degrees, if targeted.
+    /// C/A latitude, degrees: met by construction when given.
     pub latitude_deg: Option<f64>,
+    /// C/A longitude from the sub-Jovian meridian, east, degrees: met by
+    /// construction when given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub longitude_deg: Option<f64>,
+    /// The quantities guidance targets at this flyby by default.
+    pub targets: Vec<TargetQuantity>,
+}
+
+/// A deterministic maneuver of the tour.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ManeuverSpec {
+    /// Label, e.g. "EU1".
+    pub label: String,
+    /// The leg it sits on: after flyby `leg`, before flyby `leg + 1`.
+    pub leg: usize,
+    /// Its epoch (fixed).
+    pub epoch: Epoch,
+    /// A Δv given by the tour, km/s ICRF; `None`: designed by the shooting.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixed_dv_kms: Option<[f64; 3]>,
+}
+
+/// What a designed tour must not exceed, or its design is refused.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DesignLimits {
+    /// Largest shift of a C/A from its planned epoch, days.
+    pub max_ca_shift_days: f64,
+    /// Largest designed maneuver, m/s.
+    pub max_maneuver_mps: f64,
+}
+
+impl Default for DesignLimits {
+    fn default() -> Self {
+        DesignLimits { max_ca_shift_days: 2.0, max_maneuver_mps: 100.0 }
+    }
 }
 
 /// The tour to design.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TourSpec {
+    /// Its name, for reports.
+    pub name: String,
+    /// The spacecraft (the OEM's OBJECT_NAME).
+    pub spacecraft: String,
     /// Start of the phase.
     pub start: Epoch,
     /// End of the phase.
     pub end: Epoch,
     /// Flybys in time order.
     pub flybys: Vec<FlybySpec>,
-    /// The deterministic maneuver: the leg it sits on (after flyby
-    /// `leg`) and its fixed epoch.
-    pub maneuver_leg: usize,
-    /// Epoch of the deterministic maneuver.
-    pub maneuver_epoch: Epoch,
+    /// Deterministic maneuvers in time order, at most one per leg.
+    pub maneuvers: Vec<ManeuverSpec>,
+    /// Limits on the designed solution.
+    pub limits: DesignLimits,
 }
 
 /// One approach spec per flyby body of `spec`: minima of the distance
@@ -82,33 +130,16 @@ pub fn builtin() -> Result<Nominal, serde_json::Error> {
     serde_json::from_str(BUILTIN_NOMINAL_JSON)
 }
 
-/// 2030-09-01T00:00 TDB, s past J2000.
-pub const EUROPA_PHASE_START: f64 = 967_723_200.0;
-
 impl TourSpec {
     /// The reference case: 5G5, 6E1, EU1, 7E2, 8C1 (scenario-juice-europa.md),
-    /// epochs guessed from the Lambert feasibility study of the spec.
+    /// as the shipped tour file gives it ([`crate::tour::file::EUROPA_TOML`]).
     pub fn europa_phase() -> TourSpec {
-        let day = |d: f64| Epoch(EUROPA_PHASE_START + (d - 1.0) * DAY_S);
-        let fb = |label: &str, body, d, alt, lat| FlybySpec {
-            label: label.into(),
-            body,
-            epoch_guess: day(d),
-            altitude_km: alt,
-            latitude_deg: lat,
-        };
-        TourSpec {
-            start: day(1.0),
-            end: day(45.0),
-            flybys: vec![
-                fb("5G5", Body::Ganymede, 3.75, 1282.0, None),
-                fb("6E1", Body::Europa, 17.5, 403.0, Some(-47.0)),
-                fb("7E2", Body::Europa, 31.75, 403.0, None),
-                fb("8C1", Body::Callisto, 43.25, 412.0, None),
-            ],
-            maneuver_leg: 1,
-            maneuver_epoch: day(19.5),
-        }
+        crate::tour::file::europa_phase()
+    }
+
+    /// The maneuvers on leg `leg` (flyby `leg` to `leg + 1`).
+    pub fn maneuver_on(&self, leg: usize) -> Option<usize> {
+        self.maneuvers.iter().position(|m| m.leg == leg)
     }
 }
 
@@ -140,13 +171,32 @@ pub enum DesignError {
     #[error("ephemeris: {0}")]
     Ephemeris(#[from] EphemerisError),
     /// No convergence.
-    #[error("multiple shooting did not converge: residual {residual:e} after {iterations} iterations")]
+    #[error("multiple shooting did not converge: residual {residual:e} after {iterations} iterations{worst}")]
     NoConvergence {
         /// Scaled residual norm reached.
         residual: f64,
         /// Iterations done.
         iterations: usize,
+        /// The leg that misses most, and by how much (empty when unknown).
+        worst: String,
     },
+    /// A flyby of the flyby-less leg has no arc to seed its hyperbola.
+    #[error("initial guess: flyby {0} has a resonant return (same moon) on both sides, so no Lambert arc to seed it")]
+    NoSeed(String),
+    /// The converged tour is not the one asked for.
+    #[error("{entry}: {why}")]
+    Refused {
+        /// The flyby or maneuver at fault.
+        entry: String,
+        /// By how much, against which limit.
+        why: String,
+    },
+}
+
+impl DesignError {
+    fn stalled(residual: f64, iterations: usize) -> DesignError {
+        DesignError::NoConvergence { residual, iterations, worst: String::new() }
+    }
 }
 
 /// The moon frame `[x̂, ŷ, ẑ]` (rows) at `t`.
@@ -192,10 +242,11 @@ impl Periapsis {
 
 /// Periapsis of a hyperbola about `body` at `t` with asymptotic velocity
 /// `vinf` (incoming when `incoming`, else outgoing), periapsis radius
-/// `rp`, and the B-plane orientation chosen to put the periapsis at
-/// latitude `lat` (or in the body's orbit plane when `None`), as far as
-/// it can reach. The periapsis lies at `90° + δ/2` from the incoming
-/// asymptote, `sin(δ/2) = 1/(1 + rp v∞²/μ)`.
+/// `rp`, and the B-plane orientation chosen to put the periapsis as near
+/// as it can reach to the flyby's latitude and longitude (a latitude
+/// alone: that latitude; a longitude alone: that meridian; neither: the
+/// body's orbit plane). The periapsis lies at `90° + δ/2` from the
+/// incoming asymptote, `sin(δ/2) = 1/(1 + rp v∞²/μ)`.
 fn hyperbola_periapsis(
     eph: &dyn Ephemeris,
     body: Body,
@@ -203,7 +254,7 @@ fn hyperbola_periapsis(
     vinf: &V3,
     incoming: bool,
     rp: f64,
-    lat: Option<f64>,
+    flyby: &FlybySpec,
 ) -> Result<Periapsis, EphemerisError> {
     let mu = body.mu_km3_s2();
     let vi2 = dot(vinf, vinf);
@@ -215,13 +266,21 @@ fn hyperbola_periapsis(
     let a = along.acos();
     let e1 = unit(&cross(&s, &f[2]));
     let e2 = cross(&s, &e1);
-    let target = lat.unwrap_or(0.0).sin();
-    // Pick β by scanning for the latitude closest to the target.
+    let target = flyby.latitude_deg.unwrap_or(0.0).to_radians().sin();
+    let miss_of = |r: &V3| match flyby.longitude_deg.map(f64::to_radians) {
+        None => (dot(r, &f[2]) - target).abs(),
+        Some(lon) => {
+            let lat = flyby.latitude_deg.map_or_else(|| dot(r, &f[2]).clamp(-1.0, 1.0).asin(), f64::to_radians);
+            let want = [0, 1, 2].map(|k| lat.cos() * (lon.cos() * f[0][k] + lon.sin() * f[1][k]) + lat.sin() * f[2][k]);
+            1.0 - dot(r, &want)
+        }
+    };
+    // Pick β by scanning for the direction closest to the target.
     let mut best = (f64::INFINITY, [0.0; 3]);
     for i in 0..3600 {
         let beta = i as f64 * std::f64::consts::TAU / 3600.0;
         let r = [0, 1, 2].map(|k| a.cos() * s[k] + a.sin() * (beta.cos() * e1[k] + beta.sin() * e2[k]));
-        let miss = (dot(&r, &f[2]) - target).abs();
+        let miss = miss_of(&r);
         if miss < best.0 {
             best = (miss, r);
         }
@@ -259,8 +318,8 @@ pub struct Design {
     pub spec: TourSpec,
     /// Periapsis of every flyby.
     pub periapses: Vec<Periapsis>,
-    /// The deterministic maneuver, km/s.
-    pub maneuver_kms: [f64; 3],
+    /// The deterministic maneuvers, km/s (those fixed by the tour too).
+    pub maneuvers_kms: Vec<[f64; 3]>,
     /// Iterations of the shooting.
     pub iterations: usize,
     /// Largest scaled residual at the end.
@@ -287,9 +346,9 @@ impl<'e> Shooting<'e> {
 
     /// Initial guess: Lambert arcs (Jupiter point mass) between the moons
     /// at the guessed epochs, each flyby's hyperbola built on the v∞ of
-    /// its neighbouring arc (the resonant leg has none: its flybys take the
-    /// other side's), the maneuver zero.
-    pub fn initial_guess(&self) -> Result<(Vec<Periapsis>, [f64; 3]), DesignError> {
+    /// its neighbouring arc (a resonant leg, back to the same moon, has
+    /// none: its flybys take the other side's), the free maneuvers zero.
+    pub fn initial_guess(&self) -> Result<(Vec<Periapsis>, Vec<[f64; 3]>), DesignError> {
         let eph = self.eph();
         let fl = &self.spec.flybys;
         let mu = Body::Jupiter.mu_km3_s2();
@@ -298,10 +357,10 @@ impl<'e> Shooting<'e> {
         let mut vin: Vec<Option<V3>> = vec![None; n];
         let mut vout: Vec<Option<V3>> = vec![None; n];
         for i in 0..n - 1 {
-            if i == self.spec.maneuver_leg {
+            let (a, b) = (&fl[i], &fl[i + 1]);
+            if a.body == b.body {
                 continue;
             }
-            let (a, b) = (&fl[i], &fl[i + 1]);
             let sa = eph.state(a.body, a.epoch_guess)?;
             let sb = eph.state(b.body, b.epoch_guess)?;
             let (v1, v2) = lambert(mu, &[sa[0], sa[1], sa[2]], &[sb[0], sb[1], sb[2]], b.epoch_guess.0 - a.epoch_guess.0, &pole)?;
@@ -311,64 +370,86 @@ impl<'e> Shooting<'e> {
         let mut per = Vec::with_capacity(n);
         for (i, f) in fl.iter().enumerate() {
             let rp = f.body.radius_km() + f.altitude_km;
-            let lat = f.latitude_deg.map(f64::to_radians);
             let p = match (vin[i], vout[i]) {
-                (Some(v), _) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, true, rp, lat)?,
-                (None, Some(v)) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, false, rp, lat)?,
-                (None, None) => return Err(DesignError::Lambert(LambertError::Degenerate)),
+                (Some(v), _) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, true, rp, f)?,
+                (None, Some(v)) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, false, rp, f)?,
+                (None, None) => return Err(DesignError::NoSeed(f.label.clone())),
             };
-            per.push(p);
+            // What the tour fixes, it fixes from the start.
+            let lat = f.latitude_deg.map_or(p.lat, f64::to_radians);
+            let lon = f.longitude_deg.map_or(p.lon, f64::to_radians);
+            per.push(Periapsis { lat, lon, ..p });
         }
-        Ok((per, [0.0; 3]))
+        let dvs = self.spec.maneuvers.iter().map(|m| m.fixed_dv_kms.unwrap_or([0.0; 3])).collect();
+        Ok((per, dvs))
     }
 
-    /// Free parameters of flyby `i`: epoch, (latitude), longitude, azimuth, speed.
+    /// Whether flyby `i`'s latitude and longitude are unknowns.
+    fn free_angles(&self, i: usize) -> (bool, bool) {
+        let f = &self.spec.flybys[i];
+        (f.latitude_deg.is_none(), f.longitude_deg.is_none())
+    }
+
+    /// Free parameters of flyby `i`: epoch, (latitude), (longitude), azimuth, speed.
     fn free(&self, i: usize) -> usize {
-        if self.spec.flybys[i].latitude_deg.is_some() {
-            4
-        } else {
-            5
-        }
+        let (lat, lon) = self.free_angles(i);
+        3 + usize::from(lat) + usize::from(lon)
     }
 
-    fn pack(&self, per: &[Periapsis], dv: &[f64; 3]) -> Vec<f64> {
+    /// The maneuvers the shooting designs (not fixed by the tour).
+    fn free_maneuvers(&self) -> impl Iterator<Item = usize> + '_ {
+        self.spec.maneuvers.iter().enumerate().filter(|(_, m)| m.fixed_dv_kms.is_none()).map(|(k, _)| k)
+    }
+
+    fn pack(&self, per: &[Periapsis], dvs: &[[f64; 3]]) -> Vec<f64> {
         let mut u = Vec::new();
         for (i, p) in per.iter().enumerate() {
+            let (lat, lon) = self.free_angles(i);
             u.push(p.epoch.0 / SCALE_T);
-            if self.free(i) == 5 {
+            if lat {
                 u.push(p.lat / SCALE_ANGLE);
             }
-            u.extend([p.lon / SCALE_ANGLE, p.azimuth / SCALE_ANGLE, p.speed / SCALE_SPEED]);
+            if lon {
+                u.push(p.lon / SCALE_ANGLE);
+            }
+            u.extend([p.azimuth / SCALE_ANGLE, p.speed / SCALE_SPEED]);
         }
-        u.extend(dv.iter().map(|v| v / SCALE_DV));
+        for k in self.free_maneuvers() {
+            u.extend(dvs[k].iter().map(|v| v / SCALE_DV));
+        }
         u
     }
 
-    fn unpack(&self, u: &[f64]) -> (Vec<Periapsis>, [f64; 3]) {
+    fn unpack(&self, u: &[f64]) -> (Vec<Periapsis>, Vec<[f64; 3]>) {
         let mut k = 0;
+        let mut next = || {
+            k += 1;
+            u[k - 1]
+        };
         let mut per = Vec::new();
         for (i, f) in self.spec.flybys.iter().enumerate() {
-            let epoch = Epoch(u[k] * SCALE_T);
-            k += 1;
-            let lat = if self.free(i) == 5 {
-                k += 1;
-                u[k - 1] * SCALE_ANGLE
-            } else {
-                f.latitude_deg.unwrap_or(0.0).to_radians()
-            };
-            per.push(Periapsis { epoch, lat, lon: u[k] * SCALE_ANGLE, azimuth: u[k + 1] * SCALE_ANGLE, speed: u[k + 2] * SCALE_SPEED });
-            k += 3;
+            let (free_lat, free_lon) = self.free_angles(i);
+            let epoch = Epoch(next() * SCALE_T);
+            let lat = if free_lat { next() * SCALE_ANGLE } else { f.latitude_deg.unwrap_or(0.0).to_radians() };
+            let lon = if free_lon { next() * SCALE_ANGLE } else { f.longitude_deg.unwrap_or(0.0).to_radians() };
+            let azimuth = next() * SCALE_ANGLE;
+            per.push(Periapsis { epoch, lat, lon, azimuth, speed: next() * SCALE_SPEED });
         }
-        let dv = [u[k] * SCALE_DV, u[k + 1] * SCALE_DV, u[k + 2] * SCALE_DV];
-        (per, dv)
+        let dvs = self
+            .spec
+            .maneuvers
+            .iter()
+            .map(|m| m.fixed_dv_kms.unwrap_or_else(|| [next() * SCALE_DV, next() * SCALE_DV, next() * SCALE_DV]))
+            .collect();
+        (per, dvs)
     }
 
-    /// Match epoch of leg `i` (flyby i → i+1).
+    /// Match epoch of leg `i` (flyby i → i+1): its maneuver's, else the
+    /// middle.
     fn match_epoch(&self, i: usize, per: &[Periapsis]) -> f64 {
-        if i == self.spec.maneuver_leg {
-            self.spec.maneuver_epoch.0
-        } else {
-            0.5 * (per[i].epoch.0 + per[i + 1].epoch.0)
+        match self.spec.maneuver_on(i) {
+            Some(m) => self.spec.maneuvers[m].epoch.0,
+            None => 0.5 * (per[i].epoch.0 + per[i + 1].epoch.0),
         }
     }
 
@@ -394,10 +475,13 @@ impl<'e> Shooting<'e> {
         let fx = [x[3], x[4], x[5], acc[0], acc[1], acc[2]];
         cols.push(core::array::from_fn(|k| (dt[k] - fx[k]) * SCALE_T));
         let ha = 1e-6;
-        if self.free(i) == 5 {
+        let (free_lat, free_lon) = self.free_angles(i);
+        if free_lat {
             cols.push(diff(Periapsis { lat: p.lat + ha, ..*p }, Periapsis { lat: p.lat - ha, ..*p }, ha)?.map(|v| v * SCALE_ANGLE));
         }
-        cols.push(diff(Periapsis { lon: p.lon + ha, ..*p }, Periapsis { lon: p.lon - ha, ..*p }, ha)?.map(|v| v * SCALE_ANGLE));
+        if free_lon {
+            cols.push(diff(Periapsis { lon: p.lon + ha, ..*p }, Periapsis { lon: p.lon - ha, ..*p }, ha)?.map(|v| v * SCALE_ANGLE));
+        }
         cols.push(
             diff(Periapsis { azimuth: p.azimuth + ha, ..*p }, Periapsis { azimuth: p.azimuth - ha, ..*p }, ha)?.map(|v| v * SCALE_ANGLE),
         );
@@ -408,7 +492,7 @@ impl<'e> Shooting<'e> {
 
     /// Scaled residuals and, when `jac`, their Jacobian.
     fn residuals(&self, u: &[f64], jac: bool) -> Result<(DVector<f64>, Option<DMatrix<f64>>), DesignError> {
-        let (per, dv) = self.unpack(u);
+        let (per, dvs) = self.unpack(u);
         let n = per.len();
         let legs = n - 1;
         let mut f = DVector::zeros(6 * legs);
@@ -419,7 +503,12 @@ impl<'e> Shooting<'e> {
             offsets.push(o);
             o += self.free(i);
         }
-        let dv_col = o;
+        // Column of each maneuver's first Δv unknown, if designed.
+        let mut dv_cols = Vec::new();
+        for m in &self.spec.maneuvers {
+            dv_cols.push(m.fixed_dv_kms.is_none().then_some(o));
+            o += if m.fixed_dv_kms.is_none() { 3 } else { 0 };
+        }
         let ends = per.iter().enumerate().map(|(i, p)| self.periapsis_jacobian(i, p)).collect::<Result<Vec<_>, _>>()?;
         for leg in 0..legs {
             let tm = self.match_epoch(leg, &per);
@@ -428,7 +517,8 @@ impl<'e> Shooting<'e> {
             let fwd = self.prop.propagate(per[leg].epoch, xa, &[Epoch(tm)], &[], &[], jac)?;
             let bwd = self.prop.propagate(per[leg + 1].epoch, xb, &[Epoch(tm)], &[], &[], jac)?;
             let (sf, sb) = (&fwd.samples[0], &bwd.samples[0]);
-            let jump = if leg == self.spec.maneuver_leg { dv } else { [0.0; 3] };
+            let on_leg = self.spec.maneuver_on(leg);
+            let jump = on_leg.map_or([0.0; 3], |m| dvs[m]);
             for k in 0..6 {
                 let extra = if k >= 3 { jump[k - 3] } else { 0.0 };
                 let scale = if k < 3 { SCALE_POS } else { SCALE_VEL };
@@ -443,8 +533,8 @@ impl<'e> Shooting<'e> {
                     for (c, col) in cb.iter().enumerate() {
                         j[(6 * leg + k, offsets[leg + 1] + c)] = -(0..6).map(|m| pb.0[k][m] * col[m]).sum::<f64>() / scale;
                     }
-                    if leg == self.spec.maneuver_leg && k >= 3 {
-                        j[(6 * leg + k, dv_col + k - 3)] = SCALE_DV / scale;
+                    if let (Some(col), true) = (on_leg.and_then(|m| dv_cols[m]), k >= 3) {
+                        j[(6 * leg + k, col + k - 3)] = SCALE_DV / scale;
                     }
                 }
             }
@@ -457,20 +547,24 @@ impl<'e> Shooting<'e> {
     /// minimum-norm steps. `progress` hears each iteration's largest
     /// scaled residual.
     pub fn solve(&self, progress: impl FnMut(usize, f64)) -> Result<Design, DesignError> {
-        let (per, dv) = self.initial_guess()?;
-        let (u, iterations) = self.feasible(self.pack(&per, &dv), progress)?;
-        let (f, _) = self.residuals(&u, false)?;
-        let (periapses, maneuver_kms) = self.unpack(&u);
-        Ok(Design { spec: self.spec.clone(), periapses, maneuver_kms, iterations, residual: f.amax() })
+        let (per, dvs) = self.initial_guess()?;
+        let (u, iterations) = self.feasible(self.pack(&per, &dvs), progress)?;
+        self.design_at(&u, iterations)
     }
 
-    /// Lower |Δv| of the deterministic maneuver over the tour's free
+    fn design_at(&self, u: &[f64], iterations: usize) -> Result<Design, DesignError> {
+        let (f, _) = self.residuals(u, false)?;
+        let (periapses, maneuvers_kms) = self.unpack(u);
+        Ok(Design { spec: self.spec.clone(), periapses, maneuvers_kms, iterations, residual: f.amax() })
+    }
+
+    /// Lower |Δv| of the designed maneuvers over the tour's free
     /// parameters, by projected gradient on the feasible set: the
-    /// direction `d = −(I − Jᵀ(JJᵀ)⁻¹J) ∇q` for `q = ½|Δv|²`, the step
+    /// direction `d = −(I − Jᵀ(JJᵀ)⁻¹J) ∇q` for `q = ½Σ|Δv|²`, the step
     /// `α = −∇qᵀd / dᵀHd` that minimises q along d, feasibility restored
     /// by [`Shooting::feasible`] (α halved until the restoration succeeds
     /// and lowers |Δv|). At most `max_iterations`; stops earlier when an
-    /// iteration gains less than 1e-6 of q. `progress` hears |Δv| in m/s.
+    /// iteration gains less than 1e-6 of q. `progress` hears `(2q)^½` in m/s.
     ///
     /// The free parameters include the untargeted latitudes, which it
     /// moves freely: on the Europa phase 400 iterations take |EU1| from
@@ -481,21 +575,21 @@ impl<'e> Shooting<'e> {
         max_iterations: usize,
         mut progress: impl FnMut(usize, f64),
     ) -> Result<Design, DesignError> {
-        let mut u = self.pack(&d.periapses, &d.maneuver_kms);
+        let mut u = self.pack(&d.periapses, &d.maneuvers_kms);
         let n = u.len();
-        let at = n - 3;
+        let at = n - 3 * self.free_maneuvers().count();
         let q = |u: &[f64]| 0.5 * u[at..].iter().map(|v| (v * SCALE_DV).powi(2)).sum::<f64>();
         let mut it = 0;
-        while it < max_iterations {
+        while it < max_iterations && at < n {
             it += 1;
             let (f, j) = self.residuals(&u, true)?;
-            let j = j.ok_or(DesignError::NoConvergence { residual: f.amax(), iterations: it })?;
+            let j = j.ok_or(DesignError::stalled(f.amax(), it))?;
             let mut g = DVector::zeros(n);
             for i in at..n {
                 g[i] = SCALE_DV * SCALE_DV * u[i];
             }
             let jjt = &j * j.transpose();
-            let ch = jjt.cholesky().ok_or(DesignError::NoConvergence { residual: f.amax(), iterations: it })?;
+            let ch = jjt.cholesky().ok_or(DesignError::stalled(f.amax(), it))?;
             let d = -(&g - j.transpose() * ch.solve(&(&j * &g)));
             let hd: f64 = (at..n).map(|i| SCALE_DV * SCALE_DV * d[i] * d[i]).sum();
             if hd <= 0.0 {
@@ -520,9 +614,7 @@ impl<'e> Shooting<'e> {
                 break;
             }
         }
-        let (f, _) = self.residuals(&u, false)?;
-        let (periapses, maneuver_kms) = self.unpack(&u);
-        Ok(Design { spec: self.spec.clone(), periapses, maneuver_kms, iterations: d.iterations + it, residual: f.amax() })
+        self.design_at(&u, d.iterations + it)
     }
 
     /// The design `d` (from another ephemeris or force model) converged
@@ -531,10 +623,36 @@ impl<'e> Shooting<'e> {
     /// shot on, since each flyby multiplies any change of the model by
     /// 10³–10⁴.
     pub fn reconverge(&self, d: &Design) -> Result<Design, DesignError> {
-        let (u, it) = self.feasible(self.pack(&d.periapses, &d.maneuver_kms), |_, _| {})?;
-        let (f, _) = self.residuals(&u, false)?;
-        let (periapses, maneuver_kms) = self.unpack(&u);
-        Ok(Design { spec: self.spec.clone(), periapses, maneuver_kms, iterations: d.iterations + it, residual: f.amax() })
+        let (u, it) = self.feasible(self.pack(&d.periapses, &d.maneuvers_kms), |_, _| {})?;
+        self.design_at(&u, d.iterations + it)
+    }
+
+    /// The leg of the scaled residuals `f` that misses most, as text:
+    /// its flybys and its position and velocity mismatch at the match point.
+    fn worst_leg(&self, f: &DVector<f64>) -> String {
+        let miss = |leg: usize| {
+            let part = |a: usize, scale: f64| (a..a + 3).map(|k| (f[6 * leg + k] * scale).powi(2)).sum::<f64>().sqrt();
+            (part(0, SCALE_POS), part(3, SCALE_VEL))
+        };
+        let legs = f.len() / 6;
+        let worst = (0..legs).max_by(|a, b| {
+            let (pa, va) = miss(*a);
+            let (pb, vb) = miss(*b);
+            (pa / SCALE_POS + va / SCALE_VEL).total_cmp(&(pb / SCALE_POS + vb / SCALE_VEL))
+        });
+        match worst {
+            Some(leg) => {
+                let (p, v) = miss(leg);
+                let fl = &self.spec.flybys;
+                format!(
+                    "; worst leg {} → {}: its halves miss by {p:.3} km and {:.3} m/s at the match point",
+                    fl[leg].label,
+                    fl[leg + 1].label,
+                    1e3 * v
+                )
+            }
+            None => String::new(),
+        }
     }
 
     /// Levenberg–Marquardt with minimum-norm steps from `u` to a feasible
@@ -551,7 +669,7 @@ impl<'e> Shooting<'e> {
             }
             it += 1;
             let (_, j) = self.residuals(&u, true)?;
-            let j = j.ok_or(DesignError::NoConvergence { residual: norm, iterations: it })?;
+            let j = j.ok_or(DesignError::stalled(norm, it))?;
             let jjt = &j * j.transpose();
             let mut improved = false;
             for _ in 0..12 {
@@ -579,12 +697,12 @@ impl<'e> Shooting<'e> {
                 if f.amax() < FLOOR {
                     return Ok((u, it));
                 }
-                return Err(DesignError::NoConvergence { residual: norm, iterations: it });
+                return Err(DesignError::NoConvergence { residual: norm, iterations: it, worst: self.worst_leg(&f) });
             }
         }
         let residual = f.amax();
         if residual >= FLOOR {
-            return Err(DesignError::NoConvergence { residual, iterations: it });
+            return Err(DesignError::NoConvergence { residual, iterations: it, worst: self.worst_leg(&f) });
         }
         Ok((u, it))
     }
@@ -593,9 +711,9 @@ impl<'e> Shooting<'e> {
         approach_specs(&self.spec, 2e4)
     }
 
-    /// The deterministic maneuver of a design.
-    pub fn maneuver(&self, d: &Design) -> Maneuver {
-        Maneuver { epoch: self.spec.maneuver_epoch, dv_kms: d.maneuver_kms }
+    /// The deterministic maneuvers of a design.
+    pub fn maneuvers(&self, d: &Design) -> Vec<Maneuver> {
+        self.spec.maneuvers.iter().zip(&d.maneuvers_kms).map(|(m, dv)| Maneuver { epoch: m.epoch, dv_kms: *dv }).collect()
     }
 }
 
@@ -643,10 +761,10 @@ pub struct Nominal {
     pub start_tdb: String,
     /// Spacecraft state at the start, km and km/s, Jupiter-centred ICRF.
     pub start_state: [f64; 6],
-    /// The deterministic maneuver.
-    pub maneuver: Maneuver,
-    /// Its size, m/s.
-    pub eu1_dv_mps: f64,
+    /// The deterministic maneuvers, in the order of the spec.
+    pub maneuvers: Vec<Maneuver>,
+    /// Their sizes, m/s.
+    pub maneuvers_dv_mps: Vec<f64>,
     /// The flybys, each at the C/A located on its leg.
     pub events: Vec<FlybyReport>,
     /// Target misses of one propagation of the whole phase from the start
@@ -667,15 +785,16 @@ impl Nominal {
         Design {
             spec: self.spec.clone(),
             periapses: self.periapses.clone(),
-            maneuver_kms: self.maneuver.dv_kms,
+            maneuvers_kms: self.maneuvers.iter().map(|m| m.dv_kms).collect(),
             iterations: self.iterations,
             residual: self.residual,
         }
     }
 }
 
-/// Current layout of the nominal file.
-pub const NOMINAL_FORMAT: u32 = 1;
+/// Current layout of the nominal file (2: any number of maneuvers, the
+/// tour's name, longitudes, default targets and design limits).
+pub const NOMINAL_FORMAT: u32 = 2;
 
 /// Osculating (period s, perijove km, inclination rad to `pole`) about Jupiter.
 fn osculating(x: &[f64; 6], pole: &V3) -> (f64, f64, f64) {
@@ -690,12 +809,12 @@ fn osculating(x: &[f64; 6], pole: &V3) -> (f64, f64, f64) {
 }
 
 impl Shooting<'_> {
-    /// The whole phase from `x0` at the start with the maneuver `dv`, and
-    /// the located C/A of each flyby (the one of its body nearest to the
-    /// design's periapsis epoch).
-    fn fly(&self, x0: &[f64; 6], dv: &[f64; 3], periapses: &[Periapsis]) -> Result<Vec<Approach>, DesignError> {
-        let maneuver = Maneuver { epoch: self.spec.maneuver_epoch, dv_kms: *dv };
-        let traj = self.prop.propagate(self.spec.start, x0, &[self.spec.end], &[maneuver], &self.approach_specs(), false)?;
+    /// The whole phase from `x0` at the start with the maneuvers of `d`,
+    /// and the located C/A of each flyby (the one of its body nearest to
+    /// the design's periapsis epoch).
+    fn fly(&self, x0: &[f64; 6], d: &Design) -> Result<Vec<Approach>, DesignError> {
+        let periapses = &d.periapses;
+        let traj = self.prop.propagate(self.spec.start, x0, &[self.spec.end], &self.maneuvers(d), &self.approach_specs(), false)?;
         self.spec
             .flybys
             .iter()
@@ -706,7 +825,7 @@ impl Shooting<'_> {
                     .filter(|a| a.body == f.body)
                     .min_by(|a, b| (a.epoch.0 - p.epoch.0).abs().total_cmp(&(b.epoch.0 - p.epoch.0).abs()))
                     .copied()
-                    .ok_or(DesignError::NoConvergence { residual: f64::INFINITY, iterations: 0 })
+                    .ok_or_else(|| no_approach(f))
             })
             .collect()
     }
@@ -736,11 +855,56 @@ impl Shooting<'_> {
     fn leg_approach(&self, d: &Design, i: usize) -> Result<Approach, DesignError> {
         let (f, next) = (&self.spec.flybys[i], &self.spec.flybys[i + 1]);
         let x = d.periapses[i].state(self.eph(), f.body, f.altitude_km)?;
-        let mans: Vec<Maneuver> = if i == self.spec.maneuver_leg { vec![self.maneuver(d)] } else { vec![] };
+        let mans: Vec<Maneuver> = self.spec.maneuver_on(i).and_then(|k| self.maneuvers(d).get(k).copied()).into_iter().collect();
         let t_end = Epoch(d.periapses[i + 1].epoch.0 + 3600.0);
         let spec = [ApproachSpec { body: next.body, max_distance_km: 2e4 }];
         let tr = self.prop.propagate(d.periapses[i].epoch, &x, &[t_end], &mans, &spec, false)?;
-        tr.approaches.last().copied().ok_or(DesignError::NoConvergence { residual: f64::INFINITY, iterations: d.iterations })
+        tr.approaches.last().copied().ok_or_else(|| no_approach(next))
+    }
+
+    /// `n` (this problem's nominal) held against what the tour asked
+    /// for, flyby by flyby on its leg: the altitude within 10 m (twice the
+    /// shooting's floor), a fixed latitude or longitude within 0.001°, the
+    /// C/A within `max_ca_shift_days` of its planned epoch, every designed
+    /// maneuver within `max_maneuver_mps`. The first failure names its
+    /// flyby or maneuver and the amount.
+    pub fn check(&self, n: &Nominal) -> Result<(), DesignError> {
+        let refuse = |entry: String, why: String| Err(DesignError::Refused { entry, why });
+        let lim = &self.spec.limits;
+        let wrap = |a: f64| (a + 180.0).rem_euclid(360.0) - 180.0;
+        for (f, e) in self.spec.flybys.iter().zip(&n.events) {
+            let entry = format!("flyby {}", f.label);
+            let miss = e.altitude_km - f.altitude_km;
+            if miss.abs() > 0.010 {
+                return refuse(entry, format!("C/A altitude {:.3} km misses its {} km by {:.3} km", e.altitude_km, f.altitude_km, miss));
+            }
+            for (what, want, got) in [("latitude", f.latitude_deg, e.latitude_deg), ("longitude", f.longitude_deg, e.longitude_deg)] {
+                if let Some(w) = want.filter(|w| wrap(got - w).abs() > 1e-3) {
+                    return refuse(entry, format!("C/A {what} {got:.4}° misses its {w}° by {:.4}°", wrap(got - w)));
+                }
+            }
+            let shift = (e.epoch.0 - f.epoch_guess.0) / DAY_S;
+            if shift.abs() > lim.max_ca_shift_days {
+                return refuse(
+                    entry,
+                    format!(
+                        "C/A {} is {shift:+.2} days from its planned {} (limit design.max_ca_shift_days = {})",
+                        e.epoch_tdb,
+                        crate::physics::time::iso_tdb(f.epoch_guess),
+                        lim.max_ca_shift_days
+                    ),
+                );
+            }
+        }
+        for (m, dv) in self.spec.maneuvers.iter().zip(&n.maneuvers_dv_mps) {
+            if m.fixed_dv_kms.is_none() && *dv > lim.max_maneuver_mps {
+                return refuse(
+                    format!("maneuver {}", m.label),
+                    format!("designed at {dv:.3} m/s (limit design.max_maneuver_mps = {})", lim.max_maneuver_mps),
+                );
+            }
+        }
+        Ok(())
     }
 
     /// The nominal of a design. The start state is the first periapsis
@@ -757,9 +921,8 @@ impl Shooting<'_> {
         let x_first = d.periapses[0].state(eph, first.body, first.altitude_km)?;
         let back = self.prop.propagate(d.periapses[0].epoch, &x_first, &[self.spec.start], &[], &[], false)?;
         let start_state = back.samples[0].state;
-        let dv = d.maneuver_kms;
-        let maneuver = self.maneuver(d);
-        let whole = self.fly(&start_state, &dv, &d.periapses)?;
+        let maneuvers = self.maneuvers(d);
+        let whole = self.fly(&start_state, d)?;
         let whole_phase_misses = self.misses(&whole)?;
         let mut cas = vec![whole[0]];
         for i in 0..d.periapses.len() - 1 {
@@ -796,8 +959,8 @@ impl Shooting<'_> {
             spec: self.spec.clone(),
             start_tdb: crate::physics::time::iso_tdb(self.spec.start),
             start_state,
-            maneuver,
-            eu1_dv_mps: 1e3 * dot(&dv, &dv).sqrt(),
+            maneuvers_dv_mps: maneuvers.iter().map(|m| 1e3 * dot(&m.dv_kms, &m.dv_kms).sqrt()).collect(),
+            maneuvers,
             events,
             whole_phase_misses,
             periapses: d.periapses.clone(),
@@ -805,4 +968,8 @@ impl Shooting<'_> {
             residual: d.residual,
         })
     }
+}
+
+fn no_approach(f: &FlybySpec) -> DesignError {
+    DesignError::Refused { entry: format!("flyby {}", f.label), why: "no closest approach within 20 000 km of the moon on its leg".into() }
 }

@@ -49,15 +49,7 @@ pub struct Target {
     pub quantity: TargetQuantity,
 }
 
-/// A C/A quantity a target row drives.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TargetQuantity {
-    /// Altitude above the mean radius.
-    Altitude,
-    /// Latitude on the body's orbit plane.
-    Latitude,
-}
+pub use crate::tour::nominal::TargetQuantity;
 
 impl core::str::FromStr for Target {
     type Err = String;
@@ -73,17 +65,10 @@ impl core::str::FromStr for Target {
     }
 }
 
-/// The paper's table 5 for `n`: every flyby's altitude, and the latitude
-/// of those the tour fixes (6E1).
+/// The tour's default targets, flyby by flyby (for the Europa phase the
+/// paper's table 5: every altitude, and 6E1's latitude).
 pub fn default_targets(n: &Nominal) -> Vec<Target> {
-    let mut v = Vec::new();
-    for f in &n.spec.flybys {
-        v.push(Target { event: f.label.clone(), quantity: TargetQuantity::Altitude });
-        if f.latitude_deg.is_some() {
-            v.push(Target { event: f.label.clone(), quantity: TargetQuantity::Latitude });
-        }
-    }
-    v
+    n.spec.flybys.iter().flat_map(|f| f.targets.iter().map(|&quantity| Target { event: f.label.clone(), quantity })).collect()
 }
 
 /// The timeline rules (the paper's table 4) and the plan's settings.
@@ -403,7 +388,7 @@ impl<'e> NominalFlow<'e> {
         Ok(NominalFlow {
             prop: Propagator { dynamics: Dynamics::new(eph, n.forces), tol: n.tolerances },
             starts,
-            maneuvers: vec![n.maneuver],
+            maneuvers: n.maneuvers.clone(),
         })
     }
 
