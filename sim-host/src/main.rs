@@ -513,7 +513,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                         .map(|(a, b)| format!("{} {:+.1} s", a.label, a.epoch.0 - b.epoch.0))
                         .collect();
                     eprintln!(
-                        "re-converged from the stored nominal ({}) on {}: EU1 {:.3} → {:.3} m/s ({:+.2} mm/s), C/A epochs {}",
+                        "re-converged from the stored nominal ({}) on {}: maneuvers {:.3} → {:.3} m/s ({:+.2} mm/s), C/A epochs {}",
                         stored.ephemeris,
                         again.ephemeris,
                         stored.maneuvers_dv_mps.iter().sum::<f64>(),
@@ -524,7 +524,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                     again
                 }
             } else {
-                let s = Shooting::new(spec, &eph, Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() });
+                let s = Shooting::new(spec, &eph, sim_host::tour::nominal::design_tolerances());
                 let mut d =
                     s.solve(|i, r| eprintln!("shooting iteration {i}: largest scaled residual {r:.3e}")).map_err(|e| e.to_string())?;
                 if min_eu1 > 0 {

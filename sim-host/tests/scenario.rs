@@ -22,17 +22,21 @@ fn every_shipped_scenario_file_loads_and_builds_its_campaign() {
     let mut names = Vec::new();
     for entry in std::fs::read_dir(&data).unwrap() {
         let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        // Tour files are read by tests/tour.rs.
+        if path.extension().is_some_and(|e| e == "toml") && !name.starts_with("tour-") {
             let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             let c = Campaign::new(s).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            assert_eq!(c.manifest.tcms, 5, "{}", path.display());
-            names.push(path.file_name().unwrap().to_string_lossy().into_owned());
+            let tcms = if name.starts_with("europa-") { 5 } else { 7 };
+            assert_eq!(c.manifest.tcms, tcms, "{}", path.display());
+            names.push(name);
         }
     }
     names.sort();
     assert_eq!(
         names,
         [
+            "callisto-ganymede-reference.toml",
             "europa-explicit-tcms.toml",
             "europa-filter-camera.toml",
             "europa-latitude-targets.toml",
@@ -69,6 +73,8 @@ fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
         ("missing-event", "targets = [\"6E1.altitude\", \"9G9.altitude\"]\n", &["9G9", "5G5, 6E1, 7E2, 8C1"][..]),
         ("bad-quantity", "targets = [\"6E1.longitude\"]\n", &["6E1.longitude", "unknown quantity"][..]),
         ("zero-samples", "samples = 0\n", &["samples", "≥ 1"][..]),
+        ("nominal-and-tour", "nominal = \"n.json\"\ntour = \"t.toml\"\n", &["tour", "t.toml", "not both"][..]),
+        ("missing-tour", "tour = \"no-such-tour.toml\"\n", &["no-such-tour.toml", "No such file"][..]),
         ("bad-law", "laws = [\"pid\"]\n", &["pid", "tg"][..]),
         ("not-toml", "seed = = 3\n", &["line 1"][..]),
         ("negative-cycle", "[timeline]\ncycle_days = -7\n", &["timeline.cycle_days"][..]),
@@ -138,4 +144,19 @@ fn explicit_tcm_epochs_equal_to_the_rules_give_the_rules_timeline() {
     assert_eq!(moved[2].before, by_rules[2].before);
     assert_eq!(moved[2].od_end.0 - by_rules[2].od_end.0, 86_400.0);
     assert_eq!(moved[3].od_start.0 - by_rules[3].od_start.0, 86_400.0, "TCM 4's arc starts at the moved TCM 3");
+}
+
+/// A scenario naming the shipped Europa tour file flies the campaign of
+/// the built-in nominal: designed from the file, the same timeline, the
+/// same flybys to the microsecond, the same default targets.
+#[test]
+fn a_scenario_with_the_europa_tour_file_flies_the_built_in_campaign() {
+    let tour = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/tour-europa.toml");
+    let built_in = Campaign::new(Scenario::reference()).unwrap();
+    let from_file = Campaign::new(Scenario { tour: Some(tour.display().to_string()), ..Scenario::reference() }).unwrap();
+    let (a, b) = (&built_in.manifest, &from_file.manifest);
+    assert_eq!(a.timeline, b.timeline);
+    assert_eq!(a.flybys, b.flybys);
+    assert_eq!(built_in.nominal(), from_file.nominal());
+    assert_ne!(a.fingerprint, b.fingerprint, "the scenario names its tour: another campaign");
 }

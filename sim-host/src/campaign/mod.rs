@@ -44,7 +44,7 @@ use crate::physics::dynamics::Dynamics;
 use crate::physics::ephemeris::{Ephemeris, DAY_S};
 use crate::physics::propagate::Propagator;
 use crate::physics::time::iso_tdb;
-use crate::tour::nominal::{Nominal, Shooting};
+use crate::tour::nominal::{Nominal, Shooting, TourSpec};
 use crate::tour::uplink::{
     build_plan, default_targets, timeline, Law, NominalFlow, Opportunity, Target, TargetQuantity, UplinkError, UplinkSettings,
 };
@@ -379,13 +379,46 @@ fn fingerprint(bytes: &[u8]) -> String {
     format!("{h:016x}")
 }
 
-fn load_nominal(s: &Scenario) -> Result<Nominal, CampaignError> {
-    let bad = |path: &str, message: String| CampaignError::Nominal { path: path.into(), message };
-    match &s.nominal {
-        None => crate::tour::nominal::builtin().map_err(|e| bad("built-in", e.to_string())),
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| bad(p, e.to_string()))?;
-            serde_json::from_str(&text).map_err(|e| bad(p, e.to_string()))
+/// Where a campaign's nominal comes from: a stored nominal, or a tour to
+/// design.
+enum NominalSource {
+    Stored(Nominal),
+    Tour(String, TourSpec),
+}
+
+impl NominalSource {
+    fn of(s: &Scenario) -> Result<NominalSource, CampaignError> {
+        s.check_source()?;
+        let bad = |path: &str, message: String| CampaignError::Nominal { path: path.into(), message };
+        match (&s.tour, &s.nominal) {
+            (Some(t), _) => TourSpec::load(Path::new(t)).map(|spec| NominalSource::Tour(t.clone(), spec)).map_err(|e| bad(t, e.to_string())),
+            (None, None) => crate::tour::nominal::builtin().map(NominalSource::Stored).map_err(|e| bad("built-in", e.to_string())),
+            (None, Some(p)) => {
+                let text = std::fs::read_to_string(p).map_err(|e| bad(p, e.to_string()))?;
+                serde_json::from_str(&text).map(NominalSource::Stored).map_err(|e| bad(p, e.to_string()))
+            }
+        }
+    }
+
+    fn spec(&self) -> &TourSpec {
+        match self {
+            NominalSource::Stored(n) => &n.spec,
+            NominalSource::Tour(_, spec) => spec,
+        }
+    }
+
+    /// The nominal: the stored one, or the tour designed on `eph` as
+    /// `nominal --design` designs it, and checked against its limits.
+    fn nominal(self, eph: &dyn Ephemeris) -> Result<Nominal, CampaignError> {
+        match self {
+            NominalSource::Stored(n) => Ok(n),
+            NominalSource::Tour(path, spec) => {
+                let bad = |e: crate::tour::nominal::DesignError| CampaignError::Nominal { path: path.clone(), message: e.to_string() };
+                let s = Shooting::new(spec, eph, crate::tour::nominal::design_tolerances());
+                let n = s.solve(|_, _| {}).and_then(|d| s.nominal(&d)).map_err(bad)?;
+                s.check(&n).map_err(bad)?;
+                Ok(n)
+            }
         }
     }
 }
@@ -407,13 +440,17 @@ fn flown_on(stored: Nominal, eph: &dyn Ephemeris) -> Result<Nominal, CampaignErr
 impl Campaign {
     /// Validate `scenario`, load its nominal, build a plan per law.
     pub fn new(scenario: Scenario) -> Result<Campaign, CampaignError> {
-        let nominal = load_nominal(&scenario)?;
-        scenario.validate(&nominal)?;
+        let from = NominalSource::of(&scenario)?;
+        if let NominalSource::Stored(n) = &from {
+            scenario.validate(n)?;
+        }
         // Every trajectory of the campaign flies within the phase: the
         // ephemeris tabulated over it, with a margin for the flyby searches.
         let margin = 2.0 * DAY_S;
-        let span = (Epoch(nominal.spec.start.0 - margin), Epoch(nominal.spec.end.0 + margin));
+        let span = (Epoch(from.spec().start.0 - margin), Epoch(from.spec().end.0 + margin));
         let source = scenario.ephemeris.open(span.0, span.1).map_err(|e| CampaignError::Ephemeris(Box::new(e)))?;
+        let nominal = from.nominal(&source)?;
+        scenario.validate(&nominal)?;
         let eph = ChebyshevEphemeris::fit(source, span.0, span.1)
             .map_err(|e| CampaignError::Nominal { path: "ephemeris".into(), message: e.to_string() })?;
         let nominal = flown_on(nominal, &eph)?;

@@ -445,7 +445,7 @@ fn html(s: &Summary, records: &[Record]) -> String {
 body{{font-family:sans-serif;max-width:1180px;margin:auto;padding:1em}}table{{border-collapse:collapse;margin:1em 0}}\
 td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}th{{background:#eee}}td:first-child{{text-align:left}}\
 .figs{{display:flex;flex-wrap:wrap;gap:8px}}</style></head><body>\n<h1>{0}</h1>\n\
-<p>{1} samples per law, seed {2}, campaign {3}. Errors (1σ): initial {4} km, {5} m/s; EU1 {6} %, {7}°; OD {8} km / {9} m/s \
+<p>{1} samples per law, seed {2}, campaign {3}. Errors (1σ): initial {4} km, {5} m/s; deterministic maneuvers {6} %, {7}°; OD {8} km / {9} m/s \
 along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} %, {13}°.</p>\n",
         esc(&sc.name),
         sc.samples,

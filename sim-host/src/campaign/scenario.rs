@@ -36,13 +36,20 @@ pub struct Scenario {
     pub part_size: u64,
     /// Laws flown on every sample.
     pub laws: Vec<Law>,
-    /// Nominal file (`None`: the built-in Europa phase).
+    /// Nominal file (`None`: the built-in Europa phase, or `tour`).
     pub nominal: Option<String>,
+    /// Tour file ([`crate::tour::file`]) whose nominal the campaign
+    /// designs and flies, instead of `nominal`; a relative path is taken
+    /// from the scenario file's directory.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tour: Option<String>,
     /// 1σ of the error models.
     pub errors: Sigmas,
     /// Timeline rules.
     pub timeline: Timeline,
-    /// Guidance targets, `"<event>.altitude"` / `"<event>.latitude"`.
+    /// Guidance targets, `"<event>.altitude"` / `"<event>.latitude"`
+    /// (empty: the tour's defaults).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
     pub targets: Vec<String>,
     /// Bootstrap resamples for the percentile confidence intervals.
     pub bootstrap: usize,
@@ -271,9 +278,10 @@ impl Default for Scenario {
             part_size: 50,
             laws: vec![Law::Tg, Law::Dg],
             nominal: None,
+            tour: None,
             errors: Sigmas::default(),
             timeline: Timeline::default(),
-            targets: ["5G5.altitude", "6E1.altitude", "6E1.latitude", "7E2.altitude", "8C1.altitude"].map(String::from).to_vec(),
+            targets: Vec::new(),
             bootstrap: 2000,
             nav: NavMode::Surrogate,
             tracking: TrackingSettings::default(),
@@ -377,11 +385,18 @@ impl Scenario {
         toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.into(), message: e.to_string() })
     }
 
-    /// Read and parse a file.
+    /// Read and parse a file; its `tour`, if relative, is taken from the
+    /// file's directory.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: name.clone(), source })?;
-        Scenario::parse(&text, &name)
+        let mut s = Scenario::parse(&text, &name)?;
+        if let (Some(t), Some(dir)) = (&s.tour, path.parent()) {
+            if Path::new(t).is_relative() {
+                s.tour = Some(dir.join(t).display().to_string());
+            }
+        }
+        Ok(s)
     }
 
     /// The shipped reference scenario.
@@ -433,6 +448,7 @@ impl Scenario {
         if t.before_ca == BeforeCa::OdEnd && t.before_ca_days <= t.cutoff_days {
             return bad("timeline.before_ca_days", t.before_ca_days, "with before_ca = \"od_end\" it must exceed cutoff_days");
         }
+        self.check_source()?;
         if self.samples == 0 {
             return bad("samples", 0.0, "must be ≥ 1");
         }
@@ -463,6 +479,14 @@ impl Scenario {
         let targets = self.parsed_targets()?;
         check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))?;
         crate::tour::uplink::check_timeline(n, &self.uplink()?).map(|_| ()).map_err(ScenarioError::Timeline)
+    }
+
+    /// A nominal or a tour, not both.
+    pub fn check_source(&self) -> Result<(), ScenarioError> {
+        match (&self.nominal, &self.tour) {
+            (Some(_), Some(t)) => Err(ScenarioError::Value { key: "tour".into(), value: t.clone(), why: "give a nominal or a tour, not both" }),
+            _ => Ok(()),
+        }
     }
 
     /// The ground's pass counts: `filter.recentre_passes` within
@@ -526,7 +550,7 @@ impl Scenario {
             cutoff_days: t.cutoff_days,
             cycle_days: t.cycle_days,
             min_arc_days: t.min_arc_days,
-            targets: Some(self.parsed_targets()?),
+            targets: Some(self.parsed_targets()?).filter(|t| !t.is_empty()),
             tcm_epochs: self.tcm_epochs()?,
             ..self.navigation()
         })

@@ -311,6 +311,16 @@ const TOLERANCE: f64 = 1e-5;
 /// noise of the legs through the flybys at rtol 1e-12.
 const FLOOR: f64 = 5e-5;
 
+/// Levenberg–Marquardt iterations of a shooting at most.
+const MAX_ITERATIONS: usize = 40;
+
+/// Integrator steps a half leg of a shooting trial may take (a whole
+/// Europa phase takes 426 at rtol 1e-12).
+const TRIAL_STEPS: usize = 20_000;
+
+/// Iterations the first start of a design gets before the second is tried.
+pub const FIRST_START_ITERATIONS: usize = 15;
+
 /// The designed tour.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Design {
@@ -324,6 +334,11 @@ pub struct Design {
     pub iterations: usize,
     /// Largest scaled residual at the end.
     pub residual: f64,
+}
+
+/// The integrator settings of a design: rtol = atol = 1e-12.
+pub fn design_tolerances() -> Tolerances {
+    Tolerances { rtol: 1e-12, atol: 1e-12, ..Tolerances::default() }
 }
 
 /// The multiple-shooting problem.
@@ -349,6 +364,42 @@ impl<'e> Shooting<'e> {
     /// its neighbouring arc (a resonant leg, back to the same moon, has
     /// none: its flybys take the other side's), the free maneuvers zero.
     pub fn initial_guess(&self) -> Result<(Vec<Periapsis>, Vec<[f64; 3]>), DesignError> {
+        let (vin, vout) = self.lambert_asymptotes()?;
+        self.seeded(&vin, &vout, false)
+    }
+
+    /// A second guess, for tours the first does not converge from: each
+    /// flyby with both asymptotes known takes the hyperbola they define,
+    /// `r̂ ∝ v̂∞in − v̂∞out` (the moon's pull at periapsis turns the
+    /// velocity towards it), `v̂ ∝ v̂∞in + v̂∞out`; a resonant leg leaves
+    /// and meets its moon with one v∞ (the moon returns to the same place),
+    /// taken along the bisector of the asymptotes known on either side of
+    /// it, of their mean size.
+    pub fn asymptote_guess(&self) -> Result<(Vec<Periapsis>, Vec<[f64; 3]>), DesignError> {
+        let (mut vin, mut vout) = self.lambert_asymptotes()?;
+        let fl = &self.spec.flybys;
+        for i in 0..fl.len() - 1 {
+            if fl[i].body != fl[i + 1].body {
+                continue;
+            }
+            let w = match (vin[i], vout[i + 1]) {
+                (Some(a), Some(b)) => {
+                    let size = 0.5 * (dot(&a, &a).sqrt() + dot(&b, &b).sqrt());
+                    let d = unit(&add(&unit(&a), &unit(&b), 1.0));
+                    Some(d.map(|x| x * size))
+                }
+                (a, b) => a.or(b),
+            };
+            (vout[i], vin[i + 1]) = (w, w);
+        }
+        self.seeded(&vin, &vout, true)
+    }
+
+    /// The v∞ of the Lambert arcs (Jupiter point mass, zero revolutions)
+    /// between consecutive flybys of different moons at their planned
+    /// epochs: (incoming, outgoing) at each flyby.
+    #[allow(clippy::type_complexity)]
+    fn lambert_asymptotes(&self) -> Result<(Vec<Option<V3>>, Vec<Option<V3>>), DesignError> {
         let eph = self.eph();
         let fl = &self.spec.flybys;
         let mu = Body::Jupiter.mu_km3_s2();
@@ -367,13 +418,34 @@ impl<'e> Shooting<'e> {
             vout[i] = Some([v1[0] - sa[3], v1[1] - sa[4], v1[2] - sa[5]]);
             vin[i + 1] = Some([v2[0] - sb[3], v2[1] - sb[4], v2[2] - sb[5]]);
         }
-        let mut per = Vec::with_capacity(n);
+        Ok((vin, vout))
+    }
+
+    /// Periapses from the asymptotes `vin`, `vout` at each flyby: from
+    /// the incoming one when known (else the outgoing) by
+    /// [`hyperbola_periapsis`], or, when `both` and both are known and
+    /// apart, from the pair.
+    fn seeded(&self, vin: &[Option<V3>], vout: &[Option<V3>], both: bool) -> Result<(Vec<Periapsis>, Vec<[f64; 3]>), DesignError> {
+        let eph = self.eph();
+        let fl = &self.spec.flybys;
+        let mut per = Vec::with_capacity(fl.len());
         for (i, f) in fl.iter().enumerate() {
             let rp = f.body.radius_km() + f.altitude_km;
-            let p = match (vin[i], vout[i]) {
-                (Some(v), _) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, true, rp, f)?,
-                (None, Some(v)) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, false, rp, f)?,
-                (None, None) => return Err(DesignError::NoSeed(f.label.clone())),
+            let pair = match (vin[i], vout[i]) {
+                (Some(a), Some(b)) if both => {
+                    let (a1, b1) = (unit(&a), unit(&b));
+                    let rhat = add(&a1, &b1, -1.0);
+                    let size = 0.5 * (dot(&a, &a).sqrt() + dot(&b, &b).sqrt());
+                    let speed = (size * size + 2.0 * f.body.mu_km3_s2() / rp).sqrt();
+                    (dot(&rhat, &rhat) > 1e-6).then(|| (unit(&rhat), unit(&add(&a1, &b1, 1.0)), speed))
+                }
+                _ => None,
+            };
+            let p = match (pair, vin[i], vout[i]) {
+                (Some((rhat, vhat, speed)), _, _) => Periapsis::from_directions(eph, f.body, f.epoch_guess.0, &rhat, &vhat, speed)?,
+                (None, Some(v), _) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, true, rp, f)?,
+                (None, None, Some(v)) => hyperbola_periapsis(eph, f.body, f.epoch_guess.0, &v, false, rp, f)?,
+                (None, None, None) => return Err(DesignError::NoSeed(f.label.clone())),
             };
             // What the tour fixes, it fixes from the start.
             let lat = f.latitude_deg.map_or(p.lat, f64::to_radians);
@@ -546,9 +618,20 @@ impl<'e> Shooting<'e> {
     /// unknowns) to the initial guess, by Levenberg–Marquardt with
     /// minimum-norm steps. `progress` hears each iteration's largest
     /// scaled residual.
-    pub fn solve(&self, progress: impl FnMut(usize, f64)) -> Result<Design, DesignError> {
+    ///
+    /// From [`Shooting::initial_guess`] first; a tour that has not
+    /// converged from it in [`FIRST_START_ITERATIONS`] is started again
+    /// from [`Shooting::asymptote_guess`] (the Europa phase converges from
+    /// the first in 11), and fails with the second start's error.
+    pub fn solve(&self, mut progress: impl FnMut(usize, f64)) -> Result<Design, DesignError> {
         let (per, dvs) = self.initial_guess()?;
-        let (u, iterations) = self.feasible(self.pack(&per, &dvs), progress)?;
+        let (u, iterations) = match self.converge(self.pack(&per, &dvs), FIRST_START_ITERATIONS, &mut progress) {
+            Err(DesignError::NoConvergence { .. }) => {
+                let (per, dvs) = self.asymptote_guess()?;
+                self.feasible(self.pack(&per, &dvs), &mut progress)?
+            }
+            other => other?,
+        };
         self.design_at(&u, iterations)
     }
 
@@ -657,11 +740,21 @@ impl<'e> Shooting<'e> {
 
     /// Levenberg–Marquardt with minimum-norm steps from `u` to a feasible
     /// tour; `progress` hears each iteration's largest scaled residual.
-    pub fn feasible(&self, mut u: Vec<f64>, mut progress: impl FnMut(usize, f64)) -> Result<(Vec<f64>, usize), DesignError> {
+    pub fn feasible(&self, u: Vec<f64>, progress: impl FnMut(usize, f64)) -> Result<(Vec<f64>, usize), DesignError> {
+        self.converge(u, MAX_ITERATIONS, progress)
+    }
+
+    /// [`Shooting::feasible`] within `max_iterations`.
+    fn converge(&self, mut u: Vec<f64>, max_iterations: usize, mut progress: impl FnMut(usize, f64)) -> Result<(Vec<f64>, usize), DesignError> {
+        // Trial steps are judged on legs of at most TRIAL_STEPS integrator
+        // steps: a trial that runs into a moon would otherwise crawl to the
+        // integrator's own limit; a leg that fits takes the same steps.
+        let tol = Tolerances { max_steps: TRIAL_STEPS.min(self.prop.tol.max_steps), ..self.prop.tol };
+        let trials = Shooting { spec: self.spec.clone(), prop: Propagator { tol, ..self.prop } };
         let (mut f, _) = self.residuals(&u, false)?;
         let mut lambda = 1e-3;
         let mut it = 0;
-        while it < 40 {
+        while it < max_iterations {
             let norm = f.norm();
             progress(it, f.amax());
             if f.amax() < TOLERANCE {
@@ -680,7 +773,7 @@ impl<'e> Shooting<'e> {
                 };
                 let step = -(j.transpose() * ch.solve(&f));
                 let trial: Vec<f64> = u.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
-                match self.residuals(&trial, false) {
+                match trials.residuals(&trial, false) {
                     Ok((ft, _)) if ft.norm() < norm => {
                         u = trial;
                         f = ft;
