@@ -36,6 +36,8 @@ fn every_shipped_scenario_file_loads_and_builds_its_campaign() {
     assert_eq!(
         names,
         [
+            "callisto-ganymede-errors-over-10.toml",
+            "callisto-ganymede-errors-over-100.toml",
             "callisto-ganymede-reference.toml",
             "europa-explicit-tcms.toml",
             "europa-filter-camera.toml",

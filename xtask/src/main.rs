@@ -2,7 +2,8 @@
 //! reference plans (`resources/plan.gcpl`, ground fixes; `plan-filter.gcpl`,
 //! the on-board filter fed by tracking, chosen with the `plan_file`
 //! parameter) and the interface's documentation, as FMI 2.0 and FMI 3.0
-//! co-simulation FMUs under `target/fmu/`.
+//! co-simulation FMUs under `target/fmu/`. `cargo fmu --scenario FILE`
+//! packs that scenario's TG plans instead (e.g. a tour of its own).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -17,11 +18,10 @@ fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
 }
 
-/// The reference TG plan of the built-in scenario flown with `nav`, as
-/// its binary frame.
-fn reference_plan(nav: NavMode) -> Result<(Vec<u8>, Experiment), String> {
-    let campaign = Campaign::new(Scenario { nav, ..Scenario::reference() }).map_err(|e| e.to_string())?;
-    let plan = campaign.plan(Law::Tg).ok_or("no TG plan in the reference scenario")?;
+/// The TG plan of `scenario` flown with `nav`, as its binary frame.
+fn reference_plan(scenario: &Scenario, nav: NavMode) -> Result<(Vec<u8>, Experiment), String> {
+    let campaign = Campaign::new(Scenario { nav, laws: vec![Law::Tg], ..scenario.clone() }).map_err(|e| e.to_string())?;
+    let plan = campaign.plan(Law::Tg).ok_or("no TG plan in the scenario")?;
     let mut buf = vec![0u8; 1 << 17];
     let bytes = plan.encode(&mut buf).map_err(|_| "plan frame exceeds 128 KiB".to_string())?.to_vec();
     Ok((bytes, Experiment { start: plan.start.0, stop: plan.end.0, step: 3600.0 }))
@@ -84,7 +84,7 @@ fn pack(out: &Path, files: &[(String, Vec<u8>)]) -> Result<(), String> {
     Ok(())
 }
 
-fn fmu() -> Result<(), String> {
+fn fmu(scenario: &Scenario) -> Result<(), String> {
     let root = workspace();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let status = Command::new(cargo)
@@ -98,8 +98,17 @@ fn fmu() -> Result<(), String> {
     let lib_name = format!("lib{}.so", guidance_executive::MODEL_IDENTIFIER);
     let lib = root.join("target/fmu-release").join(&lib_name);
     let so = std::fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
-    let (plan, exp) = reference_plan(NavMode::Surrogate)?;
-    let (filter_plan, _) = reference_plan(NavMode::Filter)?;
+    let (plan, exp) = reference_plan(scenario, NavMode::Surrogate)?;
+    // A tour of its own may not fit the filter's chain in the flight
+    // plan's capacity: its FMU then flies ground fixes only.
+    let filter_plan = match reference_plan(scenario, NavMode::Filter) {
+        Ok((p, _)) => Some(p),
+        Err(e) if *scenario != Scenario::reference() => {
+            eprintln!("xtask fmu: no plan-filter.gcpl in the FMU: {e}");
+            None
+        }
+        Err(e) => return Err(e),
+    };
     let dir = root.join("target/fmu");
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let id = guidance_executive::MODEL_IDENTIFIER;
@@ -108,13 +117,15 @@ fn fmu() -> Result<(), String> {
     let versions: [(&str, &str, Describe); 2] =
         [("2.0", "linux64", model_description::fmi2), ("3.0", "x86_64-linux", model_description::fmi3)];
     for (version, platform, describe) in versions {
-        let files = vec![
+        let mut files = vec![
             ("modelDescription.xml".to_string(), describe(&exp).into_bytes()),
             (format!("binaries/{platform}/{id}.so"), so.clone()),
             ("resources/plan.gcpl".to_string(), plan.clone()),
-            ("resources/plan-filter.gcpl".to_string(), filter_plan.clone()),
             ("documentation/index.html".to_string(), documentation(version).into_bytes()),
         ];
+        if let Some(p) = &filter_plan {
+            files.insert(3, ("resources/plan-filter.gcpl".to_string(), p.clone()));
+        }
         let out = dir.join(format!("{id}-fmi{}.fmu", &version[..1]));
         pack(&out, &files)?;
         println!("{} ({} bytes)", out.display(), std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0));
@@ -123,8 +134,18 @@ fn fmu() -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    match std::env::args().nth(1).as_deref() {
-        Some("fmu") => match fmu() {
+    let args: Vec<String> = std::env::args().collect();
+    let scenario = match args.get(2..).unwrap_or(&[]) {
+        [] => Ok(Scenario::reference()),
+        [flag, file] if flag == "--scenario" => Scenario::load(Path::new(file)).map_err(|e| e.to_string()),
+        other => Err(format!("unexpected arguments {other:?}")),
+    };
+    match (args.get(1).map(String::as_str), scenario) {
+        (Some("fmu"), Err(e)) => {
+            eprintln!("xtask fmu: {e}");
+            ExitCode::FAILURE
+        }
+        (Some("fmu"), Ok(scenario)) => match fmu(&scenario) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("xtask fmu: {e}");
@@ -132,7 +153,7 @@ fn main() -> ExitCode {
             }
         },
         _ => {
-            eprintln!("usage: cargo xtask fmu   (or: cargo fmu)");
+            eprintln!("usage: cargo xtask fmu [--scenario FILE]   (or: cargo fmu)");
             ExitCode::FAILURE
         }
     }

@@ -382,7 +382,7 @@ fn fingerprint(bytes: &[u8]) -> String {
 /// Where a campaign's nominal comes from: a stored nominal, or a tour to
 /// design.
 enum NominalSource {
-    Stored(Nominal),
+    Stored(Box<Nominal>),
     Tour(String, TourSpec),
 }
 
@@ -392,10 +392,10 @@ impl NominalSource {
         let bad = |path: &str, message: String| CampaignError::Nominal { path: path.into(), message };
         match (&s.tour, &s.nominal) {
             (Some(t), _) => TourSpec::load(Path::new(t)).map(|spec| NominalSource::Tour(t.clone(), spec)).map_err(|e| bad(t, e.to_string())),
-            (None, None) => crate::tour::nominal::builtin().map(NominalSource::Stored).map_err(|e| bad("built-in", e.to_string())),
+            (None, None) => crate::tour::nominal::builtin().map(|n| NominalSource::Stored(Box::new(n))).map_err(|e| bad("built-in", e.to_string())),
             (None, Some(p)) => {
                 let text = std::fs::read_to_string(p).map_err(|e| bad(p, e.to_string()))?;
-                serde_json::from_str(&text).map(NominalSource::Stored).map_err(|e| bad(p, e.to_string()))
+                serde_json::from_str(&text).map(|n| NominalSource::Stored(Box::new(n))).map_err(|e| bad(p, e.to_string()))
             }
         }
     }
@@ -411,7 +411,7 @@ impl NominalSource {
     /// `nominal --design` designs it, and checked against its limits.
     fn nominal(self, eph: &dyn Ephemeris) -> Result<Nominal, CampaignError> {
         match self {
-            NominalSource::Stored(n) => Ok(n),
+            NominalSource::Stored(n) => Ok(*n),
             NominalSource::Tour(path, spec) => {
                 let bad = |e: crate::tour::nominal::DesignError| CampaignError::Nominal { path: path.clone(), message: e.to_string() };
                 let s = Shooting::new(spec, eph, crate::tour::nominal::design_tolerances());

@@ -386,15 +386,15 @@ impl Scenario {
     }
 
     /// Read and parse a file; its `tour`, if relative, is taken from the
-    /// file's directory.
+    /// file's directory, and made absolute when it exists (so that the
+    /// campaign is the same whatever directory it is run from).
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: name.clone(), source })?;
         let mut s = Scenario::parse(&text, &name)?;
         if let (Some(t), Some(dir)) = (&s.tour, path.parent()) {
-            if Path::new(t).is_relative() {
-                s.tour = Some(dir.join(t).display().to_string());
-            }
+            let joined = dir.join(t);
+            s.tour = Some(std::fs::canonicalize(&joined).unwrap_or(joined).display().to_string());
         }
         Ok(s)
     }
