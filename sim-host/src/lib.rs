@@ -8,7 +8,8 @@
 //! | layer | modules |
 //! |---|---|
 //! | [`physics`] | bodies, ephemeris, time, force model, integrator, propagation |
-//! | [`tour`] | nominal design, timeline and uplink, OEM |
+//! | [`tour`] | tour files, nominal design, timeline and uplink, OEM |
+//! | [`input`] | TOML input files (scenarios, tours): read and parsed, errors naming the file |
 //! | [`navigation`] | simulated tracking, knowledge against the truth |
 //! | [`ground`] | the ground's updates of the filter's chain and of the guidance |
 //! | [`campaign`] | samples, scenarios, stored parts, statistics, summary, report, compare |
@@ -18,6 +19,7 @@
 
 pub mod campaign;
 pub mod ground;
+pub mod input;
 pub mod links;
 pub mod navigation;
 pub mod physics;

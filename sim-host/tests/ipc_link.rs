@@ -94,6 +94,23 @@ fn a_campaign_through_flight_processes_equals_the_in_process_one_and_two_run_at_
     }
 }
 
+/// A campaign on a tour from a file (the second shipped tour, re-centred)
+/// flies the same through flight processes as in process: the tour's plans
+/// reach the flight software like the built-in one's.
+#[test]
+fn a_tour_from_a_file_flies_the_same_through_flight_processes() {
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/data/callisto-ganymede-reference.toml");
+    let (a, c) = (dir("tour-ipc"), dir("tour-inproc"));
+    let args = ["--scenario", scenario, "--nav", "surrogate"];
+    let ipc = run(&a, 4, &[&args[..], &["--link", "ipc"]].concat());
+    assert!(ipc.status.success(), "{}", String::from_utf8_lossy(&ipc.stderr));
+    assert!(run(&c, 4, &args).status.success());
+    assert_eq!(summary(&a), summary(&c), "ipc vs in process");
+    for d in [a, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 #[test]
 fn with_the_filter_in_the_loop_the_knowledge_through_flight_processes_is_the_in_process_one() {
     let (a, c) = (dir("filter"), dir("filter-inproc"));

@@ -10,6 +10,7 @@
 //! [`Scenario::errors`] converts to the simulator's km and km/s.
 
 use crate::campaign::sample::ErrorModel;
+use crate::input::InputError;
 use crate::navigation::tracking::TrackingSettings;
 use crate::physics::choice::EphemerisChoice;
 use crate::tour::nominal::Nominal;
@@ -345,22 +346,9 @@ impl Default for Timeline {
 /// A scenario that cannot be run, with the key at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
-    /// The file could not be read.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// Not TOML, or a key unknown or of the wrong type.
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// The parser's message (names the key and the line).
-        message: String,
-    },
+    /// The file could not be read, or is not a scenario's TOML.
+    #[error(transparent)]
+    Input(#[from] InputError),
     /// A value out of its domain.
     #[error("{key} = {value}: {why}")]
     Value {
@@ -382,16 +370,14 @@ pub enum ScenarioError {
 impl Scenario {
     /// Parse `text` (named `path` in messages).
     pub fn parse(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
-        toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.into(), message: e.to_string() })
+        Ok(crate::input::parse(text, path)?)
     }
 
     /// Read and parse a file; its `tour`, if relative, is taken from the
     /// file's directory, and made absolute when it exists (so that the
     /// campaign is the same whatever directory it is run from).
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: name.clone(), source })?;
-        let mut s = Scenario::parse(&text, &name)?;
+        let mut s = Scenario::parse(&crate::input::read(path)?, &path.display().to_string())?;
         if let (Some(t), Some(dir)) = (&s.tour, path.parent()) {
             let joined = dir.join(t);
             s.tour = Some(std::fs::canonicalize(&joined).unwrap_or(joined).display().to_string());

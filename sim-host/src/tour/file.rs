@@ -10,6 +10,7 @@
 //! flyby's periapsis propagated back to `start_tdb`.
 
 use crate::campaign::sample::MANEUVERS;
+use crate::input::InputError;
 use crate::physics::body::MOONS;
 use crate::physics::time::{iso_tdb, parse_epoch};
 use crate::tour::nominal::{DesignLimits, FlybySpec, ManeuverSpec, TargetQuantity, TourSpec};
@@ -43,22 +44,9 @@ pub const CA_SEARCH_KM: f64 = 2e4;
 /// A tour file that cannot be designed, with the entry at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum TourError {
-    /// The file could not be read.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// Not TOML, or a key unknown or of the wrong type.
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// The parser's message (names the key and the line).
-        message: String,
-    },
+    /// The file could not be read, or is not a tour's TOML.
+    #[error(transparent)]
+    Input(#[from] InputError),
     /// An entry out of its domain.
     #[error("{path}: {entry}: {why}")]
     Entry {
@@ -124,14 +112,12 @@ struct Burn {
 impl TourSpec {
     /// Read and check a tour file.
     pub fn load(path: &Path) -> Result<TourSpec, TourError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| TourError::Io { path: name.clone(), source })?;
-        TourSpec::parse(&text, &name)
+        TourSpec::parse(&crate::input::read(path)?, &path.display().to_string())
     }
 
     /// Parse and check `text` (named `path` in messages).
     pub fn parse(text: &str, path: &str) -> Result<TourSpec, TourError> {
-        let f: File = toml::from_str(text).map_err(|e| TourError::Parse { path: path.into(), message: e.to_string() })?;
+        let f: File = crate::input::parse(text, path)?;
         let bad = |entry: String, why: String| TourError::Entry { path: path.into(), entry, why };
         let epoch = |entry: String, text: &str| parse_epoch(text).map_err(|e| bad(entry, e.to_string()));
         if f.central_body != "jupiter" {

@@ -1,4 +1,4 @@
-//! Tour design and uplink: the nominal by multiple shooting (Lambert
+//! Tour design and uplink: tours from TOML files, the nominal by multiple shooting (Lambert
 //! seeds), the navigation timeline and the plan the executive flies, and
 //! the CCSDS OEM export.
 
