@@ -58,7 +58,12 @@ fn minimising_the_maneuver_lowers_it_and_stays_feasible() {
     let mut seen = Vec::new();
     let m = s.minimise_maneuver(&d, 5, |_, v| seen.push(v)).unwrap();
     let norm = |v: &[f64; 3]| 1e3 * v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    assert!(norm(&m.maneuvers_kms[0]) < norm(&d.maneuvers_kms[0]) - 0.1, "{} → {} m/s", norm(&d.maneuvers_kms[0]), norm(&m.maneuvers_kms[0]));
+    assert!(
+        norm(&m.maneuvers_kms[0]) < norm(&d.maneuvers_kms[0]) - 0.1,
+        "{} → {} m/s",
+        norm(&d.maneuvers_kms[0]),
+        norm(&m.maneuvers_kms[0])
+    );
     assert!(seen.windows(2).all(|w| w[1] <= w[0]), "{seen:?}");
     assert!(m.residual < 5e-5, "infeasible: {}", m.residual);
     let n = s.nominal(&m).unwrap();

@@ -75,8 +75,15 @@ fn more_flybys_than_the_flight_plan_holds_are_refused() {
         text += &format!("[[flyby]]\nlabel = \"G{k}\"\nmoon = \"ganymede\"\nca_tdb = \"2030-{:02}-10\"\naltitude_km = 500.0\n", k % 12 + 1);
     }
     // Order first: the 13th comes back to January; put it in late December.
-    let text = text.replacen("ca_tdb = \"2030-01-10\"\naltitude_km = 500.0\n[[flyby]]\nlabel = \"G1\"", "ca_tdb = \"2030-01-05\"\naltitude_km = 500.0\n[[flyby]]\nlabel = \"G1\"", 1);
-    let text = text.replace("label = \"G12\"\nmoon = \"ganymede\"\nca_tdb = \"2030-01-10\"", "label = \"G12\"\nmoon = \"ganymede\"\nca_tdb = \"2030-12-20\"");
+    let text = text.replacen(
+        "ca_tdb = \"2030-01-10\"\naltitude_km = 500.0\n[[flyby]]\nlabel = \"G1\"",
+        "ca_tdb = \"2030-01-05\"\naltitude_km = 500.0\n[[flyby]]\nlabel = \"G1\"",
+        1,
+    );
+    let text = text.replace(
+        "label = \"G12\"\nmoon = \"ganymede\"\nca_tdb = \"2030-01-10\"",
+        "label = \"G12\"\nmoon = \"ganymede\"\nca_tdb = \"2030-12-20\"",
+    );
     let e = refused(&text);
     assert!(e.contains("13 flybys need 26") && e.contains("24") && e.contains("MAX_ROWS"), "{e}");
     // Twelve fit.
@@ -131,13 +138,22 @@ fn the_second_tour_designs_and_meets_every_target_on_its_legs() {
     for i in 0..n.periapses.len() - 1 {
         let (f, next) = (&spec.flybys[i], &spec.flybys[i + 1]);
         let x = n.periapses[i].state(&eph, f.body, f.altitude_km).unwrap();
-        let mans: Vec<Maneuver> = n.maneuvers.iter().copied().filter(|m| m.epoch.0 > n.periapses[i].epoch.0 && m.epoch.0 < n.periapses[i + 1].epoch.0).collect();
+        let mans: Vec<Maneuver> =
+            n.maneuvers.iter().copied().filter(|m| m.epoch.0 > n.periapses[i].epoch.0 && m.epoch.0 < n.periapses[i + 1].epoch.0).collect();
         let to = Epoch(n.periapses[i + 1].epoch.0 + 3600.0);
-        let tr = s.prop.propagate(n.periapses[i].epoch, &x, &[to], &mans, &[ApproachSpec { body: next.body, max_distance_km: 2e4 }], false).unwrap();
+        let tr = s
+            .prop
+            .propagate(n.periapses[i].epoch, &x, &[to], &mans, &[ApproachSpec { body: next.body, max_distance_km: 2e4 }], false)
+            .unwrap();
         let ca = tr.approaches.last().expect("a C/A on the leg");
         let r = ca.relative();
         let alt = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt() - next.body.radius_km();
         assert!((alt - next.altitude_km).abs() < 0.010, "leg {} → {}: C/A at {alt} km", f.label, next.label);
-        assert!((ca.epoch.0 - n.periapses[i + 1].epoch.0).abs() < 1.0, "leg {}: C/A {} s off", f.label, ca.epoch.0 - n.periapses[i + 1].epoch.0);
+        assert!(
+            (ca.epoch.0 - n.periapses[i + 1].epoch.0).abs() < 1.0,
+            "leg {}: C/A {} s off",
+            f.label,
+            ca.epoch.0 - n.periapses[i + 1].epoch.0
+        );
     }
 }

@@ -391,8 +391,12 @@ impl NominalSource {
         s.check_source()?;
         let bad = |path: &str, message: String| CampaignError::Nominal { path: path.into(), message };
         match (&s.tour, &s.nominal) {
-            (Some(t), _) => TourSpec::load(Path::new(t)).map(|spec| NominalSource::Tour(t.clone(), spec)).map_err(|e| bad(t, e.to_string())),
-            (None, None) => crate::tour::nominal::builtin().map(|n| NominalSource::Stored(Box::new(n))).map_err(|e| bad("built-in", e.to_string())),
+            (Some(t), _) => {
+                TourSpec::load(Path::new(t)).map(|spec| NominalSource::Tour(t.clone(), spec)).map_err(|e| bad(t, e.to_string()))
+            }
+            (None, None) => {
+                crate::tour::nominal::builtin().map(|n| NominalSource::Stored(Box::new(n))).map_err(|e| bad("built-in", e.to_string()))
+            }
             (None, Some(p)) => {
                 let text = std::fs::read_to_string(p).map_err(|e| bad(p, e.to_string()))?;
                 serde_json::from_str(&text).map(|n| NominalSource::Stored(Box::new(n))).map_err(|e| bad(p, e.to_string()))

@@ -470,7 +470,9 @@ impl Scenario {
     /// A nominal or a tour, not both.
     pub fn check_source(&self) -> Result<(), ScenarioError> {
         match (&self.nominal, &self.tour) {
-            (Some(_), Some(t)) => Err(ScenarioError::Value { key: "tour".into(), value: t.clone(), why: "give a nominal or a tour, not both" }),
+            (Some(_), Some(t)) => {
+                Err(ScenarioError::Value { key: "tour".into(), value: t.clone(), why: "give a nominal or a tour, not both" })
+            }
             _ => Ok(()),
         }
     }

@@ -162,7 +162,10 @@ impl TourSpec {
             if fb.altitude_km > top {
                 return Err(bad(
                     entry("altitude_km"),
-                    format!("{} km: a closest approach is located within {CA_SEARCH_KM} km of the centre, at most {top} km up", fb.altitude_km),
+                    format!(
+                        "{} km: a closest approach is located within {CA_SEARCH_KM} km of the centre, at most {top} km up",
+                        fb.altitude_km
+                    ),
                 ));
             }
             if let Some(lat) = fb.latitude_deg.filter(|l| !(l.is_finite() && (-90.0..=90.0).contains(l))) {

@@ -745,7 +745,12 @@ impl<'e> Shooting<'e> {
     }
 
     /// [`Shooting::feasible`] within `max_iterations`.
-    fn converge(&self, mut u: Vec<f64>, max_iterations: usize, mut progress: impl FnMut(usize, f64)) -> Result<(Vec<f64>, usize), DesignError> {
+    fn converge(
+        &self,
+        mut u: Vec<f64>,
+        max_iterations: usize,
+        mut progress: impl FnMut(usize, f64),
+    ) -> Result<(Vec<f64>, usize), DesignError> {
         // Trial steps are judged on legs of at most TRIAL_STEPS integrator
         // steps: a trial that runs into a moon would otherwise crawl to the
         // integrator's own limit; a leg that fits takes the same steps.
