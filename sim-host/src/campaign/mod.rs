@@ -54,6 +54,7 @@ use guidance_core::Epoch;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Why a campaign could not run or merge.
 #[derive(Debug, thiserror::Error)]
@@ -294,7 +295,14 @@ pub struct Campaign {
     end_state: [f64; 6],
     eph: ChebyshevEphemeris<ChosenEphemeris>,
     design: Design,
+    /// Fall-backs to the nominal rows told on stderr so far.
+    fallbacks_told: AtomicU64,
 }
+
+/// Fall-backs to the nominal rows a campaign lists on stderr; the rest are
+/// counted in its summary only (a tour beyond TG's linear domain falls
+/// back thousands of times).
+const FALLBACKS_LISTED: u64 = 20;
 
 /// Where each sample's standard-normal inputs come from.
 #[derive(Debug, Clone, PartialEq)]
@@ -519,7 +527,7 @@ impl Campaign {
             }),
             scenario,
         };
-        Ok(Campaign { manifest, schedule, nominal, plans, end_state, eph, design: Design::Random })
+        Ok(Campaign { manifest, schedule, nominal, plans, end_state, eph, design: Design::Random, fallbacks_told: AtomicU64::new(0) })
     }
 
     /// This campaign flying the points of a design named `label` (e.g.
@@ -669,7 +677,15 @@ impl Campaign {
         if let Ok(r) = &result {
             for (k, g) in r.guidance.iter().enumerate() {
                 if let TcmGuidance::FellBack(why) = g {
-                    eprintln!("sample {i}, TCM {} ({}): {why}; flown on the nominal rows", k + 1, law_name(law));
+                    match self.fallbacks_told.fetch_add(1, Ordering::Relaxed) {
+                        n if n < FALLBACKS_LISTED => {
+                            eprintln!("sample {i}, TCM {} ({}): {why}; flown on the nominal rows", k + 1, law_name(law))
+                        }
+                        FALLBACKS_LISTED => eprintln!(
+                            "more TCMs fall back to the nominal rows: the summary counts them (\"fall-backs\"), they are not listed"
+                        ),
+                        _ => {}
+                    }
                 }
             }
         }
