@@ -370,6 +370,16 @@ pub fn integrate<const N: usize, O: Ode<N>>(
             h = remaining;
         }
         if h.abs() <= 4.0 * f64::EPSILON * t.abs().max(1.0) {
+            if last {
+                // What is left is below the rounding of t (a stop a hair
+                // past a leg's restart at a periapsis): one Euler step on
+                // k[0] = f(t, y), exact to O(h²), which at h < 1 µs is far
+                // below any tolerance.
+                for (yi, fi) in y.iter_mut().zip(&k[0]) {
+                    *yi += h * fi;
+                }
+                return Ok((t1, y, stats));
+            }
             return Err(IntegrationError::StepUnderflow { t });
         }
         let y_new = rk_step(ode, t, &y, h, &mut k).map_err(IntegrationError::Rhs)?;
@@ -572,5 +582,19 @@ mod tests {
             integrate(&Oscillator, 0.0, &[f64::NAN, 0.0], 1.0, &tol, |_| Control::Continue),
             Err(IntegrationError::BadSetting(_))
         ));
+    }
+
+    /// An interval below the rounding of t (10⁻⁷ s at t = 10⁹ s, the
+    /// ulp is 1.2·10⁻⁷) is one Euler step, not an underflow: the oscillator
+    /// moves by h·ẏ, exact to h²/2 = 5·10⁻¹⁵.
+    #[test]
+    fn an_interval_below_the_rounding_of_t_is_one_euler_step() {
+        let t0 = 1e9;
+        let t1 = t0 + 1e-7;
+        assert!(t1 > t0);
+        let (t, y, _) = integrate(&Oscillator, t0, &[1.0, 0.5], t1, &Tolerances::default(), |_| Control::Continue).unwrap();
+        assert_eq!(t, t1);
+        let h = t1 - t0;
+        assert!((y[0] - (1.0 + 0.5 * h)).abs() < 1e-14 && (y[1] - (0.5 - h)).abs() < 1e-14, "{y:?}");
     }
 }
