@@ -419,12 +419,14 @@ impl NominalSource {
         }
     }
 
-    /// The nominal: the stored one, or the tour designed on `eph` as
-    /// `nominal --design` designs it, and checked against its limits.
-    fn nominal(self, eph: &dyn Ephemeris) -> Result<Nominal, CampaignError> {
+    /// The nominal: the stored one with the tour `spec` (its maneuvers
+    /// moved, for [`flown_on`] to design again), or the tour `spec`
+    /// designed on `eph` as `nominal --design` designs it, and checked
+    /// against its limits.
+    fn nominal(self, spec: TourSpec, eph: &dyn Ephemeris) -> Result<Nominal, CampaignError> {
         match self {
-            NominalSource::Stored(n) => Ok(*n),
-            NominalSource::Tour(path, spec) => {
+            NominalSource::Stored(n) => Ok(Nominal { spec, ..*n }),
+            NominalSource::Tour(path, _) => {
                 let bad = |e: crate::tour::nominal::DesignError| CampaignError::Nominal { path: path.clone(), message: e.to_string() };
                 let s = Shooting::new(spec, eph, crate::tour::nominal::design_tolerances());
                 let n = s.solve(|_, _| {}).and_then(|d| s.nominal(&d)).map_err(bad)?;
@@ -437,35 +439,97 @@ impl NominalSource {
 
 /// The nominal as the campaign flies it: re-converged on `eph` from its
 /// stored design, since its legs meet only on the ephemeris they were
-/// shot on ([`Shooting::reconverge`]).
-fn flown_on(stored: Nominal, eph: &dyn Ephemeris) -> Result<Nominal, CampaignError> {
-    let bad = |e: crate::tour::nominal::DesignError| CampaignError::Nominal {
-        path: "re-converged on the tabulated ephemeris".into(),
-        message: e.to_string(),
+/// shot on ([`Shooting::reconverge`]). With `moved` maneuvers (their new
+/// epochs in `stored.spec`) that is a new design from the stored one,
+/// checked against the tour's limits.
+fn flown_on(stored: Nominal, eph: &dyn Ephemeris, moved: &[&str]) -> Result<Nominal, CampaignError> {
+    let path = if moved.is_empty() {
+        "re-converged on the tabulated ephemeris".to_string()
+    } else {
+        format!("designed again with {} moved", moved.join(", "))
     };
+    let bad = |e: crate::tour::nominal::DesignError| CampaignError::Nominal { path: path.clone(), message: e.to_string() };
     let shooting =
         Shooting { spec: stored.spec.clone(), prop: Propagator { dynamics: Dynamics::new(eph, stored.forces), tol: stored.tolerances } };
     let design = shooting.reconverge(&stored.design()).map_err(bad)?;
-    shooting.nominal(&design).map_err(bad)
+    let n = shooting.nominal(&design).map_err(bad)?;
+    if !moved.is_empty() {
+        shooting.check(&n).map_err(bad)?;
+    }
+    Ok(n)
+}
+
+/// A campaign's nominal as it is flown: loaded or designed, with the
+/// scenario's moved maneuvers ([`Scenario::moved_maneuvers`]), converged on
+/// the ephemeris tabulated over the phase ([`Campaign::flown_nominal`]).
+pub struct FlownNominal {
+    nominal: Nominal,
+    eph: ChebyshevEphemeris<ChosenEphemeris>,
+    /// The scenario it was made for, less what does not make a nominal.
+    made_for: serde_json::Value,
+}
+
+impl FlownNominal {
+    /// The nominal.
+    pub fn nominal(&self) -> &Nominal {
+        &self.nominal
+    }
+
+    /// The tabulated ephemeris it was converged on.
+    pub fn ephemeris(&self) -> &dyn Ephemeris {
+        &self.eph
+    }
+
+    /// What of `s` makes the nominal: its source, ephemeris and maneuver epochs.
+    fn key(s: &Scenario) -> serde_json::Value {
+        serde_json::json!([s.nominal, s.tour, s.timeline.maneuver_epochs, s.ephemeris])
+    }
 }
 
 impl Campaign {
     /// Validate `scenario`, load its nominal, build a plan per law.
     pub fn new(scenario: Scenario) -> Result<Campaign, CampaignError> {
-        let from = NominalSource::of(&scenario)?;
-        if let NominalSource::Stored(n) = &from {
+        let flown = Campaign::flown_nominal(&scenario)?;
+        Campaign::on(scenario, flown)
+    }
+
+    /// The nominal `scenario` flies: its stored nominal or its tour
+    /// designed, each maneuver of `timeline.maneuver_epochs` moved and the
+    /// nominal designed again from the stored one (its Δv the one that
+    /// keeps the flyby targets, within the tour's design limits), on the
+    /// ephemeris tabulated over the phase.
+    pub fn flown_nominal(scenario: &Scenario) -> Result<FlownNominal, CampaignError> {
+        let from = NominalSource::of(scenario)?;
+        let moved = !scenario.timeline.maneuver_epochs.is_empty();
+        if let (NominalSource::Stored(n), false) = (&from, moved) {
             scenario.validate(n)?;
         }
+        let spec = scenario.moved_maneuvers(from.spec())?;
         // Every trajectory of the campaign flies within the phase: the
         // ephemeris tabulated over it, with a margin for the flyby searches.
         let margin = 2.0 * DAY_S;
-        let span = (Epoch(from.spec().start.0 - margin), Epoch(from.spec().end.0 + margin));
+        let span = (Epoch(spec.start.0 - margin), Epoch(spec.end.0 + margin));
         let source = scenario.ephemeris.open(span.0, span.1).map_err(|e| CampaignError::Ephemeris(Box::new(e)))?;
-        let nominal = from.nominal(&source)?;
-        scenario.validate(&nominal)?;
+        let nominal = from.nominal(spec, &source)?;
         let eph = ChebyshevEphemeris::fit(source, span.0, span.1)
             .map_err(|e| CampaignError::Nominal { path: "ephemeris".into(), message: e.to_string() })?;
-        let nominal = flown_on(nominal, &eph)?;
+        let moved: Vec<&str> = scenario.timeline.maneuver_epochs.keys().map(String::as_str).collect();
+        let nominal = flown_on(nominal, &eph, &moved)?;
+        Ok(FlownNominal { nominal, eph, made_for: FlownNominal::key(scenario) })
+    }
+
+    /// The campaign of `scenario` on its nominal `flown`, as
+    /// [`Campaign::flown_nominal`] made it for this scenario's source,
+    /// ephemeris and maneuver epochs (refused if for another's).
+    pub fn on(scenario: Scenario, flown: FlownNominal) -> Result<Campaign, CampaignError> {
+        if flown.made_for != FlownNominal::key(&scenario) {
+            return Err(CampaignError::Nominal {
+                path: "flown nominal".into(),
+                message: "made for another scenario's nominal, tour, ephemeris or maneuver epochs".into(),
+            });
+        }
+        let FlownNominal { nominal, eph, .. } = flown;
+        scenario.validate(&nominal)?;
         let mut settings = scenario.uplink()?;
         let schedule = match scenario.nav {
             NavMode::Surrogate => None,
@@ -731,6 +795,16 @@ impl Campaign {
             // A link lost to the signal (a flight process gets it too) is
             // the interrupt, not a failure.
             out.extend(r.map_err(|e| if interrupt::requested() { CampaignError::Interrupted } else { e })?);
+        }
+        Ok(out)
+    }
+
+    /// Fly every sample in memory, part by part, storing nothing; records
+    /// in (sample, law) order, as the parts would hold them.
+    pub fn fly_all(&self, make: &LinkFactory, tick: &(dyn Fn(u64) + Sync)) -> Result<Vec<Record>, CampaignError> {
+        let mut out = Vec::new();
+        for p in 0..self.manifest.parts {
+            out.extend(self.run_part(p, make, tick)?);
         }
         Ok(out)
     }

@@ -13,11 +13,12 @@ use crate::campaign::sample::ErrorModel;
 use crate::input::InputError;
 use crate::navigation::tracking::TrackingSettings;
 use crate::physics::choice::EphemerisChoice;
-use crate::tour::nominal::Nominal;
+use crate::tour::nominal::{Nominal, TourSpec};
 use crate::tour::uplink::{check_targets, BeforeCa, Law, Target, UplinkSettings};
 use guidance_core::plan::NavSource;
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The reference campaign, as shipped (also the defaults of every key).
@@ -68,6 +69,69 @@ pub struct Scenario {
     /// there was a choice).
     #[serde(skip_serializing_if = "EphemerisChoice::is_embedded")]
     pub ephemeris: EphemerisChoice,
+    /// The schedule optimisation (`sim-host optimise`; left out of the
+    /// file and of a campaign's identity when at its defaults).
+    #[serde(skip_serializing_if = "OptimiseSettings::is_default")]
+    pub optimise: OptimiseSettings,
+}
+
+/// The TCM-schedule optimisation of `sim-host optimise` (methods.md §8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OptimiseSettings {
+    /// Samples per evaluation of the objective, per law: the same draws
+    /// (common random numbers) at every point.
+    pub samples: u64,
+    /// Evaluations at most.
+    pub max_evaluations: usize,
+    /// Each maneuver within this of the tour's epoch for it, days ...
+    pub maneuver_window_days: f64,
+    /// ... at least this after the C/A that opens its leg, and before the
+    /// first OD arc after that C/A opens, days.
+    pub maneuver_after_ca_days: f64,
+    /// The final-dispersion constraint: the final position within this
+    /// of its nominal, km ...
+    pub final_position_km: f64,
+    /// ... with at least this probability.
+    pub final_probability: f64,
+}
+
+impl Default for OptimiseSettings {
+    fn default() -> Self {
+        OptimiseSettings {
+            samples: 200,
+            max_evaluations: 100,
+            maneuver_window_days: 3.0,
+            maneuver_after_ca_days: 1.0,
+            final_position_km: 10.0,
+            final_probability: 0.99,
+        }
+    }
+}
+
+impl OptimiseSettings {
+    /// At the defaults.
+    pub fn is_default(&self) -> bool {
+        *self == OptimiseSettings::default()
+    }
+
+    /// Each value in its domain: (key, value, rule) of the first that is not.
+    pub fn check(&self) -> Result<(), (&'static str, f64, &'static str)> {
+        let o = self;
+        for (key, v, ok, why) in [
+            ("samples", o.samples as f64, o.samples >= 20, "needs ≥ 20 samples for a 95th percentile"),
+            ("max_evaluations", o.max_evaluations as f64, o.max_evaluations >= 1, "must be ≥ 1"),
+            ("maneuver_window_days", o.maneuver_window_days, o.maneuver_window_days >= 0.0, "must be finite and ≥ 0"),
+            ("maneuver_after_ca_days", o.maneuver_after_ca_days, o.maneuver_after_ca_days >= 0.0, "must be finite and ≥ 0"),
+            ("final_position_km", o.final_position_km, o.final_position_km > 0.0, "must be finite and > 0"),
+            ("final_probability", o.final_probability, o.final_probability > 0.0 && o.final_probability < 1.0, "must lie in (0, 1)"),
+        ] {
+            if !(v.is_finite() && ok) {
+                return Err((key, v, why));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// What a guidance law is linearised about.
@@ -268,6 +332,12 @@ pub struct Timeline {
     /// `before_ca_days`, `od_after_ca_days`, `min_arc_days`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub tcm_epochs: Vec<String>,
+    /// Epochs of the tour's deterministic maneuvers by label, ISO
+    /// (`{ EU1 = "2030-09-20T06:00:00 TDB" }`), instead of the tour's: the
+    /// nominal is designed again with each moved maneuver, its Δv the one
+    /// that keeps the flyby targets ([`Scenario::moved_maneuvers`]).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub maneuver_epochs: BTreeMap<String, String>,
 }
 
 impl Default for Scenario {
@@ -289,6 +359,7 @@ impl Default for Scenario {
             filter: FilterSettings::default(),
             guidance: GuidanceSettings::default(),
             ephemeris: EphemerisChoice::default(),
+            optimise: OptimiseSettings::default(),
         }
     }
 }
@@ -339,6 +410,7 @@ impl Default for Timeline {
             min_arc_days: 0.5,
             early_tcm: true,
             tcm_epochs: Vec::new(),
+            maneuver_epochs: BTreeMap::new(),
         }
     }
 }
@@ -365,6 +437,16 @@ pub enum ScenarioError {
     /// Explicit TCM epochs that break a timeline rule, or do not parse.
     #[error("{0}")]
     Timeline(crate::tour::uplink::TimelineError),
+    /// A moved maneuver the tour cannot have.
+    #[error("timeline.maneuver_epochs.{label} = {value:?}: {why}")]
+    Maneuver {
+        /// The maneuver's label.
+        label: String,
+        /// The epoch as given.
+        value: String,
+        /// What is wrong.
+        why: String,
+    },
 }
 
 impl Scenario {
@@ -461,6 +543,9 @@ impl Scenario {
                 return bad(key, v, why);
             }
         }
+        if let Err((key, value, why)) = self.optimise.check() {
+            return Err(ScenarioError::Value { key: format!("optimise.{key}"), value: value.to_string(), why });
+        }
         self.check_passes()?;
         let targets = self.parsed_targets()?;
         check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))?;
@@ -504,6 +589,36 @@ impl Scenario {
             })
         };
         e.iter().enumerate().map(parse).collect::<Result<Vec<_>, _>>().map(Some)
+    }
+
+    /// The tour `spec` with the maneuvers of `timeline.maneuver_epochs`
+    /// moved. Each must name a maneuver of the tour, parse, and stay on
+    /// its leg: strictly between the planned C/As of the flybys around it.
+    pub fn moved_maneuvers(&self, spec: &TourSpec) -> Result<TourSpec, ScenarioError> {
+        let mut out = spec.clone();
+        for (label, text) in &self.timeline.maneuver_epochs {
+            let bad = |why: String| ScenarioError::Maneuver { label: label.clone(), value: text.clone(), why };
+            let known = || spec.maneuvers.iter().map(|m| m.label.as_str()).collect::<Vec<_>>().join(", ");
+            let Some(m) = out.maneuvers.iter_mut().find(|m| &m.label == label) else {
+                return Err(bad(format!("the tour has no maneuver {label:?} (maneuvers: {})", known())));
+            };
+            let epoch = crate::physics::time::parse_epoch(text).map_err(|e| bad(e.to_string()))?;
+            let (before, after) = (spec.flybys.get(m.leg), spec.flybys.get(m.leg + 1));
+            let lo = before.map_or(spec.start, |f| f.epoch_guess);
+            let hi = after.map_or(spec.end, |f| f.epoch_guess);
+            if !(epoch.0 > lo.0 && epoch.0 < hi.0) {
+                let name = |f: Option<&crate::tour::nominal::FlybySpec>, edge: &str| f.map_or(edge.to_string(), |f| f.label.clone());
+                return Err(bad(format!(
+                    "off its leg: it must lie between the C/As of {} ({}) and {} ({})",
+                    name(before, "the phase start"),
+                    crate::physics::time::iso_tdb(lo),
+                    name(after, "the phase end"),
+                    crate::physics::time::iso_tdb(hi)
+                )));
+            }
+            m.epoch = epoch;
+        }
+        Ok(out)
     }
 
     fn parsed_targets(&self) -> Result<Vec<Target>, ScenarioError> {

@@ -245,6 +245,12 @@ pub struct TimelineError {
     pub why: String,
 }
 
+/// How far an explicit TCM epoch may pass a rule's bound and still meet
+/// it, s: the rounding of its ISO form (1 µs) with a margin, so that an
+/// epoch written at a bound (the rules' own, an optimised one) is read back
+/// as meeting it.
+pub const EPOCH_SLACK_S: f64 = 1e-3;
+
 /// Interval boundaries of the phase: (epoch, label, is a C/A) of the
 /// start, every flyby and the end.
 fn marks(n: &Nominal) -> Vec<(f64, String, bool)> {
@@ -275,6 +281,30 @@ fn earliest_arc(prev: &(f64, String, bool), s: &UplinkSettings) -> f64 {
     }
 }
 
+/// Where a TCM may sit in one interval between events under the rules of
+/// `s` ([`check_timeline`]): a single TCM within `[earliest, latest]`, and
+/// consecutive TCMs of the interval at least `cutoff_days + min_arc_days`
+/// apart (each TCM's OD arc starts at the previous TCM).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TcmWindow {
+    /// The event that ends the interval (its TCMs' `before`).
+    pub before: String,
+    /// The earliest TCM: the first OD arc's earliest start, a shortest
+    /// arc and a cut-off later.
+    pub earliest: Epoch,
+    /// The latest TCM.
+    pub latest: Epoch,
+}
+
+/// The window of each interval of `n` under the rules of `s`, in time order.
+pub fn tcm_windows(n: &Nominal, s: &UplinkSettings) -> Vec<TcmWindow> {
+    let lead = (s.cutoff_days + s.min_arc_days) * DAY_S;
+    marks(n)
+        .windows(2)
+        .map(|w| TcmWindow { before: w[1].1.clone(), earliest: Epoch(earliest_arc(&w[0], s) + lead), latest: Epoch(latest_tcm(&w[1], s)) })
+        .collect()
+}
+
 /// The opportunities of the explicit TCM epochs of `s`: each TCM's OD arc
 /// runs from the later of the previous TCM and the earliest arc start of
 /// its interval to a cut-off before it. Each epoch must be inside the
@@ -298,7 +328,7 @@ pub fn check_timeline(n: &Nominal, s: &UplinkSettings) -> Result<Vec<Opportunity
         let i = marks.iter().rposition(|m| m.0 < t).unwrap_or(0);
         let (prev, next) = (&marks[i], &marks[(i + 1).min(marks.len() - 1)]);
         let latest = latest_tcm(next, s);
-        if t > latest {
+        if t > latest + EPOCH_SLACK_S {
             let rule = if next.2 {
                 format!("{} days before the C/A of {}", s.tcm_before_ca_days, next.1)
             } else {
@@ -309,7 +339,7 @@ pub fn check_timeline(n: &Nominal, s: &UplinkSettings) -> Result<Vec<Opportunity
         let earliest = earliest_arc(prev, s);
         let arc_start = previous.map_or(earliest, |p| p.max(earliest));
         let od_end = t - s.cutoff_days * DAY_S;
-        if od_end - arc_start < s.min_arc_days * DAY_S {
+        if od_end - arc_start < s.min_arc_days * DAY_S - EPOCH_SLACK_S {
             let from = if previous.is_some_and(|p| p >= earliest) {
                 format!("TCM {}", k)
             } else if prev.2 {
