@@ -14,6 +14,7 @@
 //! | [`ground`] | the ground's updates of the filter's chain and of the guidance |
 //! | [`campaign`] | samples, scenarios, stored parts, statistics, summary, report, compare |
 //! | [`links`] | the flight software as the simulator sees it: in process, FMU, iceoryx2 |
+//! | [`optimise`] | the TCM schedule and maneuver epochs optimised with the stochastic cost inside |
 //! | [`uq`] | uncertainty quantification without Monte Carlo: CUT points, Hermite chaos, PCE-CUT runs |
 //! | [`studies`] | what a modelling choice does: the ephemeris against a kernel |
 
@@ -22,6 +23,7 @@ pub mod ground;
 pub mod input;
 pub mod links;
 pub mod navigation;
+pub mod optimise;
 pub mod physics;
 pub mod studies;
 pub mod tour;

@@ -8,6 +8,7 @@ use sim_host::campaign::scenario::{NavMode, Scenario};
 use sim_host::campaign::summary::Summary;
 use sim_host::campaign::{interrupt, report};
 use sim_host::campaign::{Campaign, CampaignError, LinkFactory, Manifest, Shard};
+use sim_host::optimise::driver::{Method as OptimiseMethod, Settings as OptimiseSettings};
 use sim_host::physics::choice::{ChosenEphemeris, EphemerisChoice, Source};
 use sim_host::physics::dop853::Tolerances;
 use sim_host::physics::dynamics::{Dynamics, ForceSettings};
@@ -15,7 +16,7 @@ use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
 use sim_host::physics::propagate::Propagator;
 use sim_host::physics::time::{iso_tdb, parse_epoch};
 use sim_host::tour::nominal::{Nominal, Shooting, TourSpec};
-use sim_host::tour::uplink::{build_plan, Law, NominalFlow, UplinkSettings};
+use sim_host::tour::uplink::{build_plan, Law, UplinkSettings};
 use sim_host::uq::cut::CutRule;
 use sim_host::uq::run::{Method, Settings as UqSettings};
 use std::path::{Path, PathBuf};
@@ -297,6 +298,65 @@ enum Command {
         #[arg(long, value_name = "SECONDS", default_value = "10", allow_negative_numbers = true, value_parser = positive)]
         progress_every: f64,
     },
+    /// Optimise the TCM epochs and the epochs of the tour's designed
+    /// maneuvers (EU1) of a scenario for one law's stochastic cost
+    /// (methods.md §8): J = Σ‖Δv_maneuver‖ + Σ_k Q(0.95, ‖Δv_k‖) on common
+    /// random numbers, under P(final position within R) ≥ p ([optimise]
+    /// of the scenario). Writes the optimised scenario (every epoch spelled
+    /// out), its nominal (JSON, OEM), evaluations.jsonl (a rerun resumes
+    /// from it) and report.md; then flies the rules' and the optimised
+    /// schedule on fresh samples with every law of the scenario.
+    Optimise {
+        /// Scenario TOML (default: the built-in reference scenario).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// The law whose cost is optimised.
+        #[arg(long, value_enum)]
+        law: Law,
+        /// The optimiser.
+        #[arg(long, value_enum, default_value = "cobyla")]
+        method: OptimiseMethod,
+        /// Samples per evaluation (overrides optimise.samples).
+        #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
+        samples: Option<u64>,
+        /// Evaluations at most (overrides optimise.max_evaluations).
+        #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
+        max_evaluations: Option<u64>,
+        /// Seed of the evaluations' samples (overrides the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// The final-dispersion bound R, km (overrides optimise.final_position_km).
+        #[arg(long, allow_negative_numbers = true, value_parser = positive)]
+        final_position_km: Option<f64>,
+        /// COBYLA's initial step, as a fraction of each window.
+        #[arg(long, default_value = "0.25", allow_negative_numbers = true, value_parser = positive)]
+        rho_begin: f64,
+        /// Stop when a step moves every epoch by less than this fraction of its window.
+        #[arg(long, default_value = "0.002", allow_negative_numbers = true, value_parser = positive)]
+        x_tol: f64,
+        /// SLSQP's finite-difference step, as a fraction of each window.
+        #[arg(long, default_value = "0.02", allow_negative_numbers = true, value_parser = positive)]
+        fd_step: f64,
+        /// Before optimising, J at the start on this many seeds (the
+        /// estimator's noise; 0: not measured).
+        #[arg(long, default_value_t = 0)]
+        noise_seeds: u64,
+        /// Fresh samples per law of each verification campaign (0: none).
+        #[arg(long, default_value_t = 1000)]
+        verify_samples: u64,
+        /// Seed of the verification campaigns (default: the evaluations' seed + 1).
+        #[arg(long)]
+        verify_seed: Option<u64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output directory.
+        #[arg(long, default_value = "optimise-europa")]
+        out: PathBuf,
+        /// Seconds between progress lines of the verification campaigns.
+        #[arg(long, value_name = "SECONDS", default_value = "10", allow_negative_numbers = true, value_parser = positive)]
+        progress_every: f64,
+    },
     /// The ephemeris: `compare` puts the embedded one beside a kernel.
     Ephemeris {
         #[command(subcommand)]
@@ -462,18 +522,6 @@ fn print_tour_table(n: &Nominal) {
     print_whole_phase(n);
 }
 
-/// OEM sampling: hourly, every 2 minutes within 3 hours of each C/A.
-fn oem_epochs(n: &Nominal) -> Vec<Epoch> {
-    let (a, b) = (n.spec.start.0, n.spec.end.0);
-    let mut v: Vec<f64> = (0..).map(|k| a + 3600.0 * k as f64).take_while(|t| *t <= b).collect();
-    for e in &n.events {
-        v.extend((-90..=90).map(|k| e.epoch.0.round() + 120.0 * k as f64).filter(|t| *t > a && *t < b));
-    }
-    v.sort_by(f64::total_cmp);
-    v.dedup();
-    v.into_iter().map(Epoch).collect()
-}
-
 fn run(cli: Cli) -> Result<ExitCode, String> {
     let eph = AnalyticEphemeris;
     match cli.command {
@@ -537,11 +585,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             print_table(&nominal);
             let json = serde_json::to_string_pretty(&nominal).map_err(|e| e.to_string())?;
             std::fs::write(&out, json).map_err(|e| format!("{}: {e}", out.display()))?;
-            let epochs = oem_epochs(&nominal);
-            let states = NominalFlow::new(&nominal, &eph).and_then(|f| f.states(&epochs)).map_err(|e| e.to_string())?;
-            let rows: Vec<(Epoch, [f64; 6])> = epochs.into_iter().zip(states).collect();
-            let comment = format!("{} nominal of sim-host, ephemeris: {}", nominal.spec.name, nominal.ephemeris);
-            let kvn = sim_host::tour::oem::to_kvn(&nominal.spec.spacecraft, &rows, &comment).map_err(|e| e.to_string())?;
+            let kvn = sim_host::tour::oem::nominal_kvn(&nominal, &eph)?;
             std::fs::write(&oem, kvn).map_err(|e| format!("{}: {e}", oem.display()))?;
             eprintln!("wrote {} and {}", out.display(), oem.display());
         }
@@ -805,6 +849,39 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             let every = std::time::Duration::from_secs_f64(progress_every);
             return run_uq(sc, settings, against.as_deref(), &Flight { threads, out: &out, link: &link, every });
         }
+        Command::Optimise {
+            scenario,
+            law,
+            method,
+            samples,
+            max_evaluations,
+            seed,
+            final_position_km,
+            rho_begin,
+            x_tol,
+            fd_step,
+            noise_seeds,
+            verify_samples,
+            verify_seed,
+            threads,
+            out,
+            progress_every,
+        } => {
+            let mut sc = match &scenario {
+                Some(p) => Scenario::load(p).map_err(|e| e.to_string())?,
+                None => Scenario::reference(),
+            };
+            sc.seed = seed.unwrap_or(sc.seed);
+            sc.optimise.samples = samples.unwrap_or(sc.optimise.samples);
+            sc.optimise.max_evaluations = max_evaluations.map_or(sc.optimise.max_evaluations, |n| n as usize);
+            sc.optimise.final_position_km = final_position_km.unwrap_or(sc.optimise.final_position_km);
+            let settings = OptimiseSettings { method, max_evaluations: sc.optimise.max_evaluations, rho_begin, x_tol, fd_step };
+            let verify = (verify_samples > 0).then(|| (verify_samples, verify_seed.unwrap_or(sc.seed.wrapping_add(1))));
+            let link = LinkChoice { name: "inprocess".into(), restart: false, timeout: std::time::Duration::from_millis(5000) };
+            let every = std::time::Duration::from_secs_f64(progress_every);
+            let fly = Flight { threads, out: &out, link: &link, every };
+            return run_optimise(sc, law, &settings, noise_seeds, verify, &fly);
+        }
         Command::Ephemeris { action: EphemerisAction::Compare { ephemeris, nominal, out } } => {
             let n = read_nominal(nominal.as_deref())?;
             let other = ephemeris.open(n.spec.start, n.spec.end)?;
@@ -901,6 +978,172 @@ fn run_uq(sc: Scenario, settings: UqSettings, against: Option<&Path>, fly: &Flig
     println!("{}", fitted.result.table(&shown));
     sim_host::uq::report::write(out, &fitted, &names, mc.as_ref().map(|(_, r)| &r[..])).map_err(|e| e.to_string())?;
     eprintln!("wrote {} and {}", out.join("uq.json").display(), out.join("uq.html").display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// An optimisation: check everything, measure the noise if asked, run the
+/// driver on its log, write the optimised scenario, nominal and report,
+/// then fly the verification campaigns and complete the report.
+fn run_optimise(
+    sc: Scenario,
+    law: Law,
+    settings: &OptimiseSettings,
+    noise_seeds: u64,
+    verify: Option<(u64, u64)>,
+    fly: &Flight,
+) -> Result<ExitCode, String> {
+    use sim_host::optimise::driver::{minimise, DriverError, Log};
+    use sim_host::optimise::run::{report, verify as verified, Noise, Reported, Run};
+    let t0 = Instant::now();
+    let out = fly.out;
+    let run = Run::prepare(sc, law).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let log_path = out.join("evaluations.jsonl");
+    let mut log = Log::open(&log_path, &run.identity(settings)).map_err(|e| e.to_string())?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(fly.threads.unwrap_or(0)).build().map_err(|e| e.to_string())?;
+    let threads = pool.current_num_threads();
+    eprintln!(
+        "optimise {} for {}: {} epochs ({} TCMs, maneuvers {}), {} samples of seed {} per evaluation, {:?}, at most {} evaluations{}",
+        run.scenario.name,
+        sim_host::campaign::store::law_name(law).to_uppercase(),
+        run.schedule.dim(),
+        run.schedule.tcms(),
+        run.schedule.maneuvers.iter().map(|m| m.label.as_str()).collect::<Vec<_>>().join(", "),
+        run.eval.samples,
+        run.eval.seed,
+        settings.method,
+        settings.max_evaluations,
+        match log.to_replay() {
+            0 => String::new(),
+            n => format!("; resuming: {n} evaluations in {}", log_path.display()),
+        }
+    );
+    interrupt::install();
+    let noise = if noise_seeds > 0 {
+        let seeds: Vec<u64> = (0..noise_seeds).map(|k| run.eval.seed.wrapping_add(k)).collect();
+        let mut j = Vec::new();
+        for &s in &seeds {
+            let e = pool.install(|| run.evaluate_with_seed(&run.start, s))?;
+            eprintln!("noise: seed {s}: J {:.3} m/s", e.objective);
+            j.push(e.objective);
+        }
+        let n = Noise::of(seeds, j);
+        eprintln!("noise: J at the start over {} seeds: {:.3} ± {:.3} m/s", n.seeds.len(), n.mean_mps, n.std_mps);
+        Some(n)
+    } else {
+        None
+    };
+    let t1 = Instant::now();
+    let mut on_entry = |e: &sim_host::optimise::driver::Entry, b: &sim_host::optimise::driver::Entry| {
+        let within = e.value.detail.pointer("/cost/final_within").and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+        eprintln!(
+            "evaluation {} (of at most {}): J {:.3} m/s, P(final ≤ {} km) {:.4}, {}; best {:.3} m/s (evaluation {}){}; {} elapsed",
+            e.index,
+            settings.max_evaluations,
+            e.value.objective,
+            run.scenario.optimise.final_position_km,
+            within,
+            if e.feasible() { "feasible" } else { "infeasible" },
+            b.value.objective,
+            b.index,
+            if b.feasible() { "" } else { ", infeasible" },
+            sim_host::campaign::progress::duration(t1.elapsed().as_secs_f64())
+        );
+    };
+    let outcome = match pool.install(|| minimise(&run, &run.start, settings, &mut log, &mut on_entry)) {
+        Err(DriverError::Stopped { .. }) if interrupt::requested() => {
+            eprintln!("interrupted: the evaluations so far are in {}; the same command resumes from them", log_path.display());
+            return Ok(ExitCode::from(130));
+        }
+        other => other.map_err(|e| e.to_string())?,
+    };
+    let wall_s = t1.elapsed().as_secs_f64();
+    let best_scenario = run.scenario_of(&outcome.best)?;
+    let toml = toml::to_string(&best_scenario).map_err(|e| e.to_string())?;
+    let head = format!(
+        "# {} optimised for {} by `sim-host optimise` ({} evaluations, {}).\n# J = {:.3} m/s on its {} samples; every epoch spelled out.\n\n",
+        run.scenario.name,
+        sim_host::campaign::store::law_name(law).to_uppercase(),
+        outcome.entries.len(),
+        outcome.status,
+        outcome.best.value.objective,
+        run.eval.samples
+    );
+    std::fs::write(out.join("scenario.toml"), head + &toml).map_err(|e| e.to_string())?;
+    let flown = Campaign::flown_nominal(&best_scenario).map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(flown.nominal()).map_err(|e| e.to_string())?;
+    std::fs::write(out.join("nominal.json"), json).map_err(|e| e.to_string())?;
+    std::fs::write(out.join("nominal.oem"), sim_host::tour::oem::nominal_kvn(flown.nominal(), flown.ephemeris())?)
+        .map_err(|e| e.to_string())?;
+    let start = outcome.entries.first().cloned().ok_or("no evaluation")?;
+    let mut reported = Reported {
+        run: &run,
+        settings,
+        entries: &outcome.entries,
+        best: &outcome.best,
+        status: &outcome.status,
+        wall_s,
+        threads,
+        noise: noise.as_ref(),
+        verified: &[],
+    };
+    std::fs::write(out.join("report.md"), report(&reported)).map_err(|e| e.to_string())?;
+    eprintln!(
+        "optimised in {:.0} s ({:.0} s with the checks and the noise), {} evaluations ({} from the log): J {:.3} → {:.3} m/s; wrote {}/scenario.toml, nominal.json, nominal.oem, report.md",
+        wall_s,
+        t0.elapsed().as_secs_f64(),
+        outcome.entries.len(),
+        outcome.replayed,
+        start.value.objective,
+        outcome.best.value.objective,
+        out.display()
+    );
+    let mut checks = Vec::new();
+    if let Some((samples, seed)) = verify {
+        let fresh = |s: &Scenario| Scenario { samples, seed, ..s.clone() };
+        let mut flown = Vec::new();
+        for (name, s) in [("rules", fresh(&run.scenario)), ("optimised", fresh(&best_scenario))] {
+            let dir = out.join("verify").join(name);
+            let campaign = Campaign::new(s).map_err(|e| e.to_string())?;
+            eprintln!("verification, {name} schedule: {samples} fresh samples of seed {seed} per law in {}", dir.display());
+            if let Some(code) = fly_parts(&campaign, Shard::ALL, &Flight { out: &dir, ..*fly })? {
+                return Ok(code);
+            }
+            let records = campaign.manifest.read_all(&dir).map_err(|e| e.to_string())?;
+            let summary = Summary::of(&campaign.manifest, &records);
+            report::write(&dir, &summary, &records, true).map_err(|e| e.to_string())?;
+            let mps: f64 = campaign.nominal().maneuvers_dv_mps.iter().sum();
+            flown.push((campaign.manifest.clone(), records, mps));
+        }
+        let (m, (r0, m0), (r1, m1)) = (&flown[0].0, (&flown[0].1, flown[0].2), (&flown[1].1, flown[1].2));
+        for &l in &run.scenario.laws {
+            let v = verified(l, m, (r0, m0), (r1, m1), run.scenario.optimise.final_position_km, run.scenario.bootstrap);
+            println!(
+                "{}: p95 of the total {:.2} → {:.2} m/s, reduction {:.2} [{:.2}, {:.2}]; J {:.2} → {:.2}, reduction {:.2} [{:.2}, {:.2}] ({} fresh samples)",
+                sim_host::campaign::store::law_name(l).to_uppercase(),
+                v.rules.maneuvers_mps + v.rules.p95_stochastic_mps,
+                v.optimised.maneuvers_mps + v.optimised.p95_stochastic_mps,
+                v.p95_total_reduction_mps,
+                v.p95_total_reduction_ci[0],
+                v.p95_total_reduction_ci[1],
+                v.rules.j_mps,
+                v.optimised.j_mps,
+                v.j_reduction_mps,
+                v.j_reduction_ci[0],
+                v.j_reduction_ci[1],
+                v.samples
+            );
+            checks.push(v);
+        }
+        reported.verified = &checks;
+        std::fs::write(out.join("report.md"), report(&reported)).map_err(|e| e.to_string())?;
+    }
+    let result = serde_json::json!({
+        "law": law, "status": outcome.status, "evaluations": outcome.entries.len(), "wall_s": wall_s, "threads": threads,
+        "start": start, "best": outcome.best, "noise": noise, "verification": checks,
+    });
+    std::fs::write(out.join("result.json"), serde_json::to_string_pretty(&result).unwrap_or_default()).map_err(|e| e.to_string())?;
+    eprintln!("wrote {}/report.md and result.json", out.display());
     Ok(ExitCode::SUCCESS)
 }
 

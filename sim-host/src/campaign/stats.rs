@@ -66,6 +66,28 @@ pub fn bootstrap_ci(x: &[f64], p: f64, resamples: usize, seed: u64) -> [f64; 2] 
     [percentile(&est, 0.025), percentile(&est, 0.975)]
 }
 
+/// Percentile bootstrap 95 % interval of a statistic of `n` paired
+/// samples (several campaigns flown on the same draws, sample `i` of each
+/// on draw `i`): each resample draws `n` indices with replacement, the
+/// same for every campaign, and `stat` computes the statistic on them.
+/// Stream `(seed, u64::MAX − 1)`.
+pub fn paired_bootstrap_ci(n: usize, resamples: usize, seed: u64, mut stat: impl FnMut(&[usize]) -> f64) -> [f64; 2] {
+    if n == 0 {
+        return [f64::NAN; 2];
+    }
+    let mut s = Stream::new(seed, u64::MAX - 1);
+    let mut idx = vec![0; n];
+    let mut est = Vec::with_capacity(resamples);
+    for _ in 0..resamples {
+        for k in idx.iter_mut() {
+            *k = ((u128::from(s.next_u64()) * n as u128) >> 64) as usize;
+        }
+        est.push(stat(&idx));
+    }
+    est.sort_by(f64::total_cmp);
+    [percentile(&est, 0.025), percentile(&est, 0.975)]
+}
+
 /// Silverman's rule of thumb `h = (4σ̂⁵ / 3n)^{1/5}`.
 pub fn silverman(x: &[f64]) -> f64 {
     (4.0 * std(x).powi(5) / (3.0 * x.len() as f64)).powf(0.2)
@@ -280,5 +302,31 @@ impl Cost {
             kqe_p99: kqe(&s, 0.99),
             gamma: Gamma::fit(&v),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p95_difference(a: &[f64], b: &[f64], idx: &[usize]) -> f64 {
+        let pick = |x: &[f64]| sorted(&idx.iter().map(|&k| x[k]).collect::<Vec<_>>());
+        percentile(&pick(b), 0.95) - percentile(&pick(a), 0.95)
+    }
+
+    /// The 95th percentile of paired samples that differ by a constant
+    /// differs by that constant in every resample (the indices are
+    /// shared); b = 2a gives an interval about P₉₅(a).
+    #[test]
+    fn paired_difference_of_percentiles() {
+        let mut s = Stream::new(3, 0);
+        let a: Vec<f64> = (0..500).map(|_| s.normal().abs()).collect();
+        let b: Vec<f64> = a.iter().map(|x| x + 5.0).collect();
+        let [lo, hi] = paired_bootstrap_ci(500, 500, 1, |i| p95_difference(&a, &b, i));
+        assert!((lo - 5.0).abs() < 1e-12 && (hi - 5.0).abs() < 1e-12, "{lo} {hi}");
+        let b: Vec<f64> = a.iter().map(|x| 2.0 * x).collect();
+        let [lo, hi] = paired_bootstrap_ci(500, 2000, 1, |i| p95_difference(&a, &b, i));
+        let p95 = percentile(&sorted(&a), 0.95);
+        assert!(lo < p95 && p95 < hi && hi - lo < 0.5 * p95, "{lo} {p95} {hi}");
     }
 }

@@ -68,3 +68,26 @@ pub fn to_kvn(object: &str, states: &[(Epoch, [f64; 6])], comment: &str) -> Resu
         .build();
     oem.to_kvn().map_err(|e| OemError::Ndm(e.to_string()))
 }
+
+/// OEM sampling of a nominal: hourly, every 2 minutes within 3 hours of
+/// each C/A.
+fn nominal_epochs(n: &crate::tour::nominal::Nominal) -> Vec<Epoch> {
+    let (a, b) = (n.spec.start.0, n.spec.end.0);
+    let mut v: Vec<f64> = (0..).map(|k| a + 3600.0 * k as f64).take_while(|t| *t <= b).collect();
+    for e in &n.events {
+        v.extend((-90..=90).map(|k| e.epoch.0.round() + 120.0 * k as f64).filter(|t| *t > a && *t < b));
+    }
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v.into_iter().map(Epoch).collect()
+}
+
+/// The OEM of nominal `n`, flown leg by leg on `eph`
+/// ([`crate::tour::uplink::NominalFlow`]) at [`nominal_epochs`].
+pub fn nominal_kvn(n: &crate::tour::nominal::Nominal, eph: &dyn crate::physics::ephemeris::Ephemeris) -> Result<String, String> {
+    let epochs = nominal_epochs(n);
+    let states = crate::tour::uplink::NominalFlow::new(n, eph).and_then(|f| f.states(&epochs)).map_err(|e| e.to_string())?;
+    let rows: Vec<(Epoch, [f64; 6])> = epochs.into_iter().zip(states).collect();
+    let comment = format!("{} nominal of sim-host, ephemeris: {}", n.spec.name, n.ephemeris);
+    to_kvn(&n.spec.spacecraft, &rows, &comment).map_err(|e| e.to_string())
+}

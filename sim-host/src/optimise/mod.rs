@@ -1,0 +1,11 @@
+//! The integrated approach (methods.md §8): the TCM schedule and the epochs
+//! of the tour's designed maneuvers chosen with the stochastic cost in the
+//! objective. The decision vector and its box ([`schedule`]), the
+//! objective and constraint from a campaign's records ([`objective`]), the
+//! optimiser with its resumable log ([`driver`]), and the run on a
+//! scenario with its report and verification ([`run`]).
+
+pub mod driver;
+pub mod objective;
+pub mod run;
+pub mod schedule;
