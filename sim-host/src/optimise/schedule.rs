@@ -188,20 +188,30 @@ impl Schedule {
         self.maneuvers.iter().zip(tail).map(|(m, &x)| (m.label.clone(), Epoch(lerp(m.earliest.0, m.latest.0, x)))).collect()
     }
 
-    /// The TCM epochs of `u` on the candidate nominal `n` (its windows).
-    pub fn tcm_epochs(&self, n: &Nominal, u: &[f64]) -> Result<Vec<Epoch>, ScheduleError> {
+    /// Walk the TCMs in time order on nominal `n`: `place(k, lo, hi)`
+    /// gives TCM `k`'s epoch within its bounds, which follow from the
+    /// epoch of the TCM before it in the interval.
+    fn walk(&self, n: &Nominal, mut place: impl FnMut(usize, f64, f64) -> f64) -> Result<(), ScheduleError> {
         let d = self.spacing_s();
-        let mut out = Vec::with_capacity(self.tcms());
         for (g, (e, l)) in self.groups.iter().zip(self.bounds(n)?) {
             let mut previous: Option<f64> = None;
             for i in 0..g.count {
                 let lo = previous.map_or(e, |p| p + d);
                 let hi = (l - (g.count - 1 - i) as f64 * d).max(lo);
-                let t = lerp(lo, hi, u.get(g.first + i).copied().unwrap_or(0.0));
-                out.push(Epoch(t));
-                previous = Some(t);
+                previous = Some(place(g.first + i, lo, hi));
             }
         }
+        Ok(())
+    }
+
+    /// The TCM epochs of `u` on the candidate nominal `n` (its windows).
+    pub fn tcm_epochs(&self, n: &Nominal, u: &[f64]) -> Result<Vec<Epoch>, ScheduleError> {
+        let mut out = Vec::with_capacity(self.tcms());
+        self.walk(n, |k, lo, hi| {
+            let t = lerp(lo, hi, u.get(k).copied().unwrap_or(0.0));
+            out.push(Epoch(t));
+            t
+        })?;
         Ok(out)
     }
 
@@ -209,18 +219,12 @@ impl Schedule {
     /// maneuvers' epochs: the inverse of [`Schedule::tcm_epochs`] and
     /// [`Schedule::maneuver_epochs`], clamped to the box.
     pub fn point(&self, n: &Nominal, tcms: &[Epoch]) -> Result<Vec<f64>, ScheduleError> {
-        let d = self.spacing_s();
         let mut u = Vec::with_capacity(self.dim());
-        for (g, (e, l)) in self.groups.iter().zip(self.bounds(n)?) {
-            let mut previous: Option<f64> = None;
-            for i in 0..g.count {
-                let lo = previous.map_or(e, |p| p + d);
-                let hi = (l - (g.count - 1 - i) as f64 * d).max(lo);
-                let t = tcms.get(g.first + i).map_or(lo, |t| t.0);
-                u.push(unlerp(lo, hi, t));
-                previous = Some(t);
-            }
-        }
+        self.walk(n, |k, lo, hi| {
+            let t = tcms.get(k).map_or(lo, |t| t.0);
+            u.push(unlerp(lo, hi, t));
+            t
+        })?;
         let epoch_of = |label: &str| n.spec.maneuvers.iter().position(|m| m.label == label).and_then(|k| n.maneuvers.get(k));
         for m in &self.maneuvers {
             let t = epoch_of(&m.label).map_or(m.nominal.0, |x| x.epoch.0);
