@@ -1003,7 +1003,7 @@ fn run_optimise(
     let pool = rayon::ThreadPoolBuilder::new().num_threads(fly.threads.unwrap_or(0)).build().map_err(|e| e.to_string())?;
     let threads = pool.current_num_threads();
     eprintln!(
-        "optimise {} for {}: {} epochs ({} TCMs, maneuvers {}), {} samples of seed {} per evaluation, {:?}, at most {} evaluations{}",
+        "optimise {} for {}: {} epochs ({} TCMs, maneuvers {}), {} samples of seed {} per evaluation, {}, at most {} evaluations{}",
         run.scenario.name,
         sim_host::campaign::store::law_name(law).to_uppercase(),
         run.schedule.dim(),

@@ -35,6 +35,16 @@ pub enum Method {
     Slsqp,
 }
 
+impl core::fmt::Display for Method {
+    /// Its name in the literature: "COBYLA", "SLSQP".
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Method::Cobyla => "COBYLA",
+            Method::Slsqp => "SLSQP",
+        })
+    }
+}
+
 /// One evaluation's values: the objective, the constraint (feasible at
 /// `≥ 0`) and what the problem tells of the point.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

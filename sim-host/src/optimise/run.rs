@@ -370,7 +370,7 @@ pub fn report(r: &Reported) -> String {
     let _ = writeln!(
         t,
         "Objective J = Σ‖Δv_maneuver‖ + Σ_k Q(0.95, ‖Δv_k‖) (kernel quantile), Monte Carlo on common random numbers: {} samples of seed {} at every point. \
-         Constraint: P(final position within {} km) ≥ {} (kernel estimate). {:?}, at most {} evaluations; {} evaluations made, {} in {:.0} s on {} threads. Stopped: {}.\n",
+         Constraint: P(final position within {} km) ≥ {} (kernel estimate). {}, at most {} evaluations; {} evaluations made, {} in {:.0} s on {} threads. Stopped: {}.\n",
         run.eval.samples, run.eval.seed, o.final_position_km, o.final_probability, r.settings.method, r.settings.max_evaluations,
         r.entries.len(), if r.entries.is_empty() { "none" } else { "all logged" }, r.wall_s, r.threads, r.status
     );
