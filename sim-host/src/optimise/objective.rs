@@ -50,15 +50,10 @@ pub fn robust_bandwidth(x: &[f64]) -> f64 {
 impl Cost {
     /// The cost of `records` (one law's) with the nominal's maneuvers
     /// `maneuvers_mps`, the final-position bound `bound_km`.
-    pub fn of(records: &[Record], maneuvers_mps: &[f64], bound_km: f64) -> Cost {
-        let ok: Vec<&Record> = records.iter().filter(|r| r.error.is_empty()).collect();
-        let tcms = ok.first().map_or(0, |r| r.tcm_dv_mps.len());
-        let tcm_q95_mps: Vec<f64> = (0..tcms)
-            .map(|k| {
-                let dv: Vec<f64> = ok.iter().map(|r| r.tcm_dv_mps.get(k).map_or(0.0, norm)).collect();
-                kqe(&sorted(&dv), 0.95)
-            })
-            .collect();
+    pub fn of<'a>(records: impl IntoIterator<Item = &'a Record>, maneuvers_mps: &[f64], bound_km: f64) -> Cost {
+        let records: Vec<&Record> = records.into_iter().collect();
+        let ok: Vec<&Record> = records.iter().copied().filter(|r| r.error.is_empty()).collect();
+        let tcm_q95_mps = tcm_q95_mps(&ok);
         let errors: Vec<f64> = ok.iter().map(|r| r.final_position_error_km).collect();
         let final_within = if errors.is_empty() {
             0.0
@@ -75,6 +70,18 @@ impl Cost {
             failed: records.len() - ok.len(),
         }
     }
+}
+
+/// Q(0.95) of each TCM's ‖Δv‖ over `flown` (samples that succeeded), the
+/// kernel quantile estimate, m/s.
+pub fn tcm_q95_mps(flown: &[&Record]) -> Vec<f64> {
+    let tcms = flown.first().map_or(0, |r| r.tcm_dv_mps.len());
+    (0..tcms)
+        .map(|k| {
+            let dv: Vec<f64> = flown.iter().map(|r| r.tcm_dv_mps.get(k).map_or(0.0, norm)).collect();
+            kqe(&sorted(&dv), 0.95)
+        })
+        .collect()
 }
 
 /// ‖Δv‖ of a record's TCM, in its units.

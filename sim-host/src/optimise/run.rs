@@ -14,11 +14,11 @@
 //! rule, and a norm's cone at Δv = 0 is not a polynomial.
 
 use crate::campaign::scenario::Scenario;
-use crate::campaign::stats::{kqe, paired_bootstrap_ci, percentile, sorted};
+use crate::campaign::stats::{paired_bootstrap_ci, percentile, sorted};
 use crate::campaign::store::{GuidanceColumns, Record};
 use crate::campaign::{in_process, Campaign, CampaignError, FlownNominal};
 use crate::optimise::driver::{Entry, Evaluation, Problem, Settings};
-use crate::optimise::objective::{norm, Cost};
+use crate::optimise::objective::{norm, tcm_q95_mps, Cost};
 use crate::optimise::schedule::{Schedule, ScheduleError};
 use crate::physics::time::{iso_tdb, parse_epoch};
 use crate::tour::uplink::{check_timeline, Law};
@@ -250,8 +250,7 @@ pub struct Verified {
 
 /// J of the records `idx` of `r` (all succeeded), maneuvers `m` m/s.
 fn j_of(r: &[&Record], idx: &[usize], m: f64) -> f64 {
-    let tcms = r.first().map_or(0, |x| x.tcm_dv_mps.len());
-    m + (0..tcms).map(|k| kqe(&sorted(&idx.iter().map(|&i| norm(&r[i].tcm_dv_mps[k])).collect::<Vec<_>>()), 0.95)).sum::<f64>()
+    m + tcm_q95_mps(&idx.iter().filter_map(|&i| r.get(i).copied()).collect::<Vec<_>>()).iter().sum::<f64>()
 }
 
 fn p95_total(r: &[&Record], idx: &[usize], m: f64) -> f64 {
@@ -277,8 +276,7 @@ pub fn verify(
     let (ra, rb): (Vec<&Record>, Vec<&Record>) = paired.into_iter().unzip();
     let all: Vec<usize> = (0..ra.len()).collect();
     let flown = |r: &[&Record], all_r: &BTreeMap<u64, Record>, mps: f64| {
-        let owned: Vec<Record> = all_r.values().cloned().collect();
-        let cost = Cost::of(&owned, &[mps], bound_km);
+        let cost = Cost::of(all_r.values(), &[mps], bound_km);
         let fin = sorted(&r.iter().map(|x| x.final_position_error_km).collect::<Vec<_>>());
         let target_std = m
             .flybys
@@ -337,7 +335,7 @@ pub struct Reported<'a> {
     pub best: &'a Entry,
     /// Why the optimiser stopped.
     pub status: &'a str,
-    /// Wall time, s, and threads.
+    /// Wall time, s.
     pub wall_s: f64,
     /// Threads.
     pub threads: usize,
