@@ -8,6 +8,7 @@ use sim_host::campaign::scenario::{NavMode, Scenario};
 use sim_host::campaign::summary::Summary;
 use sim_host::campaign::{interrupt, report};
 use sim_host::campaign::{Campaign, CampaignError, LinkFactory, Manifest, Shard};
+use sim_host::ground::guidance::TgSolve;
 use sim_host::optimise::driver::{Method as OptimiseMethod, Settings as OptimiseSettings};
 use sim_host::physics::choice::{ChosenEphemeris, EphemerisChoice, Source};
 use sim_host::physics::dop853::Tolerances;
@@ -137,6 +138,11 @@ enum Command {
         /// (overrides guidance.passes).
         #[arg(long, value_name = "N")]
         guidance_passes: Option<u32>,
+        /// With re-centred TG: the ground's solve, the single-shooting
+        /// passes or multiple shooting across the flybys (overrides
+        /// guidance.tg_solve; default single).
+        #[arg(long, value_enum)]
+        tg_solve: Option<TgSolve>,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -656,6 +662,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
             recentre_passes,
             guidance,
             guidance_passes,
+            tg_solve,
             threads,
             shard,
             emit_sbatch,
@@ -684,6 +691,7 @@ fn run(cli: Cli) -> Result<ExitCode, String> {
                 sc.guidance.set(g)?;
             }
             sc.guidance.passes = guidance_passes.unwrap_or(sc.guidance.passes);
+            sc.guidance.tg_solve = tg_solve.unwrap_or(sc.guidance.tg_solve);
             sc.check_passes().map_err(|e| e.to_string())?;
             if let Some(file) = emit_sbatch {
                 let count = match &shard {

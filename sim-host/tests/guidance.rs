@@ -8,7 +8,7 @@ use guidance_core::exec::{Executive, Input, NavFix};
 use guidance_core::plan::Plan;
 use guidance_core::DeltaV;
 use sim_host::campaign::scenario::Scenario;
-use sim_host::ground::guidance::{GuidanceGround, Iterated};
+use sim_host::ground::guidance::{GuidanceGround, Iterated, TgSolve};
 use sim_host::links::{FlightLink, InProcess};
 use sim_host::physics::body::Body;
 use sim_host::physics::dynamics::Dynamics;
@@ -36,8 +36,14 @@ impl Case {
         Propagator { dynamics: Dynamics::new(&AnalyticEphemeris, self.n.forces), tol: self.n.tolerances }
     }
 
-    /// The ground's update for TCM `k` from the deviation `dx` at its cut-off.
+    /// The ground's update for TCM `k` from the deviation `dx` at its
+    /// cut-off, by the passes (TG by single shooting).
     fn iterate(&self, k: usize, dx: &[f64; 6], passes: u32) -> Iterated {
+        self.solve(k, dx, passes, TgSolve::Single)
+    }
+
+    /// The same with TG solved by `solve`.
+    fn solve(&self, k: usize, dx: &[f64; 6], passes: u32, solve: TgSolve) -> Iterated {
         let prop = self.prop();
         let ground = GuidanceGround {
             prop: &prop,
@@ -46,6 +52,7 @@ impl Case {
             flybys: &self.n.events,
             maneuvers: &self.n.maneuvers,
             end_state: self.end,
+            tg_solve: solve,
         };
         let cut = self.plan.node_at(self.plan.tcms[k].od_end).unwrap();
         ground.iterate(k, cut, dx, passes, None).unwrap()
@@ -154,4 +161,110 @@ fn target_guidance_converges_to_the_targets_in_the_full_model_and_the_executive_
     // trigger row); the nominal-linearised law misses both by far more.
     assert!(alt_rec.abs() < 1e-2 && dt_rec.abs() < 0.1, "{alt_rec} km, {dt_rec} s");
     assert!(alt_nom.abs() > 1.0, "nominal-linearised 8C1 error {alt_nom} km");
+}
+
+/// Where the single-shooting passes converge (TCM 5, one flyby ahead),
+/// multiple shooting reaches the same command: both are fixed points of
+/// the minimum-norm Gauss–Newton step, each stopped once its impulse steps
+/// fall below about a centimetre per second (`shooting::STEP_KMS`); the
+/// executive computes the multiple-shooting command bit for bit.
+#[test]
+fn multiple_shooting_meets_the_single_shooting_command_where_both_converge() {
+    let c = case(Law::Tg);
+    let k = 4;
+    let dx = [40.0, -30.0, 20.0, 2e-3, -1e-3, 1.5e-3];
+    let single = c.solve(k, &dx, 8, TgSolve::Single);
+    let multiple = c.solve(k, &dx, 8, TgSolve::Multiple);
+    println!(
+        "TCM 5: single {:?} ({} passes), multiple {:?} ({} iterations, {} stages)",
+        single.command.0,
+        single.misses.len(),
+        multiple.command.0,
+        multiple.misses.len(),
+        multiple.stages
+    );
+    let diff = (0..3).map(|i| (single.command.0[i] - multiple.command.0[i]).powi(2)).sum::<f64>().sqrt();
+    assert!(diff < 2.0 * sim_host::ground::shooting::STEP_KMS, "commands differ by {diff} km/s");
+    assert_eq!(multiple.stages, 1, "one flyby ahead converges directly");
+    let ex = c.executive(k, &dx, Some(&multiple));
+    assert_eq!(ex.0.map(f64::to_bits), multiple.command.0.map(f64::to_bits), "the executive's command is the ground's");
+}
+
+/// TG at TCM 1 (after 5G5, with 6E1, 7E2 and 8C1 ahead) from 300 km and
+/// 3 m/s off the nominal: multiple shooting converges, the executive
+/// computes its command bit for bit, and the whole planned sequence flown
+/// from the same state in the full model (perfect knowledge, every impulse
+/// executed) meets each flyby ahead. Measured: 6E1 to 2·10⁻⁷ km, 7E2 to
+/// 0.4 m, 8C1 to 0.5 km. Tolerances: 6E1 to 10 m and 1 s (the solve's
+/// 10⁻² of a tolerance); 7E2 and 8C1 lie behind one and two more flybys,
+/// each multiplying the stopping rule's residual and the integrator's by
+/// 10³–10⁴ (one propagation of the nominal itself misses 8C1 by 20 km):
+/// 7E2 to 50 m, 8C1 to 5 km.
+#[test]
+fn multiple_shooting_converges_through_three_flybys_and_the_sequence_meets_them() {
+    let c = case(Law::Tg);
+    let k = 0;
+    let dx = [240.0, -150.0, 120.0, 2.4e-3, -1.5e-3, 1.0e-3];
+    let multiple = c.solve(k, &dx, 8, TgSolve::Multiple);
+    println!("TCM 1: {} iterations, {} stages, misses {:?}", multiple.misses.len(), multiple.stages, multiple.misses);
+    assert!(multiple.misses.last().is_some_and(|m| *m < 1.0), "{:?}", multiple.misses);
+    let ex = c.executive(k, &dx, Some(&multiple));
+    assert_eq!(ex.0.map(f64::to_bits), multiple.command.0.map(f64::to_bits), "the executive's command is the ground's");
+    // Fly the whole planned sequence from the cut-off.
+    let slot = &c.plan.tcms[k];
+    let nom = c.plan.nodes[c.plan.node_at(slot.od_end).unwrap()].nominal;
+    let x: [f64; 6] = core::array::from_fn(|i| nom[i] + dx[i]);
+    let mut mans: Vec<Maneuver> =
+        multiple.sequence.iter().zip(&c.plan.tcms[k..]).map(|(dv, s)| Maneuver { epoch: s.epoch, dv_kms: dv.0 }).collect();
+    mans.extend(c.n.maneuvers.iter().copied());
+    let specs: Vec<ApproachSpec> = c.n.events.iter().map(|e| ApproachSpec { body: e.body, max_distance_km: 2e5 }).collect();
+    let tr = c.prop().propagate(slot.od_end, &x, &[c.n.spec.end], &mans, &specs, false).unwrap();
+    let mut errors = Vec::new();
+    for ev in c.n.events.iter().filter(|e| e.epoch.0 > slot.epoch.0) {
+        let ca = tr
+            .approaches
+            .iter()
+            .filter(|a| a.body == ev.body)
+            .min_by(|a, b| (a.epoch.0 - ev.epoch.0).abs().total_cmp(&(b.epoch.0 - ev.epoch.0).abs()))
+            .unwrap_or_else(|| panic!("{} not found", ev.label));
+        let r = ca.relative();
+        let alt = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt() - ev.body.radius_km() - ev.altitude_km;
+        errors.push((ev.label.clone(), alt, ca.epoch.0 - ev.epoch.0));
+    }
+    println!("flown sequence, altitude error km and C/A epoch error s per flyby: {errors:?}");
+    let (label, alt, dt) = &errors[0];
+    assert!(alt.abs() < 1e-2 && dt.abs() < 1.0, "{label}: {alt} km, {dt} s");
+    assert_eq!(errors.len(), 3, "6E1, 7E2 and 8C1 found");
+    assert!(errors[1].1.abs() < 5e-2, "7E2: {} km", errors[1].1);
+    assert!(errors[2].1.abs() < 5.0, "8C1: {} km", errors[2].1);
+}
+
+/// Sample 22 of the reference campaign falls back to the plan's rows at TCM
+/// 1 and 2 with the single-shooting passes (they diverge at passes 4 and
+/// 5); multiple shooting re-centres every TCM of it.
+#[test]
+fn reference_sample_22_falls_back_with_single_shooting_and_converges_with_multiple() {
+    use guidance_core::exec::Executive;
+    use sim_host::campaign::store::GuidanceColumns;
+    use sim_host::campaign::Campaign;
+    let fly = |solve: TgSolve| {
+        let mut sc = Scenario::reference();
+        sc.laws = vec![Law::Tg];
+        sc.samples = 23;
+        sc.guidance.tg_solve = solve;
+        let c = Campaign::new(sc).unwrap();
+        let mut links: Vec<Box<dyn FlightLink>> = vec![Box::new(InProcess(Executive::new(c.plan(Law::Tg).unwrap().clone()).unwrap()))];
+        c.fly(&mut links, 22).unwrap().remove(0)
+    };
+    let single = fly(TgSolve::Single);
+    let multiple = fly(TgSolve::Multiple);
+    println!("sample 22 modes: single {:?} ({}), multiple {:?}", single.guidance.mode, single.guidance.notes, multiple.guidance.mode);
+    assert_eq!(single.guidance.mode[0], GuidanceColumns::FELL_BACK, "{}", single.guidance.notes);
+    assert!(
+        multiple.guidance.mode.iter().all(|&m| m == GuidanceColumns::RECENTRED),
+        "{:?}: {}",
+        multiple.guidance.mode,
+        multiple.guidance.notes
+    );
+    println!("sample 22 total Δv: single {:.3} m/s, multiple {:.3} m/s", single.total_dv_mps, multiple.total_dv_mps);
 }

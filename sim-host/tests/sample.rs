@@ -38,6 +38,7 @@ fn no_errors_with(guidance_passes: Option<u32>) {
         end_state: end,
         tracking: None,
         guidance_passes,
+        tg_solve: sim_host::ground::guidance::TgSolve::Multiple,
         plan_id: plan.id(),
     };
     let mut link = InProcess(Executive::new(plan.clone()).unwrap());

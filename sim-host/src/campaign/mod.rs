@@ -646,6 +646,7 @@ impl Campaign {
     fn setup<'a>(&'a self, law: Law, plan: &'a Plan, plan_id: u32) -> Setup<'a> {
         Setup {
             guidance_passes: self.manifest.scenario.guidance.passes_for(law),
+            tg_solve: self.manifest.scenario.guidance.tg_solve,
             plan_id,
             nominal: &self.nominal,
             plan,

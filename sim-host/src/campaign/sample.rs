@@ -9,7 +9,7 @@
 
 use crate::campaign::rng::Stream;
 use crate::ground::filter::{Burn, Ground, RecentreError};
-use crate::ground::guidance::GuidanceGround;
+use crate::ground::guidance::{GuidanceGround, Planned, TgSolve};
 use crate::links::{FlightLink, LinkError};
 use crate::navigation::knowledge::{line_of_sight, rtn, ArcEnd, Axes, Knowledge};
 use crate::navigation::tracking::{Made, Schedule, TrackingNoise, TrackingSettings};
@@ -386,6 +386,8 @@ pub struct Setup<'e> {
     /// Re-centred guidance: the ground's passes per TCM; `None`: the
     /// plan's nominal rows.
     pub guidance_passes: Option<u32>,
+    /// How the ground solves re-centred TG.
+    pub tg_solve: TgSolve,
     /// [`Plan::id`] of `plan`.
     pub plan_id: u32,
 }
@@ -462,7 +464,7 @@ impl Setup<'_> {
         link: &mut dyn FlightLink,
         k: usize,
         estimate: Option<(usize, [f64; 6])>,
-        planned: &mut Vec<DeltaV>,
+        planned: &mut Planned,
     ) -> Result<TcmGuidance, SampleError> {
         let Some(passes) = self.guidance_passes else { return Ok(TcmGuidance::Nominal) };
         let start = core::mem::take(planned);
@@ -474,11 +476,12 @@ impl Setup<'_> {
             flybys: &self.nominal.events,
             maneuvers: &self.nominal.maneuvers,
             end_state: self.end_state,
+            tg_solve: self.tg_solve,
         };
-        match ground.iterate(k, a, &dx, passes, Some(&start).filter(|s| !s.is_empty()).map(|s| s.as_slice())) {
+        match ground.iterate(k, a, &dx, passes, Some(&start)) {
             Ok(it) => match link.update_guidance(&it.update) {
                 Ok(()) => {
-                    *planned = it.sequence.get(1..).unwrap_or(&[]).to_vec();
+                    *planned = Planned::after(&it);
                     Ok(match (it.stalled, it.lost.is_empty()) {
                         (Some(p), _) => TcmGuidance::Stalled(it.misses, p),
                         (None, true) => TcmGuidance::Recentred(it.misses),
@@ -553,7 +556,7 @@ impl Setup<'_> {
         let mut status = Vec::new();
         let mut guidance = Vec::new();
         let mut latest: Option<NavState> = None;
-        let mut planned = Vec::new();
+        let mut planned = Planned::default();
         for (k, slot) in self.plan.tcms.iter().enumerate() {
             let earth = |epoch| self.ephemeris.state(Body::Earth, epoch);
             let out = if let (Some(tr), Some(noise)) = (&self.tracking, noise.as_mut()) {

@@ -10,6 +10,7 @@
 //! [`Scenario::errors`] converts to the simulator's km and km/s.
 
 use crate::campaign::sample::ErrorModel;
+use crate::ground::guidance::TgSolve;
 use crate::input::InputError;
 use crate::navigation::tracking::TrackingSettings;
 use crate::physics::choice::EphemerisChoice;
@@ -168,21 +169,26 @@ pub struct GuidanceSettings {
     /// Differential guidance.
     pub dg: Linearisation,
     /// With re-centred guidance: the ground's passes per TCM (fly the
-    /// planned sequence, re-linearise, solve), 1 to 8.
+    /// planned sequence, re-linearise, solve), 1 to 8; DG's, and TG's
+    /// with `tg_solve = "single"`.
     pub passes: u32,
+    /// How the ground solves re-centred TG: the `"single"`-shooting passes
+    /// (the default) or `"multiple"` shooting across the flybys.
+    pub tg_solve: TgSolve,
 }
 
 impl Default for GuidanceSettings {
     /// Both laws re-centred, up to 8 passes (measured: README, "Guidance
     /// about the flown trajectory").
     fn default() -> Self {
-        GuidanceSettings { tg: Linearisation::Recentred, dg: Linearisation::Recentred, passes: 8 }
+        GuidanceSettings { tg: Linearisation::Recentred, dg: Linearisation::Recentred, passes: 8, tg_solve: TgSolve::Single }
     }
 }
 
 impl GuidanceSettings {
     /// Both laws about the nominal (the plan's rows).
-    pub const NOMINAL: GuidanceSettings = GuidanceSettings { tg: Linearisation::Nominal, dg: Linearisation::Nominal, passes: 8 };
+    pub const NOMINAL: GuidanceSettings =
+        GuidanceSettings { tg: Linearisation::Nominal, dg: Linearisation::Nominal, passes: 8, tg_solve: TgSolve::Single };
 
     /// The linearisation of `law`.
     pub fn of(&self, law: Law) -> Linearisation {

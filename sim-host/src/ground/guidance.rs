@@ -34,6 +34,7 @@
 //! two-body rate of `(r − r_b)·(v − v_b)`; Jupiter's tide is 10⁻⁴ of it).
 
 use super::filter::{Burn, Ground, RecentreError};
+use super::shooting::TargetShooting;
 use crate::physics::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
 use crate::physics::vec3::{cross, unit};
 use crate::tour::nominal::FlybyReport;
@@ -67,6 +68,17 @@ pub enum GuidanceFailure {
         miss: f64,
         /// The previous pass's.
         previous: f64,
+    },
+    /// The multiple-shooting solve did not converge, even by continuation
+    /// ([`super::shooting`]).
+    #[error("multiple shooting not converged: continuation reached {scale:.3} of the deviation; largest constraint {miss:.3e} tolerances after {iterations} iterations")]
+    NotConverged {
+        /// The share of the deviation the last converged stage reached.
+        scale: f64,
+        /// The largest constraint of the last iteration, in tolerances.
+        miss: f64,
+        /// Iterations over all stages.
+        iterations: usize,
     },
     /// More legs or rows than an update holds.
     #[error("{0} exceed the update's capacity")]
@@ -109,6 +121,44 @@ pub struct Iterated {
     /// whose solution was flown with the smallest miss (the misses stop
     /// there).
     pub stalled: Option<usize>,
+    /// TG by multiple shooting: the continuation stages solved (1: the
+    /// direct solve converged); 0 for the passes.
+    pub stages: usize,
+    /// TG by multiple shooting: the converged patch states (epoch, state
+    /// before the impulse at a TCM), the next TCM's warm start.
+    pub patches: Vec<(Epoch, [f64; 6])>,
+}
+
+/// What the last TCM's solve planned, carried to the next one as its
+/// start.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Planned {
+    /// The impulses from this TCM on.
+    pub sequence: Vec<DeltaV>,
+    /// The patch states of the multiple shooting (empty for the passes).
+    pub patches: Vec<(Epoch, [f64; 6])>,
+}
+
+impl Planned {
+    /// What `it` plans for the TCM after its own.
+    pub fn after(it: &Iterated) -> Planned {
+        Planned { sequence: it.sequence.get(1..).unwrap_or(&[]).to_vec(), patches: it.patches.clone() }
+    }
+}
+
+/// How the ground solves TG's nonlinear problem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum TgSolve {
+    /// Multiple shooting with patch nodes at every TCM and event ahead,
+    /// step halving and continuation ([`super::shooting`]).
+    Multiple,
+    /// Single shooting: passes of one Gauss–Newton step each through every
+    /// flyby ahead, with step halving. The default until multiple shooting
+    /// converges on every TCM (README, "TG's ground solve by multiple
+    /// shooting").
+    #[default]
+    Single,
 }
 
 /// Step halvings a pass may take before the iteration is divergent.
@@ -143,6 +193,8 @@ pub struct GuidanceGround<'a> {
     pub maneuvers: &'a [Maneuver],
     /// The nominal state at the end of the phase.
     pub end_state: [f64; 6],
+    /// TG's solve.
+    pub tg_solve: TgSolve,
 }
 
 /// A reference flown from `tₖ` with a planned sequence: per segment
@@ -167,10 +219,11 @@ const FLYBY_WINDOW_S: f64 = 2.0 * 86_400.0;
 
 impl GuidanceGround<'_> {
     /// The update for TCM `k` from the estimate `dx` (deviation from the
-    /// nominal) at chain node `a`, after `passes ≥ 1` passes, starting
-    /// from the sequence `planned` (from TCM `k` on; `None`: the plan's
-    /// own solution).
-    pub fn iterate(&self, k: usize, a: usize, dx: &StateDev, passes: u32, planned: Option<&[DeltaV]>) -> Result<Iterated, GuidanceFailure> {
+    /// nominal) at chain node `a`, after `passes ≥ 1` passes (DG, and TG
+    /// by single shooting), starting from what the last TCM planned (the
+    /// sequence from TCM `k` on and, for multiple shooting, its patch
+    /// states; `None` or an empty sequence: the plan's own solution).
+    pub fn iterate(&self, k: usize, a: usize, dx: &StateDev, passes: u32, planned: Option<&Planned>) -> Result<Iterated, GuidanceFailure> {
         let plan = self.plan;
         let slot = plan.tcms.get(k).ok_or_else(|| GuidanceFailure::Plan(format!("no TCM {k}")))?;
         let node = |t: Epoch| plan.node_at(t).ok_or_else(|| GuidanceFailure::Plan(format!("{} s is not a chain node", t.0)));
@@ -208,9 +261,27 @@ impl GuidanceGround<'_> {
             solve_tcm(plan, k, &dx_k, u, scratch).map_err(|e| GuidanceFailure::Solve(format!("{e:?}")))
         };
         let mut sequence = match planned {
-            Some(p) if !p.is_empty() => p.to_vec(),
+            Some(p) if !p.sequence.is_empty() => p.sequence.clone(),
             _ => sequence_of(&solve(None, &mut scratch)?),
         };
+        // TG by multiple shooting: the converged rows uplinked.
+        if let (guidance_core::plan::GuidanceLaw::Target(_), TgSolve::Multiple) = (plan.law, self.tg_solve) {
+            let patches = planned.map_or(&[][..], |p| p.patches.as_slice());
+            let shot = TargetShooting::new(self, k, x_k, nom_k, &update)?.solve(&sequence, patches)?;
+            update.law = shot.law;
+            let solution = solve(Some(&update), &mut scratch)?;
+            let (command, sequence) = (solution.now(), sequence_of(&solution));
+            return Ok(Iterated {
+                update,
+                command,
+                misses: shot.misses,
+                lost: Vec::new(),
+                sequence,
+                stalled: None,
+                stages: shot.stages,
+                patches: shot.patches,
+            });
+        }
         // 3. The passes.
         let terms = |seq: &[DeltaV]| match plan.law {
             guidance_core::plan::GuidanceLaw::Target(_) => self.target_terms(k, &x_k, &rho_k, seq),
@@ -264,6 +335,8 @@ impl GuidanceGround<'_> {
                 lost: lost.clone(),
                 sequence: sequence.clone(),
                 stalled: None,
+                stages: 0,
+                patches: Vec::new(),
             });
             // Converged: below a thousandth of a tolerance, or within one
             // tolerance and no longer halving (the floor the flybys make
@@ -273,7 +346,7 @@ impl GuidanceGround<'_> {
                 break;
             }
         }
-        Ok(Iterated { update, command, misses, lost, sequence, stalled: None })
+        Ok(Iterated { update, command, misses, lost, sequence, stalled: None, stages: 0, patches: Vec::new() })
     }
 
     /// TG terms about the reference flown from `x_k` with `sequence`
