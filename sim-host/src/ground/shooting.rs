@@ -226,7 +226,7 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
             .iter()
             .enumerate()
             .skip(k)
-            .filter(|(_, s)| s.epoch.0 < last)
+            .filter(|(j, s)| *j == k || s.epoch.0 < last)
             .map(|(j, s)| PatchNode { epoch: s.epoch, role: Role::Tcm(j) })
             .collect();
         for &e in &events {
@@ -506,6 +506,17 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
     /// state there, the iterate it converged to), else the nominal (zero
     /// impulses).
     pub fn solve(&self, start: &[DeltaV], warm: &[(Epoch, [f64; 6])]) -> Result<Shot, GuidanceFailure> {
+        if self.rows.is_empty() {
+            // Nothing ahead to target: no impulse.
+            let sequence = vec![DeltaV::ZERO; self.ground.plan.tcms.len() - self.k];
+            return Ok(Shot {
+                law: LawUpdate::Target { rows: heapless::Vec::new() },
+                sequence,
+                misses: Vec::new(),
+                stages: 1,
+                patches: Vec::new(),
+            });
+        }
         let mut misses = Vec::new();
         let mut budget = MAX_TOTAL_ITERATIONS;
         // Without the last TCM's patches, zero impulses: the plan's own
