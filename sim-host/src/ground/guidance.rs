@@ -25,6 +25,10 @@
 //! position at `tₖ₊₁`), so the misses fall quadratically until the
 //! integrator's floor.
 //!
+//! With `tg_solve = "multiple"` ([`TgSolve::Multiple`]) TG's steps 2–3 are
+//! the multiple-shooting solve of [`super::shooting`] instead, whose last
+//! linearisation is the update uplinked.
+//!
 //! TG rows about the reference are evaluated at its own closest approach
 //! `t_ρ` of each flyby, located on the reference: gradients `c_ρ` there,
 //! altitude and latitude misses there (what the campaign measures on the
@@ -255,19 +259,13 @@ impl GuidanceGround<'_> {
             legs,
             law: LawUpdate::Differential { stm: Stm::IDENTITY, offset: [0.0; 6] },
         };
-        // 2. The first planned sequence.
         let mut scratch = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
         let solve = |u: Option<&Guidance<12, 24>>, scratch: &mut TgProblem<24, 12>| {
             solve_tcm(plan, k, &dx_k, u, scratch).map_err(|e| GuidanceFailure::Solve(format!("{e:?}")))
         };
-        let mut sequence = match planned {
-            Some(p) if !p.sequence.is_empty() => p.sequence.clone(),
-            _ => sequence_of(&solve(None, &mut scratch)?),
-        };
         // TG by multiple shooting: the converged rows uplinked.
         if let (guidance_core::plan::GuidanceLaw::Target(_), TgSolve::Multiple) = (plan.law, self.tg_solve) {
-            let patches = planned.map_or(&[][..], |p| p.patches.as_slice());
-            let shot = TargetShooting::new(self, k, x_k, nom_k, &update)?.solve(&sequence, patches)?;
+            let shot = TargetShooting::new(self, k, x_k, nom_k, &update)?.solve(planned)?;
             update.law = shot.law;
             let solution = solve(Some(&update), &mut scratch)?;
             let (command, sequence) = (solution.now(), sequence_of(&solution));
@@ -282,6 +280,11 @@ impl GuidanceGround<'_> {
                 patches: shot.patches,
             });
         }
+        // 2. The first planned sequence.
+        let mut sequence = match planned {
+            Some(p) if !p.sequence.is_empty() => p.sequence.clone(),
+            _ => sequence_of(&solve(None, &mut scratch)?),
+        };
         // 3. The passes.
         let terms = |seq: &[DeltaV]| match plan.law {
             guidance_core::plan::GuidanceLaw::Target(_) => self.target_terms(k, &x_k, &rho_k, seq),

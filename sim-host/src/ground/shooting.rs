@@ -59,7 +59,10 @@
 //! converged, its minimum-norm solution is the converged sequence, and the
 //! executive computes the command from it bit for bit.
 
+use super::guidance::Planned;
 use super::guidance::{GuidanceFailure, GuidanceGround};
+use crate::physics::body::Body;
+use crate::physics::dop853::Tolerances;
 use crate::physics::propagate::{Maneuver, PropagationError, Propagator};
 use crate::physics::vec3::{cross, unit};
 use crate::tour::uplink::{flyby_gradients, row_times};
@@ -69,10 +72,10 @@ use guidance_core::plan::{EventKind, RowKind, MAX_ROWS, MAX_TCMS};
 use guidance_core::tg::TgProblem;
 use guidance_core::{DeltaV, Epoch, Stm};
 
-/// Continuity tolerance in position, km (1 m): a defect of this size counts
-/// as one tolerance in the merit.
+/// Continuity tolerance in position, km (10 m): a defect of this size
+/// counts as one tolerance in the merit.
 pub const CONTINUITY_KM: f64 = 1e-2;
-/// Continuity tolerance in velocity, km/s (1 mm/s).
+/// Continuity tolerance in velocity, km/s (1 cm/s).
 pub const CONTINUITY_KMS: f64 = 1e-5;
 /// Converged: every row below this many tolerances (10 m of altitude),
 /// every continuity defect below one tolerance (its effect on the rows is
@@ -81,7 +84,7 @@ pub const CONTINUITY_KMS: f64 = 1e-5;
 pub const CONVERGED: f64 = 1e-2;
 /// The largest impulse change of a converged iteration, km/s (1 cm/s):
 /// the minimum norm converges linearly (measured: the step falls by 0.3 to
-/// 0.6 per iteration near the solution), and the update's solution is the
+/// 0.75 per iteration near the solution), and the update's solution is the
 /// step's end, so the command is within about this of the nonlinear
 /// optimum, 10⁻⁴ of a TCM's typical size.
 pub const STEP_KMS: f64 = 1e-5;
@@ -97,9 +100,9 @@ pub const HALVINGS: usize = 6;
 pub const MIN_INCREMENT: f64 = 1.0 / 32.0;
 /// Iterations over all stages at most.
 pub const MAX_TOTAL_ITERATIONS: usize = 80;
-/// Integrator steps an arc may take on a trial (an arc that runs into a
-/// moon would otherwise crawl to the integrator's own limit).
-const TRIAL_STEPS: usize = 20_000;
+/// Integrator steps an arc may take (an arc of a trial step that runs into
+/// a moon would otherwise crawl to the integrator's own limit).
+const ARC_STEPS: usize = 20_000;
 
 /// What a node of the shooting is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,19 +119,19 @@ struct PatchNode {
     role: Role,
 }
 
-/// A row ahead: its plan index, the node it is evaluated at, its weight.
+/// A row ahead: the node it is evaluated at, its weight (1/tolerance) and
+/// what it measures there.
 struct Row {
     node: usize,
     weight: f64,
-    /// What it measures at the node's state.
     quantity: Quantity,
 }
 
 #[derive(Debug, Clone, Copy)]
 enum Quantity {
-    Trigger { body: crate::physics::body::Body },
-    Altitude { body: crate::physics::body::Body, target_km: f64 },
-    Latitude { body: crate::physics::body::Body, target_rad: f64 },
+    Trigger { body: Body },
+    Altitude { body: Body, target_km: f64 },
+    Latitude { body: Body, target_rad: f64 },
     State { component: usize, target: f64 },
 }
 
@@ -178,7 +181,8 @@ pub struct Shot {
     /// Per iteration, over all stages: the largest constraint in
     /// tolerances before its step.
     pub misses: Vec<f64>,
-    /// Continuation stages solved (1: the direct solve converged).
+    /// Stages solved: 1 when the direct solve converged, else 2 (the
+    /// anchor's) plus the continuation stages that converged.
     pub stages: usize,
     /// The converged patch states (epoch, state before the impulse at a
     /// TCM), node 0 included.
@@ -190,13 +194,16 @@ pub struct TargetShooting<'g, 'a> {
     ground: &'g GuidanceGround<'a>,
     k: usize,
     nodes: Vec<PatchNode>,
+    /// Per node, the index of its impulse among the unknowns (TCM nodes).
+    impulse: Vec<Option<usize>>,
     rows: Vec<Row>,
     /// The nominal `x*_k` and the reference `x_k` at the TCM.
     nominal_k: [f64; 6],
     x_k: [f64; 6],
     /// The update the rows go into (legs, cut-off, ids).
     template: &'g Guidance<MAX_TCMS, MAX_ROWS>,
-    trial: Propagator<'a>,
+    /// The ground's propagator with [`ARC_STEPS`] at most per arc.
+    capped: Propagator<'a>,
 }
 
 /// `a + s b`.
@@ -265,22 +272,27 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
             };
             rows.push(Row { node, weight: spec.weight, quantity });
         }
-        let tol = crate::physics::dop853::Tolerances { max_steps: TRIAL_STEPS.min(ground.prop.tol.max_steps), ..ground.prop.tol };
-        let trial = Propagator { tol, ..*ground.prop };
-        Ok(TargetShooting { ground, k, nodes, rows, nominal_k, x_k, template, trial })
+        let mut count = 0;
+        let impulse = nodes
+            .iter()
+            .map(|p| {
+                let slot = matches!(p.role, Role::Tcm(_)).then_some(count);
+                count += usize::from(slot.is_some());
+                slot
+            })
+            .collect();
+        let tol = Tolerances { max_steps: ARC_STEPS.min(ground.prop.tol.max_steps), ..ground.prop.tol };
+        let capped = Propagator { tol, ..*ground.prop };
+        Ok(TargetShooting { ground, k, nodes, impulse, rows, nominal_k, x_k, template, capped })
     }
 
-    /// Index of TCM `j`'s impulse among the unknowns.
+    /// The TCM nodes in order, `(node, plan TCM)`: the order of the
+    /// impulses among the unknowns.
     fn tcm_slots(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
         self.nodes.iter().enumerate().filter_map(|(n, p)| match p.role {
             Role::Tcm(j) => Some((n, j)),
             Role::Event(_) => None,
         })
-    }
-
-    /// The impulse index of node `n`, if it is a TCM.
-    fn impulse_of(&self, n: usize) -> Option<usize> {
-        self.tcm_slots().position(|(m, _)| m == n)
     }
 
     /// The start of the shooting: `sequence` (from TCM `k` on), and each
@@ -336,12 +348,12 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
     }
 
     /// The constraints at `z`, with every arc's STM.
-    fn evaluate(&self, z: &Iterate, prop: &Propagator) -> Result<Evaluation, GuidanceFailure> {
+    fn evaluate(&self, z: &Iterate) -> Result<Evaluation, GuidanceFailure> {
         let mut defects = Vec::with_capacity(self.nodes.len());
         let mut stms = Vec::with_capacity(self.nodes.len());
         for n in 0..self.nodes.len() - 1 {
-            let dv = self.impulse_of(n).map_or([0.0; 3], |i| z.dv[i]);
-            let (y, phi) = self.arc(prop, self.nodes[n].epoch, self.nodes[n + 1].epoch, &z.x[n], dv, true)?;
+            let dv = self.impulse[n].map_or([0.0; 3], |i| z.dv[i]);
+            let (y, phi) = self.arc(&self.capped, self.nodes[n].epoch, self.nodes[n + 1].epoch, &z.x[n], dv, true)?;
             defects.push(core::array::from_fn(|i| y[i] - z.x[n + 1][i]));
             stms.push(phi);
         }
@@ -397,7 +409,7 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
         for n in 0..self.nodes.len() - 1 {
             let phi = &ev.stms[n];
             let mut cols = g[n].clone();
-            if let Some(i) = self.impulse_of(n) {
+            if let Some(i) = self.impulse[n] {
                 for c in 0..3 {
                     cols[3 * i + c][3 + c] += 1.0;
                 }
@@ -464,7 +476,7 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
         misses: &mut Vec<f64>,
         budget: &mut usize,
     ) -> Option<(Iterate, LawUpdate<MAX_TCMS, MAX_ROWS>, Vec<DeltaV>)> {
-        let mut ev = self.evaluate(&z, &self.trial).ok()?;
+        let mut ev = self.evaluate(&z).ok()?;
         for _ in 0..cap {
             if *budget == 0 {
                 return None;
@@ -482,7 +494,7 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
             let mut moved = false;
             for _ in 0..=HALVINGS {
                 let trial = Self::moved(&z, &dz, alpha);
-                if let Ok(t) = self.evaluate(&trial, &self.trial) {
+                if let Ok(t) = self.evaluate(&trial) {
                     let mt = t.merit(&self.rows);
                     if mt.is_finite() && (mt < m || mt < 1.0) {
                         (z, ev) = (trial, t);
@@ -499,13 +511,14 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
         None
     }
 
-    /// Solve from the sequence `start` (from TCM `k` on) and the patch
-    /// states `warm` (the last TCM's, or none): directly, then by
-    /// continuation on the deviation from an anchor the problem is solved
-    /// at, the last TCM's plan where `warm` holds this TCM's epoch (its
-    /// state there, the iterate it converged to), else the nominal (zero
-    /// impulses).
-    pub fn solve(&self, start: &[DeltaV], warm: &[(Epoch, [f64; 6])]) -> Result<Shot, GuidanceFailure> {
+    /// Solve from what the last TCM planned (its impulses and patch
+    /// states; without patches, zero impulses on the nominal: the plan's
+    /// own sequence is linear about the nominal through every flyby ahead
+    /// and starts far outside the basin, 0.1–0.4 km/s measured): directly,
+    /// then by continuation on the deviation from an anchor the problem is
+    /// solved at, the last TCM's plan where its patches hold this TCM's
+    /// epoch (its state there), else the nominal (zero impulses).
+    pub fn solve(&self, planned: Option<&Planned>) -> Result<Shot, GuidanceFailure> {
         if self.rows.is_empty() {
             // Nothing ahead to target: no impulse.
             let sequence = vec![DeltaV::ZERO; self.ground.plan.tcms.len() - self.k];
@@ -519,15 +532,14 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
         }
         let mut misses = Vec::new();
         let mut budget = MAX_TOTAL_ITERATIONS;
-        // Without the last TCM's patches, zero impulses: the plan's own
-        // sequence is linear about the nominal through every flyby ahead
-        // and starts far outside the basin (measured: 0.1–0.4 km/s).
-        let z0 = self.start(if warm.is_empty() { &[] } else { start }, warm)?;
+        let warm = planned.map_or(&[][..], |p| p.patches.as_slice());
+        let start = if warm.is_empty() { &[][..] } else { planned.map_or(&[][..], |p| p.sequence.as_slice()) };
+        let z0 = self.start(start, warm)?;
         if let Some((z, law, sequence)) = self.stage(z0.clone(), DIRECT_ITERATIONS, &mut misses, &mut budget) {
             return Ok(Shot { law, sequence, misses, stages: 1, patches: self.patches(&z) });
         }
         let (anchor, z_anchor) = match warm.iter().find(|(t, _)| *t == self.nodes[0].epoch) {
-            Some((_, x)) => (*x, Iterate { x: core::iter::once(*x).chain(z0.x[1..].iter().copied()).collect(), ..z0.clone() }),
+            Some((_, x)) => (*x, z0),
             None => (self.nominal_k, Iterate { dv: vec![[0.0; 3]; z0.dv.len()], ..self.start(&[], &[])? }),
         };
         let at = |z: &Iterate, s: f64| {
@@ -535,15 +547,15 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
             z.x[0] = core::array::from_fn(|i| anchor[i] + s * (self.x_k[i] - anchor[i]));
             z
         };
-        let mut stages = 1;
+        let mut stages = 2;
         let (mut solved, _, _) =
             self.stage(at(&z_anchor, 0.0), MAX_ITERATIONS, &mut misses, &mut budget).ok_or_else(|| self.failure(0.0, &misses))?;
         let (mut s, mut increment) = (0.0_f64, 0.25_f64);
         loop {
             let next = (s + increment).min(1.0);
-            stages += 1;
             match self.stage(at(&solved, next), MAX_ITERATIONS, &mut misses, &mut budget) {
                 Some((z, law, sequence)) => {
+                    stages += 1;
                     if next >= 1.0 {
                         return Ok(Shot { law, sequence, misses, stages, patches: self.patches(&z) });
                     }
