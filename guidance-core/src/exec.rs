@@ -356,7 +356,7 @@ pub fn solve_tcm<const T: usize, const R: usize, const K: usize, const L: usize>
             // The update's rows are those ahead of the TCM, in plan order.
             let mut ahead = rows.iter();
             let per_spec = plan.rows.iter().map(|spec| {
-                let is_ahead = plan.events.get(usize::from(spec.event)).is_some_and(|e| e.epoch > slot.epoch);
+                let is_ahead = plan.targets(k, usize::from(spec.event));
                 match is_ahead.then(|| ahead.next()).flatten() {
                     Some(r) => (r.sens.as_slice(), r.constant),
                     None => (&[][..], if is_ahead { f64::NAN } else { 0.0 }),

@@ -100,6 +100,7 @@ pub fn reference_plan(law: GuidanceLaw, nav: NavSource) -> Plan {
     let mut plan = Plan {
         version: PLAN_VERSION,
         law,
+        horizon: 0,
         nav,
         gate_nis: 25.0,
         process_noise_psd: 1e-18,

@@ -19,7 +19,7 @@ use core::fmt;
 use serde::{Deserialize, Serialize};
 
 /// Version of the plan format this software reads and writes.
-pub const PLAN_VERSION: u16 = 2;
+pub const PLAN_VERSION: u16 = 3;
 /// Leading bytes of a plan frame.
 pub const MAGIC: [u8; 4] = *b"GCPL";
 
@@ -130,6 +130,10 @@ pub struct Plan<const T: usize = MAX_TCMS, const R: usize = MAX_ROWS, const K: u
     pub version: u16,
     /// Guidance law.
     pub law: GuidanceLaw,
+    /// TG's target horizon: each TCM targets the rows of the first
+    /// `horizon` events after it (flybys and fixed epochs, in time order);
+    /// 0 targets every event ahead. (Format version 3.)
+    pub horizon: u8,
     /// Navigation source.
     pub nav: NavSource,
     /// Gating threshold on the normalised innovation squared `ν²/S`.
@@ -519,12 +523,21 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         self.nodes.iter().position(|n| n.epoch == epoch)
     }
 
+    /// Whether TCM `k`'s TG problem targets event `e`: the event lies after
+    /// `tₖ` and, with a [`Plan::horizon`] `H > 0`, is one of the first `H`
+    /// events after it (the events are in time order).
+    pub fn targets(&self, k: usize, e: usize) -> bool {
+        let (Some(slot), Some(ev)) = (self.tcms.get(k), self.events.get(e)) else { return false };
+        ev.epoch > slot.epoch
+            && (self.horizon == 0 || self.events.iter().take(e + 1).filter(|x| x.epoch > slot.epoch).count() <= usize::from(self.horizon))
+    }
+
     /// Rows ahead and unknowns of the TG solve at TCM `k`.
     pub fn posedness(&self, k: usize) -> Option<Posedness> {
         let t_k = self.tcms.get(k)?.epoch;
-        let ahead = |r: &&TargetRowSpec<T>| self.events.get(usize::from(r.event)).is_some_and(|e| e.epoch > t_k);
-        let rows = self.rows.iter().filter(ahead).count();
-        let last_event = self.events.iter().map(|e| e.epoch).fold(t_k, |a, b| if b > a { b } else { a });
+        let rows = self.rows_ahead(k).count();
+        let targeted = self.events.iter().enumerate().filter(|(e, _)| self.targets(k, *e));
+        let last_event = targeted.map(|(_, e)| e.epoch).fold(t_k, |a, b| if b > a { b } else { a });
         let tcms = self.tcms.iter().skip(k).filter(|s| s.epoch < last_event).count();
         Some(Posedness { rows: idx(rows), unknowns: idx(3 * tcms) })
     }
@@ -539,22 +552,18 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         self.fill_tg(k, dx, rows, out);
     }
 
-    /// Indices of the row specs whose event lies after TCM `k`, in order
-    /// (the rows of its TG problem).
+    /// Indices of the row specs whose event TCM `k` targets
+    /// ([`Plan::targets`]), in order (the rows of its TG problem).
     pub fn rows_ahead(&self, k: usize) -> impl Iterator<Item = usize> + '_ {
-        let t_k = self.tcms.get(k).map(|s| s.epoch);
-        self.rows.iter().enumerate().filter_map(move |(i, spec)| {
-            let t_e = self.events.get(usize::from(spec.event))?.epoch;
-            (t_k? < t_e).then_some(i)
-        })
+        self.rows.iter().enumerate().filter_map(move |(i, spec)| self.targets(k, usize::from(spec.event)).then_some(i))
     }
 
     /// The TG problem of TCM `k` from sensitivities given per row spec
     /// (`sens` from TCM `k` on, `c Φ(tⱼ, tₑ)` for `j = k, k+1, …`) and a
     /// constant `κ`: `rhs = −sens[0]·δx̃ₖ + κ`. The plan's own rows are
     /// `κ = 0`; a ground update about another reference brings its own
-    /// ([`crate::guidance_update`]). Row specs of events not after `tₖ`
-    /// are skipped together with their item of `rows`.
+    /// ([`crate::guidance_update`]). Row specs of events TCM `k` does not
+    /// target are skipped together with their item of `rows`.
     pub(crate) fn fill_tg<'a>(
         &self,
         k: usize,
@@ -564,10 +573,9 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
     ) {
         out.rows.clear();
         out.tcms = self.tcms.len().saturating_sub(k);
-        let Some(t_k) = self.tcms.get(k).map(|s| s.epoch) else { return };
         for (spec, (sens, constant)) in self.rows.iter().zip(rows) {
             let Some(t_e) = self.events.get(usize::from(spec.event)).map(|e| e.epoch) else { continue };
-            if t_e <= t_k {
+            if !self.targets(k, usize::from(spec.event)) {
                 continue;
             }
             let mut row = TgRow::<T> { b: [[0.0; 3]; T], rhs: 0.0, weight: spec.weight };
@@ -599,6 +607,7 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         Plan {
             version: PLAN_VERSION,
             law: GuidanceLaw::Target(TgSettings::default()),
+            horizon: 0,
             nav: NavSource::GroundFix,
             gate_nis: 0.0,
             process_noise_psd: 0.0,
@@ -649,6 +658,7 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
     fn read_fields(&mut self, r: &mut Reader<'_>) -> Result<(), ()> {
         self.version = r.take()?;
         self.law = r.take()?;
+        self.horizon = r.take()?;
         self.nav = r.take()?;
         self.gate_nis = r.take()?;
         self.process_noise_psd = r.take()?;

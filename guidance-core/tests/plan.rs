@@ -233,3 +233,40 @@ fn decoder_never_panics_on_random_or_mutated_frames() {
     // Mutations reach the payload decoder and the validator.
     assert!(outcomes[1] > 200, "{outcomes:?}");
 }
+
+/// A target horizon `H` limits TCM `k`'s rows to those of the first `H`
+/// events after it (counted here from the event list directly), the
+/// unknowns to the TCMs before the last of them, and the TG problem to
+/// those rows; the horizon round-trips through the frame, and a frame of
+/// the previous format version is refused by its version.
+#[test]
+fn a_target_horizon_limits_each_tcms_rows_and_round_trips() {
+    let mut plan = tg_plan();
+    for horizon in [1u8, 2, 3] {
+        plan.horizon = horizon;
+        plan.validate().unwrap();
+        for (k, slot) in plan.tcms.iter().enumerate() {
+            let first: Vec<usize> =
+                (0..plan.events.len()).filter(|&e| plan.events[e].epoch > slot.epoch).take(usize::from(horizon)).collect();
+            let expected: Vec<usize> = (0..plan.rows.len()).filter(|&i| first.contains(&usize::from(plan.rows[i].event))).collect();
+            assert_eq!(plan.rows_ahead(k).collect::<Vec<_>>(), expected, "horizon {horizon}, TCM {k}");
+            let last = first.iter().map(|&e| plan.events[e].epoch.0).fold(slot.epoch.0, f64::max);
+            let unknowns = 3 * plan.tcms.iter().skip(k).filter(|s| s.epoch.0 < last).count();
+            let p = plan.posedness(k).unwrap();
+            assert_eq!((usize::from(p.rows), usize::from(p.unknowns)), (expected.len(), unknowns), "horizon {horizon}, TCM {k}");
+            let mut problem = guidance_core::tg::TgProblem::<24, 12> { rows: heapless::Vec::new(), tcms: 0 };
+            plan.tg_problem(k, &[1.0, -2.0, 0.5, 1e-3, 0.0, -1e-3], &mut problem);
+            assert_eq!(problem.rows.len(), expected.len());
+        }
+        let bytes = frame(&plan);
+        assert_eq!(Plan::decode(&bytes).unwrap(), plan);
+    }
+    // Horizon 0 is every event ahead (the posedness table above).
+    plan.horizon = 0;
+    assert_eq!(plan.rows_ahead(0).count(), 15);
+    let mut old = frame(&plan);
+    old[4..6].copy_from_slice(&2u16.to_le_bytes());
+    let err = Plan::<12, 24, 256>::decode(&old).unwrap_err();
+    assert_eq!(err, DecodeError::UnsupportedVersion { found: 2 });
+    assert_eq!(err.to_string(), format!("plan format version 2, this software reads {PLAN_VERSION}"));
+}

@@ -24,9 +24,14 @@ struct Case {
 }
 
 fn case(law: Law) -> Case {
+    case_with(law, &Scenario::reference())
+}
+
+/// The case of `scenario`'s plan.
+fn case_with(law: Law, scenario: &Scenario) -> Case {
     let n = sim_host::tour::nominal::builtin().unwrap();
     let eph = AnalyticEphemeris;
-    let (plan, _) = build_plan(&n, &eph, law, &Scenario::reference().uplink().unwrap()).unwrap();
+    let (plan, _) = build_plan(&n, &eph, law, &scenario.uplink().unwrap()).unwrap();
     let end = NominalFlow::new(&n, &eph).unwrap().states(&[n.spec.end]).unwrap()[0];
     Case { n, plan, end }
 }
@@ -195,7 +200,7 @@ fn multiple_shooting_meets_the_single_shooting_command_where_both_converge() {
 /// computes its command bit for bit, and the whole planned sequence flown
 /// from the same state in the full model (perfect knowledge, every impulse
 /// executed) meets each flyby ahead. Measured: 6E1 to 2·10⁻⁷ km, 7E2 to
-/// 0.4 m, 8C1 to 0.5 km. Tolerances: 6E1 to 10 m and 1 s (the solve's
+/// 0.1 m, 8C1 to 0.2 km. Tolerances: 6E1 to 10 m and 1 s (the solve's
 /// 10⁻² of a tolerance); 7E2 and 8C1 lie behind one and two more flybys,
 /// each multiplying the stopping rule's residual and the integrator's by
 /// 10³–10⁴ (one propagation of the nominal itself misses 8C1 by 20 km):
@@ -239,32 +244,57 @@ fn multiple_shooting_converges_through_three_flybys_and_the_sequence_meets_them(
     assert!(errors[2].1.abs() < 5.0, "8C1: {} km", errors[2].1);
 }
 
-/// Sample 22 of the reference campaign falls back to the plan's rows at TCM
-/// 1 and 2 with the single-shooting passes (they diverge at passes 4 and
-/// 5); multiple shooting re-centres every TCM of it.
+/// Sample 51 of the reference campaign falls back to the plan's rows at
+/// TCM 2 with the single-shooting passes (pass 5 diverges); multiple
+/// shooting re-centres every TCM of it.
 #[test]
-fn reference_sample_22_falls_back_with_single_shooting_and_converges_with_multiple() {
+fn reference_sample_51_falls_back_with_single_shooting_and_converges_with_multiple() {
     use guidance_core::exec::Executive;
     use sim_host::campaign::store::GuidanceColumns;
     use sim_host::campaign::Campaign;
+    const SAMPLE: u64 = 51;
     let fly = |solve: TgSolve| {
         let mut sc = Scenario::reference();
         sc.laws = vec![Law::Tg];
-        sc.samples = 23;
+        sc.samples = SAMPLE + 1;
         sc.guidance.tg_solve = solve;
         let c = Campaign::new(sc).unwrap();
         let mut links: Vec<Box<dyn FlightLink>> = vec![Box::new(InProcess(Executive::new(c.plan(Law::Tg).unwrap().clone()).unwrap()))];
-        c.fly(&mut links, 22).unwrap().remove(0)
+        c.fly(&mut links, SAMPLE).unwrap().remove(0)
     };
     let single = fly(TgSolve::Single);
     let multiple = fly(TgSolve::Multiple);
-    println!("sample 22 modes: single {:?} ({}), multiple {:?}", single.guidance.mode, single.guidance.notes, multiple.guidance.mode);
-    assert_eq!(single.guidance.mode[0], GuidanceColumns::FELL_BACK, "{}", single.guidance.notes);
+    println!("sample {SAMPLE} modes: single {:?} ({}), multiple {:?}", single.guidance.mode, single.guidance.notes, multiple.guidance.mode);
+    assert_eq!(single.guidance.mode[1], GuidanceColumns::FELL_BACK, "{}", single.guidance.notes);
     assert!(
         multiple.guidance.mode.iter().all(|&m| m == GuidanceColumns::RECENTRED),
         "{:?}: {}",
         multiple.guidance.mode,
         multiple.guidance.notes
     );
-    println!("sample 22 total Δv: single {:.3} m/s, multiple {:.3} m/s", single.total_dv_mps, multiple.total_dv_mps);
+    println!("sample {SAMPLE} total Δv: single {:.3} m/s, multiple {:.3} m/s", single.total_dv_mps, multiple.total_dv_mps);
+}
+
+/// With a target horizon of two events and with the end state targeted,
+/// multiple shooting converges at TCM 1 from 300 km and 3 m/s off, its
+/// update holds exactly the rows the plan's horizon leaves (6E1 and 7E2:
+/// 5; with the end state: the 7 flyby rows and 6 state rows), and the
+/// executive computes the ground's command bit for bit.
+#[test]
+fn horizon_and_end_state_plans_converge_and_the_executive_agrees() {
+    let dx = [240.0, -150.0, 120.0, 2.4e-3, -1.5e-3, 1.0e-3];
+    for (horizon, end_state, rows) in [(2u8, false, 5usize), (0, true, 13)] {
+        let mut sc = Scenario::reference();
+        sc.guidance.horizon = horizon;
+        sc.guidance.end_state = end_state;
+        let c = case_with(Law::Tg, &sc);
+        assert_eq!(c.plan.horizon, horizon);
+        assert_eq!(c.plan.rows_ahead(0).count(), rows);
+        let it = c.solve(0, &dx, 8, TgSolve::Multiple);
+        println!("horizon {horizon}, end state {end_state}: {} iterations, {} stages, misses {:?}", it.misses.len(), it.stages, it.misses);
+        let guidance_core::guidance_update::LawUpdate::Target { rows: update_rows } = &it.update.law else { panic!("a TG update") };
+        assert_eq!(update_rows.len(), rows);
+        let ex = c.executive(0, &dx, Some(&it));
+        assert_eq!(ex.0.map(f64::to_bits), it.command.0.map(f64::to_bits), "the executive's command is the ground's");
+    }
 }

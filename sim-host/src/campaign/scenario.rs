@@ -175,20 +175,40 @@ pub struct GuidanceSettings {
     /// How the ground solves re-centred TG: the `"single"`-shooting passes
     /// (the default) or `"multiple"` shooting across the flybys.
     pub tg_solve: TgSolve,
+    /// TG's target horizon: each TCM targets the first this many events
+    /// after it (0: every event ahead), in the plan ([`Plan::horizon`]).
+    ///
+    /// [`Plan::horizon`]: guidance_core::plan::Plan::horizon
+    pub horizon: u8,
+    /// Target the state at the end of the phase too (its six rows).
+    pub end_state: bool,
 }
 
 impl Default for GuidanceSettings {
     /// Both laws re-centred, up to 8 passes (measured: README, "Guidance
     /// about the flown trajectory").
     fn default() -> Self {
-        GuidanceSettings { tg: Linearisation::Recentred, dg: Linearisation::Recentred, passes: 8, tg_solve: TgSolve::Single }
+        GuidanceSettings {
+            tg: Linearisation::Recentred,
+            dg: Linearisation::Recentred,
+            passes: 8,
+            tg_solve: TgSolve::Single,
+            horizon: 0,
+            end_state: false,
+        }
     }
 }
 
 impl GuidanceSettings {
     /// Both laws about the nominal (the plan's rows).
-    pub const NOMINAL: GuidanceSettings =
-        GuidanceSettings { tg: Linearisation::Nominal, dg: Linearisation::Nominal, passes: 8, tg_solve: TgSolve::Single };
+    pub const NOMINAL: GuidanceSettings = GuidanceSettings {
+        tg: Linearisation::Nominal,
+        dg: Linearisation::Nominal,
+        passes: 8,
+        tg_solve: TgSolve::Single,
+        horizon: 0,
+        end_state: false,
+    };
 
     /// The linearisation of `law`.
     pub fn of(&self, law: Law) -> Linearisation {
@@ -661,6 +681,8 @@ impl Scenario {
             min_arc_days: t.min_arc_days,
             targets: Some(self.parsed_targets()?).filter(|t| !t.is_empty()),
             tcm_epochs: self.tcm_epochs()?,
+            tg_horizon: self.guidance.horizon,
+            target_end_state: self.guidance.end_state,
             ..self.navigation()
         })
     }

@@ -39,6 +39,7 @@
 
 use super::filter::{Burn, Ground, RecentreError};
 use super::shooting::TargetShooting;
+use crate::physics::body::Body;
 use crate::physics::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
 use crate::physics::vec3::{cross, unit};
 use crate::tour::nominal::FlybyReport;
@@ -75,11 +76,12 @@ pub enum GuidanceFailure {
     },
     /// The multiple-shooting solve did not converge, even by continuation
     /// ([`super::shooting`]).
-    #[error("multiple shooting not converged: continuation reached {scale:.3} of the deviation; largest constraint {miss:.3e} tolerances after {iterations} iterations")]
+    #[error("multiple shooting not converged: continuation reached {scale:.3} of the deviation; merit {miss:.3e} tolerances after {iterations} iterations")]
     NotConverged {
         /// The share of the deviation the last converged stage reached.
         scale: f64,
-        /// The largest constraint of the last iteration, in tolerances.
+        /// The merit of the last iteration, in tolerances
+        /// ([`super::shooting`]).
         miss: f64,
         /// Iterations over all stages.
         iterations: usize,
@@ -216,10 +218,10 @@ struct Flight {
 
 /// Dispersed references pass farther from the moons than the design's
 /// 2·10⁴ km: minima up to this distance count as flybys.
-const FLYBY_RANGE_KM: f64 = 2e5;
+pub(crate) const FLYBY_RANGE_KM: f64 = 2e5;
 
 /// A reference's C/A of a flyby lies within this of the nominal epoch.
-const FLYBY_WINDOW_S: f64 = 2.0 * 86_400.0;
+pub(crate) const FLYBY_WINDOW_S: f64 = 2.0 * 86_400.0;
 
 impl GuidanceGround<'_> {
     /// The update for TCM `k` from the estimate `dx` (deviation from the
@@ -395,13 +397,11 @@ impl GuidanceGround<'_> {
                 EventKind::Flyby => {
                     let label = event.label.as_str();
                     let fb = self.flybys.iter().find(|f| f.label == label).ok_or_else(|| GuidanceFailure::FlybyLost(label.into()))?;
-                    let found = flight
-                        .approaches
-                        .iter()
-                        .enumerate()
-                        .flat_map(|(s, v)| v.iter().map(move |a| (s, a)))
-                        .filter(|(_, a)| a.body == fb.body && (a.epoch.0 - event.epoch.0).abs() < FLYBY_WINDOW_S)
-                        .min_by(|(_, a), (_, b)| (a.epoch.0 - event.epoch.0).abs().total_cmp(&(b.epoch.0 - event.epoch.0).abs()));
+                    let found = nearest_approach(
+                        flight.approaches.iter().enumerate().flat_map(|(s, v)| v.iter().map(move |a| (s, a))),
+                        fb.body,
+                        event.epoch,
+                    );
                     let Some((seg, ca)) = found else {
                         if !lost.iter().any(|l| l == label) {
                             lost.push(label.into());
@@ -409,21 +409,8 @@ impl GuidanceGround<'_> {
                         rows.push(about_nominal()?).map_err(|_| GuidanceFailure::Capacity("rows"))?;
                         continue;
                     };
-                    let b = ca.body_state;
-                    let h = unit(&cross(&[b[0], b[1], b[2]], &[b[3], b[4], b[5]]));
-                    let (trig, alt, lat) = flyby_gradients(&ca.state, &b, &h);
-                    let rel = ca.relative();
-                    let (r, v2) =
-                        ((rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt(), rel[3] * rel[3] + rel[4] * rel[4] + rel[5] * rel[5]);
-                    let (c, f) = match spec.kind {
-                        RowKind::Trigger => (trig, (v2 - fb.body.mu_km3_s2() / r) * (event.epoch.0 - ca.epoch.0)),
-                        RowKind::Altitude => (alt, r - fb.body.radius_km() - fb.altitude_km),
-                        RowKind::Latitude => {
-                            let s = (h[0] * rel[0] + h[1] * rel[1] + h[2] * rel[2]) / r;
-                            (lat, s.clamp(-1.0, 1.0).asin() - fb.latitude_deg.to_radians())
-                        }
-                        RowKind::State(_) => return Err(GuidanceFailure::Plan(format!("row {i}: a state row on a flyby"))),
-                    };
+                    let (c, f) = flyby_row(spec.kind, fb, event.epoch, ca)
+                        .ok_or_else(|| GuidanceFailure::Plan(format!("row {i}: a state row on a flyby")))?;
                     (c, f, seg, ca.stm.unwrap_or(Stm::IDENTITY))
                 }
             };
@@ -492,6 +479,42 @@ impl GuidanceGround<'_> {
         }
         flight.end_state = x;
         Ok(flight)
+    }
+}
+
+/// The approach to `body` nearest the nominal epoch `t_e`, within
+/// [`FLYBY_WINDOW_S`], among `approaches` (each with a tag, e.g. its
+/// segment).
+pub(crate) fn nearest_approach<'a, T>(
+    approaches: impl Iterator<Item = (T, &'a Approach)>,
+    body: Body,
+    t_e: Epoch,
+) -> Option<(T, &'a Approach)> {
+    approaches
+        .filter(|(_, a)| a.body == body && (a.epoch.0 - t_e.0).abs() < FLYBY_WINDOW_S)
+        .min_by(|(_, a), (_, b)| (a.epoch.0 - t_e.0).abs().total_cmp(&(b.epoch.0 - t_e.0).abs()))
+}
+
+/// A flyby row at the reference's closest approach `ca`: its gradient
+/// `c_ρ` there and its value, the altitude or latitude miss at `t_ρ`, and
+/// for the trigger, which asks for the C/A at the nominal epoch `t_e`, the
+/// value `g` takes at `t_e` to first order, `ġ (t_e − t_ρ)` with
+/// `ġ = |v_rel|² − μ_b/|r_rel|` (module documentation). `None` for a state
+/// row.
+pub(crate) fn flyby_row(kind: RowKind, fb: &FlybyReport, t_e: Epoch, ca: &Approach) -> Option<([f64; 6], f64)> {
+    let b = ca.body_state;
+    let h = unit(&cross(&[b[0], b[1], b[2]], &[b[3], b[4], b[5]]));
+    let (trig, alt, lat) = flyby_gradients(&ca.state, &b, &h);
+    let rel = ca.relative();
+    let (r, v2) = ((rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt(), rel[3] * rel[3] + rel[4] * rel[4] + rel[5] * rel[5]);
+    match kind {
+        RowKind::Trigger => Some((trig, (v2 - fb.body.mu_km3_s2() / r) * (t_e.0 - ca.epoch.0))),
+        RowKind::Altitude => Some((alt, r - fb.body.radius_km() - fb.altitude_km)),
+        RowKind::Latitude => {
+            let s = (h[0] * rel[0] + h[1] * rel[1] + h[2] * rel[2]) / r;
+            Some((lat, s.clamp(-1.0, 1.0).asin() - fb.latitude_deg.to_radians()))
+        }
+        RowKind::State(_) => None,
     }
 }
 

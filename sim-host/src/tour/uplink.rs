@@ -101,6 +101,10 @@ pub struct UplinkSettings {
     pub measurement_step_days: f64,
     /// Target the state at the end of the phase too.
     pub target_end_state: bool,
+    /// TG's target horizon ([`Plan::horizon`]): the first this many events
+    /// after each TCM; 0, every event ahead.
+    #[serde(default)]
+    pub tg_horizon: u8,
     /// Row tolerances: trigger (km²/s), altitude (km), latitude (deg),
     /// end position (km), end velocity (km/s).
     pub tolerances: RowTolerances,
@@ -152,6 +156,7 @@ impl Default for UplinkSettings {
             min_arc_days: 1.0,
             measurement_step_days: 0.5,
             target_end_state: false,
+            tg_horizon: 0,
             tolerances: RowTolerances {
                 trigger_km2_s: 16.0,
                 altitude_km: 1.0,
@@ -554,6 +559,7 @@ pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings
             Law::Tg => GuidanceLaw::Target(TgSettings::default()),
             Law::Dg => GuidanceLaw::Differential { q_s2: s.dg_q_s2 },
         },
+        horizon: s.tg_horizon,
         nav: s.nav,
         gate_nis: s.gate_nis,
         process_noise_psd: s.process_noise_psd,
