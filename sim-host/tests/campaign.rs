@@ -83,6 +83,25 @@ fn one_thread_two_threads_and_four_shards_give_the_same_bits() {
     }
 }
 
+/// TG by multiple shooting gives the same bits on one and two threads:
+/// each sample carries its own warm starts from TCM to TCM.
+#[test]
+fn tg_by_multiple_shooting_gives_the_same_bits_on_one_and_two_threads() {
+    let mut sc = small(8, 2);
+    sc.laws = vec![sim_host::tour::uplink::Law::Tg];
+    sc.guidance.set("recentred").unwrap();
+    sc.guidance.tg_solve = sim_host::ground::guidance::TgSolve::Multiple;
+    let c = Campaign::new(sc).unwrap();
+    let (a, b) = (tmp("ms-t1"), tmp("ms-t2"));
+    run(&c, &a, Shard::ALL, 1);
+    run(&c, &b, Shard::ALL, 2);
+    assert_eq!(merge(&a), merge(&b), "summary.json differs between 1 and 2 threads");
+    assert_eq!(parts(&a, 4), parts(&b, 4));
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 /// A small scenario file beside `dir` (`samples` in parts of 4) and the
 /// CLI command that flies it on one thread into a given directory.
 fn cli_campaign(dir: &Path, samples: u64, extra: &'static [&'static str]) -> (PathBuf, impl Fn(&Path) -> Command) {

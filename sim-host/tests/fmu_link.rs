@@ -61,6 +61,13 @@ fn re_centred_guidance_through_the_fmu_uplink_equals_the_in_process_one() {
 }
 
 #[test]
+fn tg_by_multiple_shooting_through_the_fmu_equals_the_in_process_one() {
+    // Multiple shooting's updates (continuation stages included) reach the
+    // FMU as any guidance update.
+    through_the_fmu_and_in_process("multiple", "12", &["--laws", "tg", "--tg-solve", "multiple"]);
+}
+
+#[test]
 fn with_the_filter_in_the_loop_the_fmu_gives_the_in_process_knowledge() {
     // The reference filter campaign as it flies by default: the ground
     // re-centres the filter arc by arc (the link restores the FMU's own

@@ -851,8 +851,8 @@ fn guidance_columns(g: &[TcmGuidance]) -> GuidanceColumns {
         let (mode, misses) = match t {
             TcmGuidance::Nominal => (GuidanceColumns::NOMINAL, Vec::new()),
             TcmGuidance::Recentred(m) => (GuidanceColumns::RECENTRED, m.clone()),
-            TcmGuidance::Stalled(m, pass) => {
-                notes.push(format!("TCM {}: pass {pass} diverged, the best update before it flown", k + 1));
+            TcmGuidance::Stalled(m, why) => {
+                notes.push(format!("TCM {}: {why}", k + 1));
                 (GuidanceColumns::STALLED, m.clone())
             }
             TcmGuidance::Partly(m, lost) => {

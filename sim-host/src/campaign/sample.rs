@@ -302,9 +302,11 @@ pub enum TcmGuidance {
     /// flybys: their rows kept the nominal linearisation. The misses as
     /// for `Recentred`.
     Partly(Vec<f64>, Vec<String>),
-    /// Re-centred, but a pass diverged: the update uplinked is the best
-    /// one flown before it. The misses up to it, and the diverging pass.
-    Stalled(Vec<f64>, usize),
+    /// Re-centred, but the solve did not converge all the way: the update
+    /// uplinked is the best one it reached (single shooting: the one
+    /// flown before the pass that diverged; multiple shooting: the last
+    /// continuation stage that converged). The misses, and what happened.
+    Stalled(Vec<f64>, String),
     /// Re-centring was asked for but no update could be built: the plan's
     /// rows were flown, for this reason.
     FellBack(String),
@@ -483,7 +485,7 @@ impl Setup<'_> {
                 Ok(()) => {
                     *planned = Planned::after(&it);
                     Ok(match (it.stalled, it.lost.is_empty()) {
-                        (Some(p), _) => TcmGuidance::Stalled(it.misses, p),
+                        (Some(why), _) => TcmGuidance::Stalled(it.misses, why),
                         (None, true) => TcmGuidance::Recentred(it.misses),
                         (None, false) => TcmGuidance::Partly(it.misses, it.lost),
                     })

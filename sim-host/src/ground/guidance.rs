@@ -123,10 +123,12 @@ pub struct Iterated {
     /// The impulses the last solve plans from this TCM on (TG: the whole
     /// sequence; DG: this TCM's).
     pub sequence: Vec<DeltaV>,
-    /// `Some(p)`: pass `p` diverged, and the update uplinked is the one
-    /// whose solution was flown with the smallest miss (the misses stop
-    /// there).
-    pub stalled: Option<usize>,
+    /// `Some(why)`: the solve did not converge all the way and the update
+    /// uplinked is the best it reached: a pass diverged and this is the
+    /// update whose solution was flown with the smallest miss (the misses
+    /// stop there), or the continuation stopped short of the deviation and
+    /// this is its last converged stage's.
+    pub stalled: Option<String>,
     /// TG by multiple shooting: the continuation stages solved (1: the
     /// direct solve converged); 0 for the passes.
     pub stages: usize,
@@ -277,7 +279,7 @@ impl GuidanceGround<'_> {
                 misses: shot.misses,
                 lost: Vec::new(),
                 sequence,
-                stalled: None,
+                stalled: shot.reached.map(|s| format!("continuation reached {s:.3} of the deviation, the update about it flown")),
                 stages: shot.stages,
                 patches: shot.patches,
             });
@@ -310,7 +312,9 @@ impl GuidanceGround<'_> {
                         // The best update counts only if its flown solution
                         // improved on the sequence the iteration started from.
                         return match best.filter(|(m, _)| misses.first().is_some_and(|first| m < first)) {
-                            Some((_, it)) => Ok(Iterated { stalled: Some(pass), ..it }),
+                            Some((_, it)) => {
+                                Ok(Iterated { stalled: Some(format!("pass {pass} diverged, the best update before it flown")), ..it })
+                            }
                             None => Err(GuidanceFailure::Diverged { pass, miss: t.miss, previous }),
                         };
                     }

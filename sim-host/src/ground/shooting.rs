@@ -200,6 +200,12 @@ pub struct Shot {
     /// The converged patch states (epoch, state before the impulse at a
     /// TCM), node 0 included.
     pub patches: Vec<(Epoch, [f64; 6])>,
+    /// `Some(s)`: the continuation stopped at `s < 1` of the deviation
+    /// (its increment below [`MIN_INCREMENT`] or the iterations spent);
+    /// the rows and sequence are that stage's, linearised about a
+    /// reference through `x_a + s (x_k − x_a)`, and the executive solves
+    /// them at its own estimate. `None`: converged at the estimate.
+    pub reached: Option<f64>,
 }
 
 /// The multiple-shooting problem of one TCM.
@@ -463,7 +469,10 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
     /// and starts far outside the basin, 0.1–0.4 km/s measured): directly,
     /// then by continuation on the deviation from an anchor the problem is
     /// solved at, the last TCM's plan where its patches hold this TCM's
-    /// epoch (its state there), else the nominal (zero impulses).
+    /// epoch (its state there), else the nominal (zero impulses). A
+    /// continuation that stops short returns its last converged stage
+    /// ([`Shot::reached`]); one that converges no stage beyond the nominal
+    /// anchor fails.
     pub fn solve(&self, planned: Option<&Planned>) -> Result<Shot, GuidanceFailure> {
         if self.rows.is_empty() {
             // Nothing ahead to target: no impulse.
@@ -474,6 +483,7 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
                 misses: Vec::new(),
                 stages: 1,
                 patches: Vec::new(),
+                reached: None,
             });
         }
         let mut misses = Vec::new();
@@ -482,8 +492,9 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
         let start = if warm.is_empty() { &[][..] } else { planned.map_or(&[][..], |p| p.sequence.as_slice()) };
         let z0 = self.start(start, warm)?;
         if let Some((z, law, sequence)) = self.stage(z0.clone(), DIRECT_ITERATIONS, &mut misses, &mut budget) {
-            return Ok(Shot { law, sequence, misses, stages: 1, patches: self.patches(&z) });
+            return Ok(Shot { law, sequence, misses, stages: 1, patches: self.patches(&z), reached: None });
         }
+        let on_plan = warm.iter().any(|(t, _)| *t == self.nodes[0]);
         let (anchor, z_anchor) = match warm.iter().find(|(t, _)| *t == self.nodes[0]) {
             Some((_, x)) => (*x, z0),
             None => (self.nominal_k, Iterate { dv: vec![[0.0; 3]; z0.dv.len()], ..self.start(&[], &[])? }),
@@ -494,23 +505,31 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
             z
         };
         let mut stages = 2;
-        let (mut solved, _, _) =
+        let mut solved =
             self.stage(at(&z_anchor, 0.0), MAX_ITERATIONS, &mut misses, &mut budget).ok_or_else(|| self.failure(0.0, &misses))?;
         let (mut s, mut increment) = (0.0_f64, 0.25_f64);
         loop {
             let next = (s + increment).min(1.0);
-            match self.stage(at(&solved, next), MAX_ITERATIONS, &mut misses, &mut budget) {
-                Some((z, law, sequence)) => {
+            match self.stage(at(&solved.0, next), MAX_ITERATIONS, &mut misses, &mut budget) {
+                Some(done) => {
                     stages += 1;
                     if next >= 1.0 {
-                        return Ok(Shot { law, sequence, misses, stages, patches: self.patches(&z) });
+                        let (z, law, sequence) = done;
+                        return Ok(Shot { law, sequence, misses, stages, patches: self.patches(&z), reached: None });
                     }
-                    (solved, s, increment) = (z, next, 1.5 * increment);
+                    (solved, s, increment) = (done, next, 1.5 * increment);
                 }
                 None => {
                     increment = 0.5 * (next - s);
                     if increment < MIN_INCREMENT || budget == 0 {
-                        return Err(self.failure(s, &misses));
+                        // The last stage that converged, where it got to
+                        // (about the nominal itself, that is the plan's
+                        // rows: a fall-back).
+                        if s == 0.0 && !on_plan {
+                            return Err(self.failure(s, &misses));
+                        }
+                        let (z, law, sequence) = solved;
+                        return Ok(Shot { law, sequence, misses, stages, patches: self.patches(&z), reached: Some(s) });
                     }
                 }
             }
