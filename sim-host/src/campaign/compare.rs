@@ -82,6 +82,8 @@ fn table(c: &[Compared]) -> Table {
         let g = &l.guidance;
         if g.passes == 0 {
             g.linearisation.clone()
+        } else if g.solve == "multiple shooting" {
+            format!("{} (multiple shooting; {} fall-backs, {} stalled)", g.linearisation, g.fallbacks, g.stalled_tcms)
         } else {
             format!(
                 "{} (≤ {} passes; {} fall-backs, {} partly, {} stalled)",

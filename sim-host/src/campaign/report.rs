@@ -124,7 +124,17 @@ pub fn text_table(s: &Summary) -> String {
     for (k, l) in &laws {
         let g = &l.guidance;
         let _ = write!(t, "\n{} guidance about the {}", law_label(k), g.linearisation);
-        if g.passes > 0 {
+        if g.solve == "multiple shooting" {
+            let _ = write!(
+                t,
+                " (multiple shooting): {} TCMs re-centred, {} stalled at a continuation stage, {} fall-backs {:?}; median merit per iteration {}",
+                g.recentred_tcms,
+                g.stalled_tcms,
+                g.fallbacks,
+                g.fallbacks_per_tcm,
+                g.misses_text()
+            );
+        } else if g.passes > 0 {
             let _ = write!(
                 t,
                 " ({} passes at most): {} TCMs re-centred, {} partly, {} stalled, {} fall-backs {:?}; median largest miss per pass {}",

@@ -7,6 +7,7 @@
 use crate::campaign::stats::{Cost, Spread};
 use crate::campaign::store::{law_name, Record};
 use crate::campaign::Manifest;
+use crate::ground::guidance::TgSolve;
 use crate::tour::uplink::Law;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -61,6 +62,12 @@ pub struct GuidanceSummary {
     pub linearisation: String,
     /// Ground passes per TCM (re-centred).
     pub passes: u32,
+    /// How the re-centred law was solved: `"passes"` (DG, and TG by
+    /// single shooting) or `"multiple shooting"` (TG; its misses are per
+    /// iteration, over every continuation stage, and its stalled TCMs flew
+    /// the last converged stage); empty about the nominal.
+    #[serde(default)]
+    pub solve: String,
     /// TCMs flown about a ground update's reference.
     pub recentred_tcms: usize,
     /// TCMs where no update could be built (the nominal rows were flown).
@@ -103,6 +110,11 @@ fn guidance_summary(m: &Manifest, law: Law, ok: &[&&Record]) -> GuidanceSummary 
     GuidanceSummary {
         linearisation: g.of(law).name().into(),
         passes: g.passes_for(law).unwrap_or(0),
+        solve: match (g.passes_for(law), law, g.tg_solve) {
+            (None, _, _) => String::new(),
+            (Some(_), Law::Tg, TgSolve::Multiple) => "multiple shooting".into(),
+            (Some(_), _, _) => "passes".into(),
+        },
         recentred_tcms: count(G::RECENTRED),
         fallbacks: count(G::FELL_BACK),
         partly_recentred_tcms: count(G::PARTLY),
