@@ -158,8 +158,9 @@ impl Planned {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum TgSolve {
-    /// Multiple shooting with patch nodes at every TCM and event ahead,
-    /// step halving and continuation ([`super::shooting`]).
+    /// Multiple shooting with patch nodes at the TCMs ahead (one flyby per
+    /// arc), step halving and continuation on the deviation (the module
+    /// `ground::shooting`).
     Multiple,
     /// Single shooting: passes of one Gauss–Newton step each through every
     /// flyby ahead, with step halving. The default until multiple shooting
