@@ -298,3 +298,19 @@ fn horizon_and_end_state_plans_converge_and_the_executive_agrees() {
         assert_eq!(ex.0.map(f64::to_bits), it.command.0.map(f64::to_bits), "the executive's command is the ground's");
     }
 }
+
+#[test]
+#[ignore]
+fn diag_sample() {
+    use guidance_core::exec::Executive;
+    use sim_host::campaign::Campaign;
+    let sample: u64 = std::env::var("SAMPLE").unwrap().parse().unwrap();
+    let mut sc = Scenario::reference();
+    sc.laws = vec![Law::Tg];
+    sc.samples = sample + 1;
+    sc.guidance.tg_solve = TgSolve::Multiple;
+    let c = Campaign::new(sc).unwrap();
+    let mut links: Vec<Box<dyn FlightLink>> = vec![Box::new(InProcess(Executive::new(c.plan(Law::Tg).unwrap().clone()).unwrap()))];
+    let r = c.fly(&mut links, sample).unwrap().remove(0);
+    println!("{:?} {} {}", r.guidance.mode, r.guidance.notes, r.total_dv_mps);
+}
