@@ -40,6 +40,9 @@ say "format"
 cargo fmt --all --check
 (cd tests/firmware && cargo fmt --check)
 
+say "sim-host's layers import only downward"
+scripts/module-map.sh
+
 # The optional sim-host features (SPICE ephemeris, FMU link, hil-sim link)
 # are built once, with the whole workspace.
 FEATURES=sim-host/spice,sim-host/fmu-link,sim-host/ipc-link

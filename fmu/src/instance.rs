@@ -32,7 +32,7 @@ use crate::variables::{vr, Causality, Start, Ty, VARIABLES};
 use guidance_core::exec::{Executive, Input, ManeuverCommand, Memory, NavFix};
 use guidance_core::frame::frame_len;
 use guidance_core::od::{Measurement, NavState, Observable, Observer};
-use guidance_core::plan::{GuidanceLaw, NavSource, Plan};
+use guidance_core::plan::{GuidanceLaw, NavSource, Plan, MAX_NODES, MAX_ROWS, MAX_TCMS};
 use guidance_core::tg::TgSettings;
 use guidance_core::uplink::Standby;
 use guidance_core::Epoch;
@@ -109,7 +109,7 @@ pub struct Snapshot {
     guid: String,
     mode: Mode,
     values: Vec<Value>,
-    exec: Option<Memory<12, 24, 256>>,
+    exec: Option<Memory<MAX_TCMS, MAX_ROWS, MAX_NODES>>,
     time: f64,
     last_fix: Option<f64>,
     last_meas: Option<(f64, i32)>,
@@ -153,7 +153,7 @@ pub struct Instance {
     /// The TCM whose epoch passed without its fix, once logged.
     overdue: Option<u8>,
     /// Where uplink frames are decoded.
-    standby: Box<Standby<12, 24, 256>>,
+    standby: Box<Standby<MAX_TCMS, MAX_ROWS, MAX_NODES>>,
     logger: Logger,
     /// Log informational messages too.
     pub debug_logging: bool,

@@ -8,9 +8,9 @@
 use guidance_core::exec::{Executive, Guidance, Input, NavFix};
 use guidance_core::guidance_update::LawUpdate;
 use guidance_core::Epoch;
-use sim_host::campaign::rng::Stream;
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
+use sim_host::rng::Stream;
 use sim_host::tour::uplink::Law;
 use std::process::Command;
 

@@ -9,7 +9,7 @@
 
 use crate::{kind, outcome, TickRequest, TickResponse, SCHEMA_VERSION, UPLINK_CHUNK, UPLINK_MAX};
 use guidance_core::exec::Executive;
-use guidance_core::plan::Plan;
+use guidance_core::plan::{Plan, MAX_NODES, MAX_ROWS, MAX_TCMS};
 use guidance_core::uplink::Standby;
 
 /// The flight software of one process.
@@ -17,7 +17,7 @@ use guidance_core::uplink::Standby;
 pub struct Flight {
     /// The executive.
     pub exec: Executive,
-    standby: Box<Standby<12, 24, 256>>,
+    standby: Box<Standby<MAX_TCMS, MAX_ROWS, MAX_NODES>>,
     frame: Vec<u8>,
     session: u64,
 }

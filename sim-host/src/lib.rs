@@ -5,17 +5,22 @@
 //! Units: km, s, km/s; epochs are [`guidance_core::Epoch`] (TDB seconds
 //! past J2000); frame: Jupiter-centred, ICRF axes.
 //!
+//! The layers, each importing only those above it in this table
+//! (`scripts/module-map.sh` prints who imports whom and fails on an
+//! upward import):
+//!
 //! | layer | modules |
 //! |---|---|
+//! | [`rng`] | the reproducible random streams |
 //! | [`physics`] | bodies, ephemeris, time, force model, integrator, propagation |
-//! | [`tour`] | tour files, nominal design, timeline and uplink, OEM |
 //! | [`input`] | TOML input files (scenarios, tours): read and parsed, errors naming the file |
+//! | [`tour`] | tour files, nominal design, timeline and uplink, OEM |
 //! | [`navigation`] | simulated tracking, knowledge against the truth |
 //! | [`ground`] | the ground's updates of the filter's chain and of the guidance |
-//! | [`campaign`] | samples, scenarios, stored parts, statistics, summary, report, compare |
 //! | [`links`] | the flight software as the simulator sees it: in process, FMU, iceoryx2 |
-//! | [`optimise`] | the TCM schedule and maneuver epochs optimised with the stochastic cost inside |
+//! | [`campaign`] | samples, scenarios, stored parts, statistics, summary, report, compare |
 //! | [`uq`] | uncertainty quantification without Monte Carlo: CUT points, Hermite chaos, PCE-CUT runs |
+//! | [`optimise`] | the TCM schedule and maneuver epochs optimised with the stochastic cost inside |
 //! | [`studies`] | what a modelling choice does: the ephemeris against a kernel |
 
 pub mod campaign;
@@ -25,6 +30,7 @@ pub mod links;
 pub mod navigation;
 pub mod optimise;
 pub mod physics;
+pub mod rng;
 pub mod studies;
 pub mod tour;
 pub mod uq;

@@ -1013,7 +1013,7 @@ fn run_optimise(
     eprintln!(
         "optimise {} for {}: {} epochs ({} TCMs, maneuvers {}), {} samples of seed {} per evaluation, {}, at most {} evaluations{}",
         run.scenario.name,
-        sim_host::campaign::store::law_name(law).to_uppercase(),
+        law.name().to_uppercase(),
         run.schedule.dim(),
         run.schedule.tcms(),
         run.schedule.maneuvers.iter().map(|m| m.label.as_str()).collect::<Vec<_>>().join(", "),
@@ -1071,7 +1071,7 @@ fn run_optimise(
     let head = format!(
         "# {} optimised for {} by `sim-host optimise` ({} evaluations, {}).\n# J = {:.3} m/s on its {} samples; every epoch spelled out.\n\n",
         run.scenario.name,
-        sim_host::campaign::store::law_name(law).to_uppercase(),
+        law.name().to_uppercase(),
         outcome.entries.len(),
         outcome.status,
         outcome.best.value.objective,
@@ -1128,7 +1128,7 @@ fn run_optimise(
             let v = verified(l, m, (r0, m0), (r1, m1), run.scenario.optimise.final_position_km, run.scenario.bootstrap);
             println!(
                 "{}: p95 of the total {:.2} → {:.2} m/s, reduction {:.2} [{:.2}, {:.2}]; J {:.2} → {:.2}, reduction {:.2} [{:.2}, {:.2}] ({} fresh samples)",
-                sim_host::campaign::store::law_name(l).to_uppercase(),
+                l.name().to_uppercase(),
                 v.rules.maneuvers_mps + v.rules.p95_stochastic_mps,
                 v.optimised.maneuvers_mps + v.optimised.p95_stochastic_mps,
                 v.p95_total_reduction_mps,
@@ -1310,7 +1310,7 @@ fn emit_sbatch_script(sc: &Scenario, job: &SbatchJob, file: &Path) -> Result<(),
     std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
     let quote = |s: &str| format!("'{}'", s.replace('\'', "'\\''"));
     let path_arg = |p: &Path| quote(&p.to_string_lossy());
-    let laws: Vec<&str> = sc.laws.iter().map(|&l| sim_host::campaign::store::law_name(l)).collect();
+    let laws: Vec<&str> = sc.laws.iter().map(|&l| l.name()).collect();
     let mut cmd = vec![path_arg(&exe), "campaign".into()];
     if let Some(p) = job.scenario {
         cmd.extend(["--scenario".into(), path_arg(&abs(p)?)]);

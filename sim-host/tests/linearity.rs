@@ -8,13 +8,13 @@
 
 use guidance_core::plan::RowKind;
 use guidance_core::Epoch;
-use sim_host::campaign::rng::Stream;
 use sim_host::campaign::scenario::{GuidanceSettings, Scenario, Sigmas};
 use sim_host::campaign::{in_process, Campaign};
 use sim_host::physics::body::Body;
 use sim_host::physics::dynamics::Dynamics;
 use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
 use sim_host::physics::propagate::Propagator;
+use sim_host::rng::Stream;
 use sim_host::tour::uplink::{build_plan, Law, NominalFlow};
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -3,8 +3,8 @@
 //! normals, ours by CUT6 quadrature, chaospy's by a Gaussian tensor rule
 //! of 7⁶ points, and the statistics of both against the map's own.
 
-use sim_host::campaign::rng::Stream;
 use sim_host::campaign::stats::{percentile, sorted};
+use sim_host::rng::Stream;
 use sim_host::uq::cut::CutRule;
 use sim_host::uq::hermite::Basis;
 use sim_host::uq::pce::quadrature;

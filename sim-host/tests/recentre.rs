@@ -8,7 +8,6 @@
 
 use guidance_core::plan::Plan;
 use guidance_core::Epoch;
-use sim_host::campaign::rng::Stream;
 use sim_host::campaign::scenario::{GuidanceSettings, NavMode, Scenario};
 use sim_host::campaign::{in_process, Campaign};
 use sim_host::ground::filter::{Burn, Ground};
@@ -16,6 +15,7 @@ use sim_host::physics::body::Body;
 use sim_host::physics::dynamics::Dynamics;
 use sim_host::physics::ephemeris::{AnalyticEphemeris, Ephemeris};
 use sim_host::physics::propagate::{Maneuver, Propagator};
+use sim_host::rng::Stream;
 use sim_host::tour::uplink::Law;
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

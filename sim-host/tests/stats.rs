@@ -1,8 +1,8 @@
 //! Campaign statistics against closed forms and against numpy/scipy
 //! (`stats_reference.py`, run by the test).
 
-use sim_host::campaign::rng::Stream;
 use sim_host::campaign::stats::{bootstrap_ci, kde_cdf, kde_pdf, kqe, percentile, silverman, sorted, Cost, Gamma};
+use sim_host::rng::Stream;
 use std::process::Command;
 
 /// `n` draws of a gamma(k, θ) with integer k: −θ Σ ln U (a sum of k

@@ -12,8 +12,8 @@
 //! files, and the merged summary is computed from them alone.
 //!
 //! The campaign layer, below this module: one sample's flight
-//! ([`sample`]), the scenario files ([`scenario`]), the random streams
-//! ([`rng`]), the stored parts ([`store`]), the statistics ([`stats`]), the
+//! ([`sample`]), the scenario files ([`scenario`]), the stored parts
+//! ([`store`]), the statistics ([`stats`]), the
 //! summary ([`summary`]), the report ([`report`]) and side-by-side
 //! comparison ([`compare`]).
 
@@ -22,7 +22,6 @@ pub mod figure;
 pub mod interrupt;
 pub mod progress;
 pub mod report;
-pub mod rng;
 pub mod sample;
 pub mod scenario;
 pub mod stats;
@@ -32,8 +31,7 @@ pub mod summary;
 use crate::campaign::sample::{Draws, SampleError, SampleResult, Setup, TcmGuidance, Tracking, Uncertain};
 use crate::campaign::scenario::{NavMode, Scenario, ScenarioError};
 use crate::campaign::store::{
-    history_row, knowledge_row, law_name, read_metadata, read_part, write_part, GuidanceColumns, Layout, Record, StoreError, HISTORY,
-    KNOWLEDGE,
+    history_row, knowledge_row, read_metadata, read_part, write_part, GuidanceColumns, Layout, Record, StoreError, HISTORY, KNOWLEDGE,
 };
 use crate::links::{FlightLink, InProcess, LinkError};
 use crate::navigation::tracking::{Schedule, TrackingSettings};
@@ -744,7 +742,7 @@ impl Campaign {
                 if let TcmGuidance::FellBack(why) = g {
                     match self.fallbacks_told.fetch_add(1, Ordering::Relaxed) {
                         n if n < FALLBACKS_LISTED => {
-                            eprintln!("sample {i}, TCM {} ({}): {why}; flown on the nominal rows", k + 1, law_name(law))
+                            eprintln!("sample {i}, TCM {} ({}): {why}; flown on the nominal rows", k + 1, law.name())
                         }
                         FALLBACKS_LISTED => eprintln!(
                             "more TCMs fall back to the nominal rows: the summary counts them (\"fall-backs\"), they are not listed"
@@ -1061,14 +1059,14 @@ impl Manifest {
         for (p, r) in records {
             let slot = laws.iter().position(|l| *l == r.law).filter(|_| r.sample < s.samples);
             let Some(l) = slot else {
-                return Err(CampaignError::ForeignSample { path: part_path(dir, *p), sample: r.sample, law: law_name(r.law) });
+                return Err(CampaignError::ForeignSample { path: part_path(dir, *p), sample: r.sample, law: r.law.name() });
             };
             if let Some(v) = seen.get_mut(r.sample as usize * laws.len() + l) {
                 v.push(*p);
             }
         }
         for (j, parts) in seen.into_iter().enumerate() {
-            let (sample, law) = ((j / laws.len()) as u64, laws.get(j % laws.len()).copied().map_or("?", law_name));
+            let (sample, law) = ((j / laws.len()) as u64, laws.get(j % laws.len()).copied().map_or("?", Law::name));
             let part = sample / s.part_size;
             match parts.as_slice() {
                 [q] if *q == part => {}

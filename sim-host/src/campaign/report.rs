@@ -218,12 +218,7 @@ fn histogram(x: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<(f64, f64)> {
 }
 
 fn column<'r>(records: &'r [Record], law: &'r str, f: impl Fn(&Record) -> f64 + 'r) -> Vec<f64> {
-    records
-        .iter()
-        .filter(|r| r.error.is_empty() && crate::campaign::store::law_name(r.law) == law)
-        .map(f)
-        .filter(|v| v.is_finite())
-        .collect()
+    records.iter().filter(|r| r.error.is_empty() && r.law.name() == law).map(f).filter(|v| v.is_finite()).collect()
 }
 
 fn grid(n: usize, lo: f64, hi: f64) -> impl Iterator<Item = f64> {
@@ -351,7 +346,7 @@ fn dispersion(s: &Summary, records: &[Record], e: usize) -> String {
             color: color(k),
             points: records
                 .iter()
-                .filter(|r| r.error.is_empty() && crate::campaign::store::law_name(r.law) == k.as_str())
+                .filter(|r| r.error.is_empty() && r.law.name() == k.as_str())
                 .filter_map(|r| r.flybys.get(e).map(|v| (v[0], v[1])))
                 .collect(),
             dashed: false,

@@ -7,7 +7,6 @@
 //! OD and execution errors of every TCM slot), so that target and
 //! differential guidance see the same random numbers for the same sample.
 
-use crate::campaign::rng::Stream;
 use crate::ground::filter::{Burn, Ground, RecentreError};
 use crate::ground::guidance::{GuidanceGround, Planned, TgSolve};
 use crate::links::{FlightLink, LinkError};
@@ -17,10 +16,12 @@ use crate::physics::body::Body;
 use crate::physics::ephemeris::{Ephemeris, EphemerisError};
 use crate::physics::propagate::{Approach, Maneuver, PropagationError, Propagator};
 use crate::physics::vec3::{cross, unit};
+use crate::rng::Stream;
 use crate::tour::nominal::Nominal;
+use crate::tour::MANEUVERS;
 use guidance_core::exec::{status, Input, NavFix};
 use guidance_core::od::NavState;
-use guidance_core::plan::Plan;
+use guidance_core::plan::{Plan, MAX_TCMS};
 use guidance_core::{DeltaV, Epoch};
 use serde::{Deserialize, Serialize};
 
@@ -83,10 +84,7 @@ impl ErrorModel {
 }
 
 /// Capacity of TCM slots drawn per sample (the plan's capacity).
-const SLOTS: usize = 12;
-
-/// Deterministic maneuvers whose execution errors a sample draws.
-pub const MANEUVERS: usize = 4;
+const SLOTS: usize = MAX_TCMS;
 
 /// A sample's standard-normal draws, in their fixed order: the initial
 /// state, the first maneuver, the OD errors, the TCMs, then the later

@@ -2,7 +2,7 @@
 //! interval on a percentile, the Gaussian kernel density and kernel
 //! quantile estimates, and a maximum-likelihood gamma fit.
 
-use crate::campaign::rng::Stream;
+use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
 
 /// Sample mean.

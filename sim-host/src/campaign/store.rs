@@ -257,7 +257,7 @@ impl Layout {
         let f = |g: &dyn Fn(&Record) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(g))) };
         let mut cols: Vec<ArrayRef> = vec![
             Arc::new(UInt64Array::from_iter_values(rows.iter().map(|r| r.sample))),
-            Arc::new(StringArray::from_iter_values(rows.iter().map(|r| law_name(r.law)))),
+            Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.law.name()))),
             Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.error.as_str()))),
             f(&|r| r.total_dv_mps),
         ];
@@ -304,14 +304,6 @@ impl Layout {
         }
         cols.push(Arc::new(StringArray::from_iter_values(rows.iter().map(|r| r.guidance.notes.as_str()))));
         RecordBatch::try_new(Arc::new(self.schema()), cols)
-    }
-}
-
-/// `"tg"` or `"dg"`.
-pub fn law_name(l: Law) -> &'static str {
-    match l {
-        Law::Tg => "tg",
-        Law::Dg => "dg",
     }
 }
 

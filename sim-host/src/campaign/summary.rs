@@ -5,7 +5,7 @@
 //! sharded campaign and an unsharded one give the same bytes.
 
 use crate::campaign::stats::{Cost, Spread};
-use crate::campaign::store::{law_name, Record};
+use crate::campaign::store::Record;
 use crate::campaign::Manifest;
 use crate::ground::guidance::TgSolve;
 use crate::tour::uplink::Law;
@@ -288,7 +288,7 @@ impl Summary {
         let mut laws = BTreeMap::new();
         for &law in &m.scenario.laws {
             let rows: Vec<&Record> = records.iter().filter(|r| r.law == law).collect();
-            laws.insert(law_name(law).to_string(), law_summary(m, law, &rows));
+            laws.insert(law.name().to_string(), law_summary(m, law, &rows));
         }
         let cost = |law: Law| -> BTreeMap<u64, f64> {
             records.iter().filter(|r| r.law == law && r.error.is_empty()).map(|r| (r.sample, r.total_dv_mps)).collect()

@@ -36,11 +36,13 @@
 //! the unscented transform, and the update adds its covariance where the
 //! data begin.
 
-use crate::links::Update;
 use crate::physics::propagate::{Maneuver, PropagationError, Propagator};
-use guidance_core::plan::Plan;
-use guidance_core::reference::Leg;
+use guidance_core::plan::{Plan, MAX_NODES};
+use guidance_core::reference::{Leg, ReferenceUpdate};
 use guidance_core::{Epoch, Stm};
+
+/// A reference update at the plan's chain capacity, as uplinked.
+pub type Update = ReferenceUpdate<MAX_NODES>;
 
 /// A maneuver of the reference and its execution 1σ.
 #[derive(Debug, Clone, Copy, PartialEq)]

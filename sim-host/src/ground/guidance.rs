@@ -46,7 +46,7 @@ use crate::tour::nominal::FlybyReport;
 use crate::tour::uplink::{flyby_gradients, row_times};
 use guidance_core::exec::{solve_tcm, Guidance, Solution};
 use guidance_core::guidance_update::{LawUpdate, RowUpdate};
-use guidance_core::plan::{EventKind, Plan, RowKind};
+use guidance_core::plan::{EventKind, Plan, RowKind, MAX_ROWS, MAX_TCMS};
 use guidance_core::reference::Leg;
 use guidance_core::tg::TgProblem;
 use guidance_core::{DeltaV, Epoch, StateDev, Stm};
@@ -110,7 +110,7 @@ impl From<PropagationError> for GuidanceFailure {
 #[derive(Debug, Clone)]
 pub struct Iterated {
     /// The update to uplink (built on the last pass's reference).
-    pub update: Guidance<12, 24>,
+    pub update: Guidance<MAX_TCMS, MAX_ROWS>,
     /// The command it gives.
     pub command: DeltaV,
     /// Per pass: the reference's largest miss (TG: `max |w f|`, in row
@@ -181,7 +181,7 @@ pub const CONVERGED: f64 = 1e-3;
 
 /// A law's terms about one reference.
 struct Terms {
-    law: LawUpdate<12, 24>,
+    law: LawUpdate<MAX_TCMS, MAX_ROWS>,
     /// The largest miss over the rows the reference reaches.
     miss: f64,
     /// Flybys it does not reach (TG).
@@ -265,7 +265,7 @@ impl GuidanceGround<'_> {
             law: LawUpdate::Differential { stm: Stm::IDENTITY, offset: [0.0; 6] },
         };
         let mut scratch = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
-        let solve = |u: Option<&Guidance<12, 24>>, scratch: &mut TgProblem<24, 12>| {
+        let solve = |u: Option<&Guidance<MAX_TCMS, MAX_ROWS>>, scratch: &mut TgProblem<MAX_ROWS, MAX_TCMS>| {
             solve_tcm(plan, k, &dx_k, u, scratch).map_err(|e| GuidanceFailure::Solve(format!("{e:?}")))
         };
         // TG by multiple shooting: the converged rows uplinked.
@@ -383,7 +383,7 @@ impl GuidanceGround<'_> {
         for &i in &ahead {
             let spec = &plan.rows[i];
             let event = &plan.events[usize::from(spec.event)];
-            let about_nominal = || -> Result<RowUpdate<12>, GuidanceFailure> {
+            let about_nominal = || -> Result<RowUpdate<MAX_TCMS>, GuidanceFailure> {
                 let sens = heapless::Vec::from_slice(&spec.sens[k..]).map_err(|_| GuidanceFailure::Capacity("sensitivities"))?;
                 Ok(RowUpdate { sens, constant: 0.0 })
             };
@@ -525,7 +525,7 @@ pub(crate) fn flyby_row(kind: RowKind, fb: &FlybyReport, t_e: Epoch, ca: &Approa
 
 /// The impulses a solution plans from its TCM on (TG: the whole
 /// sequence; DG: its one impulse).
-fn sequence_of(s: &Solution<24, 12>) -> Vec<DeltaV> {
+fn sequence_of(s: &Solution<MAX_ROWS, MAX_TCMS>) -> Vec<DeltaV> {
     match s {
         Solution::Target(t) => t.dv[..t.dv.len().min(12)].to_vec(),
         Solution::Differential(dv) => vec![*dv],

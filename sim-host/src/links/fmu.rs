@@ -24,8 +24,9 @@
 //! those calls out of its instance type, so the link makes its calls on
 //! the FMU's raw C API ([`crate::links::fmi3`]).
 
+use crate::ground::filter::Update;
 use crate::links::fmi3::{CallError, Instance};
-use crate::links::{send_update, FlightLink, GuidanceFrame, LinkError, Mark, Reply, Snapshot, Update, Uplink};
+use crate::links::{send_update, FlightLink, GuidanceFrame, LinkError, Mark, Reply, Snapshot, Uplink};
 use crate::tour::uplink::Law;
 use fmi::fmi3::import::Fmi3Import;
 use fmi::traits::FmiImport;

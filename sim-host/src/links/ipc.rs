@@ -17,7 +17,8 @@
 //! steps since the reset and restores by resetting the flight process and
 //! replaying them ([`Replay`]).
 
-use crate::links::{replay_to, send_update, Event, FlightLink, GuidanceFrame, LinkError, Mark, Replay, Reply, Snapshot, Update, Uplink};
+use crate::ground::filter::Update;
+use crate::links::{replay_to, send_update, Event, FlightLink, GuidanceFrame, LinkError, Mark, Replay, Reply, Snapshot, Uplink};
 use guidance_core::exec::{Input, ManeuverCommand};
 use guidance_core::od::NavState;
 use guidance_core::plan::Plan;

@@ -11,9 +11,10 @@ pub mod fmu;
 #[cfg(feature = "ipc-link")]
 pub mod ipc;
 
+use crate::ground::filter::Update;
 use guidance_core::exec::{Executive, Guidance, Input, ManeuverCommand, Memory};
 use guidance_core::od::NavState;
-use guidance_core::reference::ReferenceUpdate;
+use guidance_core::plan::{MAX_NODES, MAX_ROWS, MAX_TCMS};
 use guidance_core::Epoch;
 
 /// A saved state of the flight software, to fly an OD arc again from it:
@@ -31,7 +32,7 @@ pub struct Snapshot {
 #[derive(Debug, Clone)]
 pub enum Mark {
     /// The executive's whole memory (in process).
-    Memory(Box<Memory<12, 24, 256>>),
+    Memory(Box<Memory<MAX_TCMS, MAX_ROWS, MAX_NODES>>),
     /// The number of steps since the reset: the link resets and replays
     /// them (the executive is deterministic, so it comes back bit for bit).
     Replay(usize),
@@ -44,10 +45,8 @@ pub enum Mark {
         queued: Vec<u8>,
     },
 }
-/// A reference update at the plan's chain capacity.
-pub type Update = ReferenceUpdate<256>;
 /// A guidance update at the plan's capacities.
-pub type GuidanceFrame = Guidance<12, 24>;
+pub type GuidanceFrame = Guidance<MAX_TCMS, MAX_ROWS>;
 
 /// What the flight software answers to a step: what crosses any link.
 #[derive(Debug, Clone, Copy, PartialEq)]

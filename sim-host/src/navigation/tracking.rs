@@ -23,10 +23,10 @@
 //! visible; the uplink builder puts a chain node at each of them, and the
 //! simulator measures the truth there.
 
-use crate::campaign::rng::Stream;
 use crate::physics::body::Body;
 use crate::physics::ephemeris::{Ephemeris, EphemerisError};
 use crate::physics::vec3::{dot, norm};
+use crate::rng::Stream;
 use guidance_core::od::{Measurement, Observable, Observer};
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};

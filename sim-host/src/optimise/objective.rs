@@ -147,7 +147,7 @@ mod tests {
     #[test]
     fn robust_bandwidth_ignores_a_far_tail() {
         let n = 4000;
-        let mut s = crate::campaign::rng::Stream::new(7, 0);
+        let mut s = crate::rng::Stream::new(7, 0);
         let x: Vec<f64> = (0..n).map(|_| s.normal()).collect();
         let h = robust_bandwidth(&x);
         assert!((h / (0.9 * (n as f64).powf(-0.2)) - 1.0).abs() < 0.05, "{h}");

@@ -87,8 +87,8 @@ impl Run {
     /// any flight.
     pub fn prepare(scenario: Scenario, law: Law) -> Result<Run, OptimiseError> {
         if !scenario.laws.contains(&law) {
-            let flies = scenario.laws.iter().map(|l| crate::campaign::store::law_name(*l)).collect::<Vec<_>>().join(", ");
-            return Err(OptimiseError::Law(crate::campaign::store::law_name(law).into(), flies));
+            let flies = scenario.laws.iter().map(|l| l.name()).collect::<Vec<_>>().join(", ");
+            return Err(OptimiseError::Law(law.name().into(), flies));
         }
         let eval =
             Scenario { laws: vec![law], samples: scenario.optimise.samples, part_size: scenario.optimise.samples, ..scenario.clone() };
@@ -363,7 +363,7 @@ pub fn report(r: &Reported) -> String {
     let run = r.run;
     let o = &run.scenario.optimise;
     let mut t = String::new();
-    let law = crate::campaign::store::law_name(run.law).to_uppercase();
+    let law = run.law.name().to_uppercase();
     let _ = writeln!(t, "# Schedule optimisation: {}, {law}\n", run.scenario.name);
     let _ = writeln!(
         t,
@@ -414,7 +414,7 @@ pub fn report(r: &Reported) -> String {
         );
     }
     for v in r.verified {
-        let l = crate::campaign::store::law_name(v.law).to_uppercase();
+        let l = v.law.name().to_uppercase();
         let _ =
             writeln!(t, "\n## Verification, {l}: {} fresh samples on each schedule\n\n| | rules | optimised |\n|---|---:|---:|", v.samples);
         let row = |t: &mut String, name: &str, a: f64, b: f64| {

@@ -9,7 +9,7 @@
 //! epochs. The start state is not given: the design derives it, the first
 //! flyby's periapsis propagated back to `start_tdb`.
 
-use crate::campaign::sample::MANEUVERS;
+use super::MANEUVERS;
 use crate::input::InputError;
 use crate::physics::body::MOONS;
 use crate::physics::time::{iso_tdb, parse_epoch};
@@ -258,7 +258,7 @@ fn maneuvers(burns: &[Burn], flybys: &[FlybySpec]) -> Result<Vec<ManeuverSpec>, 
 /// What the flight code and the campaign hold: every targeted flyby an
 /// event and a trigger row plus a row per target quantity within
 /// [`MAX_ROWS`] (with room for the optional end-state rows), and the
-/// maneuvers within the draws' [`MANEUVERS`].
+/// maneuvers within [`MANEUVERS`], whose execution errors a campaign draws.
 fn capacity(flybys: &[FlybySpec], maneuvers: usize) -> Result<(), (String, String)> {
     let rows: usize = flybys.iter().filter(|f| !f.targets.is_empty()).map(|f| 1 + f.targets.len()).sum();
     if flybys.len() > MAX_ROWS || rows > MAX_ROWS {

@@ -7,3 +7,7 @@ pub mod lambert;
 pub mod nominal;
 pub mod oem;
 pub mod uplink;
+
+/// Deterministic maneuvers a tour may hold: a campaign's sample draws the
+/// execution errors of this many, in a fixed order.
+pub const MANEUVERS: usize = 4;

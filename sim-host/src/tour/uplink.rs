@@ -185,6 +185,16 @@ pub enum Law {
     Dg,
 }
 
+impl Law {
+    /// `"tg"` or `"dg"`: the name in files, columns and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Law::Tg => "tg",
+            Law::Dg => "dg",
+        }
+    }
+}
+
 /// One TCM opportunity of the timeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Opportunity {

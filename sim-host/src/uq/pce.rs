@@ -171,7 +171,7 @@ impl Expansion {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::campaign::rng::Stream;
+    use crate::rng::Stream;
 
     /// A polynomial of degree 3 in 6 inputs, written in monomials.
     fn cubic(x: &[f64]) -> f64 {

@@ -4,7 +4,7 @@
 use crate::campaign::figure::{figure, Series};
 use crate::campaign::report::{color, esc, law_label, light};
 use crate::campaign::stats::{percentile, sorted};
-use crate::campaign::store::{law_name, Record};
+use crate::campaign::store::Record;
 use crate::campaign::{write_atomic, CampaignError};
 use crate::uq::run::{Fitted, UqResult, COMPONENTS};
 use plotters::style::RGBColor;
@@ -124,7 +124,7 @@ the surrogate sampled {7} times (seed {8}).</p>\n",
             if let Some(recs) = mc {
                 let x: Vec<f64> = recs
                     .iter()
-                    .filter(|r| r.error.is_empty() && law_name(r.law) == law)
+                    .filter(|r| r.error.is_empty() && r.law.name() == law)
                     .filter_map(|r| crate::uq::run::record_outputs(r).get(k).copied())
                     .filter(|v| v.is_finite())
                     .collect();

@@ -12,12 +12,12 @@
 //! Monte Carlo with as many flights, over disjoint blocks of its samples.
 
 use crate::campaign::differences;
-use crate::campaign::rng::Stream;
 use crate::campaign::sample::{uncertain_inputs, Uncertain};
 use crate::campaign::scenario::{NavMode, Scenario};
 use crate::campaign::stats::{kqe, mean, percentile, sorted, std};
-use crate::campaign::store::{law_name, Record};
+use crate::campaign::store::Record;
 use crate::campaign::{Campaign, CampaignError, Manifest};
+use crate::rng::Stream;
 use crate::uq::cut::{CutError, CutRule};
 use crate::uq::hermite::Basis;
 use crate::uq::pce::{check_order, least_squares, quadrature, Expansion, PceError};
@@ -309,9 +309,9 @@ fn by_law(records: &[Record], skip_failed: bool) -> Result<BTreeMap<String, Vec<
             if skip_failed {
                 continue;
             }
-            return Err(UqError::FailedPoint { law: law_name(r.law).into(), point: r.sample, reason: r.error.clone() });
+            return Err(UqError::FailedPoint { law: r.law.name().into(), point: r.sample, reason: r.error.clone() });
         }
-        m.entry(law_name(r.law).into()).or_default().push(r);
+        m.entry(r.law.name().into()).or_default().push(r);
     }
     for v in m.values_mut() {
         v.sort_by_key(|r| r.sample);

@@ -21,7 +21,7 @@ use guidance_core::crc::crc32;
 use guidance_core::exec::{Executive, Input, NavFix};
 use guidance_core::frame::{FrameError, MessageError};
 use guidance_core::guidance_update::{GuidanceUpdate, LawUpdate};
-use guidance_core::plan::{DecodeError, Plan};
+use guidance_core::plan::{DecodeError, Plan, MAX_NODES, MAX_ROWS, MAX_TCMS};
 use guidance_core::reference::{Leg, ReferenceUpdate};
 use guidance_core::uplink::{Standby, UplinkError};
 use guidance_core::Epoch;
@@ -161,7 +161,7 @@ pub struct UplinkTarget {
     corpus: Vec<Vec<u8>>,
     pristine: Executive,
     exec: Executive,
-    standby: Box<Standby<12, 24, 256>>,
+    standby: Box<Standby<MAX_TCMS, MAX_ROWS, MAX_NODES>>,
     /// The fix that computes TCM 1 after an accepted update.
     fix: NavFix,
 }
@@ -191,7 +191,7 @@ impl UplinkTarget {
             for (i, row) in noise.iter_mut().enumerate() {
                 row[i] = if i < 3 { 1.0 } else { 1e-12 };
             }
-            ReferenceUpdate::<256> {
+            ReferenceUpdate::<MAX_NODES> {
                 plan_id: plan.id(),
                 first: first as u16,
                 legs: legs.collect(),
@@ -208,7 +208,7 @@ impl UplinkTarget {
     /// Guidance updates for TCM 1 of `plan`: the nominal's own, and one
     /// with offsets (TG: row constants; DG: the target offset); TCM 2's.
     pub fn guidance(plan: &Plan) -> Result<UplinkTarget, String> {
-        let nominal = |tcm| GuidanceUpdate::<12, 24, 16>::nominal(plan, tcm).ok_or("no nominal guidance update");
+        let nominal = |tcm| GuidanceUpdate::<MAX_TCMS, MAX_ROWS, 16>::nominal(plan, tcm).ok_or("no nominal guidance update");
         let mut offset = nominal(0)?;
         match &mut offset.law {
             LawUpdate::Target { rows } => rows.iter_mut().enumerate().for_each(|(k, r)| r.constant = 0.01 * k as f64),
