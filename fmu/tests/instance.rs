@@ -3,7 +3,7 @@
 //! the same command and covariance as the executive itself.
 
 use guidance_executive::abi::path_of_uri;
-use guidance_executive::instance::{Instance, Mode, Snapshot, Value};
+use guidance_executive::instance::{CallError, Instance, Mode, Snapshot, Value};
 use guidance_executive::variables::{guid, vr, Ty, VARIABLES};
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
@@ -33,16 +33,22 @@ fn value_references_are_table_indices_and_names_are_unique() {
 fn refused_calls_change_nothing() {
     let dir = resources("refused");
     let mut me = Instance::new("t", &dir, std::rc::Rc::new(|_, _, _| {})).unwrap();
+    // Each refusal is of its kind and names what it refused.
+    let refused = |r: Result<(), CallError>, sequence: bool, names: &str| match r {
+        Err(CallError::Sequence(m)) if sequence && m.contains(names) => {}
+        Err(CallError::Argument(m)) if !sequence && m.contains(names) => {}
+        other => panic!("expected a {} error naming {names:?}, got {other:?}", if sequence { "sequence" } else { "argument" }),
+    };
     // Reading before initialisation, stepping before it: sequence errors.
-    assert!(me.get(&[vr("status")], Ty::Integer).is_err());
-    assert!(me.do_step(me.time(), 60.0).is_err());
+    refused(me.get(&[vr("status")], Ty::Integer).map(drop), true, "status cannot be read before initialization");
+    refused(me.do_step(me.time(), 60.0).map(drop), true, "doStep is not allowed in mode Instantiated");
     me.enter_initialization().unwrap();
     // A wrong type, an output, an unknown reference: refused, and the
     // valid entries of the same call are not applied either.
     let fix = vr("fix.dx");
-    assert!(me.set(&[fix, vr("fix.valid")], vec![Value::Real(5.0), Value::Real(1.0)]).is_err());
-    assert!(me.set(&[fix, vr("status")], vec![Value::Real(5.0), Value::Integer(3)]).is_err());
-    assert!(me.set(&[fix, 999], vec![Value::Real(5.0), Value::Real(1.0)]).is_err());
+    refused(me.set(&[fix, vr("fix.valid")], vec![Value::Real(5.0), Value::Real(1.0)]), false, "fix.valid (vr 4) is Boolean, not Real");
+    refused(me.set(&[fix, vr("status")], vec![Value::Real(5.0), Value::Integer(3)]), true, "status (Output) cannot be set");
+    refused(me.set(&[fix, 999], vec![Value::Real(5.0), Value::Real(1.0)]), false, "value reference 999");
     assert_eq!(me.get(&[fix], Ty::Real).unwrap(), vec![Value::Real(0.0)]);
     me.set(&[vr("law")], vec![Value::Integer(7)]).unwrap();
     assert!(me.exit_initialization().unwrap_err().to_string().contains("law = 7"));
@@ -50,10 +56,11 @@ fn refused_calls_change_nothing() {
     me.set(&[vr("law")], vec![Value::Integer(2)]).unwrap();
     me.exit_initialization().unwrap();
     // Parameters are fixed now; inputs may still be set.
-    assert!(me.set(&[vr("gate_nis")], vec![Value::Real(9.0)]).is_err());
+    refused(me.set(&[vr("gate_nis")], vec![Value::Real(9.0)]), true, "gate_nis (Parameter) cannot be set in mode StepComplete");
     me.set(&[fix], vec![Value::Real(1.0)]).unwrap();
     // A communication point that is not the FMU's time.
-    assert!(me.do_step(me.time() + 1.0, 60.0).is_err());
+    let t = me.time();
+    refused(me.do_step(t + 1.0, 60.0).map(drop), false, "is not the FMU's time");
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -237,6 +237,8 @@ fn missing_fix_and_missed_tcm_are_reported() {
 #[test]
 fn step_never_panics_and_errors_never_change_the_state() {
     let mut rng = SplitMix64(42);
+    // Steps accepted, steps refused, commands issued.
+    let mut outcomes = [0usize; 3];
     for law in [tg(), GuidanceLaw::Differential { q_s2: 1e10 }] {
         for nav in [NavSource::GroundFix, NavSource::OnboardFilter] {
             let plan = reference_plan(law, nav);
@@ -273,8 +275,15 @@ fn step_never_panics_and_errors_never_change_the_state() {
                 };
                 let before = exec.state().clone();
                 match exec.step(epoch, &input) {
-                    Ok(out) => assert!(out.command.is_none_or(|c| c.dv.is_finite())),
-                    Err(_) => assert_eq!(exec.state(), &before),
+                    Ok(out) => {
+                        assert!(out.command.is_none_or(|c| c.dv.is_finite()));
+                        outcomes[0] += 1;
+                        outcomes[2] += usize::from(out.command.is_some());
+                    }
+                    Err(_) => {
+                        assert_eq!(exec.state(), &before);
+                        outcomes[1] += 1;
+                    }
                 }
                 if rng.next_u64().is_multiple_of(200) {
                     exec.reset();
@@ -282,4 +291,9 @@ fn step_never_panics_and_errors_never_change_the_state() {
             }
         }
     }
+    // Both paths are exercised, commands included (254, 11 746 and 38 with
+    // this seed): a change that refused every step, or accepted every one,
+    // would leave half of the property unchecked.
+    println!("steps accepted, refused, commands: {outcomes:?}");
+    assert!(outcomes[0] >= 100 && outcomes[1] >= 1000 && outcomes[2] >= 10, "{outcomes:?}");
 }

@@ -279,7 +279,21 @@ fn every_bad_update_is_refused_by_name_and_changes_nothing() {
     for (u, why) in &cases {
         assert_eq!(exec.update_guidance(u), Err(*why));
         assert_eq!(after(&exec, &plan), reference, "{why:?} changed the executive");
-        assert!(!why.to_string().is_empty());
+        // The message names the number that is wrong.
+        let number = match *why {
+            GuidanceError::WrongPlan { found, .. } => format!("{found:#010x}"),
+            GuidanceError::NoSuchTcm { tcm } | GuidanceError::WrongCutoff { tcm } | GuidanceError::Stale { tcm, .. } => {
+                format!("TCM {tcm}")
+            }
+            GuidanceError::RowCount { found, expected } => format!("{found} rows, the TCM has {expected}"),
+            GuidanceError::SensCount { row, found, .. } => format!("row {row} has {found}"),
+            GuidanceError::NonFiniteRow { row } => format!("row {row} "),
+            GuidanceError::Legs { first, last, tcm_node } => format!("{first}..={last}, they must end at the TCM's node {tcm_node}"),
+            GuidanceError::NonFiniteLeg { node } => format!("node {node} "),
+            GuidanceError::WrongLaw => "another law".into(),
+            GuidanceError::NonFiniteDifferential => "DG terms".into(),
+        };
+        assert!(why.to_string().contains(&number), "{why}: does not say {number}");
     }
     // A DG update's non-finite STM, on a DG executive.
     let mut dexec = Executive::new(dg_plan.clone()).unwrap();

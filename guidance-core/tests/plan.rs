@@ -133,7 +133,18 @@ fn expect(err: PlanError, edit: impl FnOnce(&mut Plan)) {
     let mut plan = tg_plan();
     edit(&mut plan);
     assert_eq!(plan.validate(), Err(err));
-    assert!(!err.to_string().is_empty());
+    // The message names what is wrong, by field and index.
+    let names = match err {
+        PlanError::BadValue { field, index }
+        | PlanError::NotOrdered { field, index }
+        | PlanError::Count { field, index, .. }
+        | PlanError::MissingNode { field, index } => format!("{field:?}[{index}]"),
+        PlanError::DuplicateTrigger { event } => format!("event {event}:"),
+        PlanError::DuplicateRow { row } | PlanError::TriggerOnFixedEpoch { row } => format!("rows[{row}]"),
+        PlanError::UnsupportedVersion { found } => format!("version {found},"),
+    };
+    let message = err.to_string();
+    assert!(message.contains(&names), "{message:?} does not name {names}");
 }
 
 #[test]

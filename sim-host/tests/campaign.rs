@@ -4,7 +4,7 @@
 
 use sim_host::campaign::scenario::{GuidanceSettings, Scenario, Sigmas};
 use sim_host::campaign::summary::Summary;
-use sim_host::campaign::{in_process, part_path, Campaign, Manifest, Shard};
+use sim_host::campaign::{in_process, part_path, Campaign, CampaignError, Manifest, Shard};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -50,8 +50,16 @@ fn one_thread_two_threads_and_four_shards_give_the_same_bits() {
     run(&c, &a, Shard::ALL, 1);
     run(&c, &b, Shard::ALL, 2);
     for k in 0..4 {
-        // Before the last shard the campaign is incomplete.
-        assert!(Manifest::load(&s).map_or(true, |m| m.read_all(&s).is_err()));
+        // Before the first shard there is no campaign; after shard k of 4
+        // (one part of the 4 each), 4 − k parts are missing.
+        match Manifest::load(&s) {
+            Err(CampaignError::NotACampaign(_)) => assert_eq!(k, 0, "the manifest is written by the first shard"),
+            Ok(m) => match m.read_all(&s) {
+                Err(CampaignError::Incomplete { missing, parts: 4, .. }) => assert_eq!(missing as u64, 4 - k, "before shard {k}"),
+                other => panic!("before shard {k}: {:?}", other.map(|r| r.len())),
+            },
+            Err(e) => panic!("before shard {k}: {e}"),
+        }
         run(&c, &s, Shard { index: k, count: 4 }, 2);
     }
     let (sa, sb, ss) = (merge(&a), merge(&b), merge(&s));
