@@ -12,196 +12,59 @@
 //! files, and the merged summary is computed from them alone.
 //!
 //! The campaign layer, below this module: one sample's flight
-//! ([`sample`]), the scenario files ([`scenario`]), the stored parts
-//! ([`store`]), the statistics ([`stats`]), the
-//! summary ([`summary`]), the report ([`report`]) and side-by-side
-//! comparison ([`compare`]).
+//! ([`sample`]), the scenario files ([`scenario`]), the nominal as flown
+//! (`flown`), the directory's manifest and parts (`manifest`), the slices
+//! (`shard`), the errors (`error`), the stored parts' columns ([`store`]),
+//! the statistics ([`stats`]), the summary ([`summary`]), the report
+//! ([`report`]) and side-by-side comparison ([`compare`]).
 
 pub mod compare;
+mod error;
 pub mod figure;
+mod flown;
 pub mod interrupt;
+mod manifest;
 pub mod progress;
 pub mod report;
 pub mod sample;
 pub mod scenario;
+mod shard;
 pub mod stats;
 pub mod store;
 pub mod summary;
 
 use crate::campaign::sample::{Draws, SampleError, SampleResult, Setup, TcmGuidance, Tracking, Uncertain};
-use crate::campaign::scenario::{NavMode, Scenario, ScenarioError};
-use crate::campaign::store::{
-    history_row, knowledge_row, read_metadata, read_part, write_part, GuidanceColumns, Layout, Record, StoreError, HISTORY, KNOWLEDGE,
-};
+use crate::campaign::scenario::{NavMode, Scenario};
+use crate::campaign::store::{history_row, knowledge_row, write_part, GuidanceColumns, Layout, Record, HISTORY, KNOWLEDGE};
 use crate::links::{FlightLink, InProcess, LinkError};
 use crate::navigation::tracking::{Schedule, TrackingSettings};
 use crate::physics::body::Body;
 use crate::physics::chebyshev::ChebyshevEphemeris;
-use crate::physics::choice::{ChoiceError, ChosenEphemeris};
+use crate::physics::choice::ChosenEphemeris;
 use crate::physics::dynamics::Dynamics;
 use crate::physics::ephemeris::{Ephemeris, DAY_S};
 use crate::physics::propagate::Propagator;
 use crate::physics::time::iso_tdb;
-use crate::tour::nominal::{Nominal, Shooting, TourSpec};
-use crate::tour::uplink::{
-    build_plan, default_targets, timeline, Law, NominalFlow, Opportunity, Target, TargetQuantity, UplinkError, UplinkSettings,
-};
+use crate::tour::nominal::Nominal;
+use crate::tour::uplink::{build_plan, default_targets, timeline, Law, NominalFlow, Opportunity, Target, TargetQuantity, UplinkSettings};
 use guidance_core::exec::Executive;
 use guidance_core::plan::Plan;
 use guidance_core::Epoch;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Why a campaign could not run or merge.
-#[derive(Debug, thiserror::Error)]
-pub enum CampaignError {
-    /// The scenario is invalid.
-    #[error("scenario: {0}")]
-    Scenario(#[from] ScenarioError),
-    /// The scenario's ephemeris could not be opened.
-    #[error("scenario: {0}")]
-    Ephemeris(Box<ChoiceError>),
-    /// The nominal could not be loaded.
-    #[error("nominal {path}: {message}")]
-    Nominal {
-        /// Where from.
-        path: String,
-        /// What failed.
-        message: String,
-    },
-    /// The plans could not be built.
-    #[error("uplink: {0}")]
-    Uplink(#[from] UplinkError),
-    /// A stored part.
-    #[error("{0}")]
-    Store(#[from] StoreError),
-    /// Other I/O.
-    #[error("{path}: {source}")]
-    Io {
-        /// The path.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// The output directory holds another campaign.
-    #[error("{dir} holds a different campaign ({found}); this one is {expected}{}: choose another --out", differs_text(.differs))]
-    Mismatch {
-        /// Directory.
-        dir: PathBuf,
-        /// Its fingerprint.
-        found: String,
-        /// Ours.
-        expected: String,
-        /// The settings that differ, "key: stored → this one's".
-        differs: Vec<String>,
-    },
-    /// Merge before every shard finished.
-    #[error("{dir}: {missing} of {parts} parts not finished yet (first missing: part {first})")]
-    Incomplete {
-        /// Directory.
-        dir: PathBuf,
-        /// How many missing.
-        missing: usize,
-        /// Of how many.
-        parts: u64,
-        /// The first missing part.
-        first: u64,
-    },
-    /// A stop was requested ([`interrupt`]): the part in flight was
-    /// dropped, the parts stored before it are kept.
-    #[error("interrupted")]
-    Interrupted,
-    /// `--shard /N` without the scheduler's index.
-    #[error("shard {0}: \"/N\" takes K from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX, and neither is set; give K/N")]
-    ShardIndexUnset(String),
-    /// A directory argument that is not a campaign's.
-    #[error("{0} is not a campaign directory: it has no campaign.json (`sim-host campaign --out DIR` makes one)")]
-    NotACampaign(PathBuf),
-    /// `--out` names a file.
-    #[error("--out {0} is a file; it must name a directory")]
-    NotADirectory(PathBuf),
-    /// A bad `--shard`.
-    #[error("shard {0}: expected K/N with 0 ≤ K < N (\"/N\" takes K from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX)")]
-    Shard(String),
-    /// A sample of the campaign is in no part.
-    #[error("{dir}: sample {sample} ({law}) is missing from part {part}")]
-    MissingSample {
-        /// Directory.
-        dir: PathBuf,
-        /// The sample.
-        sample: u64,
-        /// Its law.
-        law: &'static str,
-        /// The part that should hold it.
-        part: u64,
-    },
-    /// A sample stored twice, or in a part that is not its own.
-    #[error("{dir}: sample {sample} ({law}) is stored {count} times (parts {parts:?}); it belongs to part {part} only")]
-    DuplicateSample {
-        /// Directory.
-        dir: PathBuf,
-        /// The sample.
-        sample: u64,
-        /// Its law.
-        law: &'static str,
-        /// How many records it has.
-        count: usize,
-        /// The parts holding it.
-        parts: Vec<u64>,
-        /// The part that should hold it.
-        part: u64,
-    },
-    /// A record that is not of this campaign (sample index or law).
-    #[error("{path}: holds sample {sample} ({law}), which this campaign does not fly")]
-    ForeignSample {
-        /// The part file.
-        path: PathBuf,
-        /// The sample.
-        sample: u64,
-        /// Its law.
-        law: &'static str,
-    },
-    /// The flight software could not be set up.
-    #[error("flight link: {0}")]
-    Link(String),
-    /// The thread pool.
-    #[error("threads: {0}")]
-    Threads(String),
-}
-
-/// One slice of a campaign: shard `index` of `count`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    /// K, 0-based.
-    pub index: u64,
-    /// N.
-    pub count: u64,
-}
-
-impl Shard {
-    /// The whole campaign.
-    pub const ALL: Shard = Shard { index: 0, count: 1 };
-
-    /// The shard index a batch scheduler gives this task: Slurm's
-    /// `SLURM_ARRAY_TASK_ID` (a job array `--array=0-(N-1)`), else
-    /// Kubernetes' `JOB_COMPLETION_INDEX` (an Indexed Job).
-    pub fn index_from_env() -> Option<String> {
-        ["SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"].iter().find_map(|v| std::env::var(v).ok())
-    }
-
-    /// `"K/N"`, or `"/N"` with K from `env_index` ([`Shard::index_from_env`]).
-    pub fn parse(s: &str, env_index: Option<&str>) -> Result<Shard, CampaignError> {
-        let bad = || CampaignError::Shard(s.to_string());
-        let (k, n) = s.split_once('/').ok_or_else(bad)?;
-        let k = if k.is_empty() { env_index.ok_or_else(|| CampaignError::ShardIndexUnset(s.to_string()))? } else { k };
-        let (index, count) = (k.trim().parse::<u64>().map_err(|_| bad())?, n.trim().parse::<u64>().map_err(|_| bad())?);
-        if count == 0 || index >= count {
-            return Err(bad());
-        }
-        Ok(Shard { index, count })
-    }
+pub use error::CampaignError;
+pub use flown::FlownNominal;
+use flown::{flown_on, NominalSource};
+pub(crate) use manifest::differences;
+pub use manifest::{part_path, write_atomic, FlybyRow, HistoryEpoch, Manifest, PartsStatus, TimelineRow};
+use manifest::{range_text, remove_leftovers};
+pub use shard::Shard;
+/// FNV-1a, 64 bit, of `bytes`, as hex.
+fn fingerprint(bytes: &[u8]) -> String {
+    let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
+    format!("{h:016x}")
 }
 
 /// Makes the flight software for a law's plan, once per worker thread and
@@ -211,74 +74,6 @@ pub type LinkFactory<'a> = dyn Fn(Law, &Plan) -> Result<Box<dyn FlightLink>, Str
 /// The in-process executive.
 pub fn in_process(_law: Law, plan: &Plan) -> Result<Box<dyn FlightLink>, String> {
     Executive::new(plan.clone()).map(|e| Box::new(InProcess(e)) as Box<dyn FlightLink>).map_err(|e| e.to_string())
-}
-
-/// A campaign's description, stored beside its parts as `campaign.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Manifest {
-    /// Fingerprint of the scenario and nominal.
-    pub fingerprint: String,
-    /// The scenario, as run.
-    pub scenario: Scenario,
-    /// The ephemeris flown on, as [`Ephemeris::describe`] says it.
-    #[serde(default)]
-    pub ephemeris: String,
-    /// The samples' inputs when they are a design's points, not draws.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub design: Option<String>,
-    /// TCMs per sample.
-    pub tcms: usize,
-    /// The timeline.
-    pub timeline: Vec<TimelineRow>,
-    /// The flybys.
-    pub flybys: Vec<FlybyRow>,
-    /// Parts of `part_size` samples.
-    pub parts: u64,
-    /// With the filter: the epochs of the knowledge history (the slots of
-    /// the tracking schedule); empty with the surrogate.
-    #[serde(default)]
-    pub history: Vec<HistoryEpoch>,
-}
-
-/// An epoch of the knowledge history.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct HistoryEpoch {
-    /// TDB.
-    pub epoch_tdb: String,
-    /// Days from the phase start.
-    pub day: f64,
-    /// The OD arc (TCM index, from 0).
-    pub arc: usize,
-}
-
-/// A row of the timeline table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TimelineRow {
-    /// OD arc start, TDB.
-    pub od_start_tdb: String,
-    /// Cut-off, TDB.
-    pub od_end_tdb: String,
-    /// TCM, TDB.
-    pub tcm_tdb: String,
-    /// The flyby it prepares.
-    pub before: String,
-}
-
-/// A flyby of the nominal and which of its quantities are targeted.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FlybyRow {
-    /// Label.
-    pub label: String,
-    /// Nominal C/A, TDB.
-    pub epoch_tdb: String,
-    /// Nominal altitude, km.
-    pub altitude_km: f64,
-    /// Nominal latitude, degrees.
-    pub latitude_deg: f64,
-    /// Altitude is a guidance target.
-    pub altitude_targeted: bool,
-    /// Latitude is a guidance target.
-    pub latitude_targeted: bool,
 }
 
 /// A campaign ready to fly.
@@ -337,152 +132,14 @@ fn tracking_schedule(
         .map_err(|e| CampaignError::Nominal { path: "ephemeris".into(), message: e.to_string() })
 }
 
-fn differs_text(differs: &[String]) -> String {
-    if differs.is_empty() {
-        String::new()
-    } else {
-        format!("; they differ in {}", differs.join(", "))
-    }
-}
-
-/// Where `found` and `ours` differ, as `path: found → ours` with dotted
-/// paths below `path` (objects key by key; arrays and values whole).
-pub(crate) fn differences(found: &serde_json::Value, ours: &serde_json::Value, path: &str, out: &mut Vec<String>) {
-    use serde_json::Value;
-    match (found, ours) {
-        (Value::Object(a), Value::Object(b)) => {
-            let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
-            keys.sort();
-            keys.dedup();
-            for k in keys {
-                let sub = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
-                differences(a.get(k).unwrap_or(&Value::Null), b.get(k).unwrap_or(&Value::Null), &sub, out);
-            }
-        }
-        (a, b) if a != b => {
-            let short = |v: &Value| {
-                let t = v.to_string();
-                if t.chars().count() > 40 {
-                    format!("{}…", t.chars().take(40).collect::<String>())
-                } else {
-                    t
-                }
-            };
-            out.push(format!("{path}: {} → {}", short(a), short(b)));
-        }
-        _ => {}
-    }
-}
-
-/// The stored sample range of a part, as its metadata says it.
-fn range_text(r: &std::ops::Range<u64>) -> String {
-    format!("{}..{}", r.start, r.end)
-}
-
-/// FNV-1a, 64 bit, of `bytes`, as hex.
-fn fingerprint(bytes: &[u8]) -> String {
-    let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
-    format!("{h:016x}")
-}
-
-/// Where a campaign's nominal comes from: a stored nominal, or a tour to
-/// design.
-enum NominalSource {
-    Stored(Box<Nominal>),
-    Tour(String, TourSpec),
-}
-
-impl NominalSource {
-    fn of(s: &Scenario) -> Result<NominalSource, CampaignError> {
-        s.check_source()?;
-        let bad = |path: &str, message: String| CampaignError::Nominal { path: path.into(), message };
-        match (&s.tour, &s.nominal) {
-            (Some(t), _) => {
-                TourSpec::load(Path::new(t)).map(|spec| NominalSource::Tour(t.clone(), spec)).map_err(|e| bad(t, e.to_string()))
-            }
-            (None, None) => {
-                crate::tour::nominal::builtin().map(|n| NominalSource::Stored(Box::new(n))).map_err(|e| bad("built-in", e.to_string()))
-            }
-            (None, Some(p)) => {
-                let text = std::fs::read_to_string(p).map_err(|e| bad(p, e.to_string()))?;
-                serde_json::from_str(&text).map(|n| NominalSource::Stored(Box::new(n))).map_err(|e| bad(p, e.to_string()))
-            }
-        }
-    }
-
-    fn spec(&self) -> &TourSpec {
-        match self {
-            NominalSource::Stored(n) => &n.spec,
-            NominalSource::Tour(_, spec) => spec,
-        }
-    }
-
-    /// The nominal: the stored one with the tour `spec` (its maneuvers
-    /// moved, for [`flown_on`] to design again), or the tour `spec`
-    /// designed on `eph` as `nominal --design` designs it, and checked
-    /// against its limits.
-    fn nominal(self, spec: TourSpec, eph: &dyn Ephemeris) -> Result<Nominal, CampaignError> {
-        match self {
-            NominalSource::Stored(n) => Ok(Nominal { spec, ..*n }),
-            NominalSource::Tour(path, _) => {
-                let bad = |e: crate::tour::nominal::DesignError| CampaignError::Nominal { path: path.clone(), message: e.to_string() };
-                let s = Shooting::new(spec, eph, crate::tour::nominal::design_tolerances());
-                let n = s.solve(|_, _| {}).and_then(|d| s.nominal(&d)).map_err(bad)?;
-                s.check(&n).map_err(bad)?;
-                Ok(n)
-            }
-        }
-    }
-}
-
-/// The nominal as the campaign flies it: re-converged on `eph` from its
-/// stored design, since its legs meet only on the ephemeris they were
-/// shot on ([`Shooting::reconverge`]). With `moved` maneuvers (their new
-/// epochs in `stored.spec`) that is a new design from the stored one,
-/// checked against the tour's limits.
-fn flown_on(stored: Nominal, eph: &dyn Ephemeris, moved: &[&str]) -> Result<Nominal, CampaignError> {
-    let path = if moved.is_empty() {
-        "re-converged on the tabulated ephemeris".to_string()
-    } else {
-        format!("designed again with {} moved", moved.join(", "))
-    };
-    let bad = |e: crate::tour::nominal::DesignError| CampaignError::Nominal { path: path.clone(), message: e.to_string() };
-    let shooting =
-        Shooting { spec: stored.spec.clone(), prop: Propagator { dynamics: Dynamics::new(eph, stored.forces), tol: stored.tolerances } };
-    let design = shooting.reconverge(&stored.design()).map_err(bad)?;
-    let n = shooting.nominal(&design).map_err(bad)?;
-    if !moved.is_empty() {
-        shooting.check(&n).map_err(bad)?;
-    }
-    Ok(n)
-}
-
-/// A campaign's nominal as it is flown: loaded or designed, with the
-/// scenario's moved maneuvers ([`Scenario::moved_maneuvers`]), converged on
-/// the ephemeris tabulated over the phase ([`Campaign::flown_nominal`]).
-pub struct FlownNominal {
-    nominal: Nominal,
-    eph: ChebyshevEphemeris<ChosenEphemeris>,
-    /// The scenario it was made for, less what does not make a nominal.
-    made_for: serde_json::Value,
-}
-
-impl FlownNominal {
-    /// The nominal.
-    pub fn nominal(&self) -> &Nominal {
-        &self.nominal
-    }
-
-    /// The tabulated ephemeris it was converged on.
-    pub fn ephemeris(&self) -> &dyn Ephemeris {
-        &self.eph
-    }
-
-    /// What of `s` makes the nominal: its source, ephemeris and maneuver epochs.
-    fn key(s: &Scenario) -> serde_json::Value {
-        serde_json::json!([s.nominal, s.tour, s.timeline.maneuver_epochs, s.ephemeris])
-    }
-}
+/// Restarts of the flight software for one sample before it is recorded
+/// as failed by its link's error. A flight software that crashes on a
+/// sample does so every time, and is told by 8 failures as well as by 2;
+/// a process lost to something outside (a kill, the machine) may be lost
+/// again within the same sample when such losses come about as often as
+/// samples end (measured: `faults kill-flight`, a loss every 0.4 s, lost
+/// up to 7 times in one sample of 400).
+pub const RESTARTS: u32 = 8;
 
 impl Campaign {
     /// Validate `scenario`, load its nominal, build a plan per law.
@@ -867,253 +524,4 @@ fn guidance_columns(g: &[TcmGuidance]) -> GuidanceColumns {
     }
     out.notes = notes.join("; ");
     out
-}
-
-/// The state of a campaign directory's parts ([`Manifest::status`]).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct PartsStatus {
-    /// Parts stored complete, of this campaign.
-    pub done: Vec<u64>,
-    /// Parts not stored (or stored by another campaign, or unreadable).
-    pub missing: Vec<u64>,
-    /// Of the parts not stored, those whose file is there but unreadable
-    /// or another campaign's: (part, why).
-    pub corrupt: Vec<(u64, String)>,
-    /// Of the parts not stored, those of this campaign at another sample
-    /// count (the last part before it grew): (part, the range it holds).
-    /// The next run flies them again.
-    pub outdated: Vec<(u64, String)>,
-    /// Temporaries of a writer that did not finish: (part, file). A rerun
-    /// of the part's shard removes them.
-    pub stale: Vec<(u64, PathBuf)>,
-    /// Temporaries of the campaign's own files (`campaign.json`,
-    /// `summary.json`, the report) whose writer did not finish; the files
-    /// themselves are whole (they are renamed into place).
-    pub stale_files: Vec<PathBuf>,
-}
-
-/// What a part's file holds.
-enum PartFile {
-    /// This campaign's part, complete.
-    Done,
-    /// No file.
-    Absent,
-    /// This campaign's part at another sample count: the range it holds.
-    Outdated(String),
-    /// Unreadable, or another campaign's: why.
-    Foreign(String),
-}
-
-/// The temporaries a writer of the part file `path` left (`.NAME.tmp-PID`).
-fn leftovers(path: &Path) -> Vec<PathBuf> {
-    let (Some(dir), Some(name)) = (path.parent(), path.file_name()) else { return Vec::new() };
-    let prefix = format!(".{}.tmp-", name.to_string_lossy());
-    let entries = std::fs::read_dir(dir).into_iter().flatten().flatten();
-    entries.filter(|e| e.file_name().to_string_lossy().starts_with(&prefix)).map(|e| e.path()).collect()
-}
-
-/// Remove the temporaries a killed run left for the part file `path`
-/// (only this part's: other shards may be writing theirs).
-fn remove_leftovers(path: &Path) {
-    for t in leftovers(path) {
-        let _ = std::fs::remove_file(t);
-    }
-}
-
-/// Restarts of the flight software for one sample before it is recorded
-/// as failed by its link's error. A flight software that crashes on a
-/// sample does so every time, and is told by 8 failures as well as by 2;
-/// a process lost to something outside (a kill, the machine) may be lost
-/// again within the same sample when such losses come about as often as
-/// samples end (measured: `faults kill-flight`, a loss every 0.4 s, lost
-/// up to 7 times in one sample of 400).
-pub const RESTARTS: u32 = 8;
-
-/// `dir/samples/part-NNNNN.parquet`.
-pub fn part_path(dir: &Path, p: u64) -> PathBuf {
-    dir.join("samples").join(format!("part-{p:05}.parquet"))
-}
-
-fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CampaignError + '_ {
-    move |source| CampaignError::Io { path: path.to_path_buf(), source }
-}
-
-impl Manifest {
-    /// The record layout.
-    pub fn layout(&self) -> Layout {
-        Layout { tcms: self.tcms, flybys: self.flybys.iter().map(|f| f.label.clone()).collect(), history: self.history.len() }
-    }
-
-    /// Samples of part `p`.
-    pub fn part_samples(&self, p: u64) -> std::ops::Range<u64> {
-        let s = &self.scenario;
-        (p * s.part_size).min(s.samples)..((p + 1) * s.part_size).min(s.samples)
-    }
-
-    /// Write `dir/campaign.json`, or check that the one there is ours.
-    fn write_or_check(&self, dir: &Path) -> Result<(), CampaignError> {
-        let path = dir.join("campaign.json");
-        if dir.exists() && !dir.is_dir() {
-            return Err(CampaignError::NotADirectory(dir.to_path_buf()));
-        }
-        if path.exists() {
-            let found = Manifest::load(dir)?;
-            if found.fingerprint != self.fingerprint {
-                let mut differs = Vec::new();
-                let json = |s: &Scenario| serde_json::to_value(s).unwrap_or_default();
-                differences(&json(&found.scenario), &json(&self.scenario), "", &mut differs);
-                differs.retain(|d| !d.starts_with("samples:"));
-                if differs.is_empty() {
-                    differs.push("the nominal or the build (the scenarios are the same)".into());
-                }
-                return Err(CampaignError::Mismatch {
-                    dir: dir.to_path_buf(),
-                    found: found.fingerprint,
-                    expected: self.fingerprint.clone(),
-                    differs,
-                });
-            }
-            if found == *self {
-                return Ok(());
-            }
-            // The same campaign with another sample count: its parts stay,
-            // the last one is flown again if its range changed.
-        }
-        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-        let text = serde_json::to_string_pretty(self).unwrap_or_default();
-        write_atomic(&path, text.as_bytes())
-    }
-
-    /// Read `dir/campaign.json`.
-    pub fn load(dir: &Path) -> Result<Manifest, CampaignError> {
-        let path = dir.join("campaign.json");
-        if !path.exists() {
-            return Err(CampaignError::NotACampaign(dir.to_path_buf()));
-        }
-        let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
-        serde_json::from_str(&text)
-            .map_err(|e| CampaignError::Io { path: path.clone(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })
-    }
-
-    /// What the file of part `p` holds, from its metadata alone.
-    fn part_file(&self, path: &Path, p: u64) -> PartFile {
-        if !path.exists() {
-            return PartFile::Absent;
-        }
-        let kv = match read_metadata(path) {
-            Ok(kv) => kv,
-            Err(e) => return PartFile::Foreign(e.to_string()),
-        };
-        let value = |key: &str| kv.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str());
-        if value("campaign") != Some(self.fingerprint.as_str()) || value("part") != Some(p.to_string().as_str()) {
-            return PartFile::Foreign("a part of another campaign, or of another part number".into());
-        }
-        match value("samples") {
-            Some(r) if r == range_text(&self.part_samples(p)) => PartFile::Done,
-            stored => PartFile::Outdated(stored.unwrap_or("no sample range").to_string()),
-        }
-    }
-
-    /// A part file is complete, belongs to this campaign and holds the
-    /// part's samples.
-    fn part_done(&self, path: &Path, p: u64) -> bool {
-        matches!(self.part_file(path, p), PartFile::Done)
-    }
-
-    /// Every record of the campaign stored in `dir`, in (sample, law)
-    /// order; an error if a part is missing or foreign.
-    pub fn read_all(&self, dir: &Path) -> Result<Vec<Record>, CampaignError> {
-        let missing: Vec<u64> = (0..self.parts).filter(|&p| !part_path(dir, p).exists()).collect();
-        if let Some(&first) = missing.first() {
-            return Err(CampaignError::Incomplete { dir: dir.to_path_buf(), missing: missing.len(), parts: self.parts, first });
-        }
-        let layout = self.layout();
-        let mut all = Vec::new();
-        for p in 0..self.parts {
-            let path = part_path(dir, p);
-            // A part that exists but is not ours (or not parquet) is named.
-            let kv = read_metadata(&path)?;
-            let value = |key: &str| kv.iter().find(|(k, _)| k == key).map_or(String::new(), |(_, v)| v.clone());
-            if value("campaign") != self.fingerprint || value("part") != p.to_string() {
-                return Err(CampaignError::Mismatch {
-                    dir: path,
-                    found: format!("{} part {}", value("campaign"), value("part")),
-                    expected: self.fingerprint.clone(),
-                    differs: Vec::new(),
-                });
-            }
-            all.extend(read_part(&path, &layout)?.into_iter().map(|r| (p, r)));
-        }
-        self.check_samples(dir, &all)?;
-        let mut all: Vec<Record> = all.into_iter().map(|(_, r)| r).collect();
-        all.sort_by_key(|r| (r.sample, r.law));
-        Ok(all)
-    }
-
-    /// Every (sample, law) of the campaign is stored exactly once, in its
-    /// own part; `records` are (part, record).
-    fn check_samples(&self, dir: &Path, records: &[(u64, Record)]) -> Result<(), CampaignError> {
-        let s = &self.scenario;
-        let laws = &s.laws;
-        let mut seen: Vec<Vec<u64>> = vec![Vec::new(); (s.samples as usize) * laws.len()];
-        for (p, r) in records {
-            let slot = laws.iter().position(|l| *l == r.law).filter(|_| r.sample < s.samples);
-            let Some(l) = slot else {
-                return Err(CampaignError::ForeignSample { path: part_path(dir, *p), sample: r.sample, law: r.law.name() });
-            };
-            if let Some(v) = seen.get_mut(r.sample as usize * laws.len() + l) {
-                v.push(*p);
-            }
-        }
-        for (j, parts) in seen.into_iter().enumerate() {
-            let (sample, law) = ((j / laws.len()) as u64, laws.get(j % laws.len()).copied().map_or("?", Law::name));
-            let part = sample / s.part_size;
-            match parts.as_slice() {
-                [q] if *q == part => {}
-                [] => return Err(CampaignError::MissingSample { dir: dir.to_path_buf(), sample, law, part }),
-                _ => return Err(CampaignError::DuplicateSample { dir: dir.to_path_buf(), sample, law, count: parts.len(), parts, part }),
-            }
-        }
-        Ok(())
-    }
-
-    /// Which parts of the campaign in `dir` are done, missing, or have a
-    /// temporary left by a killed writer (stale).
-    pub fn status(&self, dir: &Path) -> PartsStatus {
-        let mut st = PartsStatus::default();
-        for p in 0..self.parts {
-            let path = part_path(dir, p);
-            match self.part_file(&path, p) {
-                PartFile::Done => st.done.push(p),
-                other => {
-                    st.missing.push(p);
-                    match other {
-                        PartFile::Foreign(why) => st.corrupt.push((p, why)),
-                        PartFile::Outdated(stored) => st.outdated.push((p, stored)),
-                        _ => {}
-                    }
-                }
-            }
-            st.stale.extend(leftovers(&path).into_iter().map(|t| (p, t)));
-        }
-        let temporary = |e: &std::fs::DirEntry| {
-            let name = e.file_name();
-            let name = name.to_string_lossy();
-            name.starts_with('.') && name.contains(".tmp-")
-        };
-        let mut own: Vec<PathBuf> = std::fs::read_dir(dir).into_iter().flatten().flatten().filter(temporary).map(|e| e.path()).collect();
-        own.sort();
-        st.stale_files = own;
-        st
-    }
-}
-
-/// Write `bytes` to `path` through a fsync'd temporary and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CampaignError> {
-    use std::io::Write;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(".{}.tmp-{}", path.file_name().map(|n| n.to_string_lossy()).unwrap_or_default(), std::process::id()));
-    let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
-    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io_err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io_err(path))
 }
