@@ -6,6 +6,9 @@ pub mod file;
 pub mod lambert;
 pub mod nominal;
 pub mod oem;
+pub mod periapsis;
+pub mod shooting;
+pub mod spec;
 pub mod uplink;
 
 /// Deterministic maneuvers a tour may hold: a campaign's sample draws the
