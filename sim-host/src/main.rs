@@ -1376,6 +1376,7 @@ fn print_summary(s: &Summary) {
 }
 
 fn main() -> ExitCode {
+    sim_host::campaign::interrupt::end_on_closed_pipe();
     match run(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {

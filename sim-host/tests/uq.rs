@@ -98,3 +98,20 @@ fn runs_that_cannot_be_made_are_refused_before_any_flight() {
     refused("against", THREE_INPUTS, &["--method", "pce-cut4", "--against", mc.to_str().unwrap()], "is of another scenario: errors.");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A reader that has gone (`sim-host cut --order 6 | head -1`) ends the
+/// command by SIGPIPE at its first write, as it ends any filter: no panic,
+/// no backtrace (it used to exit 101 with "failed printing to stdout:
+/// Broken pipe"). The pipe's reading end is closed before the command
+/// starts, so the first write meets it whatever the timing.
+#[test]
+fn a_closed_pipe_ends_the_command_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["cut", "--order", "6"]).stdout(writer).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    const SIGPIPE: i32 = 13; // Linux and the BSDs
+    assert_eq!(out.status.signal(), Some(SIGPIPE), "{:?}: {stderr}", out.status);
+    assert!(stderr.is_empty(), "{stderr}");
+}

@@ -2,7 +2,8 @@
 //! [`requested`] between samples: it drops the part in flight (which was
 //! not stored), stores nothing half-written, and says what is stored and
 //! that the same command resumes. A second signal ends the process at
-//! once (exit status 130).
+//! once (exit status 130). A closed pipe on the standard output ends the
+//! process as it ends any filter ([`end_on_closed_pipe`]).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -23,6 +24,16 @@ pub fn install() {
         // SAFETY: the handler is async-signal-safe (see `on_signal`).
         unsafe { libc::signal(signal, handler) };
     }
+}
+
+/// Writing to a closed pipe (`sim-host cut --order 6 | head -1`) ends the
+/// process, as it does any Unix filter. Rust starts with SIGPIPE ignored,
+/// so the write fails with EPIPE and `println!` panics with a backtrace
+/// (exit status 101); with the default disposition the process ends at
+/// the write, by the signal, silently.
+pub fn end_on_closed_pipe() {
+    // SAFETY: restores the default disposition; no handler runs.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
 }
 
 /// Whether a stop was requested.
