@@ -6,7 +6,7 @@
 //! self-contained `compare.html`.
 
 use crate::campaign::report::{knowledge_cells, KNOWLEDGE_HEADS};
-use crate::campaign::summary::{LawSummary, Summary};
+use crate::campaign::summary::{GuidanceSummary, LawSummary, Summary};
 use std::fmt::Write as _;
 
 /// One compared campaign: a label and its summary.
@@ -82,7 +82,7 @@ fn table(c: &[Compared]) -> Table {
         let g = &l.guidance;
         if g.passes == 0 {
             g.linearisation.clone()
-        } else if g.solve == "multiple shooting" {
+        } else if g.solve == GuidanceSummary::MULTIPLE_SHOOTING {
             format!("{} (multiple shooting; {} fall-backs, {} stalled)", g.linearisation, g.fallbacks, g.stalled_tcms)
         } else {
             format!(

@@ -9,7 +9,7 @@
 use crate::campaign::figure::{figure, Series};
 use crate::campaign::stats::{kde_cdf, kde_pdf, silverman, sorted, Cost, Spread};
 use crate::campaign::store::Record;
-use crate::campaign::summary::{ArcKnowledge, HistoryPoint, LawSummary, Summary, QUANTITIES};
+use crate::campaign::summary::{ArcKnowledge, GuidanceSummary, HistoryPoint, LawSummary, Summary, QUANTITIES};
 use crate::campaign::{write_atomic, CampaignError, FlybyRow};
 use plotters::style::{RGBColor, BLACK};
 use std::fmt::Write as _;
@@ -124,7 +124,7 @@ pub fn text_table(s: &Summary) -> String {
     for (k, l) in &laws {
         let g = &l.guidance;
         let _ = write!(t, "\n{} guidance about the {}", law_label(k), g.linearisation);
-        if g.solve == "multiple shooting" {
+        if g.solve == GuidanceSummary::MULTIPLE_SHOOTING {
             let _ = write!(
                 t,
                 " (multiple shooting): {} TCMs re-centred, {} stalled at a continuation stage, {} fall-backs {:?}; median merit per iteration {}",

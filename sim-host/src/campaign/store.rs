@@ -366,11 +366,7 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
         let f64s = |i| col(i).as_any().downcast_ref::<Float64Array>().ok_or_else(|| bad(format!("column {i}: not f64")));
         let (sample, law, error, total) = (u64s(0)?, strs(1)?, strs(2)?, f64s(3)?);
         for r in 0..batch.num_rows() {
-            let law = match law.value(r) {
-                "tg" => Law::Tg,
-                "dg" => Law::Dg,
-                other => return Err(bad(format!("row {r}: unknown law {other:?}"))),
-            };
+            let law = Law::from_name(law.value(r)).ok_or_else(|| bad(format!("row {r}: unknown law {:?}", law.value(r))))?;
             let mut c = 4;
             let mut tcm_dv_mps = Vec::with_capacity(layout.tcms);
             let mut tcm_status = Vec::with_capacity(layout.tcms);

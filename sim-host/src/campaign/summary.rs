@@ -92,6 +92,13 @@ pub struct GuidanceSummary {
 }
 
 impl GuidanceSummary {
+    /// [`GuidanceSummary::solve`] of TG by multiple shooting.
+    pub const MULTIPLE_SHOOTING: &'static str = "multiple shooting";
+    /// [`GuidanceSummary::solve`] of the passes (DG, TG by single shooting).
+    pub const PASSES: &'static str = "passes";
+}
+
+impl GuidanceSummary {
     /// The median misses after each pass, `"a → b → …"`.
     pub fn misses_text(&self) -> String {
         self.misses_median.iter().map(|m| format!("{m:.2e}")).collect::<Vec<_>>().join(" → ")
@@ -112,8 +119,8 @@ fn guidance_summary(m: &Manifest, law: Law, ok: &[&&Record]) -> GuidanceSummary 
         passes: g.passes_for(law).unwrap_or(0),
         solve: match (g.passes_for(law), law, g.tg_solve) {
             (None, _, _) => String::new(),
-            (Some(_), Law::Tg, TgSolve::Multiple) => "multiple shooting".into(),
-            (Some(_), _, _) => "passes".into(),
+            (Some(_), Law::Tg, TgSolve::Multiple) => GuidanceSummary::MULTIPLE_SHOOTING.into(),
+            (Some(_), _, _) => GuidanceSummary::PASSES.into(),
         },
         recentred_tcms: count(G::RECENTRED),
         fallbacks: count(G::FELL_BACK),

@@ -527,7 +527,7 @@ pub(crate) fn flyby_row(kind: RowKind, fb: &FlybyReport, t_e: Epoch, ca: &Approa
 /// sequence; DG: its one impulse).
 fn sequence_of(s: &Solution<MAX_ROWS, MAX_TCMS>) -> Vec<DeltaV> {
     match s {
-        Solution::Target(t) => t.dv[..t.dv.len().min(12)].to_vec(),
+        Solution::Target(t) => t.dv[..t.dv.len().min(MAX_TCMS)].to_vec(),
         Solution::Differential(dv) => vec![*dv],
     }
 }

@@ -494,8 +494,8 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
         if let Some((z, law, sequence)) = self.stage(z0.clone(), DIRECT_ITERATIONS, &mut misses, &mut budget) {
             return Ok(Shot { law, sequence, misses, stages: 1, patches: self.patches(&z), reached: None });
         }
-        let on_plan = warm.iter().any(|(t, _)| *t == self.nodes[0]);
-        let (anchor, z_anchor) = match warm.iter().find(|(t, _)| *t == self.nodes[0]) {
+        let on_plan = warm.iter().find(|(t, _)| *t == self.nodes[0]);
+        let (anchor, z_anchor) = match on_plan {
             Some((_, x)) => (*x, z0),
             None => (self.nominal_k, Iterate { dv: vec![[0.0; 3]; z0.dv.len()], ..self.start(&[], &[])? }),
         };
@@ -525,7 +525,7 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
                         // The last stage that converged, where it got to
                         // (about the nominal itself, that is the plan's
                         // rows: a fall-back).
-                        if s == 0.0 && !on_plan {
+                        if s == 0.0 && on_plan.is_none() {
                             return Err(self.failure(s, &misses));
                         }
                         let (z, law, sequence) = solved;

@@ -186,6 +186,14 @@ pub enum Law {
 }
 
 impl Law {
+    /// Every law.
+    pub const ALL: [Law; 2] = [Law::Tg, Law::Dg];
+
+    /// The law named `name` ([`Law::name`]).
+    pub fn from_name(name: &str) -> Option<Law> {
+        Law::ALL.into_iter().find(|l| l.name() == name)
+    }
+
     /// `"tg"` or `"dg"`: the name in files, columns and messages.
     pub fn name(self) -> &'static str {
         match self {
