@@ -1,4 +1,4 @@
-//! Differential guidance (DG), the classic TCM law (methods.md §1).
+//! Differential guidance (DG), the classic TCM law (docs/METHODS.md §1).
 //!
 //! At TCM epoch `tₖ` with `Φ = Φ(tₖ, tₖ₊₁)` to the next guidance epoch:
 //!
@@ -44,7 +44,7 @@ pub fn solve(dx: &StateDev, stm: &Stm, q_s2: f64) -> Result<DeltaV, DgError> {
     solve_about(dx, stm, &[0.0; 6], q_s2)
 }
 
-/// DG about a reference other than the nominal (methods.md §7): the
+/// DG about a reference other than the nominal (docs/METHODS.md §7): the
 /// deviation at `tₖ₊₁` is predicted as `Φ (δx̃ₖ + I_v Δvₖ) + e`, with `Φ`
 /// the STM along the reference and `e` its offset
 /// ([`crate::guidance_update`]); the minimiser of `‖δrₖ₊₁‖² + q‖δvₖ₊₁‖²`

@@ -332,7 +332,7 @@ impl<const R: usize, const T: usize> Solution<R, T> {
 
 /// Solve the plan's law for TCM `k` at the deviation `dx` (`δx̃ₖ` at `tₖ`,
 /// before the burn): about the nominal (the plan's rows or DG STM), or
-/// about the reference of `update` (methods.md §7). The executive and the
+/// about the reference of `update` (docs/METHODS.md §7). The executive and the
 /// ground's guidance iteration both call this, so they agree bit for bit.
 /// `update` must have passed [`GuidanceUpdate::check`] for this plan and
 /// TCM; `scratch` holds the TG problem afterwards.

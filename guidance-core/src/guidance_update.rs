@@ -1,6 +1,6 @@
 //! The ground's guidance update: the TCM's linearisation moved from the
 //! nominal to a reference trajectory flown through the navigation
-//! solution (methods.md §7).
+//! solution (docs/METHODS.md §7).
 //!
 //! The plan linearises both laws about the nominal `x*`. Far from it (a
 //! dispersed flyby puts the truth thousands of km off) the rows

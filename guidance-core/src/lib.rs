@@ -8,15 +8,15 @@
 //! |---|---|---|
 //! | [`types`] | epochs, state deviations, STMs, Δv | units: km, km/s, s (TDB) |
 //! | [`dense`] | the small dense kernels the solvers share (Cholesky, Householder) | Golub & Van Loan, *Matrix Computations*, §4.2, §5.1–5.5 |
-//! | [`tg`] | target guidance: minimum-norm Δv meeting linearised flyby targets | methods.md §2 |
-//! | [`dg`] | differential guidance, the classic TCM law | methods.md §1 |
-//! | [`od`] | linear orbit-determination filter and measurement models | methods.md §3 |
-//! | [`plan`] | the uplinked plan, its validation and its encodings | architecture.md |
-//! | [`reference`](mod@reference) | the filter's linearisation: the chain's legs, re-centred by the ground | methods.md §3 |
-//! | [`guidance_update`] | the guidance's linearisation moved to a reference through the navigation solution | methods.md §7 |
-//! | [`frame`] | the envelope of every uplinked message (magic, version, length, CRC) | architecture.md |
-//! | [`exec`] | the executive: the navigation timeline as a state machine | architecture.md |
-//! | [`uplink`] | the ground's update frames into the executive, for every link | architecture.md |
+//! | [`tg`] | target guidance: minimum-norm Δv meeting linearised flyby targets | docs/METHODS.md §2 |
+//! | [`dg`] | differential guidance, the classic TCM law | docs/METHODS.md §1 |
+//! | [`od`] | linear orbit-determination filter and measurement models | docs/METHODS.md §3 |
+//! | [`plan`] | the uplinked plan, its validation and its encodings | docs/ARCHITECTURE.md |
+//! | [`reference`](mod@reference) | the filter's linearisation: the chain's legs, re-centred by the ground | docs/METHODS.md §3 |
+//! | [`guidance_update`] | the guidance's linearisation moved to a reference through the navigation solution | docs/METHODS.md §7 |
+//! | [`frame`] | the envelope of every uplinked message (magic, version, length, CRC) | docs/ARCHITECTURE.md |
+//! | [`exec`] | the executive: the navigation timeline as a state machine | docs/ARCHITECTURE.md |
+//! | [`uplink`] | the ground's update frames into the executive, for every link | docs/ARCHITECTURE.md |
 //!
 //! The state is the deviation from the nominal trajectory, `δx = x − x*`,
 //! `x = [r; v]` in a Jupiter-centred inertial frame, km and km/s. Epochs are

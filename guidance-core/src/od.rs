@@ -1,5 +1,5 @@
 //! Linear orbit determination: a Kalman filter on the deviation from the
-//! nominal trajectory, with sequential scalar updates (methods.md §3).
+//! nominal trajectory, with sequential scalar updates (docs/METHODS.md §3).
 //!
 //! * Time update with the nominal STM and process noise:
 //!   `δx̂⁻ = Φ δx̂⁺`, `P⁻ = Φ P⁺ Φᵀ + Q`.

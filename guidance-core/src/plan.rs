@@ -26,7 +26,7 @@ pub const MAGIC: [u8; 4] = *b"GCPL";
 /// The guidance law and its parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum GuidanceLaw {
-    /// Target guidance (methods.md §2).
+    /// Target guidance (docs/METHODS.md §2).
     Target(TgSettings),
     /// Differential guidance with velocity weight `q_s2` (s²).
     Differential {
@@ -546,7 +546,7 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
     /// (`δx̃ₖ` at `tₖ`, before the burn): one row per row spec of an event
     /// after `tₖ`, blocks `c Φ(tⱼ, tₑ) I_v` for `j ≥ k` with `tⱼ < tₑ` and
     /// zero otherwise (causality), right-hand side `−c Φ(tₖ, tₑ) δx̃ₖ`
-    /// (methods.md §2). `out` is left empty when `k` is not a TCM.
+    /// (docs/METHODS.md §2). `out` is left empty when `k` is not a TCM.
     pub fn tg_problem(&self, k: usize, dx: &StateDev, out: &mut TgProblem<R, T>) {
         let rows = self.rows.iter().map(|spec| (spec.sens.get(k..).unwrap_or(&[]), 0.0));
         self.fill_tg(k, dx, rows, out);

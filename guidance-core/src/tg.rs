@@ -1,5 +1,5 @@
 //! Target guidance (TG): the minimum-norm impulse sequence that meets the
-//! linearised targets of the events still ahead (methods.md §2).
+//! linearised targets of the events still ahead (docs/METHODS.md §2).
 //!
 //! With `TCMs j = k..M` ahead and target/trigger rows `c` ahead, the targets
 //! are met when `B Δv = −B₀ δx̃ₖ`, where `B` has blocks `c Φ(tⱼ, tₑ) I_v`

@@ -38,7 +38,7 @@ fn velocities_are_central_differences_of_positions() {
 
 #[test]
 fn each_moon_orbit_closes_on_its_period_within_the_precession() {
-    // Mean elements (a, e, i°, n°/d, Pω yr, PΩ yr) from ephemeris-data.md.
+    // Mean elements (a, e, i°, n°/d, Pω yr, PΩ yr) from docs/scenarios/juice-europa.md ("The embedded ephemeris").
     let el = [
         (421_800.0f64, 0.0041f64, 0.036f64, 203.488_958_3f64, 1.625f64, 7.420f64),
         (671_100.0, 0.0094, 0.466, 101.374_724_2, 1.394, 30.184),

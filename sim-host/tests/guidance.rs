@@ -1,4 +1,4 @@
-//! The ground's guidance iteration (methods.md §7) on dispersed states of
+//! The ground's guidance iteration (docs/METHODS.md §7) on dispersed states of
 //! the reference timeline: each pass cuts the reference's miss by orders
 //! of magnitude until the integrator's floor, the executive computes the
 //! ground's command from the uplinked update bit for bit, and the command

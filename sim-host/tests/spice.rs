@@ -73,7 +73,7 @@ fn the_embedded_planets_are_within_the_tables_accuracy_of_de440() {
     eprintln!("{}", c.table());
     for b in &c.bodies {
         if b.body == "sun" || b.body == "earth" {
-            // ephemeris-data.md: the approximate table places Jupiter to
+            // docs/scenarios/juice-europa.md ("The embedded ephemeris"): the approximate table places Jupiter to
             // the order of 0.1° in longitude (360″); its distance error is
             // of the same relative order (10⁻³ of 5 au).
             assert!(b.max_angle_arcsec < 360.0, "{}: {}″", b.body, b.max_angle_arcsec);

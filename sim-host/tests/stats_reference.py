@@ -33,7 +33,7 @@ kde = stats.gaussian_kde(x, bw_method=d["h"] / x.std(ddof=1))
 for q, p, c in zip(d["grid"], d["pdf"], d["cdf"]):
     check(f"kde pdf at {q:g}", p, kde.evaluate([q])[0], 1e-12 + 1e-9 * p)
     check(f"kde cdf at {q:g}", c, kde.integrate_box_1d(-np.inf, q), 1e-9)
-# KQE: the weighted order statistics of methods.md §5, written independently.
+# KQE: the weighted order statistics of docs/METHODS.md §5, written independently.
 s = np.sort(x)
 n = len(s)
 for p, v in d["kqe"]:

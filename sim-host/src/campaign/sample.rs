@@ -1,7 +1,7 @@
 //! One Monte Carlo sample: the truth flown in full nonlinear dynamics from
 //! a dispersed start, the executive in the loop through a [`FlightLink`],
-//! the error models of scenario-juice-europa.md ("Uncertainties") and
-//! methods.md §3–4.
+//! the error models of docs/scenarios/juice-europa.md ("Uncertainties") and
+//! docs/METHODS.md §3–4.
 //!
 //! Draws are made up front in a fixed order (initial state, EU1, then the
 //! OD and execution errors of every TCM slot), so that target and
@@ -217,7 +217,7 @@ pub fn uncertain_inputs(e: &ErrorModel, tcms: usize, maneuvers: usize) -> Vec<Un
 }
 
 /// `Δv` executed with magnitude error `m` (fraction) and pointing angles
-/// `p1`, `p2` (rad) about two axes orthogonal to it (methods.md §4), the
+/// `p1`, `p2` (rad) about two axes orthogonal to it (docs/METHODS.md §4), the
 /// nonlinear model: with `ê₁ ⟂ Δv̂` and `ê₂ = Δv̂ × ê₁`, the direction
 /// `d₁ = cos p1 Δv̂ + sin p1 ê₂` (a rotation about ê₁), then
 /// `d₂ = cos p2 d₁ + sin p2 ê₁` (about `d₁ × ê₁`), magnitude `|Δv|(1 + m)`.

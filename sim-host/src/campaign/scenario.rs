@@ -2,7 +2,7 @@
 //! models' 1σ, the navigation timeline rules, the guidance targets and
 //! the ephemeris.
 //! Every key is optional (the built-in Europa phase of
-//! scenario-juice-europa.md fills the gaps), unknown keys are refused, and
+//! docs/scenarios/juice-europa.md fills the gaps), unknown keys are refused, and
 //! [`Scenario::validate`] checks every value against the tour before any
 //! sample runs.
 //!
@@ -76,7 +76,7 @@ pub struct Scenario {
     pub optimise: OptimiseSettings,
 }
 
-/// The TCM-schedule optimisation of `sim-host optimise` (methods.md §8).
+/// The TCM-schedule optimisation of `sim-host optimise` (docs/METHODS.md §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OptimiseSettings {
@@ -160,7 +160,7 @@ impl Linearisation {
 /// Most ground guidance passes per TCM a scenario may ask for.
 pub const MAX_GUIDANCE_PASSES: u32 = 8;
 
-/// The linearisation of each law and the ground's passes (methods.md §7).
+/// The linearisation of each law and the ground's passes (docs/METHODS.md §7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GuidanceSettings {
@@ -309,7 +309,7 @@ impl Default for FilterSettings {
     }
 }
 
-/// 1σ of every error source (scenario-juice-europa.md, "Uncertainties").
+/// 1σ of every error source (docs/scenarios/juice-europa.md, "Uncertainties").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Sigmas {

@@ -1,4 +1,4 @@
-//! Campaign statistics (methods.md §5): moments, percentiles, a bootstrap
+//! Campaign statistics (docs/METHODS.md §5): moments, percentiles, a bootstrap
 //! interval on a percentile, the Gaussian kernel density and kernel
 //! quantile estimates, and a maximum-likelihood gamma fit.
 
@@ -112,7 +112,7 @@ pub fn kde_cdf(x: &[f64], h: f64, q: f64) -> f64 {
 }
 
 /// Kernel quantile estimate `Q(p) = Σ_j w_j q̃_j / Σ_j w_j` with
-/// `w_j = K((j/n − p)/h)` over the ascending sample `q̃` (methods.md §5;
+/// `w_j = K((j/n − p)/h)` over the ascending sample `q̃` (docs/METHODS.md §5;
 /// the weights are normalised so that a kernel cut by `j/n ≤ 1` near the
 /// upper tail does not bias `Q` low). Bandwidth `h = √(p(1 − p)/n)`, the
 /// standard deviation of the empirical distribution function at the

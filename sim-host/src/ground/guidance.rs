@@ -1,7 +1,7 @@
 //! The ground's guidance updates: at each TCM cut-off, target guidance and
 //! differential guidance re-linearised about a reference flown through the
 //! navigation solution, iterated to the nonlinear solution of the same law
-//! (methods.md §7; the message is [`guidance_core::guidance_update`]).
+//! (docs/METHODS.md §7; the message is [`guidance_core::guidance_update`]).
 //!
 //! From the estimate `x̂` at its node `a` (the ground fix at the cut-off,
 //! or the on-board filter's last solution of the arc):

@@ -1,7 +1,7 @@
 //! Ground updates: between the uplinked plan and the flight code, the
 //! ground re-centres what the flight code linearises about on the latest
 //! navigation solution and uplinks it as a checked message
-//! (architecture.md, "Ground updates"; methods.md §7).
+//! (docs/ARCHITECTURE.md, "Ground updates"; docs/METHODS.md §7).
 //!
 //! | module | what it re-centres | message |
 //! |---|---|---|

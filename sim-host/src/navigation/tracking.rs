@@ -1,5 +1,5 @@
 //! Tracking simulation: an Earth ground station's two-way range and
-//! range-rate (methods.md §3), and an on-board camera's line of sight to
+//! range-rate (docs/METHODS.md §3), and an on-board camera's line of sight to
 //! the target moon (the autonomous-navigation option).
 //!
 //! Model, and what it leaves out:
@@ -136,7 +136,7 @@ fn mul(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
     core::array::from_fn(|i| (0..3).map(|k| m[i][k] * v[k]).sum())
 }
 
-/// The figures of the tracking (methods.md §3 defaults), in analyst units.
+/// The figures of the tracking (docs/METHODS.md §3 defaults), in analyst units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackingSettings {

@@ -1,4 +1,4 @@
-//! The integrated approach (methods.md §8): the TCM schedule and the epochs
+//! The integrated approach (docs/METHODS.md §8): the TCM schedule and the epochs
 //! of the tour's designed maneuvers chosen with the stochastic cost in the
 //! objective. The decision vector and its box ([`schedule`]), the
 //! objective and constraint from a campaign's records ([`objective`]), the

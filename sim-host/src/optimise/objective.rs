@@ -1,5 +1,5 @@
 //! The objective and the constraint of the schedule optimisation, from a
-//! campaign's records (methods.md §8):
+//! campaign's records (docs/METHODS.md §8):
 //!
 //! ```text
 //! J = Σ_m ‖Δv_m‖ + Σ_k Q(0.95, ‖Δv_k‖)          F̂_d(R) = (1/n) Σ_j Φ((R − e_j)/h) ≥ p

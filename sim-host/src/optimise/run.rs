@@ -1,4 +1,4 @@
-//! The schedule optimisation of a scenario (methods.md §8): the decision
+//! The schedule optimisation of a scenario (docs/METHODS.md §8): the decision
 //! vector of [`Schedule`] (TCM epochs, designed maneuvers' epochs), each
 //! point evaluated as a campaign of the scenario with those epochs
 //! written out (`timeline.tcm_epochs`, `timeline.maneuver_epochs`), so that

@@ -1,4 +1,4 @@
-//! The decision vector of the schedule optimisation (methods.md §8): the
+//! The decision vector of the schedule optimisation (docs/METHODS.md §8): the
 //! TCM epochs within their windows and the epochs of the tour's designed
 //! maneuvers (EU1), as a point `u ∈ [0, 1]ⁿ` of a box.
 //!

@@ -1,4 +1,4 @@
-//! The bodies of the Jovian system and their constants (ephemeris-data.md,
+//! The bodies of the Jovian system and their constants (docs/scenarios/juice-europa.md ("The embedded ephemeris"),
 //! "Constants"; the paper's table 2).
 
 use serde::{Deserialize, Serialize};

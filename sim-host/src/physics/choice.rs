@@ -1,6 +1,6 @@
 //! Where each body's ephemeris comes from, per group: the planets (the Sun
 //! and the Earth seen from Jupiter) and the Galilean moons, each either
-//! the embedded analytic ephemeris (ephemeris-data.md) or an SPK kernel
+//! the embedded analytic ephemeris (docs/scenarios/juice-europa.md ("The embedded ephemeris")) or an SPK kernel
 //! (feature `spice`). A scenario's `[ephemeris]` table and the command
 //! line's `--planets`/`--moons` choose; every output that used a kernel
 //! says so through [`Ephemeris::describe`].

@@ -1,6 +1,6 @@
 //! The force model: Jupiter point mass + J2 about the IAU pole, the four
 //! Galilean moons and the Sun as third bodies with their indirect terms,
-//! in the Jupiter-centred ICRF frame (scenario-juice-europa.md,
+//! in the Jupiter-centred ICRF frame (docs/scenarios/juice-europa.md,
 //! "Dynamics"), and its analytic Jacobian `G = ∂a/∂r` for the variational
 //! equations `Φ̇ = A Φ`, `A = [[0, I], [G, 0]]`.
 //!

@@ -1,7 +1,7 @@
 //! Ephemerides: where the bodies are, Jupiter-centred, ICRF axes, km and
 //! km/s, at TDB epochs.
 //!
-//! [`AnalyticEphemeris`] is the embedded default of ephemeris-data.md: the
+//! [`AnalyticEphemeris`] is the embedded default of docs/scenarios/juice-europa.md ("The embedded ephemeris"): the
 //! Galilean moons as precessing ellipses on their local Laplace planes
 //! (JPL SSD planetary-satellite mean elements), Jupiter and the Earth–Moon
 //! barycentre heliocentric from JPL's "Approximate Positions of the
@@ -80,7 +80,7 @@ pub trait Ephemeris: Sync {
     fn describe(&self) -> String;
 }
 
-/// Mean elements of a Galilean moon on its Laplace plane (ephemeris-data.md).
+/// Mean elements of a Galilean moon on its Laplace plane (docs/scenarios/juice-europa.md ("The embedded ephemeris")).
 #[derive(Debug, Clone, Copy)]
 struct MoonElements {
     a_km: f64,
@@ -259,7 +259,7 @@ fn planet_position<S: Scalar>(el: &PlanetElements, t: S) -> [S; 3] {
     rotate_const(ecliptic_to_icrf(), &orient(deg(node), deg(i), deg(varpi - node), &pf))
 }
 
-/// The embedded analytic ephemeris of ephemeris-data.md.
+/// The embedded analytic ephemeris of docs/scenarios/juice-europa.md ("The embedded ephemeris").
 #[derive(Debug, Clone, Copy, Default)]
 pub struct AnalyticEphemeris;
 

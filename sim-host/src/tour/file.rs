@@ -19,7 +19,7 @@ use guidance_core::Epoch;
 use serde::Deserialize;
 use std::path::Path;
 
-/// The shipped Europa phase (scenario-juice-europa.md).
+/// The shipped Europa phase (docs/scenarios/juice-europa.md).
 pub const EUROPA_TOML: &str = include_str!("../../data/tour-europa.toml");
 
 /// The Europa phase from its shipped file.

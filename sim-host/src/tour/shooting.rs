@@ -1,5 +1,5 @@
 //! The nominal tour's design: multiple shooting in the full model
-//! (scenario-juice-europa.md, "Designing the nominal trajectory").
+//! (docs/scenarios/juice-europa.md, "Designing the nominal trajectory").
 //!
 //! Unknowns are the periapsis of every flyby, parameterised in the
 //! flyby body's frame so that the altitude (and a latitude target) hold by

@@ -98,7 +98,7 @@ pub fn approach_specs(spec: &TourSpec, max_distance_km: f64) -> Vec<ApproachSpec
 }
 
 impl TourSpec {
-    /// The reference case: 5G5, 6E1, EU1, 7E2, 8C1 (scenario-juice-europa.md),
+    /// The reference case: 5G5, 6E1, EU1, 7E2, 8C1 (docs/scenarios/juice-europa.md),
     /// as the shipped tour file gives it ([`crate::tour::file::EUROPA_TOML`]).
     pub fn europa_phase() -> TourSpec {
         crate::tour::file::europa_phase()

@@ -1,7 +1,7 @@
 //! The uplink builder: the navigation timeline from the scenario's rules,
 //! and the [`guidance_core::plan::Plan`] the executive flies, computed
-//! along the nominal (scenario-juice-europa.md, "Navigation timeline
-//! rules"; methods.md §1–§3).
+//! along the nominal (docs/scenarios/juice-europa.md, "Navigation timeline
+//! rules"; docs/METHODS.md §1–§3).
 //!
 //! Timeline, for every interval between consecutive events (the phase
 //! start, the flybys, the end): the last TCM at `C/A − tcm_before_ca`

@@ -1,5 +1,5 @@
 //! Conjugate unscented transformation (CUT) point sets for a standard
-//! normal in `d` dimensions (methods.md §6; Adurthi, Singla and Singh):
+//! normal in `d` dimensions (docs/METHODS.md §6; Adurthi, Singla and Singh):
 //! symmetric points with positive weights that integrate every monomial
 //! up to degree 5 (CUT4) or 7 (CUT6) exactly.
 //!

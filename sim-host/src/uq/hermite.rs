@@ -1,4 +1,4 @@
-//! The polynomial chaos basis of a standard normal (methods.md §6):
+//! The polynomial chaos basis of a standard normal (docs/METHODS.md §6):
 //! products of normalised probabilists' Hermite polynomials,
 //! `ψ_α(ξ) = Π ψ_{αᵢ}(ξᵢ)`, `ψₙ = Heₙ/√(n!)`, over the multi-indices of
 //! total order `|α| ≤ p` in graded order ([`crate::uq::multi_indices`]).

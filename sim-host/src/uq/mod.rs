@@ -1,4 +1,4 @@
-//! Uncertainty quantification without Monte Carlo (methods.md §6): the
+//! Uncertainty quantification without Monte Carlo (docs/METHODS.md §6): the
 //! CUT quadrature points ([`cut`]), the Hermite chaos basis
 //! ([`hermite`]), expansions fitted by quadrature or least squares
 //! ([`pce`]), and the run that flies the points through a campaign's

@@ -1,5 +1,5 @@
 //! Polynomial chaos expansions of outputs, `y(ξ) ≈ Σ_α c_α ψ_α(ξ)`
-//! (methods.md §6), fitted two ways:
+//! (docs/METHODS.md §6), fitted two ways:
 //!
 //! - by quadrature on a CUT rule, `c_α = Σ_q w_q y(ξ_q) ψ_α(ξ_q)`: exact
 //!   for a polynomial `y` of degree ≤ p when the rule integrates degree

@@ -1,4 +1,4 @@
-//! A PCE run on a campaign's scenario (methods.md §6): the uncertain
+//! A PCE run on a campaign's scenario (docs/METHODS.md §6): the uncertain
 //! inputs are the error models' standard-normal draws whose σ is above
 //! zero ([`uncertain_inputs`]: the initial state and EU1 execution, d = 9,
 //! with perfect knowledge; 6 more per cut-off with OD errors). PCE-CUT
@@ -7,7 +7,7 @@
 //! fits by quadrature; PCE-LS flies random samples and fits by least
 //! squares. Each law's outputs (each TCM's ‖Δv‖, their sum, every flyby
 //! quantity) are expanded, and the surrogate is sampled (seeded) for the
-//! statistics of methods.md §5. Against a Monte Carlo campaign of the same
+//! statistics of docs/METHODS.md §5. Against a Monte Carlo campaign of the same
 //! scenario the run also gives the truth's statistics and the error of
 //! Monte Carlo with as many flights, over disjoint blocks of its samples.
 
