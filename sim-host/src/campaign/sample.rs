@@ -10,20 +10,21 @@
 use crate::ground::filter::{Burn, Ground, RecentreError};
 use crate::ground::guidance::{GuidanceGround, Planned, TgSolve};
 use crate::links::{FlightLink, LinkError};
-use crate::navigation::knowledge::{line_of_sight, rtn, ArcEnd, Axes, Knowledge};
-use crate::navigation::tracking::{Made, Schedule, TrackingNoise, TrackingSettings};
-use crate::physics::body::Body;
+use crate::navigation::knowledge::{ArcEnd, Axes, Knowledge};
+use crate::navigation::tracking::{Made, Schedule, TrackingSettings};
 use crate::physics::ephemeris::{Ephemeris, EphemerisError};
-use crate::physics::propagate::{Approach, Maneuver, PropagationError, Propagator};
+use crate::physics::propagate::{PropagationError, Propagator};
 use crate::physics::vec3::{cross, unit};
 use crate::rng::Stream;
 use crate::tour::nominal::Nominal;
 use crate::tour::MANEUVERS;
-use guidance_core::exec::{status, Input, NavFix};
+use guidance_core::exec::Input;
 use guidance_core::od::NavState;
 use guidance_core::plan::{Plan, MAX_TCMS};
-use guidance_core::{DeltaV, Epoch};
+use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
+
+mod flight;
 
 /// 1σ of the error models.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -493,185 +494,5 @@ impl Setup<'_> {
             },
             Err(e) => Ok(TcmGuidance::FellBack(e.to_string())),
         }
-    }
-
-    /// Fly sample `draws` with `link` (reset first).
-    pub fn fly(&self, link: &mut dyn FlightLink, index: u64, draws: &Draws) -> Result<SampleResult, SampleError> {
-        link.reset()?;
-        let e = &self.errors;
-        let n = self.nominal;
-        let sig = [
-            e.initial_position_km,
-            e.initial_position_km,
-            e.initial_position_km,
-            e.initial_velocity_kms,
-            e.initial_velocity_kms,
-            e.initial_velocity_kms,
-        ];
-        let mut x: [f64; 6] = core::array::from_fn(|k| n.start_state[k] + sig[k] * draws.initial[k]);
-        let d2r = core::f64::consts::PI / 180.0;
-        let deterministic: Vec<Maneuver> = n
-            .maneuvers
-            .iter()
-            .zip(&draws.maneuvers)
-            .map(|(m, d)| Maneuver {
-                epoch: m.epoch,
-                dv_kms: executed(&m.dv_kms, e.eu1_magnitude * d[0], e.eu1_pointing_deg * d2r * d[1], e.eu1_pointing_deg * d2r * d[2]),
-            })
-            .collect();
-        // Wider than the design's 2e4 km: dispersed flybys pass farther.
-        let specs = crate::tour::nominal::approach_specs(&n.spec, 5e4);
-        let mut approaches: Vec<Approach> = Vec::new();
-        let mut t = n.spec.start;
-        // Fly to the last of `to` (in order), returning the state at each.
-        let mut fly_through =
-            |x: &mut [f64; 6], t: &mut Epoch, to: &[Epoch], extra: Option<Maneuver>| -> Result<Vec<[f64; 6]>, SampleError> {
-                let end = to.last().copied().unwrap_or(*t);
-                let mut mans = deterministic.clone();
-                mans.extend(extra);
-                let mans: Vec<Maneuver> = mans.into_iter().filter(|m| m.epoch.0 > t.0 && m.epoch.0 <= end.0).collect();
-                let tr = self.prop.propagate(*t, x, to, &mans, &specs, false)?;
-                approaches.extend(tr.approaches);
-                let states: Vec<[f64; 6]> = tr.samples.iter().map(|s| s.state).collect();
-                *x = states.last().copied().unwrap_or(*x);
-                *t = end;
-                Ok(states)
-            };
-        let nominal_at = |epoch: Epoch| self.plan.node_at(epoch).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal);
-        let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
-        let ground = Ground { prop: &self.prop, plan: self.plan, plan_id: self.plan_id };
-        // What the ground knows of the maneuvers: the tour's deterministic maneuvers and every
-        // commanded TCM, with their execution 1σ; and the anchor of the
-        // next arc's reference (node, estimated state).
-        let mut burns: Vec<Burn> = n
-            .maneuvers
-            .iter()
-            .map(|&maneuver| Burn { maneuver, magnitude: e.eu1_magnitude, pointing_rad: e.eu1_pointing_deg * d2r })
-            .collect();
-        let mut anchor = (0, self.plan.nodes.first().map_or(n.start_state, |nd| nd.nominal));
-        let mut counts = TrackingCounts::default();
-        let mut arc_ends = Vec::new();
-        let mut history = Vec::new();
-        let mut tcm_dv = Vec::new();
-        let mut status = Vec::new();
-        let mut guidance = Vec::new();
-        let mut latest: Option<NavState> = None;
-        let mut planned = Planned::default();
-        for (k, slot) in self.plan.tcms.iter().enumerate() {
-            let earth = |epoch| self.ephemeris.state(Body::Earth, epoch);
-            let out = if let (Some(tr), Some(noise)) = (&self.tracking, noise.as_mut()) {
-                // The filter in the loop: every scheduled measurement of the
-                // arc, then a tick at the cut-off closes it.
-                let slots: Vec<_> = tr.schedule.slots.iter().filter(|s| s.arc == k).collect();
-                let mut epochs: Vec<Epoch> = slots.iter().map(|s| s.epoch).collect();
-                epochs.push(slot.od_end);
-                let states = fly_through(&mut x, &mut t, &epochs, None)?;
-                let mut arc_data = Vec::with_capacity(slots.len());
-                for (sl, xs) in slots.iter().zip(&states) {
-                    arc_data.push((sl.epoch, noise.measure(tr.settings, self.ephemeris, sl, xs)?));
-                }
-                if tr.recentre_passes > 0 {
-                    let to = self.plan.node_at(slot.epoch).unwrap_or(anchor.0);
-                    self.recentre(link, &ground, (anchor.0, &anchor.1), to, &arc_data, tr.recentre_passes, &burns)?;
-                }
-                for ((sl, xs), (_, made)) in slots.iter().zip(&states).zip(arc_data) {
-                    let mut last = None;
-                    for made in made {
-                        let reply = link.step(sl.epoch, &Input::Measurement(made.measurement))?;
-                        let rejected = reply.status & status::REJECTED != 0;
-                        counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
-                        counts.rejected += u32::from(rejected);
-                        counts.outliers_planted += u32::from(made.outlier);
-                        counts.outliers_rejected += u32::from(made.outlier && rejected);
-                        last = reply.estimate;
-                        latest = reply.estimate.or(latest);
-                    }
-                    history.push(match (last, nominal_at(sl.epoch)) {
-                        (Some(est), Some(nom)) if est.epoch == sl.epoch => {
-                            Knowledge::on(&rtn(&nom), &estimate_error(&est, xs, &nom), &est.p)
-                        }
-                        _ => Knowledge::UNKNOWN,
-                    });
-                }
-                let estimate = latest.and_then(|est| Some((self.plan.node_at(est.epoch)?, est.dx)));
-                guidance.push(self.guide(link, k, estimate, &mut planned)?);
-                let out = link.step(slot.od_end, &Input::Tick)?;
-                let end = match (out.estimate, nominal_at(slot.od_end)) {
-                    (Some(est), Some(nom)) if est.epoch == slot.od_end => {
-                        if let Some(node) = self.plan.node_at(slot.od_end) {
-                            anchor = (node, core::array::from_fn(|i| nom[i] + est.dx[i]));
-                        }
-                        let e = estimate_error(&est, &x, &nom);
-                        ArcEnd {
-                            rtn: Knowledge::on(&rtn(&nom), &e, &est.p),
-                            los: Knowledge::on(&line_of_sight(&nom, &earth(slot.od_end)?), &e, &est.p),
-                        }
-                    }
-                    _ => ArcEnd::UNKNOWN,
-                };
-                arc_ends.push(end);
-                out
-            } else {
-                fly_through(&mut x, &mut t, &[slot.od_end], None)?;
-                let node = nominal_at(slot.od_end).unwrap_or(x);
-                let earth = earth(slot.od_end)?;
-                let sd =
-                    [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
-                let var = sd.map(|s| (s * s).max(1e-18));
-                let los = line_of_sight(&x, &earth);
-                let (err, p) = od_surrogate(&los, &sd, &var, &draws.od[k % SLOTS]);
-                let fix = NavFix { epoch: slot.od_end, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
-                arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
-                guidance.push(self.guide(link, k, self.plan.node_at(slot.od_end).map(|a| (a, fix.dx)), &mut planned)?);
-                link.step(slot.od_end, &Input::Fix(fix))?
-            };
-            status.push(out.status);
-            let dv = out.command.map_or(DeltaV::ZERO, |c| c.dv);
-            tcm_dv.push(dv.mps());
-            burns.push(Burn {
-                maneuver: Maneuver { epoch: slot.epoch, dv_kms: dv.0 },
-                magnitude: e.tcm_magnitude,
-                pointing_rad: e.tcm_pointing_deg * d2r,
-            });
-            let z = &draws.tcm[k % SLOTS];
-            let burn = Maneuver {
-                epoch: slot.epoch,
-                dv_kms: executed(&dv.0, e.tcm_magnitude * z[0], e.tcm_pointing_deg * d2r * z[1], e.tcm_pointing_deg * d2r * z[2]),
-            };
-            fly_through(&mut x, &mut t, &[slot.epoch], Some(burn))?;
-        }
-        fly_through(&mut x, &mut t, &[n.spec.end], None)?;
-        let mut flybys = Vec::new();
-        for ev in &n.events {
-            let ca = approaches
-                .iter()
-                .filter(|a| a.body == ev.body && (a.epoch.0 - ev.epoch.0).abs() < 86_400.0)
-                .min_by(|a, b| (a.epoch.0 - ev.epoch.0).abs().total_cmp(&(b.epoch.0 - ev.epoch.0).abs()))
-                .ok_or_else(|| SampleError::FlybyLost(ev.label.clone()))?;
-            let rel = ca.relative();
-            let rn = (rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt();
-            let b = ca.body_state;
-            let h = unit(&cross(&[b[0], b[1], b[2]], &[b[3], b[4], b[5]]));
-            let lat = ((h[0] * rel[0] + h[1] * rel[1] + h[2] * rel[2]) / rn).clamp(-1.0, 1.0).asin().to_degrees();
-            flybys.push(FlybyError {
-                epoch_s: ca.epoch.0 - ev.epoch.0,
-                altitude_km: rn - ev.body.radius_km() - ev.altitude_km,
-                latitude_deg: lat - ev.latitude_deg,
-            });
-        }
-        let total = tcm_dv.iter().map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).sum();
-        Ok(SampleResult {
-            index,
-            tcm_dv_mps: tcm_dv,
-            total_dv_mps: total,
-            flybys,
-            final_position_error_km: (0..3).map(|k| (x[k] - self.end_state[k]).powi(2)).sum::<f64>().sqrt(),
-            final_velocity_error_mps: 1e3 * (3..6).map(|k| (x[k] - self.end_state[k]).powi(2)).sum::<f64>().sqrt(),
-            status,
-            arc_ends,
-            history,
-            tracking: counts,
-            guidance,
-        })
     }
 }
