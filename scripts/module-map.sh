@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # The module map of sim-host: which layer imports which, from the `crate::`
-# paths in its sources, and a check that every import runs downward (to a
-# layer listed before it in LAYERS, the order of sim-host/src/lib.rs's
-# table). Prints one line per layer with the layers it imports and how
+# paths in its sources (and the `sim_host::` paths of the binary's command
+# line, src/cli/, the top layer), and a check that every import runs
+# downward (to a layer listed before it in LAYERS, the order of
+# sim-host/src/lib.rs's table). Prints one line per layer with the layers it imports and how
 # often; exits 1 naming each upward import.
 #
 #   scripts/module-map.sh            # the map and the check
 set -euo pipefail
 cd "$(dirname "$0")/../sim-host/src"
 
-LAYERS=(rng physics input tour navigation ground links campaign uq optimise studies)
+LAYERS=(rng physics input tour navigation ground links campaign uq optimise studies cli)
 
 rank() {
     local i
@@ -41,10 +42,10 @@ while IFS= read -r f; do
             echo "unknown layer in $f: $from -> $to (add it to LAYERS)" >&2
             status=1
         elif (( $(rank "$to") > $(rank "$from") )); then
-            grep -n "crate::$to\b" "$f" | grep -v '^\s*[0-9]*:\s*//' | sed "s|^|upward import $from -> $to: $f:|" >&2
+            grep -n "\(crate\|sim_host\)::$to\b" "$f" | grep -v '^\s*[0-9]*:\s*//' | sed "s|^|upward import $from -> $to: $f:|" >&2
             status=1
         fi
-    done < <(grep -v '^\s*//' "$f" | grep -o 'crate::[a-z_]*' | sed 's/crate:://' | sort -u)
+    done < <(grep -v '^\s*//' "$f" | grep -o '\(crate\|sim_host\)::[a-z_]*' | sed 's/^[a-z_]*:://' | sort -u)
 done < <(find . -name '*.rs' | sort)
 
 printf '%-11s imports\n' layer

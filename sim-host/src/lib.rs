@@ -22,6 +22,9 @@
 //! | [`uq`] | uncertainty quantification without Monte Carlo: CUT points, Hermite chaos, PCE-CUT runs |
 //! | [`optimise`] | the TCM schedule and maneuver epochs optimised with the stochastic cost inside |
 //! | [`studies`] | what a modelling choice does: the ephemeris against a kernel |
+//!
+//! The `sim-host` binary's command line (`src/cli/`, one module per
+//! command) sits above them all.
 
 pub mod campaign;
 pub mod ground;

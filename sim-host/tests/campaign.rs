@@ -424,10 +424,48 @@ fn compare_puts_the_surrogate_and_the_filter_side_by_side() {
     // A directory without a summary is named.
     let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).arg("compare").arg(&s).arg(s.join("nowhere")).output().unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("nowhere/summary.json"));
+    // The same campaign twice is refused, naming it; so is one that is not
+    // finished (a manifest, no summary), with the command that says why.
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).arg("compare").arg(&s).arg(&s).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code() == Some(1) && err.contains("is given twice") && err.contains("cmp-surrogate"), "{err}");
+    std::fs::remove_file(f.join("summary.json")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).arg("compare").arg(&s).arg(&f).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code() == Some(1) && err.contains("not finished") && err.contains("sim-host status"), "{err}");
     for d in [s, f] {
         let _ = std::fs::remove_dir_all(d);
     }
     let _ = std::fs::remove_file(html);
+}
+
+/// The command line refuses by name, before any flight, what cannot
+/// work: a link that is none, a guidance mode that is none, options that
+/// need another one; and it takes `--scenario reference` in every command
+/// that flies a scenario.
+#[test]
+fn the_command_line_refuses_what_cannot_work_before_any_flight() {
+    let dir = tmp("cli-refusals");
+    let sim = || Command::new(env!("CARGO_BIN_EXE_sim-host"));
+    for (args, says) in [
+        (&["campaign", "--samples", "2", "--link", "foo"][..], "\"foo\": expected \"inprocess\", \"fmu=PATH\" or \"ipc\""),
+        (&["campaign", "--samples", "2", "--link", "fmu="][..], "expected \"inprocess\""),
+        (&["campaign", "--samples", "2", "--guidance", "tg=sideways"][..], "neither \"nominal\" nor \"recentred\""),
+        (&["nominal", "--min-eu1", "5"][..], "--design"),
+        (&["nominal", "--design", "--file", "x.json"][..], "cannot be used with"),
+    ] {
+        let out = sim().args(args).arg("--out").arg(&dir).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!dir.exists(), "{args:?}: nothing is written");
+    }
+    // "reference" names the built-in scenario for campaign as for uplink.
+    let out = sim().args(["campaign", "--scenario", "reference", "--samples", "1", "--guidance", "nominal", "--out"]).arg(&dir).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let m = Manifest::load(&dir).unwrap();
+    assert_eq!(m.scenario.name, Scenario::reference().name);
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]

@@ -7,7 +7,7 @@
 
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
-use sim_host::links::fmu::FmuImport;
+use sim_host::links::fmu::{FmuImport, ImportError};
 use sim_host::links::{FlightLink, InProcess, LinkError, Mark};
 use std::path::Path;
 use std::process::Command;
@@ -82,10 +82,12 @@ fn an_fmu_with_another_plan_is_refused_by_name() {
     other.timeline.cycle_days = 3.0;
     let c = Campaign::new(Scenario { samples: 1, ..other }).unwrap();
     let err = FmuImport::load(Path::new(fmu), c.plan(sim_host::tour::uplink::Law::Tg).unwrap()).err().unwrap();
-    assert!(err.contains("is this campaign's") && err.contains("plan-filter.gcpl"), "{err}");
+    assert!(matches!(&err, ImportError::OtherPlan { path } if path == Path::new(fmu)), "{err:?}");
+    assert!(err.to_string().contains("is this campaign's") && err.to_string().contains("plan-filter.gcpl"), "{err}");
     let fmi2 = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/fmu/guidance_executive-fmi2.fmu");
     let err = FmuImport::load(Path::new(fmi2), c.plan(sim_host::tour::uplink::Law::Tg).unwrap()).err().unwrap();
-    assert!(err.contains("FMI 2.0"), "{err}");
+    assert!(matches!(&err, ImportError::Version { version, .. } if version.starts_with("2.0")), "{err:?}");
+    assert!(err.to_string().contains("FMI 2.0"), "{err}");
 }
 
 /// The link saves the FMU's own state and restores it: the steps after a

@@ -2,6 +2,7 @@
 
 use crate::campaign::scenario::ScenarioError;
 use crate::campaign::store::StoreError;
+use crate::links::{LinkError, OpenError};
 use crate::physics::choice::ChoiceError;
 use crate::tour::uplink::UplinkError;
 use std::path::{Path, PathBuf};
@@ -117,7 +118,17 @@ pub enum CampaignError {
     },
     /// The flight software could not be set up.
     #[error("flight link: {0}")]
-    Link(String),
+    Link(#[from] OpenError),
+    /// The flight software was lost in a sample and could not be restarted.
+    #[error("flight link: sample {sample}: {why} ({restart})")]
+    Lost {
+        /// The sample.
+        sample: u64,
+        /// How it was lost.
+        why: String,
+        /// Why the last restart failed.
+        restart: LinkError,
+    },
     /// The thread pool.
     #[error("threads: {0}")]
     Threads(String),

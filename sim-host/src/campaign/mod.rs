@@ -36,7 +36,8 @@ pub mod summary;
 use crate::campaign::sample::{Draws, SampleError, SampleResult, Setup, TcmGuidance, Tracking, Uncertain};
 use crate::campaign::scenario::{NavMode, Scenario};
 use crate::campaign::store::{history_row, knowledge_row, write_part, GuidanceColumns, Layout, Record, HISTORY, KNOWLEDGE};
-use crate::links::{FlightLink, InProcess, LinkError};
+pub use crate::links::{in_process, LinkFactory};
+use crate::links::{FlightLink, LinkError};
 use crate::navigation::tracking::{Schedule, TrackingSettings};
 use crate::physics::body::Body;
 use crate::physics::chebyshev::ChebyshevEphemeris;
@@ -47,7 +48,6 @@ use crate::physics::propagate::Propagator;
 use crate::physics::time::iso_tdb;
 use crate::tour::nominal::Nominal;
 use crate::tour::uplink::{build_plan, default_targets, timeline, Law, NominalFlow, Opportunity, Target, TargetQuantity, UplinkSettings};
-use guidance_core::exec::Executive;
 use guidance_core::plan::Plan;
 use guidance_core::Epoch;
 use rayon::prelude::*;
@@ -65,15 +65,6 @@ pub use shard::Shard;
 fn fingerprint(bytes: &[u8]) -> String {
     let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
     format!("{h:016x}")
-}
-
-/// Makes the flight software for a law's plan, once per worker thread and
-/// part (the link never moves between threads).
-pub type LinkFactory<'a> = dyn Fn(Law, &Plan) -> Result<Box<dyn FlightLink>, String> + Sync + 'a;
-
-/// The in-process executive.
-pub fn in_process(_law: Law, plan: &Plan) -> Result<Box<dyn FlightLink>, String> {
-    Executive::new(plan.clone()).map(|e| Box::new(InProcess(e)) as Box<dyn FlightLink>).map_err(|e| e.to_string())
 }
 
 /// A campaign ready to fly.
@@ -391,7 +382,7 @@ impl Campaign {
                 }
                 // A flight process lost while starting: start another.
                 Err(e) if attempt < RESTARTS => eprintln!("sample {i}: {why}; the restart failed ({e}), starting again"),
-                Err(e) => return Err(CampaignError::Link(format!("sample {i}: {why} ({e})"))),
+                Err(restart) => return Err(CampaignError::Lost { sample: i, why: why.clone(), restart }),
             }
         }
         if let Ok(r) = &result {

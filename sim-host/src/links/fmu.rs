@@ -34,7 +34,7 @@ use guidance_core::exec::{Input, ManeuverCommand};
 use guidance_core::od::{NavState, Observable};
 use guidance_core::plan::{GuidanceLaw, Plan};
 use guidance_core::{DeltaV, Epoch};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Value references of the variables the link uses, by name from the
@@ -101,43 +101,105 @@ fn link_err(what: &str) -> impl Fn(CallError) -> LinkError + '_ {
     move |e| LinkError::Link(format!("{what}: {e}"))
 }
 
+/// Why an FMU could not be imported or instantiated.
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    /// The archive could not be read or unpacked.
+    #[error("{}: {source}", path.display())]
+    Archive {
+        /// The FMU.
+        path: PathBuf,
+        /// What the importer said.
+        source: fmi::Error,
+    },
+    /// Another FMI version.
+    #[error("{}: FMI {version} (the link imports FMI 3.0)", path.display())]
+    Version {
+        /// The FMU.
+        path: PathBuf,
+        /// The version of its model description.
+        version: String,
+    },
+    /// A variable the link uses is missing.
+    #[error("{}: no variable {name:?}", path.display())]
+    Variable {
+        /// The FMU.
+        path: PathBuf,
+        /// The variable.
+        name: String,
+    },
+    /// A plan resource that does not decode.
+    #[error("{}: {source}", path.display())]
+    PlanResource {
+        /// The resource.
+        path: PathBuf,
+        /// Why it does not decode.
+        source: guidance_core::plan::DecodeError,
+    },
+    /// None of the plans carried is the campaign's.
+    #[error("{}: none of its plans ({}) is this campaign's (other scenario or nominal); rebuild it with `cargo fmu`", path.display(), PLAN_FILES.join(", "))]
+    OtherPlan {
+        /// The FMU.
+        path: PathBuf,
+    },
+    /// A link asked for a plan of other dimensions than the one loaded.
+    #[error("the FMU carries another plan than the one asked for")]
+    PlanAsked,
+    /// The instance could not be made.
+    #[error("{0}")]
+    Instance(String),
+    /// The instance could not be initialised.
+    #[error("{0}")]
+    Initialise(LinkError),
+}
+
 impl FmuImport {
     /// Load the FMU at `path`: FMI 3.0, with every variable the link
     /// uses, carrying `plan` (apart from its law) in `resources/plan.gcpl`.
-    pub fn load(path: &Path, plan: &Plan) -> Result<FmuImport, String> {
-        let name = path.display();
-        let version = fmi::import::peek_descr_path(path).map_err(|e| format!("{name}: {e}"))?.fmi_version;
+    pub fn load(path: &Path, plan: &Plan) -> Result<FmuImport, ImportError> {
+        let archive = |source| ImportError::Archive { path: path.to_path_buf(), source };
+        let version = fmi::import::peek_descr_path(path).map_err(archive)?.fmi_version;
         if !version.starts_with("3.") {
-            return Err(format!("{name}: FMI {version} (the link imports FMI 3.0)"));
+            return Err(ImportError::Version { path: path.to_path_buf(), version });
         }
-        let import: Fmi3Import = fmi::import::from_path(path).map_err(|e| format!("{name}: {e}"))?;
+        let import: Fmi3Import = fmi::import::from_path(path).map_err(archive)?;
         let md = import.model_description();
         let vars: Vec<(String, u32)> = md.model_variables.iter_abstract().map(|v| (v.name().to_string(), v.value_reference())).collect();
-        let find = |n: &str| vars.iter().find(|(m, _)| m == n).map(|(_, r)| *r).ok_or_else(|| format!("{name}: no variable {n:?}"));
-        let many = |names: &[&str]| names.iter().map(|n| find(n)).collect::<Result<Vec<u32>, String>>();
-        let fix: [u32; 13] = many(&FIX)?.try_into().map_err(|_| "fix variables".to_string())?;
-        let meas: [u32; 9] = many(&MEAS)?.try_into().map_err(|_| "meas variables".to_string())?;
-        let cmd: [u32; 4] = many(&CMD)?.try_into().map_err(|_| "cmd variables".to_string())?;
+        let find = |n: &str| {
+            vars.iter()
+                .find(|(m, _)| m == n)
+                .map(|(_, r)| *r)
+                .ok_or_else(|| ImportError::Variable { path: path.to_path_buf(), name: n.to_string() })
+        };
+        fn many<const N: usize>(names: &[&str; N], find: &impl Fn(&str) -> Result<u32, ImportError>) -> Result<[u32; N], ImportError> {
+            let mut refs = [0u32; N];
+            for (r, n) in refs.iter_mut().zip(names) {
+                *r = find(n)?;
+            }
+            Ok(refs)
+        }
         let est_names: Vec<String> = upper().map(|(i, j)| format!("est.P{}{}", i + 1, j + 1)).collect();
-        let est_p: [u32; 21] =
-            many(&est_names.iter().map(String::as_str).collect::<Vec<_>>())?.try_into().map_err(|_| "est.P variables".to_string())?;
+        let mut est_p = [0u32; 21];
+        for (r, n) in est_p.iter_mut().zip(&est_names) {
+            *r = find(n)?;
+        }
         let refs = Refs {
             law: find("law")?,
             dg_q: find("dg_q")?,
             fix_valid: find("fix.valid")?,
-            fix,
+            fix: many(&FIX, &find)?,
             meas_valid: find("meas.valid")?,
             meas_type: find("meas.type")?,
-            meas,
+            meas: many(&MEAS, &find)?,
             cmd_valid: find("cmd.valid")?,
             cmd_tcm: find("cmd.tcm")?,
-            cmd,
+            cmd: many(&CMD, &find)?,
             status: find("status")?,
             refused: find("count.refused_inputs")?,
             time: find("time")?,
             uplink: find("uplink")?,
             plan_file: find("plan_file")?,
-            est: many(&EST)?.try_into().map_err(|_| "est variables".to_string())?,
+            est: many(&EST, &find)?,
             est_p,
         };
         // The resource that carries this campaign's plan (its law is set per link).
@@ -145,7 +207,7 @@ impl FmuImport {
         for file in PLAN_FILES {
             let path = import.resource_path().join(file);
             let Ok(bytes) = std::fs::read(&path) else { continue };
-            let mut carried = Plan::decode(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+            let mut carried = Plan::decode(&bytes).map_err(|source| ImportError::PlanResource { path: path.clone(), source })?;
             carried.law = plan.law;
             if carried == *plan {
                 found = Some(file);
@@ -153,21 +215,19 @@ impl FmuImport {
             }
         }
         let Some(file) = found else {
-            return Err(format!(
-                "{name}: none of its plans ({}) is this campaign's (other scenario or nominal); rebuild it with `cargo fmu`",
-                PLAN_FILES.join(", ")
-            ));
+            return Err(ImportError::OtherPlan { path: path.to_path_buf() });
         };
-        let plan_file = std::ffi::CString::new(file).map_err(|e| e.to_string())?;
+        // The resource names are constants without a NUL.
+        let plan_file = std::ffi::CString::new(file).map_err(|e| ImportError::Instance(e.to_string()))?;
         Ok(FmuImport { import: Arc::new(import), refs, plan: plan.clone(), plan_file })
     }
 
     /// A new instance flying `law`, initialised at the plan's start.
-    pub fn link(&self, law: Law, plan: &Plan) -> Result<FmuLink, String> {
+    pub fn link(&self, law: Law, plan: &Plan) -> Result<FmuLink, ImportError> {
         if plan.tcms != self.plan.tcms || plan.rows != self.plan.rows {
-            return Err("the FMU carries another plan than the one asked for".into());
+            return Err(ImportError::PlanAsked);
         }
-        let inst = Instance::new(&self.import, "guidance_executive")?;
+        let inst = Instance::new(&self.import, "guidance_executive").map_err(ImportError::Instance)?;
         let q = match plan.law {
             GuidanceLaw::Differential { q_s2 } => q_s2,
             GuidanceLaw::Target(_) => -1.0,
@@ -185,7 +245,7 @@ impl FmuImport {
             pending: Vec::new(),
             _import: self.import.clone(),
         };
-        link.initialise().map_err(|e| e.to_string())?;
+        link.initialise().map_err(ImportError::Initialise)?;
         Ok(link)
     }
 }

@@ -114,19 +114,57 @@ fn link_err(e: impl std::fmt::Display) -> LinkError {
     LinkError::Link(e.to_string())
 }
 
+/// Why a flight process could not be brought up.
+#[derive(Debug, thiserror::Error)]
+pub enum SpawnError {
+    /// The plan file (or its folder) could not be written.
+    #[error("{}: {source}", path.display())]
+    PlanFile {
+        /// The file or folder.
+        path: PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// The plan does not fit its frame.
+    #[error("plan frame exceeds 128 KiB")]
+    PlanFrame,
+    /// The shared-memory services could not be opened.
+    #[error("{0}")]
+    Channel(String),
+    /// The `hil-sim` binary could not be started.
+    #[error("{}: {source} (build it: cargo build --release -p hil-sim)", binary.display())]
+    Start {
+        /// The binary.
+        binary: PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// The flight process ended before it connected.
+    #[error("flight process {} exited at start-up ({status})", binary.display())]
+    Exited {
+        /// The binary.
+        binary: PathBuf,
+        /// How it ended.
+        status: std::process::ExitStatus,
+    },
+    /// The flight process did not connect in time.
+    #[error("flight process did not connect within {0:?}")]
+    Silent(Duration),
+}
+
 impl IpcLink {
     /// Write `plan`, open the services and start the flight process.
-    pub fn spawn(settings: &IpcSettings, plan: &Plan) -> Result<IpcLink, String> {
+    pub fn spawn(settings: &IpcSettings, plan: &Plan) -> Result<IpcLink, SpawnError> {
         let n = LINKS.fetch_add(1, Ordering::Relaxed);
         let pid = std::process::id();
         let names = Names { prefix: format!("gc{pid}_{n}_"), root: format!("/tmp/gc{pid}") };
-        std::fs::create_dir_all(&names.root).map_err(|e| format!("{}: {e}", names.root))?;
+        std::fs::create_dir_all(&names.root).map_err(|source| SpawnError::PlanFile { path: PathBuf::from(&names.root), source })?;
         let plan_file = Path::new(&names.root).join(format!("plan-{n}.gcpl"));
         let mut buf = vec![0u8; 1 << 17];
-        let bytes = plan.encode(&mut buf).map_err(|_| "plan frame exceeds 128 KiB".to_string())?;
-        std::fs::write(&plan_file, bytes).map_err(|e| format!("{}: {e}", plan_file.display()))?;
-        let channel = Channel::open(&names, "simulator")?;
-        let ports = channel.sim_ports()?;
+        let bytes = plan.encode(&mut buf).map_err(|_| SpawnError::PlanFrame)?;
+        std::fs::write(&plan_file, bytes).map_err(|source| SpawnError::PlanFile { path: plan_file.clone(), source })?;
+        let channel = Channel::open(&names, "simulator").map_err(SpawnError::Channel)?;
+        let ports = channel.sim_ports().map_err(SpawnError::Channel)?;
         let session = (u64::from(pid) << 32) | n;
         let child = start(settings, &names, &plan_file, session)?;
         let leftovers = Leftovers { names: names.clone(), plan_file: plan_file.clone() };
@@ -149,14 +187,14 @@ impl IpcLink {
         Ok(link)
     }
 
-    fn await_server(&mut self) -> Result<(), String> {
+    fn await_server(&mut self) -> Result<(), SpawnError> {
         let t0 = Instant::now();
         while self.channel.servers() == 0 {
             if let Ok(Some(status)) = self.child.try_wait() {
-                return Err(format!("flight process {} exited at start-up ({status})", self.settings.binary.display()));
+                return Err(SpawnError::Exited { binary: self.settings.binary.clone(), status });
             }
             if t0.elapsed() > self.settings.timeout {
-                return Err(format!("flight process did not connect within {:?}", self.settings.timeout));
+                return Err(SpawnError::Silent(self.settings.timeout));
             }
             std::thread::sleep(Duration::from_millis(1));
         }
@@ -213,7 +251,7 @@ impl IpcLink {
     }
 }
 
-fn start(settings: &IpcSettings, names: &Names, plan: &Path, session: u64) -> Result<Child, String> {
+fn start(settings: &IpcSettings, names: &Names, plan: &Path, session: u64) -> Result<Child, SpawnError> {
     Command::new(&settings.binary)
         .arg("--plan")
         .arg(plan)
@@ -221,7 +259,7 @@ fn start(settings: &IpcSettings, names: &Names, plan: &Path, session: u64) -> Re
         .args(["--timeout-ms", &(settings.timeout.as_millis().max(1000) * 2).to_string()])
         .stdin(Stdio::null())
         .spawn()
-        .map_err(|e| format!("{}: {e} (build it: cargo build --release -p hil-sim)", settings.binary.display()))
+        .map_err(|source| SpawnError::Start { binary: settings.binary.clone(), source })
 }
 
 impl FlightLink for IpcLink {

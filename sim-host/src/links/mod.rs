@@ -10,6 +10,9 @@ pub mod fmi3;
 pub mod fmu;
 #[cfg(feature = "ipc-link")]
 pub mod ipc;
+pub mod open;
+
+pub use open::{in_process, LinkFactory, LinkOptions, LinkSpec, OpenError};
 
 use crate::ground::filter::Update;
 use guidance_core::exec::{Executive, Guidance, Input, ManeuverCommand, Memory};

@@ -128,8 +128,8 @@ impl Run {
     }
 
     /// The scenario as given with the epochs of `e`, spelled out.
-    pub fn scenario_of(&self, e: &Entry) -> Result<Scenario, String> {
-        let d: Detail = serde_json::from_value(e.value.detail.clone()).map_err(|e| e.to_string())?;
+    pub fn scenario_of(&self, e: &Entry) -> Result<Scenario, serde_json::Error> {
+        let d: Detail = serde_json::from_value(e.value.detail.clone())?;
         let mut s = self.scenario.clone();
         s.timeline.tcm_epochs = d.tcm_epochs;
         s.timeline.maneuver_epochs = d.maneuver_epochs;

@@ -17,6 +17,9 @@ pub enum OemError {
     /// The NDM library refused the message.
     #[error("OEM: {0}")]
     Ndm(String),
+    /// The nominal could not be flown leg by leg for its states.
+    #[error("OEM of the nominal: {0}")]
+    Flow(#[from] crate::tour::uplink::UplinkError),
 }
 
 /// `2030-09-01T00:00:00.000000`: the epoch's TDB calendar form.
@@ -84,10 +87,10 @@ fn nominal_epochs(n: &crate::tour::nominal::Nominal) -> Vec<Epoch> {
 
 /// The OEM of nominal `n`, flown leg by leg on `eph`
 /// ([`crate::tour::uplink::NominalFlow`]) at [`nominal_epochs`].
-pub fn nominal_kvn(n: &crate::tour::nominal::Nominal, eph: &dyn crate::physics::ephemeris::Ephemeris) -> Result<String, String> {
+pub fn nominal_kvn(n: &crate::tour::nominal::Nominal, eph: &dyn crate::physics::ephemeris::Ephemeris) -> Result<String, OemError> {
     let epochs = nominal_epochs(n);
-    let states = crate::tour::uplink::NominalFlow::new(n, eph).and_then(|f| f.states(&epochs)).map_err(|e| e.to_string())?;
+    let states = crate::tour::uplink::NominalFlow::new(n, eph).and_then(|f| f.states(&epochs))?;
     let rows: Vec<(Epoch, [f64; 6])> = epochs.into_iter().zip(states).collect();
     let comment = format!("{} nominal of sim-host, ephemeris: {}", n.spec.name, n.ephemeris);
-    to_kvn(&n.spec.spacecraft, &rows, &comment).map_err(|e| e.to_string())
+    to_kvn(&n.spec.spacecraft, &rows, &comment)
 }

@@ -1,0 +1,101 @@
+//! Flying a campaign's parts from the command line: the header lines,
+//! the progress, the link made once, an interrupt that stops cleanly,
+//! and the summary printed at the end.
+
+use crate::cli::Error;
+use sim_host::campaign::progress::Progress;
+use sim_host::campaign::summary::Summary;
+use sim_host::campaign::{interrupt, report, Campaign, CampaignError, Manifest, Shard};
+use sim_host::links::{LinkOptions, LinkSpec};
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// How the parts are flown: threads, directory, link, progress cadence.
+#[derive(Clone, Copy)]
+pub struct Flight<'a> {
+    pub threads: Option<usize>,
+    pub out: &'a Path,
+    pub link: &'a LinkSpec,
+    pub options: LinkOptions,
+    pub every: Duration,
+}
+
+/// The campaign's header lines: identity, size, ephemeris, timeline.
+pub fn announce(campaign: &Campaign, shard: Shard, t0: Instant) {
+    let m = &campaign.manifest;
+    eprintln!(
+        "campaign {} ({}): {} samples × {} laws, seed {}, {} parts of {}, shard {}/{}, prepared in {:.1} s",
+        m.scenario.name,
+        m.fingerprint,
+        m.scenario.samples,
+        m.scenario.laws.len(),
+        m.scenario.seed,
+        m.parts,
+        m.scenario.part_size,
+        shard.index,
+        shard.count,
+        t0.elapsed().as_secs_f64()
+    );
+    eprintln!("  ephemeris: {}", m.ephemeris);
+    if let Some(d) = &m.design {
+        eprintln!("  samples: {d}");
+    }
+    for (k, t) in m.timeline.iter().enumerate() {
+        eprintln!("  TCM {}: OD {} .. {}, TCM {} (before {})", k + 1, t.od_start_tdb, t.od_end_tdb, t.tcm_tdb, t.before);
+    }
+}
+
+/// Fly the parts of `shard` not yet stored, with progress. `Some(130)`
+/// after SIGINT or SIGTERM: the part in flight dropped, what is stored
+/// said.
+pub fn fly_parts(campaign: &Campaign, shard: Shard, fly: &Flight) -> Result<Option<ExitCode>, Error> {
+    let m = &campaign.manifest;
+    let Flight { threads, out, link, options, every } = *fly;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;
+    let t1 = Instant::now();
+    let first = m.scenario.laws.first().and_then(|&l| campaign.plan(l)).ok_or_else(|| Error::Refused("no law to fly".into()))?;
+    let factory = link.factory(first, options)?;
+    let progress = Progress::new("samples", campaign.shard_samples(shard), every);
+    interrupt::install();
+    let run = pool.install(|| campaign.run(out, shard, factory.as_ref(), &|failed| progress.add(failed)));
+    progress.finish();
+    let (flown, found) = match run {
+        Err(CampaignError::Interrupted) => {
+            let st = m.status(out);
+            eprintln!(
+                "interrupted: {} of {} parts are stored in {} (the part in flight was dropped); the same command resumes from them",
+                st.done.len(),
+                m.parts,
+                out.display()
+            );
+            return Ok(Some(ExitCode::from(130)));
+        }
+        other => other?,
+    };
+    let secs = t1.elapsed().as_secs_f64();
+    let n = campaign.shard_samples(shard);
+    eprintln!(
+        "{flown} parts flown, {found} found done; {n} samples × {} laws in {secs:.2} s on {} threads ({:.1} samples/s)",
+        m.scenario.laws.len(),
+        pool.current_num_threads(),
+        n as f64 * m.scenario.laws.len() as f64 / secs
+    );
+    Ok(None)
+}
+
+/// The summary's headline table on stdout.
+pub fn print_summary(s: &Summary) {
+    println!("{}", report::text_table(s));
+}
+
+/// Merge the parts in `dir` into summary.json and report.html and print
+/// the table ([`CampaignError::Incomplete`] while parts are missing).
+pub fn merge(m: &Manifest, dir: &Path) -> Result<(), CampaignError> {
+    let records = m.read_all(dir)?;
+    let summary = Summary::of(m, &records);
+    report::write(dir, &summary, &records, true)?;
+    print_summary(&summary);
+    eprintln!("wrote {} and {}", dir.join("summary.json").display(), dir.join("report.html").display());
+    Ok(())
+}

@@ -1,0 +1,268 @@
+//! `sim-host optimise`: the TCM epochs and the designed maneuvers'
+//! epochs of a scenario optimised for one law's stochastic cost, resumed
+//! from its log, then verified on fresh samples.
+
+use crate::cli::args::{at_least_one, load_scenario, positive, RunArgs, ScenarioFile};
+use crate::cli::error::{json, write};
+use crate::cli::fly::{fly_parts, Flight};
+use crate::cli::Error;
+use sim_host::campaign::scenario::Scenario;
+use sim_host::campaign::summary::Summary;
+use sim_host::campaign::{interrupt, report, Campaign, Shard};
+use sim_host::links::{LinkOptions, LinkSpec};
+use sim_host::optimise::driver::{minimise, DriverError, Entry, Log, Method, Settings};
+use sim_host::optimise::run::{report, verify as verified, Noise, Reported, Run};
+use sim_host::tour::oem::nominal_kvn;
+use sim_host::tour::uplink::Law;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario TOML, or "reference" (default: the built-in reference
+    /// scenario).
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<ScenarioFile>,
+    /// The law whose cost is optimised.
+    #[arg(long, value_enum)]
+    law: Law,
+    /// The optimiser.
+    #[arg(long, value_enum, default_value = "cobyla")]
+    method: Method,
+    /// Samples per evaluation (overrides optimise.samples; the
+    /// reference scenario's: 200).
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
+    samples: Option<u64>,
+    /// Evaluations at most (overrides optimise.max_evaluations; the
+    /// reference scenario's: 100).
+    #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
+    max_evaluations: Option<u64>,
+    /// Seed of the evaluations' samples (overrides the scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// The final-dispersion bound R, km (overrides
+    /// optimise.final_position_km; the reference scenario's: 10 km, with
+    /// p = 0.99, which no schedule of the reference tour meets: the run
+    /// then minimises the constraint's violation and says so).
+    #[arg(long, allow_negative_numbers = true, value_parser = positive)]
+    final_position_km: Option<f64>,
+    /// COBYLA's initial step, as a fraction of each window.
+    #[arg(long, default_value = "0.25", allow_negative_numbers = true, value_parser = positive)]
+    rho_begin: f64,
+    /// Stop when a step moves every epoch by less than this fraction of its window.
+    #[arg(long, default_value = "0.002", allow_negative_numbers = true, value_parser = positive)]
+    x_tol: f64,
+    /// SLSQP's finite-difference step, as a fraction of each window.
+    #[arg(long, default_value = "0.02", allow_negative_numbers = true, value_parser = positive)]
+    fd_step: f64,
+    /// Before optimising, J at the start on this many seeds (the
+    /// estimator's noise; 0: not measured).
+    #[arg(long, default_value_t = 0)]
+    noise_seeds: u64,
+    /// Fresh samples per law of each verification campaign (0: none).
+    #[arg(long, default_value_t = 1000)]
+    verify_samples: u64,
+    /// Seed of the verification campaigns (default: the evaluations' seed + 1).
+    #[arg(long)]
+    verify_seed: Option<u64>,
+    /// Output directory.
+    #[arg(long, default_value = "optimise-europa")]
+    out: PathBuf,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+pub fn run(args: Args) -> Result<ExitCode, Error> {
+    let mut sc = load_scenario(args.scenario.as_ref())?;
+    sc.seed = args.seed.unwrap_or(sc.seed);
+    sc.optimise.samples = args.samples.unwrap_or(sc.optimise.samples);
+    sc.optimise.max_evaluations = args.max_evaluations.map_or(sc.optimise.max_evaluations, |n| n as usize);
+    sc.optimise.final_position_km = args.final_position_km.unwrap_or(sc.optimise.final_position_km);
+    let settings = Settings {
+        method: args.method,
+        max_evaluations: sc.optimise.max_evaluations,
+        rho_begin: args.rho_begin,
+        x_tol: args.x_tol,
+        fd_step: args.fd_step,
+    };
+    let verify = (args.verify_samples > 0).then(|| (args.verify_samples, args.verify_seed.unwrap_or(sc.seed.wrapping_add(1))));
+    let fly = Flight {
+        threads: args.run.threads,
+        out: &args.out,
+        link: &LinkSpec::InProcess,
+        options: LinkOptions::default(),
+        every: args.run.every(),
+    };
+    optimise(sc, args.law, &settings, args.noise_seeds, verify, &fly)
+}
+
+/// Check everything, measure the noise if asked, run the driver on its
+/// log, write the optimised scenario, nominal and report, then fly the
+/// verification campaigns and complete the report.
+fn optimise(
+    sc: Scenario,
+    law: Law,
+    settings: &Settings,
+    noise_seeds: u64,
+    verify: Option<(u64, u64)>,
+    fly: &Flight,
+) -> Result<ExitCode, Error> {
+    let t0 = Instant::now();
+    let out = fly.out;
+    let run = Run::prepare(sc, law)?;
+    std::fs::create_dir_all(out).map_err(|source| Error::Write { path: out.to_path_buf(), source })?;
+    let log_path = out.join("evaluations.jsonl");
+    let mut log = Log::open(&log_path, &run.identity(settings))?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(fly.threads.unwrap_or(0)).build()?;
+    let threads = pool.current_num_threads();
+    eprintln!(
+        "optimise {} for {}: {} epochs ({} TCMs, maneuvers {}), {} samples of seed {} per evaluation, {}, at most {} evaluations{}",
+        run.scenario.name,
+        law.name().to_uppercase(),
+        run.schedule.dim(),
+        run.schedule.tcms(),
+        run.schedule.maneuvers.iter().map(|m| m.label.as_str()).collect::<Vec<_>>().join(", "),
+        run.eval.samples,
+        run.eval.seed,
+        settings.method,
+        settings.max_evaluations,
+        match log.to_replay() {
+            0 => String::new(),
+            n => format!("; resuming: {n} evaluations in {}", log_path.display()),
+        }
+    );
+    interrupt::install();
+    let noise = if noise_seeds > 0 {
+        let seeds: Vec<u64> = (0..noise_seeds).map(|k| run.eval.seed.wrapping_add(k)).collect();
+        let mut j = Vec::new();
+        for &s in &seeds {
+            let e = pool.install(|| run.evaluate_with_seed(&run.start, s)).map_err(Error::Refused)?;
+            eprintln!("noise: seed {s}: J {:.3} m/s", e.objective);
+            j.push(e.objective);
+        }
+        let n = Noise::of(seeds, j);
+        eprintln!("noise: J at the start over {} seeds: {:.3} ± {:.3} m/s", n.seeds.len(), n.mean_mps, n.std_mps);
+        Some(n)
+    } else {
+        None
+    };
+    let t1 = Instant::now();
+    let mut on_entry = |e: &Entry, b: &Entry| {
+        let within = e.value.detail.pointer("/cost/final_within").and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+        eprintln!(
+            "evaluation {} (of at most {}): J {:.3} m/s, P(final ≤ {} km) {:.4}, {}; best {:.3} m/s (evaluation {}){}; {} elapsed",
+            e.index,
+            settings.max_evaluations,
+            e.value.objective,
+            run.scenario.optimise.final_position_km,
+            within,
+            if e.feasible() { "feasible" } else { "infeasible" },
+            b.value.objective,
+            b.index,
+            if b.feasible() { "" } else { ", infeasible" },
+            sim_host::campaign::progress::duration(t1.elapsed().as_secs_f64())
+        );
+    };
+    let outcome = match pool.install(|| minimise(&run, &run.start, settings, &mut log, &mut on_entry)) {
+        Err(DriverError::Stopped { .. }) if interrupt::requested() => {
+            eprintln!("interrupted: the evaluations so far are in {}; the same command resumes from them", log_path.display());
+            return Ok(ExitCode::from(130));
+        }
+        other => other?,
+    };
+    let wall_s = t1.elapsed().as_secs_f64();
+    let best_scenario =
+        run.scenario_of(&outcome.best).map_err(|source| Error::Json { what: "the best evaluation's epochs".into(), source })?;
+    let toml = toml::to_string(&best_scenario)?;
+    let head = format!(
+        "# {} optimised for {} by `sim-host optimise` ({} evaluations, {}).\n# J = {:.3} m/s on its {} samples; every epoch spelled out.\n\n",
+        run.scenario.name,
+        law.name().to_uppercase(),
+        outcome.entries.len(),
+        outcome.status,
+        outcome.best.value.objective,
+        run.eval.samples
+    );
+    write(&out.join("scenario.toml"), head + &toml)?;
+    let flown = Campaign::flown_nominal(&best_scenario)?;
+    write(&out.join("nominal.json"), json("the optimised nominal", flown.nominal())?)?;
+    write(&out.join("nominal.oem"), nominal_kvn(flown.nominal(), flown.ephemeris())?)?;
+    let start = outcome.entries.first().cloned().ok_or_else(|| Error::Refused("no evaluation".into()))?;
+    let mut reported = Reported {
+        run: &run,
+        settings,
+        entries: &outcome.entries,
+        best: &outcome.best,
+        status: &outcome.status,
+        wall_s,
+        threads,
+        noise: noise.as_ref(),
+        verified: &[],
+    };
+    write(&out.join("report.md"), report(&reported))?;
+    eprintln!(
+        "optimised in {:.0} s ({:.0} s with the checks and the noise), {} evaluations ({} from the log): J {:.3} → {:.3} m/s; wrote {}/scenario.toml, nominal.json, nominal.oem, report.md",
+        wall_s,
+        t0.elapsed().as_secs_f64(),
+        outcome.entries.len(),
+        outcome.replayed,
+        start.value.objective,
+        outcome.best.value.objective,
+        out.display()
+    );
+    if !outcome.best.feasible() {
+        eprintln!(
+            "infeasible: no evaluation met P(final position ≤ {} km) ≥ {}; the best is the one nearest the constraint, whatever its J \
+             (--final-position-km sets R)",
+            run.scenario.optimise.final_position_km, run.scenario.optimise.final_probability
+        );
+    }
+    let mut checks = Vec::new();
+    if let Some((samples, seed)) = verify {
+        let fresh = |s: &Scenario| Scenario { samples, seed, ..s.clone() };
+        let mut flown = Vec::new();
+        for (name, s) in [("rules", fresh(&run.scenario)), ("optimised", fresh(&best_scenario))] {
+            let dir = out.join("verify").join(name);
+            let campaign = Campaign::new(s)?;
+            eprintln!("verification, {name} schedule: {samples} fresh samples of seed {seed} per law in {}", dir.display());
+            if let Some(code) = fly_parts(&campaign, Shard::ALL, &Flight { out: &dir, ..*fly })? {
+                return Ok(code);
+            }
+            let records = campaign.manifest.read_all(&dir)?;
+            let summary = Summary::of(&campaign.manifest, &records);
+            report::write(&dir, &summary, &records, true)?;
+            let mps: f64 = campaign.nominal().maneuvers_dv_mps.iter().sum();
+            flown.push((campaign.manifest.clone(), records, mps));
+        }
+        let (m, (r0, m0), (r1, m1)) = (&flown[0].0, (&flown[0].1, flown[0].2), (&flown[1].1, flown[1].2));
+        for &l in &run.scenario.laws {
+            let v = verified(l, m, (r0, m0), (r1, m1), run.scenario.optimise.final_position_km, run.scenario.bootstrap);
+            println!(
+                "{}: p95 of the total {:.2} → {:.2} m/s, reduction {:.2} [{:.2}, {:.2}]; J {:.2} → {:.2}, reduction {:.2} [{:.2}, {:.2}] ({} fresh samples)",
+                l.name().to_uppercase(),
+                v.rules.maneuvers_mps + v.rules.p95_stochastic_mps,
+                v.optimised.maneuvers_mps + v.optimised.p95_stochastic_mps,
+                v.p95_total_reduction_mps,
+                v.p95_total_reduction_ci[0],
+                v.p95_total_reduction_ci[1],
+                v.rules.j_mps,
+                v.optimised.j_mps,
+                v.j_reduction_mps,
+                v.j_reduction_ci[0],
+                v.j_reduction_ci[1],
+                v.samples
+            );
+            checks.push(v);
+        }
+        reported.verified = &checks;
+        write(&out.join("report.md"), report(&reported))?;
+    }
+    let result = serde_json::json!({
+        "law": law, "status": outcome.status, "evaluations": outcome.entries.len(), "wall_s": wall_s, "threads": threads,
+        "start": start, "best": outcome.best, "noise": noise, "verification": checks,
+    });
+    write(&out.join("result.json"), json("the result", &result)?)?;
+    eprintln!("wrote {}/report.md and result.json", out.display());
+    Ok(ExitCode::SUCCESS)
+}
