@@ -6,7 +6,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-say() { printf '\n== %s\n' "$*"; }
+# Each phase is headed by the time since the start, so that a log shows
+# where the time goes (packages, builds, tests); the last line gives the total.
+START=$SECONDS
+say() { printf '\n== [%dm%02ds] %s\n' $(((SECONDS - START) / 60)) $(((SECONDS - START) % 60)) "$*"; }
 
 as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
@@ -47,8 +50,9 @@ scripts/module-map.sh
 # are built once, with the whole workspace.
 FEATURES=sim-host/spice,sim-host/fmu-link,sim-host/ipc-link
 
-say "lints (host, all targets, default features and all features; flight code denies unwrap/expect/panic/indexing)"
+say "lints (host, all targets, default features; flight code denies unwrap/expect/panic/indexing)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
+say "lints (host, all targets, all features)"
 cargo clippy --workspace --all-targets --locked --features "$FEATURES" -- -D warnings
 say "lints (firmware, thumbv7em-none-eabihf)"
 (cd tests/firmware && cargo clippy --release --locked -- -D warnings)
@@ -60,7 +64,10 @@ cargo fmu
 fmpy validate target/fmu/guidance_executive-fmi2.fmu
 fmpy validate target/fmu/guidance_executive-fmi3.fmu
 
-say "tests (host, the FMU and hil-sim links, the emulated targets)"
+say "build the tests (host, the FMU and hil-sim links, the emulated targets)"
+cargo test --workspace --locked --features "$FEATURES" --no-run
+
+say "run the tests"
 # --nocapture shows the figures the target runs print (instructions,
 # stack, flash per entry point and CPU) and the embedded ephemeris against
 # DE440.
