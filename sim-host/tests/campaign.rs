@@ -461,7 +461,8 @@ fn the_command_line_refuses_what_cannot_work_before_any_flight() {
         assert!(!dir.exists(), "{args:?}: nothing is written");
     }
     // "reference" names the built-in scenario for campaign as for uplink.
-    let out = sim().args(["campaign", "--scenario", "reference", "--samples", "1", "--guidance", "nominal", "--out"]).arg(&dir).output().unwrap();
+    let out =
+        sim().args(["campaign", "--scenario", "reference", "--samples", "1", "--guidance", "nominal", "--out"]).arg(&dir).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let m = Manifest::load(&dir).unwrap();
     assert_eq!(m.scenario.name, Scenario::reference().name);
