@@ -9,6 +9,8 @@ cd "$(dirname "$0")/.."
 # Each phase is headed by the time since the start, so that a log shows
 # where the time goes (packages, builds, tests); the last line gives the total.
 START=$SECONDS
+# A build from scratch gains nothing from incremental compilation.
+export CARGO_INCREMENTAL=${CARGO_INCREMENTAL:-0}
 say() { printf '\n== [%dm%02ds] %s\n' $(((SECONDS - START) / 60)) $(((SECONDS - START) % 60)) "$*"; }
 
 as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
@@ -50,22 +52,26 @@ scripts/module-map.sh
 # are built once, with the whole workspace.
 FEATURES=sim-host/spice,sim-host/fmu-link,sim-host/ipc-link
 
-say "lints (host, all targets, default features; flight code denies unwrap/expect/panic/indexing)"
-cargo clippy --workspace --all-targets --locked -- -D warnings
-say "lints (host, all targets, all features)"
+say "lints (host, all targets, all features; flight code denies unwrap/expect/panic/indexing)"
 cargo clippy --workspace --all-targets --locked --features "$FEATURES" -- -D warnings
+# Only sim-host has optional features: its code without them is linted too.
+say "lints (sim-host, default features)"
+cargo clippy -p sim-host --all-targets --locked -- -D warnings
 say "lints (firmware, thumbv7em-none-eabihf)"
 (cd tests/firmware && cargo clippy --release --locked -- -D warnings)
 say "guidance-core builds for the target without test fixtures"
 cargo build -p guidance-core --release --locked --target thumbv7em-none-eabihf
 
-say "the FMUs (cargo fmu), then fmpy validate on them"
-cargo fmu
+# The tests and the tools (sim-host, hil-sim, faults, the xtask that packs
+# the FMUs) in one build, with the features the tests resolve, so that each
+# crate is compiled once.
+say "build the tests and the tools (host, the FMU and hil-sim links, the emulated targets)"
+cargo build --profile test --workspace --locked --features "$FEATURES" --bins --tests
+
+say "the FMUs (cargo fmu, by the xtask just built), then fmpy validate on them"
+target/debug/xtask fmu
 fmpy validate target/fmu/guidance_executive-fmi2.fmu
 fmpy validate target/fmu/guidance_executive-fmi3.fmu
-
-say "build the tests (host, the FMU and hil-sim links, the emulated targets)"
-cargo test --workspace --locked --features "$FEATURES" --no-run
 
 say "run the tests"
 # --nocapture shows the figures the target runs print (instructions,
