@@ -20,43 +20,44 @@ use hil_sim::{kind, outcome, Channel, Names, TickRequest, TickResponse};
 use std::process::ExitCode;
 use std::time::Instant;
 
+/// The flight process's command line.
+#[derive(clap::Parser)]
+#[command(
+    name = "hil-sim",
+    version,
+    about = "The flight process: the guidance executive answering the simulator's ticks over iceoryx2 shared memory, in lockstep",
+    after_help = "Started by `sim-host campaign --link ipc`, one process per link.\n\n\
+Exit status: 0 shut down or terminated, 2 bad arguments or plan, 3 simulator silent, 4 link failure."
+)]
 struct Args {
+    /// The plan to fly: its binary frame (`sim-host uplink` writes one).
+    #[arg(long, value_name = "FILE")]
     plan: String,
-    names: Names,
+    /// The prefix of the link's iceoryx2 services.
+    #[arg(long)]
+    prefix: String,
+    /// The folder of the link's files.
+    #[arg(long)]
+    root: String,
+    /// The session every message carries.
+    #[arg(long)]
     session: u64,
-    timeout: Duration,
+    /// Exit when the simulator is silent this long, ms.
+    #[arg(long, default_value_t = 10_000)]
+    timeout_ms: u64,
+    /// Answer every request with an empty OK reply, never calling the
+    /// executive (the bare link, the round-trip bench's baseline).
+    #[arg(long)]
     echo: bool,
 }
 
-fn args() -> Result<Args, String> {
-    let mut it = std::env::args().skip(1);
-    let (mut plan, mut prefix, mut root, mut session, mut timeout_ms, mut echo) = (None, None, None, None, 10_000u64, false);
-    while let Some(a) = it.next() {
-        let mut value = || it.next().ok_or_else(|| format!("{a} needs a value"));
-        match a.as_str() {
-            "--plan" => plan = Some(value()?),
-            "--prefix" => prefix = Some(value()?),
-            "--root" => root = Some(value()?),
-            "--session" => session = Some(value()?.parse::<u64>().map_err(|e| format!("--session: {e}"))?),
-            "--timeout-ms" => timeout_ms = value()?.parse::<u64>().map_err(|e| format!("--timeout-ms: {e}"))?,
-            "--echo" => echo = true,
-            other => return Err(format!("unknown argument {other:?}")),
-        }
-    }
-    Ok(Args {
-        plan: plan.ok_or("--plan is required")?,
-        names: Names { prefix: prefix.ok_or("--prefix is required")?, root: root.ok_or("--root is required")? },
-        session: session.ok_or("--session is required")?,
-        timeout: Duration::from_millis(timeout_ms),
-        echo,
-    })
-}
-
 fn run(a: Args) -> Result<ExitCode, (u8, String)> {
+    let names = Names { prefix: a.prefix.clone(), root: a.root.clone() };
+    let timeout = Duration::from_millis(a.timeout_ms);
     let bytes = std::fs::read(&a.plan).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
     let plan = Plan::decode(&bytes).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
     let mut flight = Flight::new(plan, a.session).map_err(|e| (2, format!("{}: {e}", a.plan)))?;
-    let ch = Channel::open(&a.names, "flight").map_err(|e| (4, e))?;
+    let ch = Channel::open(&names, "flight").map_err(|e| (4, e))?;
     // iceoryx2 installs its SIGTERM/SIGINT handlers at the first query,
     // not when the node is made: query before the server appears, so a
     // simulator that sees the server may already terminate the process.
@@ -87,23 +88,17 @@ fn run(a: Args) -> Result<ExitCode, (u8, String)> {
         }
         if served {
             last = Instant::now();
-        } else if last.elapsed() > a.timeout {
+        } else if last.elapsed() > timeout {
             ch.cleanup_dead();
-            eprintln!("hil-sim: the simulator was silent for {:?}; exiting", a.timeout);
+            eprintln!("hil-sim: the simulator was silent for {timeout:?}; exiting");
             return Ok(ExitCode::from(3));
         }
     }
 }
 
 fn main() -> ExitCode {
-    let a = match args() {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("hil-sim: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(a) {
+    // clap's own refusals exit with status 2, as a bad argument should.
+    match run(<Args as clap::Parser>::parse()) {
         Ok(code) => code,
         Err((code, e)) => {
             eprintln!("hil-sim: {e}");

@@ -127,3 +127,19 @@ fn sigterm_ends_the_flight_process_cleanly() {
     assert!(std::process::Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
     assert_eq!(f.exit_code(Duration::from_secs(5)), Some(0));
 }
+
+/// `--help` says what the process takes; a start with flags missing names
+/// every one of them in one message and exits with status 2.
+#[test]
+fn the_command_line_is_explained_and_every_missing_flag_named_at_once() {
+    let hil = env!("CARGO_BIN_EXE_hil-sim");
+    let help = std::process::Command::new(hil).arg("--help").output().unwrap();
+    let text = String::from_utf8_lossy(&help.stdout);
+    assert!(help.status.success() && text.contains("--plan <FILE>") && text.contains("Exit status"), "{text}");
+    let bare = std::process::Command::new(hil).args(["--plan", "p.gcpl"]).output().unwrap();
+    let err = String::from_utf8_lossy(&bare.stderr);
+    assert_eq!(bare.status.code(), Some(2), "{err}");
+    for flag in ["--prefix", "--root", "--session"] {
+        assert!(err.contains(flag), "{flag}: {err}");
+    }
+}
