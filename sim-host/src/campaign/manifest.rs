@@ -271,6 +271,18 @@ impl Manifest {
         Ok(())
     }
 
+    /// How many of this campaign's parts are stored whole in `dir`, from
+    /// the files there (not probed part by part: it costs what is stored,
+    /// whatever the campaign's size).
+    pub fn stored_parts(&self, dir: &Path) -> usize {
+        let part = |e: &std::fs::DirEntry| {
+            let name = e.file_name();
+            let p = name.to_string_lossy().strip_prefix("part-")?.strip_suffix(".parquet")?.parse::<u64>().ok()?;
+            (p < self.parts && self.part_done(&e.path(), p)).then_some(p)
+        };
+        std::fs::read_dir(dir.join("samples")).into_iter().flatten().flatten().filter_map(|e| part(&e)).count()
+    }
+
     /// Which parts of the campaign in `dir` are done, missing, or have a
     /// temporary left by a killed writer (stale).
     pub fn status(&self, dir: &Path) -> PartsStatus {

@@ -484,8 +484,17 @@ impl Scenario {
     /// Read and parse a file; its `tour`, if relative, is taken from the
     /// file's directory, and made absolute when it exists (so that the
     /// campaign is the same whatever directory it is run from).
+    /// A file that sets no key is refused: it would run the reference
+    /// scenario under another name.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let mut s = Scenario::parse(&crate::input::read(path)?, &path.display().to_string())?;
+        let text = crate::input::read(path)?;
+        if toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.is_empty()) {
+            return Err(ScenarioError::Input(InputError::Parse {
+                path: path.display().to_string(),
+                message: "sets no key: an empty scenario is the reference one (--scenario reference names it)".into(),
+            }));
+        }
+        let mut s = Scenario::parse(&text, &path.display().to_string())?;
         if let (Some(t), Some(dir)) = (&s.tour, path.parent()) {
             let joined = dir.join(t);
             s.tour = Some(std::fs::canonicalize(&joined).unwrap_or(joined).display().to_string());
@@ -551,6 +560,13 @@ impl Scenario {
         }
         if self.laws.is_empty() {
             return Err(ScenarioError::Target("laws: at least one of \"tg\", \"dg\"".into()));
+        }
+        if let Some((_, twice)) = self.laws.iter().enumerate().find(|(i, l)| self.laws[..*i].contains(l)) {
+            return Err(ScenarioError::Value {
+                key: "laws".into(),
+                value: twice.name().into(),
+                why: "is given twice: each law flies every sample once",
+            });
         }
         if self.bootstrap < 100 {
             return bad("bootstrap", self.bootstrap as f64, "needs ≥ 100 resamples");

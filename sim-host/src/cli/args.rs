@@ -63,6 +63,14 @@ impl std::str::FromStr for ScenarioFile {
 }
 
 impl ScenarioFile {
+    /// The output directory a command writes without `--out`:
+    /// `{prefix}-europa` for the reference, `{prefix}-STEM` for a file
+    /// `STEM.toml`, so that two scenarios never share one by default.
+    pub fn default_out(file: Option<&ScenarioFile>, prefix: &str) -> PathBuf {
+        let stem = file.and_then(ScenarioFile::path).and_then(Path::file_stem).map_or("europa".into(), |s| s.to_string_lossy());
+        PathBuf::from(format!("{prefix}-{stem}"))
+    }
+
     /// The file, if one is named.
     pub fn path(&self) -> Option<&Path> {
         match self {
@@ -114,7 +122,8 @@ pub fn read_nominal(file: Option<&Path>) -> Result<Nominal, Error> {
 /// How a command that flies samples runs them.
 #[derive(clap::Args, Clone)]
 pub struct RunArgs {
-    /// Worker threads (default: all cores).
+    /// Worker threads (default, or 0: all cores; the results are the same
+    /// bits whatever the count).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Seconds between progress lines when stderr is not a terminal

@@ -72,14 +72,17 @@ pub struct Args {
     /// With --emit-sbatch: the partition (default: the cluster's).
     #[arg(long)]
     sbatch_partition: Option<String>,
-    /// Output directory, shared by all shards of a campaign.
-    #[arg(long, default_value = "campaign-europa")]
-    out: PathBuf,
+    /// Output directory, shared by all shards of a campaign (default:
+    /// campaign-europa for the reference scenario, campaign-STEM for a
+    /// scenario file STEM.toml).
+    #[arg(long)]
+    out: Option<PathBuf>,
     #[command(flatten)]
     link: LinkArgs,
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Error> {
+    let out = args.out.clone().unwrap_or_else(|| ScenarioFile::default_out(args.scenario.scenario.as_ref(), "campaign"));
     let mut sc = args.scenario.load()?;
     sc.samples = args.samples.unwrap_or(sc.samples);
     sc.seed = args.seed.unwrap_or(sc.seed);
@@ -106,7 +109,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             time: &args.sbatch_time,
             mem: &args.sbatch_mem,
             partition: args.sbatch_partition.as_deref(),
-            out: &args.out,
+            out: &out,
             link: &args.link.link,
         };
         emit_sbatch_script(&sc, &job, &file)?;
@@ -116,18 +119,17 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         Some(s) => Shard::parse(s, Shard::index_from_env().as_deref())?,
         None => Shard::ALL,
     };
-    let fly =
-        Flight { threads: args.run.threads, out: &args.out, link: &args.link.link, options: args.link.options(), every: args.run.every() };
+    let fly = Flight { threads: args.run.threads, out: &out, link: &args.link.link, options: args.link.options(), every: args.run.every() };
     let t0 = Instant::now();
     let campaign = Campaign::new(sc)?;
     announce(&campaign, shard, t0);
     if let Some(code) = fly_parts(&campaign, shard, &fly)? {
         return Ok(code);
     }
-    match merge(&campaign.manifest, &args.out) {
+    match merge(&campaign.manifest, &out) {
         Ok(()) => {}
         Err(CampaignError::Incomplete { missing, parts, .. }) => {
-            eprintln!("{missing} of {parts} parts are still to fly in other shards; then: sim-host merge {}", args.out.display());
+            eprintln!("{missing} of {parts} parts are still to fly in other shards; then: sim-host merge {}", out.display());
         }
         Err(e) => return Err(e.into()),
     }

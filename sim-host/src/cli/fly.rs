@@ -46,9 +46,9 @@ pub fn announce(campaign: &Campaign, shard: Shard, t0: Instant) {
     }
 }
 
-/// Fly the parts of `shard` not yet stored, with progress. `Some(130)`
-/// after SIGINT or SIGTERM: the part in flight dropped, what is stored
-/// said.
+/// Fly the parts of `shard` not yet stored, with progress. After SIGINT
+/// or SIGTERM, `Some` of the signal's exit status: the part in flight
+/// dropped, what is stored said.
 pub fn fly_parts(campaign: &Campaign, shard: Shard, fly: &Flight) -> Result<Option<ExitCode>, Error> {
     let m = &campaign.manifest;
     let Flight { threads, out, link, options, every } = *fly;
@@ -62,14 +62,13 @@ pub fn fly_parts(campaign: &Campaign, shard: Shard, fly: &Flight) -> Result<Opti
     progress.finish();
     let (flown, found) = match run {
         Err(CampaignError::Interrupted) => {
-            let st = m.status(out);
             eprintln!(
                 "interrupted: {} of {} parts are stored in {} (the part in flight was dropped); the same command resumes from them",
-                st.done.len(),
+                m.stored_parts(out),
                 m.parts,
                 out.display()
             );
-            return Ok(Some(ExitCode::from(130)));
+            return Ok(Some(ExitCode::from(interrupt::exit_status())));
         }
         other => other?,
     };

@@ -66,14 +66,16 @@ pub struct Args {
     /// Seed of the verification campaigns (default: the evaluations' seed + 1).
     #[arg(long)]
     verify_seed: Option<u64>,
-    /// Output directory.
-    #[arg(long, default_value = "optimise-europa")]
-    out: PathBuf,
+    /// Output directory (default: optimise-europa for the reference
+    /// scenario, optimise-STEM for a scenario file STEM.toml).
+    #[arg(long)]
+    out: Option<PathBuf>,
     #[command(flatten)]
     run: RunArgs,
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Error> {
+    let out = args.out.clone().unwrap_or_else(|| ScenarioFile::default_out(args.scenario.as_ref(), "optimise"));
     let mut sc = load_scenario(args.scenario.as_ref())?;
     sc.seed = args.seed.unwrap_or(sc.seed);
     sc.optimise.samples = args.samples.unwrap_or(sc.optimise.samples);
@@ -89,7 +91,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     let verify = (args.verify_samples > 0).then(|| (args.verify_samples, args.verify_seed.unwrap_or(sc.seed.wrapping_add(1))));
     let fly = Flight {
         threads: args.run.threads,
-        out: &args.out,
+        out: &out,
         link: &LinkSpec::InProcess,
         options: LinkOptions::default(),
         every: args.run.every(),
@@ -167,7 +169,7 @@ fn optimise(
     let outcome = match pool.install(|| minimise(&run, &run.start, settings, &mut log, &mut on_entry)) {
         Err(DriverError::Stopped { .. }) if interrupt::requested() => {
             eprintln!("interrupted: the evaluations so far are in {}; the same command resumes from them", log_path.display());
-            return Ok(ExitCode::from(130));
+            return Ok(ExitCode::from(interrupt::exit_status()));
         }
         other => other?,
     };

@@ -3,7 +3,7 @@
 //! polynomial chaos fitted and sampled, beside a Monte Carlo truth if
 //! given.
 
-use crate::cli::args::{at_least_one, LinkArgs, RunArgs, ScenarioArgs};
+use crate::cli::args::{at_least_one, LinkArgs, RunArgs, ScenarioArgs, ScenarioFile};
 use crate::cli::fly::{announce, fly_parts, Flight};
 use crate::cli::Error;
 use sim_host::campaign::{Manifest, Shard};
@@ -47,9 +47,10 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     against: Option<PathBuf>,
     /// Output directory (the flights are stored as a campaign's parts:
-    /// a rerun skips the finished ones).
-    #[arg(long, default_value = "uq-europa")]
-    out: PathBuf,
+    /// a rerun skips the finished ones; default: uq-europa for the
+    /// reference scenario, uq-STEM for a scenario file STEM.toml).
+    #[arg(long)]
+    out: Option<PathBuf>,
     #[command(flatten)]
     run: RunArgs,
     #[command(flatten)]
@@ -59,6 +60,7 @@ pub struct Args {
 /// Check everything (the Monte Carlo campaign compared with included),
 /// fly the points, fit, sample, write uq.json and uq.html.
 pub fn run(args: Args) -> Result<ExitCode, Error> {
+    let out = args.out.clone().unwrap_or_else(|| ScenarioFile::default_out(args.scenario.scenario.as_ref(), "uq"));
     let mut sc = args.scenario.load()?;
     if let Some(l) = args.laws {
         sc.laws = l;
@@ -67,8 +69,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     let method = args.method;
     let settings =
         Settings { method, order: args.order.unwrap_or(method.default_order()), samples: args.samples, draws: args.draws as usize };
-    let fly =
-        Flight { threads: args.run.threads, out: &args.out, link: &args.link.link, options: args.link.options(), every: args.run.every() };
+    let fly = Flight { threads: args.run.threads, out: &out, link: &args.link.link, options: args.link.options(), every: args.run.every() };
     let t0 = Instant::now();
     let out = fly.out;
     let seed = sc.seed;

@@ -466,6 +466,12 @@ fn the_command_line_refuses_what_cannot_work_before_any_flight() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let m = Manifest::load(&dir).unwrap();
     assert_eq!(m.scenario.name, Scenario::reference().name);
+    // Without --out a scenario file's campaign goes to campaign-STEM.
+    std::fs::write(dir.join("mini.toml"), "seed = 5\n").unwrap();
+    let out =
+        sim().current_dir(&dir).args(["campaign", "--scenario", "mini.toml", "--samples", "1", "--guidance", "nominal"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(Manifest::load(&dir.join("campaign-mini")).unwrap().scenario.seed, 5);
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -495,6 +501,30 @@ fn bad_guidance_settings_are_refused_by_name() {
         assert!(!bad.status.success() && err.contains(says), "{args:?}: {err}");
     }
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// SIGTERM stops a campaign as SIGINT does, with the shell's status for
+/// it (143), and says what is stored.
+#[test]
+fn a_terminated_campaign_exits_143_and_says_what_is_stored() {
+    let dir = tmp("sigterm");
+    let (scenario, args) = cli_campaign(&dir, 24, &["--progress-every", "0.05"]);
+    let log = dir.with_extension("log");
+    let child = args(&dir).stderr(std::fs::File::create(&log).unwrap()).stdout(std::process::Stdio::null()).spawn().unwrap();
+    let t0 = std::time::Instant::now();
+    while !std::fs::read_to_string(&log).unwrap_or_default().contains("progress: ") && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // The handler is installed before the first part flies.
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    assert!(Command::new("kill").arg("-TERM").arg(child.id().to_string()).status().unwrap().success());
+    let status = child.wait_with_output().unwrap().status;
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(status.code(), Some(143), "{text}");
+    assert!(text.contains("interrupted: ") && text.contains("of 6 parts are stored"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_file(log);
+    let _ = std::fs::remove_file(scenario);
 }
 
 /// Without a terminal the campaign logs plain progress lines; SIGINT drops

@@ -78,6 +78,8 @@ fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
         ("nominal-and-tour", "nominal = \"n.json\"\ntour = \"t.toml\"\n", &["tour", "t.toml", "not both"][..]),
         ("missing-tour", "tour = \"no-such-tour.toml\"\n", &["no-such-tour.toml", "No such file"][..]),
         ("bad-law", "laws = [\"pid\"]\n", &["pid", "tg"][..]),
+        ("empty", "# only a comment\n", &["sets no key", "--scenario reference"][..]),
+        ("law-twice", "laws = [\"tg\", \"dg\", \"tg\"]\n", &["laws = tg", "given twice"][..]),
         ("not-toml", "seed = = 3\n", &["line 1"][..]),
         ("negative-cycle", "[timeline]\ncycle_days = -7\n", &["timeline.cycle_days"][..]),
         ("cycle-inside-cutoff", "[timeline]\ncycle_days = 2\n", &["timeline.cycle_days", "cutoff_days + min_arc_days"][..]),
