@@ -823,22 +823,64 @@ impl Snapshot {
 
     /// From [`Snapshot::to_bytes`]: the magic, the CRC, a payload that
     /// decodes and is the canonical encoding of what it holds.
-    pub fn from_bytes(b: &[u8]) -> Result<Snapshot, CallError> {
-        let corrupt = |why: String| CallError::Argument(format!("corrupt serialised FMU state: {why}"));
+    pub fn from_bytes(b: &[u8]) -> Result<Snapshot, SnapshotError> {
         if !b.starts_with(STATE_MAGIC) {
-            return Err(CallError::Argument("not a serialised FMU state of this FMU".into()));
+            return Err(SnapshotError::Magic);
         }
-        let (head, tail) = b.split_at_checked(b.len().saturating_sub(4)).ok_or_else(|| corrupt("truncated".into()))?;
-        let body = head.get(STATE_MAGIC.len()..).ok_or_else(|| corrupt("truncated".into()))?;
-        let stored = u32::from_le_bytes(tail.try_into().map_err(|_| corrupt("truncated".into()))?);
+        let (head, tail) = b.split_at_checked(b.len().saturating_sub(4)).ok_or(SnapshotError::Truncated)?;
+        let body = head.get(STATE_MAGIC.len()..).ok_or(SnapshotError::Truncated)?;
+        let stored = u32::from_le_bytes(tail.try_into().map_err(|_| SnapshotError::Truncated)?);
         let computed = guidance_core::crc::crc32(head);
         if stored != computed {
-            return Err(corrupt(format!("CRC {computed:#010x}, the state says {stored:#010x}")));
+            return Err(SnapshotError::Crc { computed, stored });
         }
-        let snap: Snapshot = postcard::from_bytes(body).map_err(|e| corrupt(e.to_string()))?;
+        let snap: Snapshot = postcard::from_bytes(body).map_err(SnapshotError::Payload)?;
         if postcard::to_allocvec(&snap).ok().as_deref() != Some(body) {
-            return Err(corrupt("not the canonical encoding of what it holds".into()));
+            return Err(SnapshotError::NotCanonical);
         }
         Ok(snap)
+    }
+}
+
+/// Why bytes are not a serialised state of this FMU.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SnapshotError {
+    /// Another magic: not this FMU's state, or an older format.
+    Magic,
+    /// Shorter than a magic and a CRC.
+    Truncated,
+    /// The CRC of the bytes and the one they carry differ.
+    Crc {
+        /// Of the bytes.
+        computed: u32,
+        /// As stored.
+        stored: u32,
+    },
+    /// The payload does not decode.
+    Payload(postcard::Error),
+    /// The payload decodes but is not the canonical encoding of what it
+    /// holds.
+    NotCanonical,
+}
+
+impl core::fmt::Display for SnapshotError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            SnapshotError::Magic => f.write_str("not a serialised FMU state of this FMU"),
+            SnapshotError::Truncated => f.write_str("corrupt serialised FMU state: truncated"),
+            SnapshotError::Crc { computed, stored } => {
+                write!(f, "corrupt serialised FMU state: CRC {computed:#010x}, the state says {stored:#010x}")
+            }
+            SnapshotError::Payload(e) => write!(f, "corrupt serialised FMU state: {e}"),
+            SnapshotError::NotCanonical => f.write_str("corrupt serialised FMU state: not the canonical encoding of what it holds"),
+        }
+    }
+}
+
+impl std::error::Error for SnapshotError {}
+
+impl From<SnapshotError> for CallError {
+    fn from(e: SnapshotError) -> Self {
+        CallError::Argument(e.to_string())
     }
 }

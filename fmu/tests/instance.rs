@@ -3,7 +3,7 @@
 //! the same command and covariance as the executive itself.
 
 use guidance_executive::abi::path_of_uri;
-use guidance_executive::instance::{CallError, Instance, Mode, Snapshot, Value};
+use guidance_executive::instance::{CallError, Instance, Mode, Snapshot, SnapshotError, Value};
 use guidance_executive::variables::{guid, vr, Ty, VARIABLES};
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
@@ -361,10 +361,10 @@ fn uplinked_updates_fly_as_in_process_and_a_bad_uplink_changes_nothing() {
             let mut corrupt = bytes.clone();
             corrupt.truncate(bytes.len() / 2);
             assert!(Snapshot::from_bytes(&corrupt).unwrap_err().to_string().contains("corrupt serialised FMU state"));
-            assert!(Snapshot::from_bytes(b"GCFMUST2old").is_err(), "an older state format");
+            assert_eq!(Snapshot::from_bytes(b"GCFMUST2old").unwrap_err(), SnapshotError::Magic, "an older state format");
             let mut flipped = bytes.clone();
             flipped[bytes.len() / 2] ^= 4;
-            assert!(Snapshot::from_bytes(&flipped).unwrap_err().to_string().contains("CRC"), "one bit flipped");
+            assert!(matches!(Snapshot::from_bytes(&flipped), Err(SnapshotError::Crc { .. })), "one bit flipped");
             assert_eq!(b.snapshot(), before, "a refused state changed the instance");
             // Refused uplinks: each logged and counted, the command the
             // plan's own.
