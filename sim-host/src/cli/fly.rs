@@ -74,11 +74,14 @@ pub fn fly_parts(campaign: &Campaign, shard: Shard, fly: &Flight) -> Result<Opti
     };
     let secs = t1.elapsed().as_secs_f64();
     let n = campaign.shard_samples(shard);
+    // Per sample as the progress line counts (every law flown), and per
+    // flight (one law's).
+    let laws = m.scenario.laws.len();
     eprintln!(
-        "{flown} parts flown, {found} found done; {n} samples × {} laws in {secs:.2} s on {} threads ({:.1} samples/s)",
-        m.scenario.laws.len(),
+        "{flown} parts flown, {found} found done; {n} samples × {laws} laws in {secs:.2} s on {} threads ({:.1} samples/s, {:.1} flights/s)",
         pool.current_num_threads(),
-        n as f64 * m.scenario.laws.len() as f64 / secs
+        n as f64 / secs,
+        n as f64 * laws as f64 / secs
     );
     Ok(None)
 }

@@ -22,10 +22,10 @@ pub struct Args {
     /// The fit: quadrature on CUT4 or CUT6 points, or least squares.
     #[arg(long, value_enum, default_value = "pce-cut6")]
     method: Method,
-    /// Total order p (default: 3 for pce-cut6, 2 for pce-cut4 and
-    /// pce-ls).
-    #[arg(long)]
-    order: Option<usize>,
+    /// Total order p, at least 1 (default: 3 for pce-cut6, 2 for
+    /// pce-cut4 and pce-ls).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    order: Option<u32>,
     /// With pce-ls: samples flown (default: twice the terms).
     #[arg(long, allow_negative_numbers = true, value_parser = at_least_one)]
     samples: Option<u64>,
@@ -67,8 +67,12 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     }
     sc.seed = args.seed.unwrap_or(sc.seed);
     let method = args.method;
-    let settings =
-        Settings { method, order: args.order.unwrap_or(method.default_order()), samples: args.samples, draws: args.draws as usize };
+    let settings = Settings {
+        method,
+        order: args.order.map_or(method.default_order(), |p| p as usize),
+        samples: args.samples,
+        draws: args.draws as usize,
+    };
     let fly = Flight { threads: args.run.threads, out: &out, link: &args.link.link, options: args.link.options(), every: args.run.every() };
     let t0 = Instant::now();
     let out = fly.out;

@@ -453,6 +453,7 @@ fn the_command_line_refuses_what_cannot_work_before_any_flight() {
         (&["campaign", "--samples", "2", "--guidance", "tg=sideways"][..], "neither \"nominal\" nor \"recentred\""),
         (&["nominal", "--min-eu1", "5"][..], "--design"),
         (&["nominal", "--design", "--file", "x.json"][..], "cannot be used with"),
+        (&["uq", "--order", "0"][..], "'--order <ORDER>': 0 is not in 1.."),
     ] {
         let out = sim().args(args).arg("--out").arg(&dir).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);

@@ -79,7 +79,7 @@ fn runs_that_cannot_be_made_are_refused_before_any_flight() {
     // OD errors at five cut-offs: 39 inputs, beyond CUT6's 6..=9.
     refused(
         "dimension",
-        "",
+        "seed = 20300901\n",
         &["--method", "pce-cut6"],
         "CUT6 has no solution with every weight positive in 39 dimensions (of d = 1..=16 it has one for 6..=9)",
     );
