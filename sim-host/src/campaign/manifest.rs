@@ -278,7 +278,8 @@ impl Manifest {
         let part = |e: &std::fs::DirEntry| {
             let name = e.file_name();
             let p = name.to_string_lossy().strip_prefix("part-")?.strip_suffix(".parquet")?.parse::<u64>().ok()?;
-            (p < self.parts && self.part_done(&e.path(), p)).then_some(p)
+            // Only a name part_path gives, and a part whose file is whole.
+            (p < self.parts && e.path() == part_path(dir, p) && self.part_done(&e.path(), p)).then_some(p)
         };
         std::fs::read_dir(dir.join("samples")).into_iter().flatten().flatten().filter_map(|e| part(&e)).count()
     }

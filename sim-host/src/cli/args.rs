@@ -86,8 +86,8 @@ impl ScenarioFile {
 pub struct ScenarioArgs {
     /// Scenario TOML, or "reference" (default: the built-in reference
     /// scenario).
-    #[arg(long, value_name = "FILE")]
-    pub scenario: Option<ScenarioFile>,
+    #[arg(long = "scenario", value_name = "FILE")]
+    pub file: Option<ScenarioFile>,
     #[command(flatten)]
     pub ephemeris: EphemerisArgs,
 }
@@ -95,7 +95,7 @@ pub struct ScenarioArgs {
 impl ScenarioArgs {
     /// The scenario with the ephemeris flags put over its own.
     pub fn load(&self) -> Result<Scenario, Error> {
-        let mut sc = load_scenario(self.scenario.as_ref())?;
+        let mut sc = load_scenario(self.file.as_ref())?;
         sc.ephemeris = self.ephemeris.over(sc.ephemeris);
         Ok(sc)
     }

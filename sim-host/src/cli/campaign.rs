@@ -82,7 +82,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Error> {
-    let out = args.out.clone().unwrap_or_else(|| ScenarioFile::default_out(args.scenario.scenario.as_ref(), "campaign"));
+    let out = args.out.clone().unwrap_or_else(|| ScenarioFile::default_out(args.scenario.file.as_ref(), "campaign"));
     let mut sc = args.scenario.load()?;
     sc.samples = args.samples.unwrap_or(sc.samples);
     sc.seed = args.seed.unwrap_or(sc.seed);
@@ -103,7 +103,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             None => 1,
         };
         let job = SbatchJob {
-            scenario: args.scenario.scenario.as_ref().and_then(ScenarioFile::path),
+            scenario: args.scenario.file.as_ref().and_then(ScenarioFile::path),
             tasks,
             threads: args.run.threads.unwrap_or(1),
             time: &args.sbatch_time,

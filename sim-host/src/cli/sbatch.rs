@@ -7,7 +7,7 @@ use crate::cli::Error;
 use sim_host::campaign::scenario::Scenario;
 use sim_host::links::LinkSpec;
 use sim_host::physics::choice::Source;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// What `--emit-sbatch` needs besides the scenario.
 pub struct SbatchJob<'a> {
@@ -28,7 +28,7 @@ pub struct SbatchJob<'a> {
 /// spelled out, so the script is the whole description of the run.
 pub fn emit_sbatch_script(sc: &Scenario, job: &SbatchJob, file: &Path) -> Result<(), Error> {
     let abs = |p: &Path| std::path::absolute(p).map_err(|source| Error::Read { path: p.to_path_buf(), source });
-    let exe = std::env::current_exe().map_err(|source| Error::Read { path: PathBuf::from("the sim-host executable"), source })?;
+    let exe = std::env::current_exe().map_err(|e| Error::Refused(format!("the sim-host executable: {e}")))?;
     let out = abs(job.out)?;
     let logs = out.join("slurm");
     std::fs::create_dir_all(&logs).map_err(|source| Error::Write { path: logs.clone(), source })?;

@@ -60,7 +60,7 @@ pub struct Args {
 /// Check everything (the Monte Carlo campaign compared with included),
 /// fly the points, fit, sample, write uq.json and uq.html.
 pub fn run(args: Args) -> Result<ExitCode, Error> {
-    let out = args.out.clone().unwrap_or_else(|| ScenarioFile::default_out(args.scenario.scenario.as_ref(), "uq"));
+    let out = args.out.clone().unwrap_or_else(|| ScenarioFile::default_out(args.scenario.file.as_ref(), "uq"));
     let mut sc = args.scenario.load()?;
     if let Some(l) = args.laws {
         sc.laws = l;

@@ -21,10 +21,9 @@ pub fn in_process(_law: Law, plan: &Plan) -> Result<Box<dyn FlightLink>, OpenErr
 }
 
 /// The flight software a campaign flies: `inprocess`, `fmu=PATH` or `ipc`.
-#[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum LinkSpec {
     /// The executive linked into the simulator.
-    #[default]
     InProcess,
     /// An FMI 3.0 co-simulation FMU (feature `fmu-link`).
     Fmu(PathBuf),

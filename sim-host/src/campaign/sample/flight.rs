@@ -39,7 +39,8 @@ struct Voyage {
     burns: Vec<Burn>,
     /// The anchor of the next arc's reference: (node, estimated state).
     anchor: (usize, [f64; 6]),
-    /// The filter's tracking noise stream, with the filter in the loop.
+    /// The filter's tracking noise stream: `Some` exactly when the setup
+    /// has tracking (the filter in the loop).
     noise: Option<TrackingNoise>,
     latest: Option<NavState>,
     planned: Planned,
@@ -58,8 +59,8 @@ impl Setup<'_> {
         let mut v = Voyage::start(self, index, draws);
         for (k, slot) in self.plan.tcms.iter().enumerate() {
             let out = match &self.tracking {
-                Some(tr) if v.noise.is_some() => v.filter_arc(self, link, k, slot, tr)?,
-                _ => v.surrogate_arc(self, link, k, slot, draws)?,
+                Some(tr) => v.filter_arc(self, link, k, slot, tr)?,
+                None => v.surrogate_arc(self, link, k, slot, draws)?,
             };
             v.burn(self, k, slot, &out, draws)?;
         }
