@@ -50,6 +50,17 @@ pub enum CampaignError {
         /// The settings that differ, "key: stored → this one's".
         differs: Vec<String>,
     },
+    /// The output directory holds a campaign of another scenario (found
+    /// before the design).
+    #[error("{dir} holds a campaign of another scenario ({found}){}: choose another --out", differs_text(.differs))]
+    OtherScenario {
+        /// Directory.
+        dir: PathBuf,
+        /// Its fingerprint.
+        found: String,
+        /// The settings that differ, "key: stored → this one's".
+        differs: Vec<String>,
+    },
     /// Merge before every shard finished.
     #[error("{dir}: {missing} of {parts} parts not finished yet (first missing: part {first})")]
     Incomplete {
@@ -72,6 +83,22 @@ pub enum CampaignError {
     /// A directory argument that is not a campaign's.
     #[error("{0} is not a campaign directory: it has no campaign.json (`sim-host campaign --out DIR` makes one)")]
     NotACampaign(PathBuf),
+    /// The output directory could not be made.
+    #[error("cannot create the campaign directory {dir}: {source}")]
+    CreateDir {
+        /// The directory.
+        dir: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Another run holds the directory ([`super::DirLock`]).
+    #[error("{dir} is in use by another campaign run{}; wait for it, or choose another --out", holders_text(.holders))]
+    Locked {
+        /// The directory.
+        dir: PathBuf,
+        /// The holders' pids, as their lock files name them.
+        holders: Vec<u32>,
+    },
     /// `--out` names a file.
     #[error("--out {0} is a file; it must name a directory")]
     NotADirectory(PathBuf),
@@ -137,6 +164,15 @@ pub enum CampaignError {
 /// The map of an I/O error on `path` to [`CampaignError::Io`].
 pub(super) fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CampaignError + '_ {
     move |source| CampaignError::Io { path: path.to_path_buf(), source }
+}
+
+/// ` (pid 12, 13)`, or nothing when no lock file names its holder.
+fn holders_text(pids: &[u32]) -> String {
+    match pids {
+        [] => String::new(),
+        [one] => format!(" (pid {one})"),
+        many => format!(" (pids {})", many.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")),
+    }
 }
 
 /// `; they differ in …`, the manifests' differences in a clash, or nothing.

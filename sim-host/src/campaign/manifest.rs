@@ -153,10 +153,7 @@ impl Manifest {
         if path.exists() {
             let found = Manifest::load(dir)?;
             if found.fingerprint != self.fingerprint {
-                let mut differs = Vec::new();
-                let json = |s: &Scenario| serde_json::to_value(s).unwrap_or_default();
-                differences(&json(&found.scenario), &json(&self.scenario), "", &mut differs);
-                differs.retain(|d| !d.starts_with("samples:"));
+                let mut differs = scenario_differences(&found.scenario, &self.scenario);
                 if differs.is_empty() {
                     differs.push("the nominal or the build (the scenarios are the same)".into());
                 }
@@ -173,9 +170,26 @@ impl Manifest {
             // The same campaign with another sample count: its parts stay,
             // the last one is flown again if its range changed.
         }
-        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        std::fs::create_dir_all(dir).map_err(|source| CampaignError::CreateDir { dir: dir.to_path_buf(), source })?;
         let text = serde_json::to_string_pretty(self).unwrap_or_default();
         write_atomic(&path, text.as_bytes())
+    }
+
+    /// Before any design: refuse `dir` when its `campaign.json` holds
+    /// another scenario (the sample count aside, which a campaign grows
+    /// by), naming the settings that differ. The same scenario on another
+    /// nominal or build is found by [`Manifest::write_or_check`] once the
+    /// fingerprint is known.
+    pub fn check_scenario(dir: &Path, scenario: &Scenario) -> Result<(), CampaignError> {
+        if !dir.join("campaign.json").is_file() {
+            return Ok(());
+        }
+        let found = Manifest::load(dir)?;
+        let differs = scenario_differences(&found.scenario, scenario);
+        if differs.is_empty() {
+            return Ok(());
+        }
+        Err(CampaignError::OtherScenario { dir: dir.to_path_buf(), found: found.fingerprint, differs })
     }
 
     /// Read `dir/campaign.json`.
@@ -313,6 +327,16 @@ impl Manifest {
         st.stale_files = own;
         st
     }
+}
+
+/// The settings in which two scenarios differ, "key: stored → this
+/// one's", the sample count aside.
+fn scenario_differences(stored: &Scenario, ours: &Scenario) -> Vec<String> {
+    let json = |s: &Scenario| serde_json::to_value(s).unwrap_or_default();
+    let mut differs = Vec::new();
+    differences(&json(stored), &json(ours), "", &mut differs);
+    differs.retain(|d| !d.starts_with("samples:"));
+    differs
 }
 
 /// Write `bytes` to `path` through a fsync'd temporary and a rename.

@@ -7,7 +7,7 @@ use crate::cli::fly::{announce, fly_parts, merge, Flight};
 use crate::cli::sbatch::{emit_sbatch_script, SbatchJob};
 use crate::cli::Error;
 use sim_host::campaign::scenario::NavMode;
-use sim_host::campaign::{Campaign, CampaignError, Shard};
+use sim_host::campaign::{Campaign, CampaignError, DirLock, Manifest, Shard};
 use sim_host::ground::guidance::TgSolve;
 use sim_host::tour::uplink::Law;
 use std::path::PathBuf;
@@ -120,6 +120,10 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         None => Shard::ALL,
     };
     let fly = Flight { threads: args.run.threads, out: &out, link: &args.link.link, options: args.link.options(), every: args.run.every() };
+    // Before the design: the directory ours alone, and not another
+    // scenario's campaign.
+    let _lock = DirLock::acquire(&out, shard)?;
+    Manifest::check_scenario(&out, &sc)?;
     let t0 = Instant::now();
     let campaign = Campaign::new(sc)?;
     announce(&campaign, shard, t0);

@@ -700,3 +700,42 @@ fn the_report_opens_in_a_browser_without_console_errors() {
     assert_eq!(dom.matches("<svg").count(), html.matches("<svg").count(), "figures lost by the browser's parser");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// Two campaigns on one directory: the second is refused at once with
+/// the first's pid, before any design, and the first finishes with every
+/// part; a directory of another scenario's campaign is refused before the
+/// design too, naming the setting that differs.
+#[test]
+fn a_second_campaign_on_a_directory_in_use_is_refused_at_once() {
+    let dir = tmp("locked");
+    let (scenario, args) = cli_campaign(&dir, 24, &["--progress-every", "0.05"]);
+    let log = dir.with_extension("log");
+    let mut first = args(&dir).stderr(std::fs::File::create(&log).unwrap()).stdout(std::process::Stdio::null()).spawn().unwrap();
+    let t0 = std::time::Instant::now();
+    while !std::fs::read_to_string(&log).unwrap_or_default().contains("progress: ") && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let t1 = std::time::Instant::now();
+    let second = args(&dir).output().unwrap();
+    let refused_in = t1.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success(), "{err}");
+    assert!(err.contains(&format!("is in use by another campaign run (pid {})", first.id())), "{err}");
+    // The design takes seconds; the refusal comes before it.
+    assert!(!err.contains("prepared in"), "{err}");
+    println!("refused in {refused_in:.3} s");
+    assert!(first.wait().unwrap().success(), "{}", std::fs::read_to_string(&log).unwrap());
+    assert_eq!(Manifest::load(&dir).unwrap().status(&dir).done.len(), 6);
+    // Another scenario's directory.
+    let other = dir.with_extension("other.toml");
+    std::fs::write(&other, "samples = 4\npart_size = 4\nbootstrap = 200\nseed = 7\n").unwrap();
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["campaign", "--scenario"]).arg(&other).arg("--out").arg(&dir).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("holds a campaign of another scenario") && err.contains("seed: 20300901 → 7"), "{err}");
+    assert!(!err.contains("prepared in"), "{err}");
+    for f in [scenario, other, log] {
+        let _ = std::fs::remove_file(f);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
