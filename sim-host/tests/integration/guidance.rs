@@ -299,18 +299,31 @@ fn horizon_and_end_state_plans_converge_and_the_executive_agrees() {
     }
 }
 
+/// Samples 15, 22 and 83 of the reference campaign stalled by multiple
+/// shooting as it was (the plain minimum-norm iteration, rows to 10⁻² of
+/// their tolerance): 83 and 22 at TCM 1 on the linear tail (the step
+/// falling by 0.79 per iteration until the stage's iterations ran out),
+/// 15 at TCM 3. With the split step, Anderson's acceleration and the
+/// command's flight as the test, every TCM of them is re-centred.
 #[test]
-#[ignore]
-fn diag_sample() {
+fn samples_that_stalled_on_the_minimum_norm_tail_are_re_centred() {
     use guidance_core::exec::Executive;
+    use sim_host::campaign::store::GuidanceColumns;
     use sim_host::campaign::Campaign;
-    let sample: u64 = std::env::var("SAMPLE").unwrap().parse().unwrap();
     let mut sc = Scenario::reference();
     sc.laws = vec![Law::Tg];
-    sc.samples = sample + 1;
+    sc.samples = 84;
     sc.guidance.tg_solve = TgSolve::Multiple;
     let c = Campaign::new(sc).unwrap();
-    let mut links: Vec<Box<dyn FlightLink>> = vec![Box::new(InProcess(Executive::new(c.plan(Law::Tg).unwrap().clone()).unwrap()))];
-    let r = c.fly(&mut links, sample).unwrap().remove(0);
-    println!("{:?} {} {}", r.guidance.mode, r.guidance.notes, r.total_dv_mps);
+    for sample in [15, 22, 83] {
+        let mut links: Vec<Box<dyn FlightLink>> = vec![Box::new(InProcess(Executive::new(c.plan(Law::Tg).unwrap().clone()).unwrap()))];
+        let r = c.fly(&mut links, sample).unwrap().remove(0);
+        println!("sample {sample}: {:?}, {:.3} m/s", r.guidance.mode, r.total_dv_mps);
+        assert!(
+            r.guidance.mode.iter().all(|&m| m == GuidanceColumns::RECENTRED),
+            "sample {sample}: {:?}: {}",
+            r.guidance.mode,
+            r.guidance.notes
+        );
+    }
 }

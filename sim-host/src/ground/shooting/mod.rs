@@ -54,10 +54,38 @@
 //! impulses: feasibility converges quadratically, the minimum norm
 //! linearly with the constraints' curvature.
 //!
-//! **Globalisation**: the step is halved (at most [`HALVINGS`] times) until
-//! the merit, the larger of the largest continuity defect (in
-//! [`CONTINUITY_KM`] and [`CONTINUITY_KMS`]) and the rows' `‖W f‖` (in
-//! their tolerances), falls, or stays below one tolerance. **Continuation**: where the direct solve fails, the
+//! **The step's two parts.** `Δv⁺ − Δv = J⁺(b − J Δv) − (I − J⁺J) Δv`:
+//! the least change that meets the linearised rows (Newton on the
+//! constraints) and a part in the rows' null space (the minimum norm's).
+//! The line search tries the whole step, then the null-space part
+//! shortened (by halves, [`NULL_HALVINGS`] times, starting from twice the
+//! share last taken), then the feasibility part alone, halved up to
+//! [`HALVINGS`] times; a trial is taken when the merit, the larger of the
+//! largest continuity defect (in [`CONTINUITY_KM`] and [`CONTINUITY_KMS`])
+//! and the rows' `‖W f‖` (in their tolerances), falls or stays below one
+//! tolerance. Where the rows curve so much that the whole null-space step
+//! (measured: up to 10 m/s at TCM 1 of the largest deviations) breaks
+//! them by tens of tolerances, the iterate moves along their manifold by
+//! shorter steps instead of stalling on a halved whole step.
+//!
+//! **Acceleration**: near feasibility (merit below [`ACCELERATE_BELOW`])
+//! the iteration `Δv ← F(Δv)`, `F` the minimum-norm solution at `Δv`, is
+//! Anderson-accelerated over the last [`MEMORY`] iterates ([`anderson`]):
+//! its linear tail (the step falling by 0.75–0.95 per iteration where the
+//! Lagrangian's curvature on the null space is nearly flat) then ends in a
+//! few iterations.
+//!
+//! **Converged** when the step no longer moves an impulse by
+//! [`STEP_KMS`], every arc meets and every row is within its tolerance;
+//! or **met** when the iterate is within one tolerance and the command
+//! its update gives, flown from the cut-off state in one piece (no patch),
+//! meets every row within its tolerance: that is what the executive will
+//! fly, whatever is left of the minimum norm's linear tail. A row
+//! criterion of 10⁻² tolerance (10 m at 8C1) was measured below the
+//! integration's floor for the rows two flybys ahead: the rows of
+//! iterates 10⁻⁸ km/s apart scatter by 0.05–0.7 tolerance.
+//!
+//! **Continuation**: where the direct solve fails, the
 //! deviation is scaled, `x_k(s) = x_a + s (x_k − x_a)`, from an anchor
 //! `x_a` the problem is solved at (the previous TCM's plan, else the
 //! nominal with zero impulses) to 1, each stage warm-started from the
@@ -78,17 +106,19 @@ use guidance_core::plan::{EventKind, RowKind, MAX_ROWS, MAX_TCMS};
 use guidance_core::tg::{SolveCase, TgProblem};
 use guidance_core::{DeltaV, Epoch, Stm};
 
+mod search;
+
 /// Continuity tolerance in position, km (10 m): a defect of this size
 /// counts as one tolerance in the merit.
 pub const CONTINUITY_KM: f64 = 1e-2;
 /// Continuity tolerance in velocity, km/s (1 cm/s).
 pub const CONTINUITY_KMS: f64 = 1e-5;
-/// Converged: every row below this many tolerances (10 m of altitude), or
-/// at its least-squares compromise where the rows outnumber what the
+/// Converged: every row below this many tolerances (1 km of altitude, as
+/// the plan's row tolerance), or at its least-squares compromise where the rows outnumber what the
 /// impulses can meet; every continuity defect below one tolerance (its
 /// effect on the rows is in the update's constants to first order); and
 /// the last step's impulses below [`STEP_KMS`].
-pub const CONVERGED: f64 = 1e-2;
+pub const CONVERGED: f64 = 1.0;
 /// The largest impulse change of a converged iteration, km/s (1 cm/s):
 /// the minimum norm converges linearly (measured: the step falls by 0.3 to
 /// 0.75 per iteration near the solution), and the update's solution is the
@@ -103,6 +133,14 @@ pub const MAX_ITERATIONS: usize = 15;
 pub const DIRECT_ITERATIONS: usize = 8;
 /// Step halvings before a stage has failed.
 pub const HALVINGS: usize = 6;
+/// Halvings of the null-space part of a step before only its feasibility
+/// part is taken.
+const NULL_HALVINGS: usize = 6;
+/// Anderson acceleration of the minimum-norm iteration starts once the
+/// merit is below this many tolerances (the linear tail).
+const ACCELERATE_BELOW: f64 = 1e3;
+/// Iterations Anderson acceleration remembers.
+const MEMORY: usize = 5;
 /// The smallest continuation increment before the solve has failed.
 pub const MIN_INCREMENT: f64 = 1.0 / 32.0;
 /// Iterations over all stages at most.
@@ -180,9 +218,31 @@ struct Step {
     sequence: Vec<DeltaV>,
     /// The step in the unknowns to it.
     dz: Iterate,
+    /// Its part that meets the linearised rows with the least change of
+    /// the impulses, `J⁺(b − J Δv)`; the rest, `dz − feasibility`, lies in
+    /// the rows' null space (the minimum norm's part, `−(I − J⁺J) Δv`).
+    feasibility: Iterate,
+    /// The condensing's `aₙ` and `Gₙ`: node `n` moves by `aₙ + Gₙ δΔv`.
+    a: Vec<[f64; 6]>,
+    g: Vec<Vec<[f64; 6]>>,
     /// The rows outnumber what the impulses can meet: their weighted
     /// least-squares compromise.
     least_squares: bool,
+}
+
+impl Step {
+    /// The step in the unknowns that changes the impulses by `ddv`: the
+    /// nodes by `aₙ + Gₙ ddv`, the continuity closed to first order.
+    fn along(&self, ddv: Vec<[f64; 3]>) -> Iterate {
+        let flat: Vec<f64> = ddv.iter().flatten().copied().collect();
+        let x = self
+            .a
+            .iter()
+            .zip(&self.g)
+            .map(|(a, g)| core::array::from_fn(|i| a[i] + g.iter().zip(&flat).map(|(col, d)| col[i] * d).sum::<f64>()))
+            .collect();
+        Iterate { dv: ddv, x }
+    }
 }
 
 /// The solve's answer.
@@ -224,11 +284,6 @@ pub struct TargetShooting<'g, 'a> {
     template: &'g Guidance<MAX_TCMS, MAX_ROWS>,
     /// The ground's propagator with [`ARC_STEPS`] at most per arc.
     capped: Propagator<'a>,
-}
-
-/// `a + s b`.
-fn axpy<const N: usize>(a: &[f64; N], s: f64, b: &[f64; N]) -> [f64; N] {
-    core::array::from_fn(|i| a[i] + s * b[i])
 }
 
 impl<'g, 'a> TargetShooting<'g, 'a> {
@@ -395,72 +450,39 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
             rows.push(RowUpdate { sens, constant }).map_err(|_| GuidanceFailure::Capacity("rows"))?;
         }
         let law = LawUpdate::Target { rows };
-        let update = Guidance { law: law.clone(), ..self.template.clone() };
-        let mut scratch = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
-        let solution = solve_tcm(plan, self.k, &rho, Some(&update), &mut scratch).map_err(|e| GuidanceFailure::Solve(format!("{e:?}")))?;
-        let Solution::Target(t) = solution else { return Err(GuidanceFailure::Plan("the plan's law is not TG".into())) };
+        let solve = |law: &LawUpdate<MAX_TCMS, MAX_ROWS>| {
+            let update = Guidance { law: law.clone(), ..self.template.clone() };
+            let mut scratch = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
+            match solve_tcm(plan, self.k, &rho, Some(&update), &mut scratch) {
+                Ok(Solution::Target(t)) => Ok(t),
+                Ok(_) => Err(GuidanceFailure::Plan("the plan's law is not TG".into())),
+                Err(e) => Err(GuidanceFailure::Solve(format!("{e:?}"))),
+            }
+        };
+        let t = solve(&law)?;
         let sequence: Vec<DeltaV> = t.dv[..tcms_ahead.min(MAX_TCMS)].to_vec();
         let ddv: Vec<[f64; 3]> = z.dv.iter().zip(&sequence).map(|(dv, new)| core::array::from_fn(|c| new.0[c] - dv[c])).collect();
-        let flat: Vec<f64> = ddv.iter().flatten().copied().collect();
-        let dx: Vec<[f64; 6]> = (0..self.nodes.len())
-            .map(|n| core::array::from_fn(|i| a[n][i] + g[n].iter().zip(&flat).map(|(col, d)| col[i] * d).sum::<f64>()))
-            .collect();
-        Ok(Step { law, sequence, dz: Iterate { dv: ddv, x: dx }, least_squares: t.case == SolveCase::LeastSquares })
-    }
-
-    /// `z + α δz`, the start node kept.
-    fn moved(z: &Iterate, dz: &Iterate, alpha: f64) -> Iterate {
-        Iterate {
-            dv: z.dv.iter().zip(&dz.dv).map(|(a, b)| axpy(a, alpha, b)).collect(),
-            x: z.x.iter().zip(&dz.x).enumerate().map(|(n, (a, b))| if n == 0 { *a } else { axpy(a, alpha, b) }).collect(),
+        // The least change: the same rows about zero impulses, i.e. each
+        // constant less its Σⱼ sⱼ·Δvⱼ.
+        let LawUpdate::Target { rows: about } = &law else { return Err(GuidanceFailure::Plan("the plan's law is not TG".into())) };
+        let mut shifted = about.clone();
+        for r in shifted.iter_mut() {
+            r.constant -= r.sens.iter().zip(&z.dv).map(|(sj, dv)| sj[3] * dv[0] + sj[4] * dv[1] + sj[5] * dv[2]).sum::<f64>();
         }
-    }
-
-    /// Solve one stage from `z` (its start node set) in at most `cap`
-    /// iterations; the converged iterate, its update rows and sequence.
-    /// `misses` hears each iteration's merit; `budget` counts down the
-    /// iterations left.
-    fn stage(
-        &self,
-        mut z: Iterate,
-        cap: usize,
-        misses: &mut Vec<f64>,
-        budget: &mut usize,
-    ) -> Option<(Iterate, LawUpdate<MAX_TCMS, MAX_ROWS>, Vec<DeltaV>)> {
-        let mut ev = self.evaluate(&z).ok()?;
-        for _ in 0..cap {
-            if *budget == 0 {
-                return None;
-            }
-            *budget -= 1;
-            let m = ev.merit(&self.rows);
-            misses.push(m);
-            let Step { law, sequence, dz, least_squares } = self.step(&z, &ev).ok()?;
-            let largest_dv = dz.dv.iter().flatten().fold(0.0_f64, |a, b| a.max(b.abs()));
-            // Converged: the impulses no longer move, the arcs meet, and the
-            // rows are met (or at their least-squares compromise).
-            if largest_dv < STEP_KMS && ev.continuity() < 1.0 && (least_squares || ev.rows(&self.rows).0 < CONVERGED) {
-                return Some((z, law, sequence));
-            }
-            let mut alpha = 1.0;
-            let mut moved = false;
-            for _ in 0..=HALVINGS {
-                let trial = Self::moved(&z, &dz, alpha);
-                if let Ok(t) = self.evaluate(&trial) {
-                    let mt = t.merit(&self.rows);
-                    if mt.is_finite() && (mt < m || mt < 1.0) {
-                        (z, ev) = (trial, t);
-                        moved = true;
-                        break;
-                    }
-                }
-                alpha *= 0.5;
-            }
-            if !moved {
-                return None;
-            }
-        }
-        None
+        let change = solve(&LawUpdate::Target { rows: shifted })?;
+        let feasible_dv: Vec<[f64; 3]> = (0..z.dv.len()).map(|n| change.dv.get(n).map_or([0.0; 3], |d| d.0)).collect();
+        let mut step = Step {
+            law,
+            sequence,
+            dz: Iterate { dv: Vec::new(), x: Vec::new() },
+            feasibility: Iterate { dv: Vec::new(), x: Vec::new() },
+            a,
+            g,
+            least_squares: t.case == SolveCase::LeastSquares,
+        };
+        step.dz = step.along(ddv);
+        step.feasibility = step.along(feasible_dv);
+        Ok(step)
     }
 
     /// Solve from what the last TCM planned (its impulses and patch
