@@ -269,10 +269,20 @@ pub struct TimelineError {
 }
 
 /// How far an explicit TCM epoch may pass a rule's bound and still meet
-/// it, s: the rounding of its ISO form (1 µs) with a margin, so that an
-/// epoch written at a bound (the rules' own, an optimised one) is read back
-/// as meeting it.
-pub const EPOCH_SLACK_S: f64 = 1e-3;
+/// it, s: one second, so that an epoch written at a bound (the rules' own,
+/// an optimised one) and rounded to the second, as scenario files write
+/// them, is read back as meeting it.
+pub const EPOCH_SLACK_S: f64 = 1.0;
+
+/// A duration of `seconds` with the digits that show it: seconds below
+/// an hour (`95.0 s`), else days to a thousandth (`1.061 days`).
+pub fn span_text(seconds: f64) -> String {
+    if seconds.abs() < 3600.0 {
+        format!("{seconds:.1} s")
+    } else {
+        format!("{:.3} days", seconds / DAY_S)
+    }
+}
 
 /// Interval boundaries of the phase: (epoch, label, is a C/A) of the
 /// start, every flyby and the end.
@@ -341,7 +351,6 @@ pub fn check_timeline(n: &Nominal, s: &UplinkSettings) -> Result<Vec<Opportunity
     let mut previous: Option<f64> = None;
     for (k, t) in epochs.iter().map(|e| e.0).enumerate() {
         let fail = |why: String| TimelineError { tcm: k + 1, epoch: crate::physics::time::iso_tdb(Epoch(t)), why };
-        let days = |x: f64| x / DAY_S;
         if !t.is_finite() || t <= n.spec.start.0 || t >= n.spec.end.0 {
             return Err(fail("outside the phase".into()));
         }
@@ -357,7 +366,7 @@ pub fn check_timeline(n: &Nominal, s: &UplinkSettings) -> Result<Vec<Opportunity
             } else {
                 format!("{} days (a cut-off) before the phase end", s.cutoff_days)
             };
-            return Err(fail(format!("{:.3} days after the latest TCM the rules allow, {rule}", days(t - latest))));
+            return Err(fail(format!("{} after the latest TCM the rules allow, {rule}", span_text(t - latest))));
         }
         let earliest = earliest_arc(prev, s);
         let arc_start = previous.map_or(earliest, |p| p.max(earliest));
@@ -370,10 +379,12 @@ pub fn check_timeline(n: &Nominal, s: &UplinkSettings) -> Result<Vec<Opportunity
             } else {
                 "the phase start".to_string()
             };
+            let arc = od_end - arc_start;
             return Err(fail(format!(
-                "its OD arc, from {from} to its cut-off {} days before it, is {:.3} days long; min_arc_days is {}",
+                "its OD arc, from {from} to its cut-off {} days before it, is {} long, {} short of min_arc_days = {}",
                 s.cutoff_days,
-                days(od_end - arc_start),
+                span_text(arc),
+                span_text(s.min_arc_days * DAY_S - arc),
                 s.min_arc_days
             )));
         }

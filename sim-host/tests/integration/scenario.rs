@@ -116,7 +116,7 @@ fn bad_scenario_files_fail_before_any_sample_with_the_key_named() {
         (
             "tcm-arc",
             "[timeline]\ntcm_epochs = [\"2030-09-11T06:00:00\", \"2030-09-13T12:00:00\"]\n",
-            &["TCM 2", "from TCM 1", "min_arc_days is 0.5"][..],
+            &["TCM 2", "from TCM 1", "days short of min_arc_days = 0.5"][..],
         ),
     ] {
         let (err, made) = cli(name, toml);
@@ -148,6 +148,18 @@ fn explicit_tcm_epochs_equal_to_the_rules_give_the_rules_timeline() {
     assert_eq!(moved[2].before, by_rules[2].before);
     assert_eq!(moved[2].od_end.0 - by_rules[2].od_end.0, 86_400.0);
     assert_eq!(moved[3].od_start.0 - by_rules[3].od_start.0, 86_400.0, "TCM 4's arc starts at the moved TCM 3");
+    // Rounded to the second, as a scenario file writes them, the rules'
+    // epochs still meet the rules (one second of tolerance); two seconds
+    // past TCM 2's bound (3 days before 6E1) are refused in seconds.
+    let rounded: Vec<_> = by_rules.iter().map(|o| guidance_core::Epoch(o.tcm.0.round())).collect();
+    let at = |epochs: Vec<guidance_core::Epoch>| {
+        check_timeline(&n, &sim_host::tour::uplink::UplinkSettings { tcm_epochs: Some(epochs), ..sc.uplink().unwrap() })
+    };
+    assert_eq!(at(rounded).unwrap().len(), 5);
+    let mut late: Vec<_> = by_rules.iter().map(|o| o.tcm).collect();
+    late[1].0 += 2.0;
+    let err = at(late).unwrap_err().to_string();
+    assert!(err.contains("TCM 2") && err.contains("2.0 s after the latest TCM the rules allow, 3 days before the C/A of 6E1"), "{err}");
 }
 
 /// A scenario naming the shipped Europa tour file flies the campaign of
