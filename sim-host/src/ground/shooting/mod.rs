@@ -66,7 +66,11 @@
 //! tolerance. Where the rows curve so much that the whole null-space step
 //! (measured: up to 10 m/s at TCM 1 of the largest deviations) breaks
 //! them by tens of tolerances, the iterate moves along their manifold by
-//! shorter steps instead of stalling on a halved whole step.
+//! shorter steps instead of stalling on a halved whole step. The
+//! accelerated trial and the longest null-space trial, where not taken,
+//! are tried once more restored by one Newton step on the rows at the
+//! trial (a second-order correction: a step along the null space leaves
+//! the rows by its square).
 //!
 //! **Acceleration**: near feasibility (merit below [`ACCELERATE_BELOW`])
 //! the iteration `Δv ← F(Δv)`, `F` the minimum-norm solution at `Δv`, is

@@ -3,7 +3,7 @@
 //! acceleration and the test by the command's flight (the parent
 //! module's documentation gives the method).
 
-use super::{Iterate, Quantity, Step, TargetShooting, ACCELERATE_BELOW, CONVERGED, HALVINGS, MEMORY, NULL_HALVINGS, STEP_KMS};
+use super::{Evaluation, Iterate, Quantity, Step, TargetShooting, ACCELERATE_BELOW, CONVERGED, HALVINGS, MEMORY, NULL_HALVINGS, STEP_KMS};
 use crate::ground::anderson::anderson;
 use crate::ground::guidance::{flyby_row, nearest_approach};
 use crate::physics::propagate::{ApproachSpec, Maneuver};
@@ -134,29 +134,31 @@ impl TargetShooting<'_, '_> {
             let mut moved = false;
             if let Some(ddv) = accelerated {
                 let trial = Self::moved(&z, &step.along(ddv), 1.0);
-                if let Ok(t) = self.evaluate(&trial) {
-                    if Self::accept(m, t.merit(&self.rows)) {
-                        (z, ev, moved) = (trial, t, true);
-                    }
-                }
-                if !moved {
+                if let Some((t, e)) = self.taken(m, trial) {
+                    (z, ev, moved) = (t, e, true);
+                } else {
                     history.clear();
                 }
             }
             let from = reach;
             let shortened = (0..NULL_HALVINGS).map(|h| (1.0, from / f64::powi(2.0, h as i32)));
             let feasibility_only = (0..=HALVINGS).map(|h| (1.0 / f64::powi(2.0, h as i32), 0.0));
-            for (alpha, beta) in shortened.chain(feasibility_only) {
+            // The longest trial, as the accelerated one, with its
+            // second-order correction; the shorter ones as they are.
+            for (i, (alpha, beta)) in shortened.chain(feasibility_only).enumerate() {
                 if moved {
                     break;
                 }
                 let trial = Self::split(&z, &step, alpha, beta);
-                if let Ok(t) = self.evaluate(&trial) {
-                    if Self::accept(m, t.merit(&self.rows)) {
-                        (z, ev, moved) = (trial, t, true);
-                        if alpha == 1.0 {
-                            reach = f64::min(1.0, 2.0 * beta).max(from / f64::powi(2.0, NULL_HALVINGS as i32));
-                        }
+                let taken = if i == 0 {
+                    self.taken(m, trial)
+                } else {
+                    self.evaluate(&trial).ok().filter(|t| Self::accept(m, t.merit(&self.rows))).map(|t| (trial, t))
+                };
+                if let Some((t, e)) = taken {
+                    (z, ev, moved) = (t, e, true);
+                    if alpha == 1.0 {
+                        reach = f64::min(1.0, 2.0 * beta).max(from / f64::powi(2.0, NULL_HALVINGS as i32));
                     }
                 }
             }
@@ -165,6 +167,26 @@ impl TargetShooting<'_, '_> {
             }
         }
         None
+    }
+
+    /// The trial `trial` from an iterate of merit `m`, or where it is not
+    /// taken, the trial restored by its own step's feasibility part (a
+    /// second-order correction: a step along the rows' null space leaves
+    /// them by its square, which one Newton step on the rows takes back),
+    /// with its evaluation, if either is taken.
+    fn taken(&self, m: f64, trial: Iterate) -> Option<(Iterate, Evaluation)> {
+        let ev = self.evaluate(&trial).ok()?;
+        let mt = ev.merit(&self.rows);
+        if Self::accept(m, mt) {
+            return Some((trial, ev));
+        }
+        if !mt.is_finite() {
+            return None;
+        }
+        let step = self.step(&trial, &ev).ok()?;
+        let restored = Self::moved(&trial, &step.feasibility, 1.0);
+        let er = self.evaluate(&restored).ok()?;
+        Self::accept(m, er.merit(&self.rows)).then_some((restored, er))
     }
 
     /// A trial's merit `trial` is taken from an iterate's `m` when it
