@@ -21,17 +21,26 @@ pub struct Flight<'a> {
     pub every: Duration,
 }
 
+/// `n` of `noun`, in the plural unless one: "1 part", "2 parts".
+pub fn counted(n: u64, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 /// The campaign's header lines: identity, size, ephemeris, timeline.
 pub fn announce(campaign: &Campaign, shard: Shard, t0: Instant) {
     let m = &campaign.manifest;
     eprintln!(
-        "campaign {} ({}): {} samples × {} laws, seed {}, {} parts of {}, shard {}/{}, prepared in {:.1} s",
+        "campaign {} ({}): {} × {}, seed {}, {} of {}, shard {}/{}, prepared in {:.1} s",
         m.scenario.name,
         m.fingerprint,
-        m.scenario.samples,
-        m.scenario.laws.len(),
+        counted(m.scenario.samples, "sample"),
+        counted(m.scenario.laws.len() as u64, "law"),
         m.scenario.seed,
-        m.parts,
+        counted(m.parts, "part"),
         m.scenario.part_size,
         shard.index,
         shard.count,
@@ -78,8 +87,11 @@ pub fn fly_parts(campaign: &Campaign, shard: Shard, fly: &Flight) -> Result<Opti
     // flight (one law's).
     let laws = m.scenario.laws.len();
     eprintln!(
-        "{flown} parts flown, {found} found done; {n} samples × {laws} laws in {secs:.2} s on {} threads ({:.1} samples/s, {:.1} flights/s)",
-        pool.current_num_threads(),
+        "{} flown, {found} found done; {} × {} in {secs:.2} s on {} ({:.1} samples/s, {:.1} flights/s)",
+        counted(flown, "part"),
+        counted(n, "sample"),
+        counted(laws as u64, "law"),
+        counted(pool.current_num_threads() as u64, "thread"),
         n as f64 / secs,
         n as f64 * laws as f64 / secs
     );

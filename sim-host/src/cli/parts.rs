@@ -3,7 +3,7 @@
 //! parts) and `report` (report.html again).
 
 use crate::cli::args::at_least_one;
-use crate::cli::fly::merge;
+use crate::cli::fly::{counted, merge};
 use crate::cli::Error;
 use sim_host::campaign::summary::Summary;
 use sim_host::campaign::{report, Manifest};
@@ -31,12 +31,12 @@ pub fn status(args: StatusArgs) -> Result<ExitCode, Error> {
     let m = Manifest::load(&dir)?;
     let st = m.status(&dir);
     println!(
-        "{}: campaign {} ({}), {} parts of {} samples: {} done, {} missing ({} of them corrupt, {} outdated), {} stale temporaries",
+        "{}: campaign {} ({}), {} of {}: {} done, {} missing ({} of them corrupt, {} outdated), {} stale temporaries",
         dir.display(),
         m.scenario.name,
         m.fingerprint,
-        m.parts,
-        m.scenario.part_size,
+        counted(m.parts, "part"),
+        counted(m.scenario.part_size, "sample"),
         st.done.len(),
         st.missing.len(),
         st.corrupt.len(),

@@ -464,7 +464,10 @@ fn the_command_line_refuses_what_cannot_work_before_any_flight() {
     // "reference" names the built-in scenario for campaign as for uplink.
     let out =
         sim().args(["campaign", "--scenario", "reference", "--samples", "1", "--guidance", "nominal", "--out"]).arg(&dir).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    // One of a thing is not "1 parts".
+    assert!(err.contains(": 1 sample × 2 laws, ") && err.contains("1 part of 50") && err.contains("1 part flown, 0 found done"), "{err}");
     let m = Manifest::load(&dir).unwrap();
     assert_eq!(m.scenario.name, Scenario::reference().name);
     // Without --out a scenario file's campaign goes to campaign-STEM.
