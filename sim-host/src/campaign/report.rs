@@ -599,15 +599,22 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
 /// What each law was linearised about; with re-centred guidance the
 /// fall-backs and the reference's misses after each ground pass.
 fn guidance_section(laws: &[(&String, &crate::campaign::summary::LawSummary)]) -> String {
-    let mut h = String::from("<h2>Guidance linearisation</h2>\n<table><tr><th>law</th><th>about</th><th>passes</th><th>TCMs re-centred</th><th>partly (a flyby unreached, its rows nominal)</th><th>stalled (best pass before a diverging one)</th><th>fall-backs (nominal rows)</th><th>median largest miss after each pass</th></tr>\n");
+    let mut h = String::from("<h2>Guidance linearisation</h2>\n<table><tr><th>law</th><th>about</th><th>ground solve</th><th>TCMs re-centred</th><th>partly (a flyby unreached, its rows nominal)</th><th>stalled (single shooting: the best pass before a diverging one; multiple: a continuation stage short of the deviation)</th><th>fall-backs (nominal rows)</th><th>median miss per pass or iteration</th></tr>\n");
     for (k, l) in laws {
         let g = &l.guidance;
+        let solve = if g.solve == GuidanceSummary::MULTIPLE_SHOOTING {
+            "multiple shooting".to_string()
+        } else if g.passes > 0 {
+            format!("{} passes at most", g.passes)
+        } else {
+            "none".to_string()
+        };
         let _ = writeln!(
             h,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} {:?}</td><td>{}</td></tr>",
             law_label(k),
             g.linearisation,
-            g.passes,
+            solve,
             g.recentred_tcms,
             g.partly_recentred_tcms,
             g.stalled_tcms,
@@ -616,7 +623,7 @@ fn guidance_section(laws: &[(&String, &crate::campaign::summary::LawSummary)]) -
             g.misses_text()
         );
     }
-    h.push_str("</table>\n<p>Misses: TG, the largest row miss in row tolerances (1 km of altitude, 0.01° of latitude, 16 km²/s of trigger); DG, the position miss at the next guidance epoch, km. A fall-back flies the plan's nominal rows for that TCM.</p>\n");
+    h.push_str("</table>\n<p>Misses: TG by single shooting, the largest row miss in row tolerances (1 km of altitude, 0.01° of latitude, 16 km²/s of trigger); TG by multiple shooting, the merit (the larger of the largest continuity defect, in 10 m and 1 cm/s, and the rows' weighted norm, in their tolerances); DG, the position miss at the next guidance epoch, km. A fall-back flies the plan's nominal rows for that TCM.</p>\n");
     for (_, l) in laws {
         for r in &l.guidance.notes {
             let _ = writeln!(h, "<p>guidance: {}</p>", esc(r));

@@ -105,6 +105,13 @@ fn tg_by_multiple_shooting_gives_the_same_bits_on_one_and_two_threads() {
     run(&c, &b, Shard::ALL, 2);
     assert_eq!(merge(&a), merge(&b), "summary.json differs between 1 and 2 threads");
     assert_eq!(parts(&a, 4), parts(&b, 4));
+    // The report names the solve, not a pass count it did not use.
+    let html = std::fs::read_to_string(a.join("report.html")).unwrap();
+    assert!(
+        html.contains("<td>TG</td><td>recentred</td><td>multiple shooting</td>"),
+        "{}",
+        &html[html.find("Guidance linearisation").unwrap_or(0)..][..600]
+    );
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(d);
     }
