@@ -9,7 +9,7 @@
 //! at the ends of an accepted step and located by the Illinois variant of
 //! regula falsi on the step's 7th-order interpolant to 0.1 ms.
 
-use crate::physics::body::Body;
+use crate::physics::body::{Body, R_JUPITER_KM};
 use crate::physics::dop853::{integrate, Control, DenseStep, IntegrationError, Ode, Stats, Tolerances};
 use crate::physics::dynamics::Dynamics;
 use crate::physics::ephemeris::{BodyState, EphemerisError};
@@ -91,6 +91,17 @@ pub enum PropagationError {
     /// A maneuver with a non-finite Δv or epoch.
     #[error("maneuver at {0} s has a non-finite component")]
     BadManeuver(f64),
+    /// The state is inside Jupiter (below its reference radius) at the
+    /// start or at the end of an integration step.
+    #[error("the state at {} is inside Jupiter: {distance_km:.1} km from its centre, its radius {radius_km} km", crate::physics::time::iso_tdb(Epoch(*.epoch_s)))]
+    InsideJupiter {
+        /// When, s TDB past J2000.
+        epoch_s: f64,
+        /// Its distance from Jupiter's centre, km.
+        distance_km: f64,
+        /// Jupiter's radius, km.
+        radius_km: f64,
+    },
     /// The integrator stopped.
     #[error("integration: {0}")]
     Integration(#[from] IntegrationError<EphemerisError>),
@@ -139,6 +150,16 @@ impl Augmented<42> for WithStm {
     }
 }
 
+/// [`PropagationError::InsideJupiter`] where `x` at `t` (s TDB past
+/// J2000) lies within Jupiter's reference radius.
+fn inside_jupiter(t: f64, x: &[f64; 6]) -> Result<(), PropagationError> {
+    let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+    if r < R_JUPITER_KM {
+        return Err(PropagationError::InsideJupiter { epoch_s: t, distance_km: r, radius_km: R_JUPITER_KM });
+    }
+    Ok(())
+}
+
 fn head<const N: usize>(y: &[f64; N]) -> [f64; 6] {
     core::array::from_fn(|i| y[i])
 }
@@ -177,6 +198,7 @@ impl Propagator<'_> {
         if !x0.iter().all(|v| v.is_finite()) {
             return Err(PropagationError::NonFiniteState);
         }
+        inside_jupiter(t0.0, &head(&S::start(x0)))?;
         for m in maneuvers {
             if !(m.epoch.is_finite() && m.dv_kms.iter().all(|v| v.is_finite())) {
                 return Err(PropagationError::BadManeuver(m.epoch.0));
@@ -207,7 +229,12 @@ impl Propagator<'_> {
         for &b in &bounds {
             let mut g_prev: Vec<f64> = specs.iter().map(|s| self.g(s.body, t, &head(&y))).collect::<Result<_, _>>()?;
             let mut failure: Option<EphemerisError> = None;
+            let mut impact: Option<PropagationError> = None;
             let (t_end, y_end, stats) = integrate(&self.dynamics, t, &y, b, &self.tol, |d: &DenseStep<N>| {
+                if let Err(e) = inside_jupiter(d.t_end(), &head(&d.state_at(d.t_end()))) {
+                    impact = Some(e);
+                    return Control::Stop;
+                }
                 for (i, spec) in specs.iter().enumerate() {
                     match self.check_approach::<N, S>(spec, d, g_prev[i]) {
                         Ok((g_end, hit)) => {
@@ -224,6 +251,9 @@ impl Propagator<'_> {
             })?;
             if let Some(e) = failure {
                 return Err(e.into());
+            }
+            if let Some(e) = impact {
+                return Err(e);
             }
             out.stats.steps += stats.steps;
             out.stats.rejected += stats.rejected;

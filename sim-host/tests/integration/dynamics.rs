@@ -381,3 +381,36 @@ fn bad_inputs_are_named_errors() {
     let zero = Propagator { dynamics: prop.dynamics, tol: Tolerances { rtol: -1.0, ..Tolerances::default() } };
     assert!(zero.propagate(Epoch(START), &x0, &[t1], &[], &[], false).unwrap_err().to_string().contains("rtol"));
 }
+
+/// A fall from rest at 10⁵ km onto a point-mass Jupiter is refused by
+/// name at the first step end inside its radius: after the closed-form
+/// free-fall time to r = R_J, `t(r) = √(r₀³/2μ) (√(x(1 − x)) + arccos √x)`,
+/// `x = r/r₀`, and at a state on that fall (`t` of the distance reported
+/// equal to its epoch within 1 ms); a start inside is refused before any
+/// step.
+#[test]
+fn a_trajectory_into_jupiter_is_refused_at_the_crossing() {
+    use sim_host::physics::propagate::PropagationError;
+    let eph = AnalyticEphemeris;
+    let prop = Propagator { dynamics: Dynamics::new(&eph, ForceSettings::TWO_BODY), tol: tight() };
+    let (r0, mu) = (1e5, Body::Jupiter.mu_km3_s2());
+    let fall = |r: f64| {
+        let x = r / r0;
+        (r0.powi(3) / (2.0 * mu)).sqrt() * ((x * (1.0 - x)).sqrt() + x.sqrt().acos())
+    };
+    let t_fall = fall(R_JUPITER_KM);
+    let t0 = Epoch(9.6e8);
+    let end = Epoch(t0.0 + 2.0 * DAY_S);
+    match prop.propagate(t0, &[r0, 0.0, 0.0, 0.0, 0.0, 0.0], &[end], &[], &[], false) {
+        Err(PropagationError::InsideJupiter { epoch_s, distance_km, .. }) => {
+            let late = epoch_s - t0.0 - t_fall;
+            let on_fall = fall(distance_km) - (epoch_s - t0.0);
+            println!("crossing {t_fall:.1} s after the start; refused {late:.2} s after it, at {distance_km:.1} km ({on_fall:.2e} s off the fall)");
+            assert!(late > 0.0 && distance_km < R_JUPITER_KM, "refused {late} s after the crossing at {distance_km} km");
+            assert!(on_fall.abs() < 1e-3, "the state reported is {on_fall} s off the closed-form fall");
+        }
+        other => panic!("expected the fall to be refused, got {:?}", other.map(|t| t.samples.len())),
+    }
+    let e = prop.propagate(t0, &[5e4, 0.0, 0.0, 0.0, 1.0, 0.0], &[end], &[], &[], false).map(|_| ()).unwrap_err();
+    assert!(e.to_string().contains("is inside Jupiter: 50000.0 km from its centre, its radius 71492 km"), "{e}");
+}
