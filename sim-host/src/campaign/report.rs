@@ -7,7 +7,7 @@
 //! over the timeline. The figures themselves are [`crate::campaign::figure`]'s.
 
 use crate::campaign::figure::{figure, Series};
-use crate::campaign::stats::{kde_cdf, kde_pdf, silverman, sorted, Cost, Spread};
+use crate::campaign::stats::{freedman_diaconis_bins, kde_cdf_reflected, kde_pdf_reflected, silverman, sorted, Cost, Spread};
 use crate::campaign::store::Record;
 use crate::campaign::summary::{ArcKnowledge, GuidanceSummary, HistoryPoint, LawSummary, Summary, QUANTITIES};
 use crate::campaign::{write_atomic, CampaignError, FlybyRow};
@@ -57,7 +57,7 @@ const COST_ROWS: [CostRow; 8] = [
     ("95 % CI of the 95th (bootstrap)", |c| format!("[{:.3}, {:.3}]", c.p95_ci[0], c.p95_ci[1])),
     ("99th percentile", |c| format!("{:.3}", c.p99)),
     ("KQE 95th / 99th", |c| format!("{:.3} / {:.3}", c.kqe_p95, c.kqe_p99)),
-    ("gamma fit k, θ", |c| c.gamma.map_or("—".into(), |g| format!("{:.3}, {:.3}", g.shape, g.scale))),
+    ("gamma fit k, θ (m/s)", |c| c.gamma.map_or("—".into(), |g| format!("{:.3}, {:.3}", g.shape, g.scale))),
 ];
 
 /// A row of the end-of-phase errors: its name and the spread it shows.
@@ -225,11 +225,15 @@ fn grid(n: usize, lo: f64, hi: f64) -> impl Iterator<Item = f64> {
     (0..=n).map(move |i| lo + (hi - lo) * i as f64 / n as f64)
 }
 
-/// The Δv figures: PDF (histogram, KDE, gamma) and CDF (empirical, KDE, gamma).
-fn dv_figures(s: &Summary, records: &[Record]) -> (String, String) {
-    let (mut pdf, mut cdf) = (Vec::new(), Vec::new());
+/// The Δv figures: PDF (histogram, KDE, gamma), CDF (empirical, KDE,
+/// gamma) and the tail, `log₁₀ (1 − F)` of the empirical distribution,
+/// where the laws differ most. The KDE is reflected at zero (Δv is not
+/// negative) and the histogram's bins follow Freedman–Diaconis.
+fn dv_figures(s: &Summary, records: &[Record]) -> [String; 3] {
+    let (mut pdf, mut cdf, mut tail) = (Vec::new(), Vec::new(), Vec::new());
     let all: Vec<f64> = s.laws.keys().flat_map(|k| column(records, k, |r| r.total_dv_mps)).collect();
     let hi = all.iter().copied().fold(0.0, f64::max) * 1.05 + 1e-9;
+    let bins = freedman_diaconis_bins(&sorted(&all), 0.0, hi);
     for (key, l) in s.laws.iter().rev() {
         let x = column(records, key, |r| r.total_dv_mps);
         if x.is_empty() {
@@ -237,11 +241,16 @@ fn dv_figures(s: &Summary, records: &[Record]) -> (String, String) {
         }
         let (c, name) = (color(key), law_label(key));
         let h = silverman(&x).max(hi * 1e-4);
-        pdf.push(Series { name: format!("{name} histogram"), color: light(c), points: histogram(&x, 0.0, hi, 40), dashed: false });
         pdf.push(Series {
-            name: format!("{name} KDE"),
+            name: format!("{name} histogram ({bins} bins)"),
+            color: light(c),
+            points: histogram(&x, 0.0, hi, bins),
+            dashed: false,
+        });
+        pdf.push(Series {
+            name: format!("{name} KDE, reflected at 0"),
             color: c,
-            points: grid(300, 0.0, hi).map(|q| (q, kde_pdf(&x, h, q))).collect(),
+            points: grid(300, 0.0, hi).map(|q| (q, kde_pdf_reflected(&x, h, q))).collect(),
             dashed: false,
         });
         let srt = sorted(&x);
@@ -253,26 +262,46 @@ fn dv_figures(s: &Summary, records: &[Record]) -> (String, String) {
             dashed: false,
         });
         cdf.push(Series {
-            name: format!("{name} KDE"),
+            name: format!("{name} KDE, reflected at 0"),
             color: light(c),
-            points: grid(300, 0.0, hi).map(|q| (q, kde_cdf(&x, h, q))).collect(),
+            points: grid(300, 0.0, hi).map(|q| (q, kde_cdf_reflected(&x, h, q))).collect(),
+            dashed: false,
+        });
+        // 1 − F after the j-th smallest, down to the last sample's 1/n.
+        tail.push(Series {
+            name: format!("{name} empirical"),
+            color: c,
+            points: srt
+                .iter()
+                .enumerate()
+                .take(srt.len().saturating_sub(1))
+                .map(|(j, &v)| (v, (1.0 - (j + 1) as f64 / n).log10()))
+                .collect(),
             dashed: false,
         });
         if let Some(g) = l.dv_total_mps.gamma {
-            let label = format!("{name} gamma k={:.2} θ={:.2}", g.shape, g.scale);
+            let label = format!("{name} gamma k={:.2}, θ={:.2} m/s", g.shape, g.scale);
             pdf.push(Series {
                 name: label.clone(),
                 color: c,
                 points: grid(300, hi * 1e-3, hi).map(|q| (q, g.pdf(q))).collect(),
                 dashed: true,
             });
-            cdf.push(Series { name: label, color: c, points: grid(300, 0.0, hi).map(|q| (q, g.cdf(q))).collect(), dashed: true });
+            cdf.push(Series { name: label.clone(), color: c, points: grid(300, 0.0, hi).map(|q| (q, g.cdf(q))).collect(), dashed: true });
+            let floor = (1.0 / n).log10();
+            tail.push(Series {
+                name: label,
+                color: c,
+                points: grid(300, 0.0, hi).map(|q| (q, (1.0 - g.cdf(q)).max(1e-300).log10())).filter(|p| p.1 >= floor).collect(),
+                dashed: true,
+            });
         }
     }
-    (
+    [
         figure("PDF of the stochastic Δv", "Σ‖Δv‖, m/s", "density, 1/(m/s)", &pdf, false, &[]),
         figure("CDF of the stochastic Δv", "Σ‖Δv‖, m/s", "probability (dimensionless)", &cdf, false, &[]),
-    )
+        figure("Tail of the stochastic Δv: the share of samples above", "Σ‖Δv‖, m/s", "log₁₀ (1 − F) (dimensionless)", &tail, false, &[]),
+    ]
 }
 
 /// A histogram of flyby `e`'s quantity `q` for every law.
@@ -285,16 +314,24 @@ fn error_histogram(s: &Summary, records: &[Record], e: usize, q: usize) -> Strin
         return String::new();
     }
     let (lo, hi) = bulk(&all);
+    let inside: Vec<f64> = all.iter().copied().filter(|&v| v >= lo && v <= hi).collect();
+    let bins = freedman_diaconis_bins(&inside, lo, hi);
     let series: Vec<Series> = cols
         .iter()
-        .map(|(k, v)| Series { name: law_label(k).into(), color: color(k), points: histogram(v, lo, hi, 40), dashed: false })
+        .map(|(k, v)| Series { name: law_label(k).into(), color: color(k), points: histogram(v, lo, hi, bins), dashed: false })
         .collect();
-    let outside = all.iter().filter(|&&v| v < lo || v > hi).count();
     let mut notes = before_any_tcm(s, e);
-    if outside > 0 {
-        let verb = if outside == 1 { "lies" } else { "lie" };
-        notes.push(format!("{outside} of {} samples {verb} outside the range shown.", all.len()));
+    let outside: Vec<String> = cols
+        .iter()
+        .filter_map(|(k, v)| {
+            let out = v.iter().filter(|&&x| x < lo || x > hi).count();
+            (out > 0).then(|| format!("{} {out} of {}", law_label(k), v.len()))
+        })
+        .collect();
+    if !outside.is_empty() {
+        notes.push(format!("Outside the range shown: {}.", outside.join(", ")));
     }
+    notes.push(format!("{bins} bins (Freedman–Diaconis)."));
     let (what, unit) = QUANTITY_LABELS[q];
     let title = format!("{label} C/A {what} error");
     figure(&title, &format!("C/A {what} error, {unit}"), &format!("density, 1/{unit}"), &series, false, &notes)
@@ -555,8 +592,8 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
         }
     }
     h.push_str(&guidance_section(&laws));
-    let (pdf, cdf) = dv_figures(s, records);
-    let _ = write!(h, "<h2>Stochastic Δv</h2>\n<div class=\"figs\">{pdf}{cdf}</div>\n<h2>Flyby errors</h2>\n<div class=\"figs\">");
+    let [pdf, cdf, tail] = dv_figures(s, records);
+    let _ = write!(h, "<h2>Stochastic Δv</h2>\n<div class=\"figs\">{pdf}{cdf}{tail}</div>\n<h2>Flyby errors</h2>\n<div class=\"figs\">");
     for e in 0..m.flybys.len() {
         for q in 0..QUANTITIES.len() {
             h.push_str(&error_histogram(s, records, e, q));

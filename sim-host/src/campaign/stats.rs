@@ -111,6 +111,39 @@ pub fn kde_cdf(x: &[f64], h: f64, q: f64) -> f64 {
     x.iter().map(|&v| big_phi((q - v) / h)).sum::<f64>() / x.len() as f64
 }
 
+/// The kernel density of a non-negative quantity, reflected at zero
+/// (Schuster 1985): `ρ̂(q) = (1/nh) Σ [K((q − q_j)/h) + K((q + q_j)/h)]`
+/// for `q ≥ 0`, zero below. The plain estimate puts the mass of every
+/// kernel that crosses zero below it; reflected, it integrates to one over
+/// `q ≥ 0`.
+pub fn kde_pdf_reflected(x: &[f64], h: f64, q: f64) -> f64 {
+    if q < 0.0 {
+        return 0.0;
+    }
+    x.iter().map(|&v| phi((q - v) / h) + phi((q + v) / h)).sum::<f64>() / (x.len() as f64 * h)
+}
+
+/// Its distribution function, `F̂(q) = (1/n) Σ [Φ((q − q_j)/h) − Φ((−q − q_j)/h)]`
+/// for `q ≥ 0` (zero at zero), zero below.
+pub fn kde_cdf_reflected(x: &[f64], h: f64, q: f64) -> f64 {
+    if q < 0.0 {
+        return 0.0;
+    }
+    x.iter().map(|&v| big_phi((q - v) / h) - big_phi((-q - v) / h)).sum::<f64>() / x.len() as f64
+}
+
+/// Histogram bins over `lo..hi` by the Freedman–Diaconis rule (bin width
+/// `2 IQR / n^⅓`, robust to heavy tails), from 5 to 200.
+pub fn freedman_diaconis_bins(sorted: &[f64], lo: f64, hi: f64) -> usize {
+    let iqr = percentile(sorted, 0.75) - percentile(sorted, 0.25);
+    let width = 2.0 * iqr / (sorted.len().max(1) as f64).cbrt();
+    // (A NaN width or range is no more usable than a zero one.)
+    if width.is_nan() || width <= 0.0 || hi.is_nan() || lo.is_nan() || hi <= lo {
+        return 5;
+    }
+    ((hi - lo) / width).ceil().clamp(5.0, 200.0) as usize
+}
+
 /// Kernel quantile estimate `Q(p) = Σ_j w_j q̃_j / Σ_j w_j` with
 /// `w_j = K((j/n − p)/h)` over the ascending sample `q̃` (docs/METHODS.md §5;
 /// the weights are normalised so that a kernel cut by `j/n ≤ 1` near the
@@ -312,6 +345,46 @@ mod tests {
     fn p95_difference(a: &[f64], b: &[f64], idx: &[usize]) -> f64 {
         let pick = |x: &[f64]| sorted(&idx.iter().map(|&k| x[k]).collect::<Vec<_>>());
         percentile(&pick(b), 0.95) - percentile(&pick(a), 0.95)
+    }
+
+    /// The reflected KDE of an exponential sample has no mass below zero
+    /// and all of it above (trapezoid over 0..20 to 10⁻⁴, its CDF there
+    /// to 10⁻¹²), where the plain one loses a share near ρ(0) h/√(2π)
+    /// below zero; far from zero both agree.
+    #[test]
+    fn the_reflected_kde_keeps_its_mass_above_zero() {
+        let mut s = Stream::new(11, 0);
+        let x: Vec<f64> = (0..2000).map(|_| -f64::ln(1.0 - s.uniform())).collect();
+        let h = silverman(&x);
+        let n = 20_000;
+        let trapezoid = |f: &dyn Fn(f64) -> f64, a: f64, b: f64| {
+            let d = (b - a) / n as f64;
+            (0..n).map(|i| 0.5 * d * (f(a + i as f64 * d) + f(a + (i + 1) as f64 * d))).sum::<f64>()
+        };
+        let above = trapezoid(&|q| kde_pdf_reflected(&x, h, q), 0.0, 20.0);
+        assert!((above - 1.0).abs() < 1e-4, "reflected mass above zero {above}");
+        assert_eq!(kde_cdf_reflected(&x, h, 0.0), 0.0);
+        assert_eq!(kde_pdf_reflected(&x, h, -0.1), 0.0);
+        assert!((kde_cdf_reflected(&x, h, 20.0) - 1.0).abs() < 1e-12);
+        let lost = kde_cdf(&x, h, 0.0);
+        assert!(lost > 0.2 * h / (2.0 * core::f64::consts::PI).sqrt(), "the plain KDE's mass below zero {lost}, h {h}");
+        let far = 3.0;
+        assert!((kde_pdf_reflected(&x, h, far) - kde_pdf(&x, h, far)).abs() < 1e-9);
+    }
+
+    /// Freedman–Diaconis on a standard normal sample of 1000: IQR 1.349,
+    /// width 2·1.349/10 = 0.27, so 8/0.27 → 30 bins over −4..4; clamped
+    /// for a tiny or a constant sample.
+    #[test]
+    fn freedman_diaconis_bins_follow_the_rule() {
+        let mut s = Stream::new(5, 0);
+        let x = sorted(&(0..1000).map(|_| s.normal()).collect::<Vec<_>>());
+        let iqr = percentile(&x, 0.75) - percentile(&x, 0.25);
+        let want = (8.0 / (2.0 * iqr / 10.0)).ceil() as usize;
+        assert_eq!(freedman_diaconis_bins(&x, -4.0, 4.0), want);
+        assert!((28..=32).contains(&want), "{want}");
+        assert_eq!(freedman_diaconis_bins(&[1.0; 10], 0.0, 2.0), 5);
+        assert_eq!(freedman_diaconis_bins(&x, -400.0, 400.0), 200);
     }
 
     /// The 95th percentile of paired samples that differ by a constant

@@ -685,6 +685,17 @@ fn the_report_figures_read_at_a_glance() {
     }
     // (The note is wrapped over several text lines.)
     assert!(html.contains("No TCM comes before 5G5:"));
+    // Δv is not negative: its KDE reflected at 0; the tail on its own
+    // panel; histogram bins by rule; the gamma scale with its unit.
+    for says in [
+        "KDE, reflected at 0",
+        "Tail of the stochastic Δv",
+        "log₁₀ (1 − F) (dimensionless)",
+        "bins (Freedman–Diaconis).",
+        "gamma fit k, θ (m/s)",
+    ] {
+        assert!(html.contains(says), "{says:?} not in the report");
+    }
     let _ = std::fs::remove_dir_all(dir);
 }
 
