@@ -155,25 +155,32 @@ pub fn text_table(s: &Summary) -> String {
 /// The knowledge at one arc end as three cells: mean NEES [95 % bounds];
 /// RMS error / mean 1σ, radial, along- and cross-track, km; 1σ on the
 /// Earth line-of-sight, along and across axes, km and mm/s.
-pub fn knowledge_cells(q: &ArcKnowledge) -> [String; 3] {
+pub fn knowledge_cells(q: &ArcKnowledge) -> [String; 4] {
     let (e, s, l, v) = (q.err_rms_km, q.sigma_km, q.los_sigma_km, q.los_sigma_mps.map(|x| x * 1e3));
     [
         format!("{:.2} [{:.2}, {:.2}]", q.nees_mean, q.nees_bounds[0], q.nees_bounds[1]),
         format!("{:.2}/{:.2}, {:.2}/{:.2}, {:.2}/{:.2}", e[0], s[0], e[1], s[1], e[2], s[2]),
-        format!("{:.2}, {:.1}, {:.1} km; {:.3}, {:.3}, {:.3} mm/s", l[0], l[1], l[2], v[0], v[1], v[2]),
+        format!("{:.2}, {:.1}, {:.1}", l[0], l[1], l[2]),
+        format!("{:.3}, {:.3}, {:.3}", v[0], v[1], v[2]),
     ]
 }
 
-/// Column heads of [`knowledge_cells`].
-pub const KNOWLEDGE_HEADS: [&str; 3] = ["mean NEES [95 % bounds]", "RMS error / 1σ, km: R, T, N", "1σ on the line of sight, along, across"];
+/// Column heads of [`knowledge_cells`], one unit each.
+pub const KNOWLEDGE_HEADS: [&str; 4] = [
+    "mean NEES [95 % bounds]",
+    "RMS error / 1σ, km: R, T, N",
+    "1σ, km: line of sight, along, across",
+    "1σ, mm/s: line of sight, along, across",
+];
 
 /// Knowledge at each arc end ([`knowledge_cells`]) and the measurement counts.
 fn knowledge_table(s: &Summary) -> String {
-    let mut t = format!("\n\n{:<16}{:<26}{:<48}{}", "knowledge", KNOWLEDGE_HEADS[0], KNOWLEDGE_HEADS[1], KNOWLEDGE_HEADS[2]);
+    let [h0, h1, h2, h3] = KNOWLEDGE_HEADS;
+    let mut t = format!("\n\n{:<16}{h0:<26}{h1:<48}{h2:<40}{h3}", "knowledge");
     for (k, l) in s.laws.iter().rev() {
         for (a, q) in l.knowledge.iter().enumerate() {
-            let [nees, rtn, los] = knowledge_cells(q);
-            let _ = write!(t, "\n{:<16}{nees:<26}{rtn:<48}{los}", format!("{} TCM {}:", law_label(k), a + 1));
+            let [nees, rtn, los_km, los_mmps] = knowledge_cells(q);
+            let _ = write!(t, "\n{:<16}{nees:<26}{rtn:<48}{los_km:<40}{los_mmps}", format!("{} TCM {}:", law_label(k), a + 1));
         }
         let m = &l.tracking;
         let _ = write!(
@@ -613,7 +620,7 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
     for a in 0..m.tcms {
         let _ = write!(h, "<tr><td>{}</td>", a + 1);
         for (_, l) in &laws {
-            let cells = l.knowledge.get(a).map_or_else(|| [String::new(), String::new(), String::new()], knowledge_cells);
+            let cells = l.knowledge.get(a).map_or_else(|| core::array::from_fn(|_| String::new()), knowledge_cells);
             for c in cells {
                 let _ = write!(h, "<td>{}</td>", esc(&c));
             }

@@ -40,8 +40,14 @@ pub fn run(args: Args) -> Result<(), Error> {
     for d in differences(&c) {
         eprintln!("note: {d}");
     }
-    println!("{}", text(&c));
+    let table = text(&c);
+    println!("{table}");
     write(&out, html(&c))?;
-    eprintln!("wrote {}", out.display());
+    let width = table.lines().map(|l| l.chars().count()).max().unwrap_or(0);
+    if width > 120 {
+        eprintln!("wrote {}: the table above is {width} columns wide, the same table there as HTML", out.display());
+    } else {
+        eprintln!("wrote {}", out.display());
+    }
     Ok(())
 }

@@ -76,7 +76,17 @@ the surrogate sampled {7} times (seed {8}).</p>\n",
     for (law, c) in &r.condition {
         let _ = writeln!(h, "<p>{}: condition number of the regression matrix {c:.3e}.</p>", law_label(law));
     }
-    h.push_str("<h2>Statistics</h2>\n<p>PCE: mean c<sub>0</sub> and σ from the coefficients, percentiles from the sampled surrogate. Against Monte Carlo: the truth from every sample, and the ratio of the PCE's error to the RMS error of Monte Carlo with as many flights (disjoint blocks, each against the other samples); below 1 the PCE is the better use of the flights. σ unexplained: the share of the output’s σ over the flights left in the fit’s residuals, near 0 for a response the basis follows.</p>\n<table><tr><th>law</th><th>output</th><th>mean</th><th>σ</th><th>p95</th><th>KQE p95</th><th>MC mean</th><th>MC σ</th><th>MC p95</th><th>ratio mean</th><th>ratio σ</th><th>ratio p95</th><th>ratio KQE</th><th>σ share per order</th><th>σ unexplained</th></tr>\n");
+    h.push_str("<h2>Statistics</h2>\n<p>PCE: mean c<sub>0</sub> and σ from the coefficients, percentiles from the sampled surrogate. Against Monte Carlo: the truth from every sample, and the ratio of the PCE's error to the RMS error of Monte Carlo with as many flights (disjoint blocks, each against the other samples); below 1 the PCE is the better use of the flights. σ unexplained: the share of the output’s σ over the flights left in the fit’s residuals, near 0 for a response the basis follows. (Columns a run has no figure for are left out: Monte Carlo's without <code>--against</code>.)</p>\n<table><tr><th>law</th><th>output</th><th>mean</th><th>σ</th><th>p95</th><th>KQE p95</th>");
+    let every = || r.laws.values().flatten();
+    let (with_mc, with_unexplained) = (every().any(|o| o.against.is_some()), every().any(|o| o.unexplained.is_some()));
+    if with_mc {
+        h.push_str("<th>MC mean</th><th>MC σ</th><th>MC p95</th><th>ratio mean</th><th>ratio σ</th><th>ratio p95</th><th>ratio KQE</th>");
+    }
+    h.push_str("<th>σ share per order</th>");
+    if with_unexplained {
+        h.push_str("<th>σ unexplained</th>");
+    }
+    h.push_str("</tr>\n");
     for (law, rows) in &r.laws {
         for o in rows {
             let p = o.pce;
@@ -90,22 +100,27 @@ the surrogate sampled {7} times (seed {8}).</p>\n",
                 p.p95,
                 p.kqe95
             );
-            match &o.against {
-                Some(a) => {
+            match (&o.against, with_mc) {
+                (Some(a), _) => {
                     let _ = write!(
                         h,
                         "<td>{:.4}</td><td>{:.4}</td><td>{:.4}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td>",
                         a.truth.mean, a.truth.std, a.truth.p95, a.ratio.mean, a.ratio.std, a.ratio.p95, a.ratio.kqe95
                     );
                 }
-                None => h.push_str("<td></td><td></td><td></td><td></td><td></td><td></td><td></td>"),
+                (None, true) => h.push_str(&"<td>—</td>".repeat(7)),
+                (None, false) => {}
             }
-            let unexplained = o.unexplained.map_or(String::new(), |u| format!("{u:.3}"));
-            let _ = writeln!(
-                h,
-                "<td>{}</td><td>{unexplained}</td></tr>",
+            let decay = if o.decay.is_empty() {
+                "—".to_string()
+            } else {
                 o.decay.iter().map(|d| format!("{d:.3}")).collect::<Vec<_>>().join(" ")
-            );
+            };
+            let _ = write!(h, "<td>{decay}</td>");
+            if with_unexplained {
+                let _ = write!(h, "<td>{}</td>", o.unexplained.map_or("—".to_string(), |u| format!("{u:.3}")));
+            }
+            h.push_str("</tr>\n");
         }
     }
     h.push_str("</table>\n<h2>Distributions</h2>\n<div class=\"figs\">");

@@ -428,6 +428,13 @@ fn compare_puts_the_surrogate_and_the_filter_side_by_side() {
         }
     }
     assert!(std::fs::read_to_string(&html).unwrap().contains("<th>"));
+    // One unit per knowledge column; a table wider than a terminal says
+    // where its HTML is.
+    for head in sim_host::campaign::report::KNOWLEDGE_HEADS {
+        assert!(!(head.contains("km") && head.contains("mm/s")), "{head}");
+    }
+    let width = text.lines().map(|l| l.chars().count()).max().unwrap();
+    assert_eq!(err.contains("columns wide, the same table there as HTML"), width > 120, "{width} columns: {err}");
     // A directory without a summary is named.
     let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).arg("compare").arg(&s).arg(s.join("nowhere")).output().unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("nowhere/summary.json"));

@@ -59,6 +59,15 @@ fn a_cut4_run_flies_its_points_resumes_and_stands_beside_monte_carlo() {
     assert!((pce / truth - 1.0).abs() < 0.35, "PCE σ {pce} against Monte Carlo σ {truth}");
     let html = std::fs::read_to_string(dir.join("uq/uq.html")).unwrap();
     assert!(html.contains("CDF of dv_total_mps") && html.contains("DG Monte Carlo (40)"));
+    assert!(html.contains("<th>MC mean</th>") && !html.contains("<td></td>"));
+    // Without a Monte Carlo truth its columns are left out, not left empty.
+    let alone = sim_host(
+        &["uq", "--method", "pce-cut4", "--draws", "2000", "--threads", "2", "--scenario"],
+        &[&scenario, Path::new("--out"), &dir.join("alone")],
+    );
+    assert!(alone.status.success(), "{}", String::from_utf8_lossy(&alone.stderr));
+    let html = std::fs::read_to_string(dir.join("alone/uq.html")).unwrap();
+    assert!(!html.contains("MC mean") && !html.contains("<td></td>"), "{html}");
 }
 
 /// `uq` with `args` on `toml` fails, names `what`, and makes no directory.
