@@ -754,6 +754,12 @@ fn a_second_campaign_on_a_directory_in_use_is_refused_at_once() {
     println!("refused in {refused_in:.3} s");
     assert!(first.wait().unwrap().success(), "{}", std::fs::read_to_string(&log).unwrap());
     assert_eq!(Manifest::load(&dir).unwrap().status(&dir).done.len(), 6);
+    // The first's bytes are those of the same campaign flown alone.
+    let alone = dir.with_extension("alone");
+    assert!(args(&alone).output().unwrap().status.success());
+    assert_eq!(std::fs::read(dir.join("summary.json")).unwrap(), std::fs::read(alone.join("summary.json")).unwrap());
+    assert_eq!(parts(&dir, 6), parts(&alone, 6));
+    let _ = std::fs::remove_dir_all(&alone);
     // Another scenario's directory.
     let other = dir.with_extension("other.toml");
     std::fs::write(&other, "samples = 4\npart_size = 4\nbootstrap = 200\nseed = 7\n").unwrap();
