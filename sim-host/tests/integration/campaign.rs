@@ -773,3 +773,32 @@ fn a_second_campaign_on_a_directory_in_use_is_refused_at_once() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// SIGTERM while a campaign of 2³² samples per law is still being set up
+/// (the nominal flown on the ephemeris, the plans built) ends it within a
+/// second, with the shell's status for the signal.
+#[test]
+fn a_terminated_setup_of_a_huge_campaign_ends_within_a_second() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tmp("huge");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sim-host"))
+        .args(["campaign", "--samples", "4294967296", "--out"])
+        .arg(&dir)
+        .stderr(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    assert!(Command::new("kill").arg("-TERM").arg(child.id().to_string()).status().unwrap().success());
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed().as_secs_f64() < 1.0, "still running a second after SIGTERM");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    println!("ended {:.3} s after SIGTERM: {status:?}", t0.elapsed().as_secs_f64());
+    assert!(status.code() == Some(143) || status.signal() == Some(15), "{status:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
