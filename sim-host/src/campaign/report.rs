@@ -328,20 +328,25 @@ fn error_histogram(s: &Summary, records: &[Record], e: usize, q: usize) -> Strin
         .map(|(k, v)| Series { name: law_label(k).into(), color: color(k), points: histogram(v, lo, hi, bins), dashed: false })
         .collect();
     let mut notes = before_any_tcm(s, e);
-    let outside: Vec<String> = cols
-        .iter()
-        .filter_map(|(k, v)| {
-            let out = v.iter().filter(|&&x| x < lo || x > hi).count();
-            (out > 0).then(|| format!("{} {out} of {}", law_label(k), v.len()))
-        })
-        .collect();
-    if !outside.is_empty() {
-        notes.push(format!("Outside the range shown: {}.", outside.join(", ")));
-    }
+    let labelled: Vec<(&str, &[f64])> = cols.iter().map(|(k, v)| (law_label(k), v.as_slice())).collect();
+    notes.extend(outside_note(&labelled, lo, hi));
     notes.push(format!("{bins} bins (Freedman–Diaconis)."));
     let (what, unit) = QUANTITY_LABELS[q];
     let title = format!("{label} C/A {what} error");
     figure(&title, &format!("C/A {what} error, {unit}"), &format!("density, 1/{unit}"), &series, false, &notes)
+}
+
+/// How many samples of each law lie outside `lo..=hi`, the laws with
+/// none left out: `Outside the range shown: TG 3 of 1000, DG 1 of 1000.`
+fn outside_note(laws: &[(&str, &[f64])], lo: f64, hi: f64) -> Option<String> {
+    let counts: Vec<String> = laws
+        .iter()
+        .filter_map(|(law, v)| {
+            let out = v.iter().filter(|&&x| x < lo || x > hi).count();
+            (out > 0).then(|| format!("{law} {out} of {}", v.len()))
+        })
+        .collect();
+    (!counts.is_empty()).then(|| format!("Outside the range shown: {}.", counts.join(", ")))
 }
 
 /// The note of a flyby that comes before the first TCM: every law flies
@@ -674,4 +679,21 @@ fn guidance_section(laws: &[(&String, &crate::campaign::summary::LawSummary)]) -
         }
     }
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::outside_note;
+
+    #[test]
+    fn the_outside_note_counts_each_law_and_names_only_those_outside() {
+        let tg = [-50.0, -1.0, 0.0, 2.0, 90.0, 120.0];
+        let dg = [-1.0, 0.5, 1.0];
+        assert_eq!(outside_note(&[("TG", &tg), ("DG", &dg)], -10.0, 10.0).as_deref(), Some("Outside the range shown: TG 3 of 6."));
+        assert_eq!(
+            outside_note(&[("TG", &tg), ("DG", &dg)], -0.5, 10.0).as_deref(),
+            Some("Outside the range shown: TG 4 of 6, DG 1 of 3.")
+        );
+        assert_eq!(outside_note(&[("DG", &dg)], -1.0, 1.0), None);
+    }
 }
