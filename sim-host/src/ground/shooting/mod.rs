@@ -117,11 +117,12 @@ mod search;
 pub const CONTINUITY_KM: f64 = 1e-2;
 /// Continuity tolerance in velocity, km/s (1 cm/s).
 pub const CONTINUITY_KMS: f64 = 1e-5;
-/// Converged: every row below this many tolerances (1 km of altitude, as
-/// the plan's row tolerance), or at its least-squares compromise where the rows outnumber what the
-/// impulses can meet; every continuity defect below one tolerance (its
-/// effect on the rows is in the update's constants to first order); and
-/// the last step's impulses below [`STEP_KMS`].
+/// Converged: every row below this many tolerances (1 km of altitude,
+/// the plan's row tolerance), or at its least-squares compromise where the
+/// rows outnumber what the impulses can meet; every continuity defect
+/// below one tolerance (its effect on the rows is in the update's
+/// constants to first order); and the last step's impulses below
+/// [`STEP_KMS`].
 pub const CONVERGED: f64 = 1.0;
 /// The largest impulse change of a converged iteration, km/s (1 cm/s):
 /// the minimum norm converges linearly (measured: the step falls by 0.3 to
