@@ -327,3 +327,24 @@ fn samples_that_stalled_on_the_minimum_norm_tail_are_re_centred() {
         );
     }
 }
+
+/// With a horizon of two events, TCM 3's rows bring 8C1 in, which TCM 2's
+/// plan never targeted: as an anchor that plan does not converge, and
+/// sample 62 fell back to the nominal rows there; anchored on the nominal
+/// next, every TCM of it is re-centred.
+#[test]
+fn a_horizon_s_new_rows_are_anchored_on_the_nominal_where_the_last_plan_fails() {
+    use guidance_core::exec::Executive;
+    use sim_host::campaign::store::GuidanceColumns;
+    use sim_host::campaign::Campaign;
+    let mut sc = Scenario::reference();
+    sc.laws = vec![Law::Tg];
+    sc.samples = 63;
+    sc.guidance.tg_solve = TgSolve::Multiple;
+    sc.guidance.horizon = 2;
+    let c = Campaign::new(sc).unwrap();
+    let mut links: Vec<Box<dyn FlightLink>> = vec![Box::new(InProcess(Executive::new(c.plan(Law::Tg).unwrap().clone()).unwrap()))];
+    let r = c.fly(&mut links, 62).unwrap().remove(0);
+    println!("sample 62, horizon 2: {:?}, {:.3} m/s", r.guidance.mode, r.total_dv_mps);
+    assert!(r.guidance.mode.iter().all(|&m| m == GuidanceColumns::RECENTRED), "{:?}: {}", r.guidance.mode, r.guidance.notes);
+}

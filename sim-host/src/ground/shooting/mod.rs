@@ -495,11 +495,12 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
     /// own sequence is linear about the nominal through every flyby ahead
     /// and starts far outside the basin, 0.1–0.4 km/s measured): directly,
     /// then by continuation on the deviation from an anchor the problem is
-    /// solved at, the last TCM's plan where its patches hold this TCM's
-    /// epoch (its state there), else the nominal (zero impulses). A
-    /// continuation that stops short returns its last converged stage
-    /// ([`Shot::reached`]); one that converges no stage beyond the nominal
-    /// anchor fails.
+    /// solved at: the last TCM's plan where its patches hold this TCM's
+    /// epoch (its state there), and the nominal (zero impulses) where there
+    /// is none or its own stage does not converge (with a horizon, rows
+    /// enter that the last plan never met). A continuation that stops
+    /// short returns its last converged stage ([`Shot::reached`]); one that
+    /// converges no stage beyond the nominal anchor fails.
     pub fn solve(&self, planned: Option<&Planned>) -> Result<Shot, GuidanceFailure> {
         if self.rows.is_empty() {
             // Nothing ahead to target: no impulse.
@@ -521,42 +522,64 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
         if let Some((z, law, sequence)) = self.stage(z0.clone(), DIRECT_ITERATIONS, &mut misses, &mut budget) {
             return Ok(Shot { law, sequence, misses, stages: 1, patches: self.patches(&z), reached: None });
         }
-        let on_plan = warm.iter().find(|(t, _)| *t == self.nodes[0]);
-        let (anchor, z_anchor) = match on_plan {
-            Some((_, x)) => (*x, z0),
-            None => (self.nominal_k, Iterate { dv: vec![[0.0; 3]; z0.dv.len()], ..self.start(&[], &[])? }),
-        };
+        let on_plan = warm.iter().find(|(t, _)| *t == self.nodes[0]).map(|(_, x)| *x);
+        let nominal = Iterate { dv: vec![[0.0; 3]; z0.dv.len()], ..self.start(&[], &[])? };
+        // The last TCM's plan first; where its stage does not converge (a
+        // horizon brings rows in that it never met), the nominal.
+        let anchors = on_plan.map(|x| (x, z0, false)).into_iter().chain([(self.nominal_k, nominal, true)]);
+        for (anchor, z_anchor, is_nominal) in anchors {
+            if let Some(shot) = self.continuation(anchor, &z_anchor, is_nominal, &mut misses, &mut budget) {
+                return shot;
+            }
+        }
+        Err(self.failure(0.0, &misses))
+    }
+
+    /// The continuation on the deviation from `anchor` (its iterate
+    /// `z_anchor`, the nominal's when `nominal`) to `x_k`: `None` when the
+    /// stage at the anchor itself does not converge. A continuation that
+    /// stops short returns its last converged stage ([`Shot::reached`]),
+    /// except at the nominal anchor itself (the plan's rows: a failure).
+    fn continuation(
+        &self,
+        anchor: [f64; 6],
+        z_anchor: &Iterate,
+        nominal: bool,
+        misses: &mut Vec<f64>,
+        budget: &mut usize,
+    ) -> Option<Result<Shot, GuidanceFailure>> {
         let at = |z: &Iterate, s: f64| {
             let mut z = z.clone();
             z.x[0] = core::array::from_fn(|i| anchor[i] + s * (self.x_k[i] - anchor[i]));
             z
         };
         let mut stages = 2;
-        let mut solved =
-            self.stage(at(&z_anchor, 0.0), MAX_ITERATIONS, &mut misses, &mut budget).ok_or_else(|| self.failure(0.0, &misses))?;
+        let mut solved = self.stage(at(z_anchor, 0.0), MAX_ITERATIONS, misses, budget)?;
         let (mut s, mut increment) = (0.0_f64, 0.25_f64);
         loop {
             let next = (s + increment).min(1.0);
-            match self.stage(at(&solved.0, next), MAX_ITERATIONS, &mut misses, &mut budget) {
+            match self.stage(at(&solved.0, next), MAX_ITERATIONS, misses, budget) {
                 Some(done) => {
                     stages += 1;
                     if next >= 1.0 {
                         let (z, law, sequence) = done;
-                        return Ok(Shot { law, sequence, misses, stages, patches: self.patches(&z), reached: None });
+                        let patches = self.patches(&z);
+                        return Some(Ok(Shot { law, sequence, misses: std::mem::take(misses), stages, patches, reached: None }));
                     }
                     (solved, s, increment) = (done, next, 1.5 * increment);
                 }
                 None => {
                     increment = 0.5 * (next - s);
-                    if increment < MIN_INCREMENT || budget == 0 {
+                    if increment < MIN_INCREMENT || *budget == 0 {
                         // The last stage that converged, where it got to
                         // (about the nominal itself, that is the plan's
                         // rows: a fall-back).
-                        if s == 0.0 && on_plan.is_none() {
-                            return Err(self.failure(s, &misses));
+                        if s == 0.0 && nominal {
+                            return Some(Err(self.failure(s, misses)));
                         }
                         let (z, law, sequence) = solved;
-                        return Ok(Shot { law, sequence, misses, stages, patches: self.patches(&z), reached: Some(s) });
+                        let patches = self.patches(&z);
+                        return Some(Ok(Shot { law, sequence, misses: std::mem::take(misses), stages, patches, reached: Some(s) }));
                     }
                 }
             }
