@@ -198,7 +198,7 @@ impl Propagator<'_> {
         if !x0.iter().all(|v| v.is_finite()) {
             return Err(PropagationError::NonFiniteState);
         }
-        inside_jupiter(t0.0, &head(&S::start(x0)))?;
+        inside_jupiter(t0.0, x0)?;
         for m in maneuvers {
             if !(m.epoch.is_finite() && m.dv_kms.iter().all(|v| v.is_finite())) {
                 return Err(PropagationError::BadManeuver(m.epoch.0));
