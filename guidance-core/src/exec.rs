@@ -350,7 +350,7 @@ pub fn solve_tcm<const T: usize, const R: usize, const K: usize, const L: usize>
         (GuidanceLaw::Differential { q_s2 }, Some(LawUpdate::Differential { stm, offset })) => dg(dg::solve_about(dx, stm, offset, q_s2)),
         (GuidanceLaw::Target(settings), None) => {
             plan.tg_problem(k, dx, scratch);
-            tg::solve(scratch, &settings).map(Solution::Target).map_err(SolveError::Target)
+            tg::solve_with_times(scratch, &settings).map(Solution::Target).map_err(SolveError::Target)
         }
         (GuidanceLaw::Target(settings), Some(LawUpdate::Target { rows })) => {
             // The update's rows are those ahead of the TCM, in plan order.
@@ -358,12 +358,12 @@ pub fn solve_tcm<const T: usize, const R: usize, const K: usize, const L: usize>
             let per_spec = plan.rows.iter().map(|spec| {
                 let is_ahead = plan.targets(k, usize::from(spec.event));
                 match is_ahead.then(|| ahead.next()).flatten() {
-                    Some(r) => (r.sens.as_slice(), r.constant),
-                    None => (&[][..], if is_ahead { f64::NAN } else { 0.0 }),
+                    Some(r) => (r.sens.as_slice(), r.constant, r.rate),
+                    None => (&[][..], if is_ahead { f64::NAN } else { 0.0 }, 0.0),
                 }
             });
             plan.fill_tg(k, dx, per_spec, scratch);
-            tg::solve(scratch, &settings).map(Solution::Target).map_err(SolveError::Target)
+            tg::solve_with_times(scratch, &settings).map(Solution::Target).map_err(SolveError::Target)
         }
         _ => Err(SolveError::Guidance(GuidanceError::WrongLaw)),
     }
@@ -408,7 +408,7 @@ impl<const T: usize, const R: usize, const K: usize> Executive<T, R, K> {
         };
         let legs = plan_legs(&plan);
         let plan_id = plan.id();
-        let scratch = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
+        let scratch = TgProblem::new();
         Ok(Executive { plan, plan_id, state, scratch, legs, noise: None, guidance: None })
     }
 

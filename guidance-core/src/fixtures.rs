@@ -146,8 +146,12 @@ pub fn reference_plan(law: GuidanceLaw, nav: NavSource) -> Plan {
         prev = d;
     }
     for (e, &(label, day, kind)) in events.iter().enumerate() {
-        let _ =
-            plan.events.push(Event { label: heapless::String::try_from(label).unwrap_or_default(), epoch: Epoch(t0 + day * DAY), kind });
+        let _ = plan.events.push(Event {
+            label: heapless::String::try_from(label).unwrap_or_default(),
+            epoch: Epoch(t0 + day * DAY),
+            kind,
+            free_time_s: 0.0,
+        });
         let kinds: &[(RowKind, f64)] = if kind == EventKind::Flyby {
             &[(RowKind::Trigger, 1.0 / 50.0), (RowKind::Altitude, 1.0), (RowKind::Latitude, 1.0 / 1.0e-4)]
         } else {
@@ -172,7 +176,14 @@ pub fn reference_plan(law: GuidanceLaw, nav: NavSource) -> Plan {
                 let phi = oscillator_stm(day * DAY - (slot.epoch.0 - t0));
                 let _ = sens.push(core::array::from_fn(|j| (0..6).fold(0.0, |acc, i| acc + c[i] * phi.0[i][j])));
             }
-            let _ = plan.rows.push(TargetRowSpec { event: e as u8, kind, weight, sens });
+            // Rates of a flyby at 5 km/s relative (ġ = v² − μ/r, the
+            // latitude swept at 5 km/s over 2000 km).
+            let rate = match kind {
+                RowKind::Trigger => 20.0,
+                RowKind::Latitude => 2.5e-3,
+                _ => 0.0,
+            };
+            let _ = plan.rows.push(TargetRowSpec { event: e as u8, kind, weight, rate, sens });
         }
     }
     plan
@@ -182,7 +193,7 @@ pub fn reference_plan(law: GuidanceLaw, nav: NavSource) -> Plan {
 /// [`reference_deviation`]: 8 TCMs and 15 rows ahead.
 pub fn reference_tg_problem() -> TgProblem<24, 12> {
     let plan = reference_plan(GuidanceLaw::Target(TgSettings::default()), NavSource::GroundFix);
-    let mut p = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
+    let mut p = TgProblem::new();
     plan.tg_problem(0, &reference_deviation(), &mut p);
     p
 }

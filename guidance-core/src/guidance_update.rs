@@ -41,14 +41,14 @@
 //! [`UPDATE_VERSION`], then as the plan's ([`crate::frame`]).
 
 use crate::frame::{self, BufferTooSmall, MessageError, Reader};
-use crate::plan::{GuidanceLaw, Plan};
+use crate::plan::{GuidanceLaw, Plan, RowKind};
 use crate::reference::Leg;
 use crate::types::{Epoch, StateDev, Stm};
 use core::fmt;
 use serde::{Deserialize, Serialize};
 
 /// Version of the guidance-update format this software reads and writes.
-pub const UPDATE_VERSION: u16 = 1;
+pub const UPDATE_VERSION: u16 = 2;
 /// Leading bytes of a guidance-update frame.
 pub const UPDATE_MAGIC: [u8; 4] = *b"GCGU";
 
@@ -60,6 +60,9 @@ pub struct RowUpdate<const T: usize> {
     pub sens: heapless::Vec<[f64; 6], T>,
     /// `κ`, in the row's units.
     pub constant: f64,
+    /// The rate of the row's quantity along the reference at its C/A, as
+    /// [`crate::plan::TargetRowSpec::rate`] (format version 2).
+    pub rate: f64,
 }
 
 /// What the update carries for the law of the plan. (The TG variant is
@@ -150,6 +153,12 @@ pub enum GuidanceError {
         /// Row (among those ahead).
         row: u16,
     },
+    /// The trigger row of an event whose time is free without a positive
+    /// rate (the time is eliminated by dividing by it).
+    TriggerRate {
+        /// Row (among those ahead).
+        row: u16,
+    },
     /// A NaN or infinity in the DG terms.
     NonFiniteDifferential,
     /// The legs do not run from a node after the start to the TCM's node.
@@ -182,6 +191,7 @@ impl fmt::Display for GuidanceError {
                 write!(f, "guidance update row {row} has {found} sensitivities, expected {expected}")
             }
             NonFiniteRow { row } => write!(f, "guidance update row {row} is not finite"),
+            TriggerRate { row } => write!(f, "guidance update row {row} is a free time's trigger without a positive rate"),
             NonFiniteDifferential => write!(f, "guidance update's DG terms are not finite"),
             Legs { first, last, tcm_node } => {
                 write!(f, "guidance update legs end at nodes {first}..={last}, they must end at the TCM's node {tcm_node}")
@@ -227,8 +237,9 @@ impl<const T: usize, const R: usize, const L: usize> GuidanceUpdate<T, R, L> {
             GuidanceLaw::Target(_) => {
                 let mut rows = heapless::Vec::new();
                 for i in plan.rows_ahead(k) {
-                    let sens = plan.rows.get(i)?.sens.get(k..)?;
-                    rows.push(RowUpdate { sens: heapless::Vec::from_slice(sens).ok()?, constant: 0.0 }).ok()?;
+                    let spec = plan.rows.get(i)?;
+                    let sens = spec.sens.get(k..)?;
+                    rows.push(RowUpdate { sens: heapless::Vec::from_slice(sens).ok()?, constant: 0.0, rate: spec.rate }).ok()?;
                 }
                 LawUpdate::Target { rows }
             }
@@ -268,12 +279,17 @@ impl<const T: usize, const R: usize, const L: usize> GuidanceUpdate<T, R, L> {
                     return Err(RowCount { found: clip(rows.len()), expected: clip(expected) });
                 }
                 let tcms = plan.tcms.len() - k;
-                for (i, row) in rows.iter().enumerate() {
+                for (i, (row, spec)) in rows.iter().zip(plan.rows_ahead(k).filter_map(|s| plan.rows.get(s))).enumerate() {
                     if row.sens.len() != tcms {
                         return Err(SensCount { row: clip(i), found: clip(row.sens.len()), expected: clip(tcms) });
                     }
-                    if !(row.constant.is_finite() && row.sens.iter().flatten().all(|v| v.is_finite())) {
+                    if !(row.constant.is_finite() && row.rate.is_finite() && row.sens.iter().flatten().all(|v| v.is_finite())) {
                         return Err(NonFiniteRow { row: clip(i) });
+                    }
+                    // A free time is eliminated by dividing by its trigger's rate.
+                    let free = plan.events.get(usize::from(spec.event)).is_some_and(|e| e.free_time_s > 0.0);
+                    if spec.kind == RowKind::Trigger && free && !(row.rate > 0.0) {
+                        return Err(TriggerRate { row: clip(i) });
                     }
                 }
                 Ok(())

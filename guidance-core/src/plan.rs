@@ -13,13 +13,13 @@
 //! format (JSON on the ground).
 
 use crate::frame::{self, FrameError, Reader};
-use crate::tg::{TgProblem, TgRow, TgSettings};
+use crate::tg::{FreeTime, TgProblem, TgRow, TgSettings};
 use crate::types::{Epoch, StateDev, Stm};
 use core::fmt;
 use serde::{Deserialize, Serialize};
 
 /// Version of the plan format this software reads and writes.
-pub const PLAN_VERSION: u16 = 3;
+pub const PLAN_VERSION: u16 = 4;
 /// Leading bytes of a plan frame.
 pub const MAGIC: [u8; 4] = *b"GCPL";
 
@@ -75,6 +75,11 @@ pub struct Event {
     pub epoch: Epoch,
     /// Flyby or fixed epoch.
     pub kind: EventKind,
+    /// A flyby's C/A epoch is free within `± free_time_s` of `tₑ` (0:
+    /// fixed at `tₑ` by its trigger row): its shift `τ` is an unknown of
+    /// the TG problem, eliminated by the trigger row
+    /// ([`crate::tg`], "Free target times"). (Format version 4.)
+    pub free_time_s: f64,
 }
 
 /// What a target row constrains.
@@ -99,6 +104,12 @@ pub struct TargetRowSpec<const T: usize> {
     pub kind: RowKind,
     /// `1 / tolerance` of the row, > 0.
     pub weight: f64,
+    /// The rate of the row's quantity along the nominal at `tₑ`, row
+    /// units per second: `ġ = |v_rel|² − μ_b/|r_rel|` for a trigger (> 0
+    /// where the event's time is free), `r̂·v_rel` for an altitude,
+    /// `∇_r lat · v_rel` for a latitude, 0 for a state row. The column of
+    /// the event's C/A shift `τ` (format version 4).
+    pub rate: f64,
     /// `c Φ(tⱼ, tₑ)` for each TCM `j` (one per [`Plan::tcms`] entry);
     /// entries with `tⱼ ≥ tₑ` are not used.
     pub sens: heapless::Vec<[f64; 6], T>,
@@ -182,9 +193,11 @@ pub enum Field {
     Events,
     EventEpoch,
     EventLabel,
+    EventFreeTime,
     RowEvent,
     RowKind,
     RowWeight,
+    RowRate,
     RowSens,
     Nodes,
     NodeEpoch,
@@ -448,6 +461,10 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
             if ev.label.is_empty() {
                 return Err(BadValue { field: Field::EventLabel, index: i });
             }
+            let fixed_epoch = ev.kind == EventKind::FixedEpoch;
+            if !(ev.free_time_s.is_finite() && ev.free_time_s >= 0.0) || (fixed_epoch && ev.free_time_s != 0.0) {
+                return Err(BadValue { field: Field::EventFreeTime, index: i });
+            }
             prev = ev.epoch;
         }
         let tcms = self.tcms.len();
@@ -466,6 +483,10 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
             }
             if !(row.weight.is_finite() && row.weight > 0.0) {
                 return Err(BadValue { field: Field::RowWeight, index: i });
+            }
+            // A free time is eliminated by dividing by the trigger's rate.
+            if !row.rate.is_finite() || (row.kind == RowKind::Trigger && ev.free_time_s > 0.0 && !(row.rate > 0.0)) {
+                return Err(BadValue { field: Field::RowRate, index: i });
             }
             if row.sens.len() != tcms {
                 return Err(Count { field: Field::RowSens, index: i, found: idx(row.sens.len()), expected: idx(tcms) });
@@ -535,7 +556,8 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
     /// Rows ahead and unknowns of the TG solve at TCM `k`.
     pub fn posedness(&self, k: usize) -> Option<Posedness> {
         let t_k = self.tcms.get(k)?.epoch;
-        let rows = self.rows_ahead(k).count();
+        // A free time's trigger row is no constraint: it gives the time.
+        let rows = self.rows_ahead(k).filter(|&i| !self.rows.get(i).is_some_and(|r| self.gives_time(r))).count();
         let targeted = self.events.iter().enumerate().filter(|(e, _)| self.targets(k, *e));
         let last_event = targeted.map(|(_, e)| e.epoch).fold(t_k, |a, b| if b > a { b } else { a });
         let tcms = self.tcms.iter().skip(k).filter(|s| s.epoch < last_event).count();
@@ -548,7 +570,7 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
     /// zero otherwise (causality), right-hand side `−c Φ(tₖ, tₑ) δx̃ₖ`
     /// (docs/METHODS.md §2). `out` is left empty when `k` is not a TCM.
     pub fn tg_problem(&self, k: usize, dx: &StateDev, out: &mut TgProblem<R, T>) {
-        let rows = self.rows.iter().map(|spec| (spec.sens.get(k..).unwrap_or(&[]), 0.0));
+        let rows = self.rows.iter().map(|spec| (spec.sens.get(k..).unwrap_or(&[]), 0.0, spec.rate));
         self.fill_tg(k, dx, rows, out);
     }
 
@@ -558,22 +580,39 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
         self.rows.iter().enumerate().filter_map(move |(i, spec)| self.targets(k, usize::from(spec.event)).then_some(i))
     }
 
+    /// Whether `row` is the trigger row of an event whose time is free:
+    /// it gives that time's shift `τ` rather than a constraint.
+    fn gives_time(&self, row: &TargetRowSpec<T>) -> bool {
+        row.kind == RowKind::Trigger && self.events.get(usize::from(row.event)).is_some_and(|e| e.free_time_s > 0.0)
+    }
+
     /// The TG problem of TCM `k` from sensitivities given per row spec
-    /// (`sens` from TCM `k` on, `c Φ(tⱼ, tₑ)` for `j = k, k+1, …`) and a
-    /// constant `κ`: `rhs = −sens[0]·δx̃ₖ + κ`. The plan's own rows are
-    /// `κ = 0`; a ground update about another reference brings its own
-    /// ([`crate::guidance_update`]). Row specs of events TCM `k` does not
-    /// target are skipped together with their item of `rows`.
+    /// (`sens` from TCM `k` on, `c Φ(tⱼ, tₑ)` for `j = k, k+1, …`), a
+    /// constant `κ` and the row's rate: `rhs = −sens[0]·δx̃ₖ + κ`. The
+    /// plan's own rows are `κ = 0` with the spec's rate; a ground update
+    /// about another reference brings its own ([`crate::guidance_update`]).
+    /// Row specs of events TCM `k` does not target are skipped together
+    /// with their item of `rows`.
+    ///
+    /// An event with a free time ([`Event::free_time_s`]) has its shift
+    /// `τ` eliminated: each of its rows `bᵢ·Δv + ċᵢ τ = rhsᵢ` less
+    /// `ċᵢ/ġ` times its trigger row `b_g·Δv + ġ τ = rhs_g`, which leaves
+    /// the rows and goes to [`TgProblem::times`] ([`crate::tg`], "Free
+    /// target times").
     pub(crate) fn fill_tg<'a>(
         &self,
         k: usize,
         dx: &StateDev,
-        rows: impl Iterator<Item = (&'a [[f64; 6]], f64)>,
+        rows: impl Iterator<Item = (&'a [[f64; 6]], f64, f64)>,
         out: &mut TgProblem<R, T>,
     ) {
         out.rows.clear();
+        out.times.clear();
         out.tcms = self.tcms.len().saturating_sub(k);
-        for (spec, (sens, constant)) in self.rows.iter().zip(rows) {
+        // Per row of `out`: its event, its rate, and whether it gives its
+        // event's free time.
+        let mut of_row = [(0u8, 0.0f64, false); R];
+        for (spec, (sens, constant, rate)) in self.rows.iter().zip(rows) {
             let Some(t_e) = self.events.get(usize::from(spec.event)).map(|e| e.epoch) else { continue };
             if !self.targets(k, usize::from(spec.event)) {
                 continue;
@@ -585,7 +624,26 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
                 }
             }
             row.rhs = -sens.first().map_or(f64::NAN, |c| crate::types::dot6(c, dx)) + constant;
+            if let Some(slot) = of_row.get_mut(out.rows.len()) {
+                *slot = (spec.event, rate, self.gives_time(spec));
+            }
             let _ = out.rows.push(row);
+        }
+        while let Some(t) = of_row.iter().take(out.rows.len()).position(|(_, _, gives)| *gives) {
+            let (Some(&trigger), Some(&(event, rate, _))) = (out.rows.get(t), of_row.get(t)) else { break };
+            for (i, (row, (e, ci, _))) in out.rows.iter_mut().zip(&of_row).enumerate() {
+                if *e == event && i != t {
+                    let alpha = ci / rate;
+                    for (b, g) in row.b.as_flattened_mut().iter_mut().zip(trigger.b.as_flattened()) {
+                        *b -= alpha * g;
+                    }
+                    row.rhs -= alpha * trigger.rhs;
+                }
+            }
+            out.rows.remove(t);
+            of_row.copy_within(t + 1.., t);
+            let bound_s = self.events.get(usize::from(event)).map_or(0.0, |e| e.free_time_s);
+            let _ = out.times.push(FreeTime { trigger, rate, bound_s, fixed_s: None });
         }
     }
 

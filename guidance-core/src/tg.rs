@@ -25,6 +25,21 @@
 //!   LAPACK's `xGELSY` organised by rows; it never forms `AᵀA` or an inverse
 //!   and terminates in a fixed number of steps (no iterative SVD).
 //!
+//! **Free target times.** Where a flyby's C/A may happen at `tₑ + τ`,
+//! `|τ| ≤ τ_max` (the plan's `Event::free_time_s`), each of its rows is
+//! the quantity at the shifted C/A, `bᵢ·Δv + ċᵢ τ = rhsᵢ` with `ċᵢ` the
+//! quantity's rate there, and its trigger row says where the C/A falls,
+//! `b_g·Δv + ġ τ = rhs_g` (`ġ > 0`). `τ` costs nothing, so the trigger row
+//! gives it: `τ = (rhs_g − b_g·Δv)/ġ`, and the event's other rows less
+//! `ċᵢ/ġ` times the trigger row no longer hold it (built so by the
+//! executive, the trigger rows held in [`TgProblem::times`]). Where a
+//! solution's `τ` crosses its bound, that time is fixed at the bound (its
+//! trigger row back among the rows with `rhs_g − ġ τ_max`, the reduced
+//! rows unchanged: a row operation) and the problem solved again, the
+//! most violated first, at most once per free time ([`solve_with_times`];
+//! a time fixed is not released, so with two bounds active at once the
+//! answer is feasible but may not be the constrained minimum).
+//!
 //! Row weights are `1/tolerance` of each row (km for altitudes, rad for
 //! latitudes, km²/s for triggers, km and km/s for a final state); they do
 //! not change an exact solution but decide the compromise of a least-squares
@@ -55,6 +70,29 @@ impl<const T: usize> TgRow<T> {
     }
 }
 
+/// A free C/A epoch: its event's trigger row, taken out of the rows
+/// (module documentation, "Free target times").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FreeTime<const T: usize> {
+    /// `b_g·Δv + ġ τ = rhs_g`: its `b_g`, `rhs_g` and weight (used once
+    /// the time is fixed).
+    pub trigger: TgRow<T>,
+    /// `ġ`, the trigger's rate at the C/A, km²/s², > 0.
+    pub rate: f64,
+    /// `τ_max`, s.
+    pub bound_s: f64,
+    /// `Some(τ)`: fixed at its bound by [`solve_with_times`].
+    pub fixed_s: Option<f64>,
+}
+
+impl<const T: usize> FreeTime<T> {
+    /// The C/A shift `τ = (rhs_g − b_g·Δv)/ġ` the impulses `x` give, s
+    /// (the fixed value once fixed).
+    pub fn shift_s(&self, x: &[[f64; 3]; T]) -> f64 {
+        self.fixed_s.unwrap_or_else(|| (self.trigger.rhs - dense::dot(self.trigger.flat(), x.as_flattened())) / self.rate)
+    }
+}
+
 /// The linear system of one TG solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TgProblem<const R: usize, const T: usize> {
@@ -62,6 +100,21 @@ pub struct TgProblem<const R: usize, const T: usize> {
     pub rows: heapless::Vec<TgRow<T>, R>,
     /// Number of TCMs ahead, including the one being computed (≤ `T`).
     pub tcms: usize,
+    /// The free C/A epochs ahead, their shifts eliminated from `rows`.
+    pub times: heapless::Vec<FreeTime<T>, R>,
+}
+
+impl<const R: usize, const T: usize> TgProblem<R, T> {
+    /// No rows, no TCM: the storage a problem is built in.
+    pub const fn new() -> Self {
+        TgProblem { rows: heapless::Vec::new(), tcms: 0, times: heapless::Vec::new() }
+    }
+}
+
+impl<const R: usize, const T: usize> Default for TgProblem<R, T> {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 /// Numerical thresholds of the TG solver.
@@ -120,6 +173,8 @@ pub struct TgSolution<const R: usize, const T: usize> {
     /// `Σⱼ bⱼ·Δvⱼ − rhs` for each row, in the row's own units; zero beyond
     /// the number of rows.
     pub residuals: [f64; R],
+    /// The C/A shift `τ` of each of [`TgProblem::times`], s; zero beyond.
+    pub times_s: [f64; R],
 }
 
 impl<const R: usize, const T: usize> TgSolution<R, T> {
@@ -153,6 +208,14 @@ pub enum TgError {
     },
     /// The factorisation produced a non-finite Δv (overflow).
     NonFiniteSolution,
+    /// A free time holds a non-finite entry or a rate that is not
+    /// positive.
+    BadFreeTime {
+        /// Index into [`TgProblem::times`].
+        time: usize,
+    },
+    /// A free time fixed at its bound found no room among the rows.
+    RowCapacity,
 }
 
 /// Solve the TG problem (see the module documentation for the method).
@@ -171,7 +234,14 @@ pub fn solve<const R: usize, const T: usize>(problem: &TgProblem<R, T>, settings
     }
     let m = problem.rows.len();
     let n = 3 * tcms;
-    let mut out = TgSolution { dv: [DeltaV::ZERO; T], case: SolveCase::Exact, method: SolveMethod::NoRows, rank: 0, residuals: [0.0; R] };
+    let mut out = TgSolution {
+        dv: [DeltaV::ZERO; T],
+        case: SolveCase::Exact,
+        method: SolveMethod::NoRows,
+        rank: 0,
+        residuals: [0.0; R],
+        times_s: [0.0; R],
+    };
     if m == 0 {
         return Ok(out);
     }
@@ -198,6 +268,45 @@ pub fn solve<const R: usize, const T: usize>(problem: &TgProblem<R, T>, settings
         *dv = DeltaV(xj);
     }
     Ok(out)
+}
+
+/// Solve the TG problem with its free times (module documentation, "Free
+/// target times"): [`solve`], then each time whose shift crosses its
+/// bound fixed there, the most violated first, and solved again. The
+/// problem is left as last solved (fixed times' trigger rows among its
+/// rows).
+pub fn solve_with_times<const R: usize, const T: usize>(
+    problem: &mut TgProblem<R, T>,
+    settings: &TgSettings,
+) -> Result<TgSolution<R, T>, TgError> {
+    for (i, t) in problem.times.iter().enumerate() {
+        let finite = t.trigger.rhs.is_finite() && t.trigger.flat().iter().all(|v| v.is_finite()) && t.bound_s.is_finite();
+        if !(finite && t.rate > 0.0 && t.rate.is_finite() && t.bound_s >= 0.0) {
+            return Err(TgError::BadFreeTime { time: i });
+        }
+    }
+    let mut sol = solve(problem, settings)?;
+    for _ in 0..problem.times.len() {
+        let x = sol.dv.map(|d| d.0);
+        let mut worst: Option<(usize, f64)> = None;
+        for (i, t) in problem.times.iter().enumerate().filter(|(_, t)| t.fixed_s.is_none()) {
+            let tau = t.shift_s(&x);
+            if tau.abs() > t.bound_s && worst.is_none_or(|(_, w)| tau.abs() - t.bound_s > w) {
+                worst = Some((i, tau.abs() - t.bound_s));
+            }
+        }
+        let Some(t) = worst.and_then(|(i, _)| problem.times.get_mut(i)) else { break };
+        let tau = t.bound_s.copysign(t.shift_s(&x));
+        t.fixed_s = Some(tau);
+        let row = TgRow { rhs: t.trigger.rhs - t.rate * tau, ..t.trigger };
+        problem.rows.push(row).map_err(|_| TgError::RowCapacity)?;
+        sol = solve(problem, settings)?;
+    }
+    let x = sol.dv.map(|d| d.0);
+    for (tau, t) in sol.times_s.iter_mut().zip(&problem.times) {
+        *tau = t.shift_s(&x);
+    }
+    Ok(sol)
 }
 
 /// Normal-equation path; `false` when a pivot is too small (nothing

@@ -10,7 +10,7 @@ use common::{kkt_min_norm, normal_equations, SplitMix64};
 use guidance_core::exec::{solve_tcm, status, Executive, Guidance, Input, NavFix, Solution};
 use guidance_core::fixtures::{oscillator_stm, reference_plan};
 use guidance_core::frame::{FrameError, MessageError};
-use guidance_core::guidance_update::{GuidanceError, LawUpdate};
+use guidance_core::guidance_update::{GuidanceError, LawUpdate, UPDATE_VERSION};
 use guidance_core::od::NavState;
 use guidance_core::plan::{GuidanceLaw, NavSource, Plan};
 use guidance_core::reference::Leg;
@@ -87,7 +87,7 @@ fn target_guidance_about_a_reference_solves_the_system_of_its_terms() {
         row.constant = (rng.uniform() - 0.5) / w;
     }
     let dx = deviation(&mut rng);
-    let mut scratch = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
+    let mut scratch = TgProblem::new();
     let Solution::Target(sol) = solve_tcm(&plan, k, &dx, Some(&u), &mut scratch).unwrap() else { panic!() };
     // The same system, built here from the update alone.
     let LawUpdate::Target { rows } = &u.law else { panic!() };
@@ -193,7 +193,7 @@ fn the_frame_round_trips_and_every_single_bit_error_or_truncation_is_refused() {
         assert_eq!(back.decode_into(p), Err(MessageError::Frame(FrameError::BadMagic)), "a plan is not an update");
         let mut v = bytes.clone();
         v[4] = 9;
-        assert_eq!(back.decode_into(&v), Err(MessageError::Frame(FrameError::UnsupportedVersion { found: 9, supported: 1 })));
+        assert_eq!(back.decode_into(&v), Err(MessageError::Frame(FrameError::UnsupportedVersion { found: 9, supported: UPDATE_VERSION })));
     }
 }
 
@@ -287,7 +287,7 @@ fn every_bad_update_is_refused_by_name_and_changes_nothing() {
             }
             GuidanceError::RowCount { found, expected } => format!("{found} rows, the TCM has {expected}"),
             GuidanceError::SensCount { row, found, .. } => format!("row {row} has {found}"),
-            GuidanceError::NonFiniteRow { row } => format!("row {row} "),
+            GuidanceError::NonFiniteRow { row } | GuidanceError::TriggerRate { row } => format!("row {row} "),
             GuidanceError::Legs { first, last, tcm_node } => format!("{first}..={last}, they must end at the TCM's node {tcm_node}"),
             GuidanceError::NonFiniteLeg { node } => format!("node {node} "),
             GuidanceError::WrongLaw => "another law".into(),

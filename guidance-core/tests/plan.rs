@@ -265,7 +265,7 @@ fn a_target_horizon_limits_each_tcms_rows_and_round_trips() {
             let unknowns = 3 * plan.tcms.iter().skip(k).filter(|s| s.epoch.0 < last).count();
             let p = plan.posedness(k).unwrap();
             assert_eq!((usize::from(p.rows), usize::from(p.unknowns)), (expected.len(), unknowns), "horizon {horizon}, TCM {k}");
-            let mut problem = guidance_core::tg::TgProblem::<24, 12> { rows: heapless::Vec::new(), tcms: 0 };
+            let mut problem = guidance_core::tg::TgProblem::<24, 12>::new();
             plan.tg_problem(k, &[1.0, -2.0, 0.5, 1e-3, 0.0, -1e-3], &mut problem);
             assert_eq!(problem.rows.len(), expected.len());
         }

@@ -14,7 +14,7 @@ type Problem = TgProblem<24, 12>;
 /// decades with matching weights (as real rows in km, rad and km²/s are),
 /// and each row's later TCMs zeroed with probability ½ (causality).
 fn random_problem(rng: &mut SplitMix64, m: usize, tcms: usize, causal: bool) -> Problem {
-    let mut p = Problem { rows: heapless::Vec::new(), tcms };
+    let mut p = Problem { tcms, ..Problem::new() };
     for _ in 0..m {
         let scale = 10f64.powf(3.0 * rng.uniform());
         let last = if causal && rng.uniform() > 0.0 { 1 + (rng.next_u64() as usize) % tcms } else { tcms };
@@ -155,7 +155,7 @@ fn causality_zeros_give_zero_impulses_and_are_built_from_the_plan() {
     // The plan builds blocks only for TCMs before the row's event.
     let plan = reference_plan(GuidanceLaw::Target(TgSettings::default()), NavSource::GroundFix);
     for k in 0..plan.tcms.len() {
-        let mut prob = Problem { rows: heapless::Vec::new(), tcms: 0 };
+        let mut prob = Problem::new();
         plan.tg_problem(k, &[1.0; 6], &mut prob);
         let ahead: Vec<&TargetRowSpec<12>> =
             plan.rows.iter().filter(|r| plan.events[r.event as usize].epoch > plan.tcms[k].epoch).collect();

@@ -15,7 +15,7 @@ use crate::input::InputError;
 use crate::navigation::tracking::TrackingSettings;
 use crate::physics::choice::EphemerisChoice;
 use crate::tour::nominal::{Nominal, TourSpec};
-use crate::tour::uplink::{check_targets, BeforeCa, Law, Target, UplinkSettings};
+use crate::tour::uplink::{check_targets, BeforeCa, FreeTimes, Law, Target, UplinkSettings};
 use guidance_core::plan::NavSource;
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
@@ -161,7 +161,7 @@ impl Linearisation {
 pub const MAX_GUIDANCE_PASSES: u32 = 8;
 
 /// The linearisation of each law and the ground's passes (docs/METHODS.md §7).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GuidanceSettings {
     /// Target guidance.
@@ -182,6 +182,12 @@ pub struct GuidanceSettings {
     pub horizon: u8,
     /// Target the state at the end of the phase too (its six rows).
     pub end_state: bool,
+    /// TG's free target times, minutes: the half-width of each flyby's
+    /// C/A window about its nominal epoch, one number for every flyby
+    /// (`free_time_min = 30`) or a table by label (`free_time_min = {
+    /// "7E2" = 30, "8C1" = 10 }`); none: every C/A at its nominal epoch.
+    #[serde(skip_serializing_if = "FreeTimes::is_none")]
+    pub free_time_min: FreeTimes,
 }
 
 impl Default for GuidanceSettings {
@@ -195,6 +201,7 @@ impl Default for GuidanceSettings {
             tg_solve: TgSolve::Single,
             horizon: 0,
             end_state: false,
+            free_time_min: FreeTimes::PerFlyby(BTreeMap::new()),
         }
     }
 }
@@ -208,6 +215,7 @@ impl GuidanceSettings {
         tg_solve: TgSolve::Single,
         horizon: 0,
         end_state: false,
+        free_time_min: FreeTimes::PerFlyby(BTreeMap::new()),
     };
 
     /// The linearisation of `law`.
@@ -698,6 +706,7 @@ impl Scenario {
             targets: Some(self.parsed_targets()?).filter(|t| !t.is_empty()),
             tcm_epochs: self.tcm_epochs()?,
             tg_horizon: self.guidance.horizon,
+            free_time_s: self.guidance.free_time_min.scaled(60.0),
             target_end_state: self.guidance.end_state,
             ..self.navigation()
         })

@@ -36,14 +36,20 @@
 //! epoch `tₑ`, the value `g` takes at `tₑ` to first order,
 //! `ġ (tₑ − t_ρ)`, with `ġ = |v_rel|² − μ_b/|r_rel|` at the C/A (the
 //! two-body rate of `(r − r_b)·(v − v_b)`; Jupiter's tide is 10⁻⁴ of it).
+//! Where the flyby's C/A epoch is free (the plan's `free_time_s`), each row
+//! also carries its quantity's rate at `t_ρ` (the column of the C/A
+//! shift), its constant is built from the quantity at `tₑ` to first order
+//! (the value plus the rate times `tₑ − t_ρ`), which the flight code's
+//! elimination of the shift takes back to the C/A, and the trigger misses
+//! only by how far the C/A falls outside its window.
 
 use super::filter::{Burn, Ground, RecentreError};
 use super::shooting::TargetShooting;
 use crate::physics::body::Body;
 use crate::physics::propagate::{Approach, ApproachSpec, Maneuver, PropagationError, Propagator};
 use crate::physics::vec3::{cross, unit};
+use crate::tour::flyby_rows::{flyby_gradients, flyby_rates, row_times};
 use crate::tour::nominal::FlybyReport;
-use crate::tour::uplink::{flyby_gradients, row_times};
 use guidance_core::exec::{solve_tcm, Guidance, Solution};
 use guidance_core::guidance_update::{LawUpdate, RowUpdate};
 use guidance_core::plan::{EventKind, Plan, RowKind, MAX_ROWS, MAX_TCMS};
@@ -264,7 +270,7 @@ impl GuidanceGround<'_> {
             legs,
             law: LawUpdate::Differential { stm: Stm::IDENTITY, offset: [0.0; 6] },
         };
-        let mut scratch = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
+        let mut scratch = TgProblem::new();
         let solve = |u: Option<&Guidance<MAX_TCMS, MAX_ROWS>>, scratch: &mut TgProblem<MAX_ROWS, MAX_TCMS>| {
             solve_tcm(plan, k, &dx_k, u, scratch).map_err(|e| GuidanceFailure::Solve(format!("{e:?}")))
         };
@@ -385,11 +391,12 @@ impl GuidanceGround<'_> {
             let event = &plan.events[usize::from(spec.event)];
             let about_nominal = || -> Result<RowUpdate<MAX_TCMS>, GuidanceFailure> {
                 let sens = heapless::Vec::from_slice(&spec.sens[k..]).map_err(|_| GuidanceFailure::Capacity("sensitivities"))?;
-                Ok(RowUpdate { sens, constant: 0.0 })
+                Ok(RowUpdate { sens, constant: 0.0, rate: spec.rate })
             };
-            // The row's gradient, its value on the reference, its segment
-            // and Φ_ρ(segment start, t_ρ).
-            let (c, f, seg, phi_in) = match event.kind {
+            // The row's gradient, its value on the reference (the linear
+            // one, and the miss), its rate, its segment and
+            // Φ_ρ(segment start, t_ρ).
+            let (c, (f, miss), rate, seg, phi_in) = match event.kind {
                 EventKind::FixedEpoch => {
                     let RowKind::State(q) = spec.kind else {
                         return Err(GuidanceFailure::Plan(format!("row {i}: a fixed-epoch event with a flyby row")));
@@ -397,7 +404,8 @@ impl GuidanceGround<'_> {
                     let q = usize::from(q);
                     let c: [f64; 6] = core::array::from_fn(|j| if j == q { 1.0 } else { 0.0 });
                     let seg = flight.starts.len() - 1;
-                    (c, flight.end_state[q] - self.end_state[q], seg, flight.stms[seg])
+                    let f = flight.end_state[q] - self.end_state[q];
+                    (c, (f, f), 0.0, seg, flight.stms[seg])
                 }
                 EventKind::Flyby => {
                     let label = event.label.as_str();
@@ -414,9 +422,10 @@ impl GuidanceGround<'_> {
                         rows.push(about_nominal()?).map_err(|_| GuidanceFailure::Capacity("rows"))?;
                         continue;
                     };
-                    let (c, f) = flyby_row(spec.kind, fb, event.epoch, ca)
+                    let row = flyby_row(spec.kind, fb, event.epoch, ca)
                         .ok_or_else(|| GuidanceFailure::Plan(format!("row {i}: a state row on a flyby")))?;
-                    (c, f, seg, ca.stm.unwrap_or(Stm::IDENTITY))
+                    let free = event.free_time_s;
+                    (row.gradient, (row.linear(free), row.miss(free)), row.rate, seg, ca.stm.unwrap_or(Stm::IDENTITY))
                 }
             };
             // sens[j] = c Φ_ρ(tⱼ, t_ρ): c Φ(t_seg, t_ρ) at the event's
@@ -432,9 +441,9 @@ impl GuidanceGround<'_> {
                     constant += s[3] * dv.0[0] + s[4] * dv.0[1] + s[5] * dv.0[2];
                 }
             }
-            worst = worst.max((spec.weight * f).abs());
+            worst = worst.max((spec.weight * miss).abs());
             let sens = heapless::Vec::from_slice(&sens[..plan.tcms.len() - k]).map_err(|_| GuidanceFailure::Capacity("sensitivities"))?;
-            rows.push(RowUpdate { sens, constant }).map_err(|_| GuidanceFailure::Capacity("rows"))?;
+            rows.push(RowUpdate { sens, constant, rate }).map_err(|_| GuidanceFailure::Capacity("rows"))?;
         }
         Ok(Terms { law: LawUpdate::Target { rows }, miss: worst, lost })
     }
@@ -500,27 +509,71 @@ pub(crate) fn nearest_approach<'a, T>(
         .min_by(|(_, a), (_, b)| (a.epoch.0 - t_e.0).abs().total_cmp(&(b.epoch.0 - t_e.0).abs()))
 }
 
-/// A flyby row at the reference's closest approach `ca`: its gradient
-/// `c_ρ` there and its value, the altitude or latitude miss at `t_ρ`, and
-/// for the trigger, which asks for the C/A at the nominal epoch `t_e`, the
-/// value `g` takes at `t_e` to first order, `ġ (t_e − t_ρ)` with
-/// `ġ = |v_rel|² − μ_b/|r_rel|` (module documentation). `None` for a state
-/// row.
-pub(crate) fn flyby_row(kind: RowKind, fb: &FlybyReport, t_e: Epoch, ca: &Approach) -> Option<([f64; 6], f64)> {
+/// A flyby row at a reference's closest approach: its gradient there, its
+/// value and its rate ([`TargetRowSpec::rate`]).
+///
+/// [`TargetRowSpec::rate`]: guidance_core::plan::TargetRowSpec::rate
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FlybyRow {
+    /// `c_ρ` at the C/A.
+    pub gradient: [f64; 6],
+    /// The altitude or latitude miss at `t_ρ`; for the trigger, which
+    /// asks for the C/A at `tₑ`, the value `g` takes at `tₑ` to first
+    /// order, `ġ (tₑ − t_ρ)`.
+    pub value: f64,
+    /// The rate of the row's quantity at the C/A, row units per s.
+    pub rate: f64,
+    kind: RowKind,
+    /// `tₑ − t_ρ`, s.
+    early_s: f64,
+}
+
+impl FlybyRow {
+    /// The value the update's constant is built from: with the event's
+    /// time free, each row's quantity at `tₑ` to first order (`value +
+    /// rate (tₑ − t_ρ)`), as the flight code's elimination of the shift
+    /// reads it ([`guidance_core::tg`], "Free target times"); with the time
+    /// fixed, the value.
+    pub fn linear(&self, free_time_s: f64) -> f64 {
+        if free_time_s > 0.0 && self.kind != RowKind::Trigger {
+            self.value + self.rate * self.early_s
+        } else {
+            self.value
+        }
+    }
+
+    /// The miss measured against the row's tolerance: with the event's
+    /// time free, a trigger misses only by how far the C/A falls outside
+    /// its window, in trigger units (`ġ (|tₑ − t_ρ| − τ_max)`).
+    pub fn miss(&self, free_time_s: f64) -> f64 {
+        if free_time_s > 0.0 && self.kind == RowKind::Trigger {
+            self.value.signum() * (self.value.abs() - self.rate * free_time_s).max(0.0)
+        } else {
+            self.value
+        }
+    }
+}
+
+/// A flyby row at the reference's closest approach `ca` (module
+/// documentation): `None` for a state row.
+pub(crate) fn flyby_row(kind: RowKind, fb: &FlybyReport, t_e: Epoch, ca: &Approach) -> Option<FlybyRow> {
     let b = ca.body_state;
     let h = unit(&cross(&[b[0], b[1], b[2]], &[b[3], b[4], b[5]]));
     let (trig, alt, lat) = flyby_gradients(&ca.state, &b, &h);
+    let rates = flyby_rates(&ca.state, &b, &h, fb.body.mu_km3_s2());
     let rel = ca.relative();
-    let (r, v2) = ((rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt(), rel[3] * rel[3] + rel[4] * rel[4] + rel[5] * rel[5]);
-    match kind {
-        RowKind::Trigger => Some((trig, (v2 - fb.body.mu_km3_s2() / r) * (t_e.0 - ca.epoch.0))),
-        RowKind::Altitude => Some((alt, r - fb.body.radius_km() - fb.altitude_km)),
+    let r = (rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt();
+    let early_s = t_e.0 - ca.epoch.0;
+    let (gradient, value, rate) = match kind {
+        RowKind::Trigger => (trig, rates[0] * early_s, rates[0]),
+        RowKind::Altitude => (alt, r - fb.body.radius_km() - fb.altitude_km, rates[1]),
         RowKind::Latitude => {
             let s = (h[0] * rel[0] + h[1] * rel[1] + h[2] * rel[2]) / r;
-            Some((lat, s.clamp(-1.0, 1.0).asin() - fb.latitude_deg.to_radians()))
+            (lat, s.clamp(-1.0, 1.0).asin() - fb.latitude_deg.to_radians(), rates[2])
         }
-        RowKind::State(_) => None,
-    }
+        RowKind::State(_) => return None,
+    };
+    Some(FlybyRow { gradient, value, rate, kind, early_s })
 }
 
 /// The impulses a solution plans from its TCM on (TG: the whole

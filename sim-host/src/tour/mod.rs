@@ -3,6 +3,7 @@
 //! the CCSDS OEM export.
 
 pub mod file;
+pub mod flyby_rows;
 pub mod lambert;
 pub mod nominal;
 pub mod oem;

@@ -22,11 +22,13 @@
 use crate::physics::dynamics::Dynamics;
 use crate::physics::ephemeris::{Ephemeris, DAY_S};
 use crate::physics::propagate::{Maneuver, PropagationError, Propagator};
+use crate::tour::flyby_rows::{flyby_gradients, flyby_rates, row_times};
 use crate::tour::nominal::Nominal;
 use guidance_core::plan::{Event, EventKind, GuidanceLaw, NavSource, Node, Plan, PlanError, RowKind, TargetRowSpec, TcmSlot, PLAN_VERSION};
 use guidance_core::tg::TgSettings;
 use guidance_core::{Epoch, Stm};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// What sits `tcm_before_ca_days` before a C/A: the paper's table puts
 /// the last TCM there, its text the last OD session (cut-off).
@@ -105,6 +107,11 @@ pub struct UplinkSettings {
     /// after each TCM; 0, every event ahead.
     #[serde(default)]
     pub tg_horizon: u8,
+    /// Free target times ([`guidance_core::plan::Event::free_time_s`]): the
+    /// half-width of each named flyby's C/A window, s; a flyby not named
+    /// keeps its C/A at the nominal epoch.
+    #[serde(default, skip_serializing_if = "FreeTimes::is_none")]
+    pub free_time_s: FreeTimes,
     /// Row tolerances: trigger (km²/s), altitude (km), latitude (deg),
     /// end position (km), end velocity (km/s).
     pub tolerances: RowTolerances,
@@ -125,6 +132,49 @@ pub struct UplinkSettings {
     pub measurement_epochs: Option<Vec<Epoch>>,
     /// White-acceleration process noise PSD, km²/s³.
     pub process_noise_psd: f64,
+}
+
+/// Free target times: the half-width of each flyby's C/A window about its
+/// nominal epoch ([`guidance_core::plan::Event::free_time_s`]), in the
+/// units of the settings that hold it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FreeTimes {
+    /// The same window for every flyby.
+    Every(f64),
+    /// Per flyby label; a flyby not named keeps its C/A at the nominal
+    /// epoch.
+    PerFlyby(BTreeMap<String, f64>),
+}
+
+impl Default for FreeTimes {
+    /// Every C/A at its nominal epoch.
+    fn default() -> Self {
+        FreeTimes::PerFlyby(BTreeMap::new())
+    }
+}
+
+impl FreeTimes {
+    /// Every C/A at its nominal epoch.
+    pub fn is_none(&self) -> bool {
+        *self == FreeTimes::default()
+    }
+
+    /// The window of flyby `label` (0: none).
+    pub fn of(&self, label: &str) -> f64 {
+        match self {
+            FreeTimes::Every(w) => *w,
+            FreeTimes::PerFlyby(m) => m.get(label).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// Every window times `factor` (minutes to seconds: 60).
+    pub fn scaled(&self, factor: f64) -> FreeTimes {
+        match self {
+            FreeTimes::Every(w) => FreeTimes::Every(factor * w),
+            FreeTimes::PerFlyby(m) => FreeTimes::PerFlyby(m.iter().map(|(l, w)| (l.clone(), factor * w)).collect()),
+        }
+    }
 }
 
 /// Tolerances of the target rows; each row's weight is 1/tolerance.
@@ -157,6 +207,7 @@ impl Default for UplinkSettings {
             measurement_step_days: 0.5,
             target_end_state: false,
             tg_horizon: 0,
+            free_time_s: FreeTimes::default(),
             tolerances: RowTolerances {
                 trigger_km2_s: 16.0,
                 altitude_km: 1.0,
@@ -247,6 +298,17 @@ pub enum UplinkError {
         event: String,
         /// The tour's event labels.
         known: String,
+    },
+    /// A free target time names no flyby of the tour, or is not a finite,
+    /// non-negative number of seconds.
+    #[error("free target time {event:?} = {seconds} s: {why}")]
+    FreeTime {
+        /// The flyby label as written.
+        event: String,
+        /// The window's half-width, s.
+        seconds: f64,
+        /// What is wrong with it.
+        why: String,
     },
     /// The plan fails its own validation.
     #[error("plan: {0}")]
@@ -513,25 +575,25 @@ fn mat_mul(a: &[[f64; 6]; 6], b: &[[f64; 6]; 6]) -> [[f64; 6]; 6] {
     core::array::from_fn(|i| core::array::from_fn(|j| (0..6).map(|k| a[i][k] * b[k][j]).sum()))
 }
 
-/// The row vector `c Φ`.
-pub(crate) fn row_times(c: &[f64; 6], phi: &Stm) -> [f64; 6] {
-    core::array::from_fn(|j| (0..6).map(|i| c[i] * phi.0[i][j]).sum())
-}
-
-/// Gradients `c = ∂f/∂x` of a flyby's rows at its nominal C/A state `x`
-/// relative to the body state `b`: trigger `[v_rel; r_rel]`, altitude
-/// `[d̂; 0]`, latitude `[(ẑ − (ẑ·d̂)d̂)/(|d| cos φ); 0]`.
-pub(crate) fn flyby_gradients(x: &[f64; 6], b: &[f64; 6], z: &[f64; 3]) -> ([f64; 6], [f64; 6], [f64; 6]) {
-    let d = [x[0] - b[0], x[1] - b[1], x[2] - b[2]];
-    let v = [x[3] - b[3], x[4] - b[4], x[5] - b[5]];
-    let dn = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-    let u = [d[0] / dn, d[1] / dn, d[2] / dn];
-    let zu = z[0] * u[0] + z[1] * u[1] + z[2] * u[2];
-    let cos_lat = (1.0 - zu * zu).sqrt();
-    let trigger = [v[0], v[1], v[2], d[0], d[1], d[2]];
-    let altitude = [u[0], u[1], u[2], 0.0, 0.0, 0.0];
-    let g = [0, 1, 2].map(|k| (z[k] - zu * u[k]) / (dn * cos_lat));
-    (trigger, altitude, [g[0], g[1], g[2], 0.0, 0.0, 0.0])
+/// Every free target time names a flyby of `n` and is a finite,
+/// non-negative number of seconds.
+fn check_free_times(n: &Nominal, free: &FreeTimes) -> Result<(), UplinkError> {
+    let named: Vec<(String, f64)> = match free {
+        FreeTimes::Every(w) => vec![("every flyby".into(), *w)],
+        FreeTimes::PerFlyby(m) => m.iter().map(|(l, w)| (l.clone(), *w)).collect(),
+    };
+    for (event, seconds) in named {
+        let why = if matches!(free, FreeTimes::PerFlyby(_)) && !n.events.iter().any(|e| e.label == event) {
+            let known: Vec<&str> = n.events.iter().map(|e| e.label.as_str()).collect();
+            format!("no such flyby in the tour (flybys: {})", known.join(", "))
+        } else if !(seconds.is_finite() && seconds >= 0.0) {
+            "not a finite, non-negative number of seconds".into()
+        } else {
+            continue;
+        };
+        return Err(UplinkError::FreeTime { event, seconds, why });
+    }
+    Ok(())
 }
 
 /// Measurement epochs every `step_s` inside each arc, from its start.
@@ -619,10 +681,12 @@ pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings
     };
     check_targets(n, &targets)?;
     let wants = |label: &str, q: TargetQuantity| targets.iter().any(|t| t.event == label && t.quantity == q);
-    let mut rows: Vec<(u8, RowKind, f64, [f64; 6], Epoch)> = Vec::new();
+    check_free_times(n, &s.free_time_s)?;
+    let mut rows: Vec<(u8, RowKind, f64, f64, [f64; 6], Epoch)> = Vec::new();
     for (e, ev) in n.events.iter().enumerate() {
         let label = heapless::String::try_from(ev.label.as_str()).map_err(|_| cap("label bytes", ev.label.len(), 8))?;
-        let _ = plan.events.push(Event { label, epoch: ev.epoch, kind: EventKind::Flyby });
+        let free_time_s = s.free_time_s.of(&ev.label);
+        let _ = plan.events.push(Event { label, epoch: ev.epoch, kind: EventKind::Flyby, free_time_s });
         let (x, _) = flow.flow(n.spec.start, ev.epoch)?;
         let b = eph.state(ev.body, ev.epoch)?;
         let h = {
@@ -632,16 +696,17 @@ pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings
             [c[0] / cn, c[1] / cn, c[2] / cn]
         };
         let (trig, alt, lat) = flyby_gradients(&x, &b, &h);
+        let rates = flyby_rates(&x, &b, &h, ev.body.mu_km3_s2());
         let e8 = u8::try_from(e).map_err(|_| cap("events", e, 255))?;
         let (want_alt, want_lat) = (wants(&ev.label, TargetQuantity::Altitude), wants(&ev.label, TargetQuantity::Latitude));
         if want_alt || want_lat {
-            rows.push((e8, RowKind::Trigger, 1.0 / tol.trigger_km2_s, trig, ev.epoch));
+            rows.push((e8, RowKind::Trigger, 1.0 / tol.trigger_km2_s, rates[0], trig, ev.epoch));
         }
         if want_alt {
-            rows.push((e8, RowKind::Altitude, 1.0 / tol.altitude_km, alt, ev.epoch));
+            rows.push((e8, RowKind::Altitude, 1.0 / tol.altitude_km, rates[1], alt, ev.epoch));
         }
         if want_lat {
-            rows.push((e8, RowKind::Latitude, 1.0 / tol.latitude_deg.to_radians(), lat, ev.epoch));
+            rows.push((e8, RowKind::Latitude, 1.0 / tol.latitude_deg.to_radians(), rates[2], lat, ev.epoch));
         }
     }
     if s.target_end_state {
@@ -650,23 +715,24 @@ pub fn build_plan(n: &Nominal, eph: &dyn Ephemeris, law: Law, s: &UplinkSettings
             label: heapless::String::try_from("end").unwrap_or_default(),
             epoch: n.spec.end,
             kind: EventKind::FixedEpoch,
+            free_time_s: 0.0,
         });
         for i in 0..6u8 {
             let c: [f64; 6] = core::array::from_fn(|j| if j == usize::from(i) { 1.0 } else { 0.0 });
             let w = if i < 3 { 1.0 / tol.end_position_km } else { 1.0 / tol.end_velocity_kms };
-            rows.push((e8, RowKind::State(i), w, c, n.spec.end));
+            rows.push((e8, RowKind::State(i), w, 0.0, c, n.spec.end));
         }
     }
     if rows.len() > plan.rows.capacity() {
         return Err(cap("target rows", rows.len(), plan.rows.capacity()));
     }
-    for (event, kind, weight, c, t_e) in rows {
+    for (event, kind, weight, rate, c, t_e) in rows {
         let mut sens = heapless::Vec::new();
         for slot in &plan.tcms {
             let v = if slot.epoch.0 < t_e.0 { row_times(&c, &flow.flow(slot.epoch, t_e)?.1) } else { [0.0; 6] };
             let _ = sens.push(v);
         }
-        let _ = plan.rows.push(TargetRowSpec { event, kind, weight, sens });
+        let _ = plan.rows.push(TargetRowSpec { event, kind, weight, rate, sens });
     }
     let measurements = match &s.measurement_epochs {
         Some(m) => m.iter().map(|e| e.0).collect(),

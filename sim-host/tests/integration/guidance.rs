@@ -348,3 +348,66 @@ fn a_horizon_s_new_rows_are_anchored_on_the_nominal_where_the_last_plan_fails() 
     println!("sample 62, horizon 2: {:?}, {:.3} m/s", r.guidance.mode, r.total_dv_mps);
     assert!(r.guidance.mode.iter().all(|&m| m == GuidanceColumns::RECENTRED), "{:?}: {}", r.guidance.mode, r.guidance.notes);
 }
+
+/// With every flyby's C/A free within ±30 min, and within ±1 min (where
+/// the free shifts, 66–406 s, cross it), multiple shooting converges at
+/// TCM 1 from 300 km and 3 m/s off and the executive computes the ground's
+/// command bit for bit. The sequence costs no more than with the
+/// C/As fixed: a fixed-time sequence meets the free problem's rows too, so
+/// the free minimum of `‖Δv‖` is no larger (within the solve's stopping
+/// rule, 1 cm/s per impulse), and for the same reason the narrow window
+/// costs no less than the wide one. Flown from the same state in the full model
+/// it meets each flyby's altitude (6E1 to 10 m, 7E2 to 50 m, 8C1 to 5 km,
+/// as with fixed times) with each C/A inside its window.
+#[test]
+fn free_target_times_converge_cost_no_more_and_keep_each_ca_in_its_window() {
+    let dx = [240.0, -150.0, 120.0, 2.4e-3, -1.5e-3, 1.0e-3];
+    let fixed = case(Law::Tg).solve(0, &dx, 8, TgSolve::Multiple);
+    let wide = free_times_at_tcm_1(&dx, &fixed, 1800.0);
+    let narrow = free_times_at_tcm_1(&dx, &fixed, 60.0);
+    // The narrow window's sequences meet the wide one's rows too.
+    assert!(wide <= narrow + 1e-5 * (fixed.sequence.len() as f64).sqrt(), "{wide} km/s against {narrow}");
+}
+
+/// The free-time solve at TCM 1 with every window `window_s`, checked;
+/// its sequence's `‖Δv‖`, km/s.
+fn free_times_at_tcm_1(dx: &[f64; 6], fixed: &Iterated, window_s: f64) -> f64 {
+    use sim_host::tour::uplink::FreeTimes;
+    let mut sc = Scenario::reference();
+    sc.guidance.free_time_min = FreeTimes::Every(window_s / 60.0);
+    let c = case_with(Law::Tg, &sc);
+    assert!(c.plan.events.iter().all(|e| e.kind != guidance_core::plan::EventKind::Flyby || e.free_time_s == window_s));
+    let free = c.solve(0, dx, 8, TgSolve::Multiple);
+    println!("free times ±{window_s} s: {} iterations, {} stages, misses {:?}", free.misses.len(), free.stages, free.misses);
+    assert!(free.stalled.is_none() && free.misses.last().is_some_and(|m| *m < 1.0), "{:?}", free.misses);
+    let ex = c.executive(0, dx, Some(&free));
+    assert_eq!(ex.0.map(f64::to_bits), free.command.0.map(f64::to_bits), "the executive's command is the ground's");
+    let norm = |s: &[DeltaV]| s.iter().flat_map(|d| d.0).map(|v| v * v).sum::<f64>().sqrt();
+    println!("‖Δv‖: fixed times {:.4} m/s, free {:.4} m/s", 1e3 * norm(&fixed.sequence), 1e3 * norm(&free.sequence));
+    assert!(norm(&free.sequence) <= norm(&fixed.sequence) + 1e-5 * (fixed.sequence.len() as f64).sqrt());
+    // Fly the whole planned sequence from the cut-off.
+    let slot = &c.plan.tcms[0];
+    let nom = c.plan.nodes[c.plan.node_at(slot.od_end).unwrap()].nominal;
+    let x: [f64; 6] = core::array::from_fn(|i| nom[i] + dx[i]);
+    let mut mans: Vec<Maneuver> =
+        free.sequence.iter().zip(&c.plan.tcms[..]).map(|(dv, s)| Maneuver { epoch: s.epoch, dv_kms: dv.0 }).collect();
+    mans.extend(c.n.maneuvers.iter().copied());
+    let specs: Vec<ApproachSpec> = c.n.events.iter().map(|e| ApproachSpec { body: e.body, max_distance_km: 2e5 }).collect();
+    let tr = c.prop().propagate(slot.od_end, &x, &[c.n.spec.end], &mans, &specs, false).unwrap();
+    let ahead: Vec<_> = c.n.events.iter().filter(|e| e.epoch.0 > slot.epoch.0).collect();
+    for (ev, tol_km) in ahead.iter().zip([1e-2, 5e-2, 5.0]) {
+        let ca = tr
+            .approaches
+            .iter()
+            .filter(|a| a.body == ev.body)
+            .min_by(|a, b| (a.epoch.0 - ev.epoch.0).abs().total_cmp(&(b.epoch.0 - ev.epoch.0).abs()))
+            .unwrap_or_else(|| panic!("{} not found", ev.label));
+        let r = ca.relative();
+        let alt = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt() - ev.body.radius_km() - ev.altitude_km;
+        let shift = ca.epoch.0 - ev.epoch.0;
+        println!("{}: altitude error {alt:.4} km, C/A {shift:+.1} s from the nominal epoch", ev.label);
+        assert!(alt.abs() < tol_km, "{}: {alt} km", ev.label);
+        assert!(shift.abs() <= window_s + 1.0, "{}: C/A {shift} s off", ev.label);
+    }
+    norm(&free.sequence)
+}

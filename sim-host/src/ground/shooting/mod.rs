@@ -10,7 +10,8 @@
 //! ```
 //!
 //! (trigger, altitude and latitude of each flyby at its closest approach,
-//! as [`super::guidance`] defines them; a state component at the end),
+//! as [`super::guidance`] defines them, the trigger met anywhere in its
+//! window where the C/A's time is free; a state component at the end),
 //! with the weighted least-squares compromise of minimum norm where the
 //! rows outnumber what the TCMs can meet, as the flight code's solver
 //! ([`guidance_core::tg`]). Single shooting flies `x_k` through every flyby
@@ -103,7 +104,7 @@
 use super::guidance::{flyby_row, nearest_approach, GuidanceFailure, GuidanceGround, Planned, FLYBY_RANGE_KM};
 use crate::physics::dop853::Tolerances;
 use crate::physics::propagate::{ApproachSpec, Maneuver, PropagationError, Propagator};
-use crate::tour::uplink::row_times;
+use crate::tour::flyby_rows::row_times;
 use guidance_core::exec::{solve_tcm, Guidance, Solution};
 use guidance_core::guidance_update::{LawUpdate, RowUpdate};
 use guidance_core::plan::{EventKind, RowKind, MAX_ROWS, MAX_TCMS};
@@ -160,6 +161,8 @@ struct Row {
     node: usize,
     weight: f64,
     quantity: Quantity,
+    /// The event's C/A window half-width, s (0: the C/A at `tₑ`).
+    free_time_s: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -183,9 +186,12 @@ struct Evaluation {
     /// Per arc between nodes: its defect and `Φₙ`.
     defects: Vec<[f64; 6]>,
     stms: Vec<Stm>,
-    /// Per row: its value and `c Φ(tₙ, t_ρ)`, its gradient at the start of
-    /// its arc.
+    /// Per row: its value (the linear one the update is built from), its
+    /// miss against its tolerance ([`super::guidance::FlybyRow`]), its
+    /// rate and `c Φ(tₙ, t_ρ)`, its gradient at the start of its arc.
     values: Vec<f64>,
+    measured: Vec<f64>,
+    rates: Vec<f64>,
     gradients: Vec<[f64; 6]>,
 }
 
@@ -203,7 +209,7 @@ impl Evaluation {
     /// The rows in their tolerances: the largest, and the Euclidean norm
     /// `‖W f‖` that a least-squares compromise minimises.
     fn rows(&self, rows: &[Row]) -> (f64, f64) {
-        let scaled = self.values.iter().zip(rows).map(|(f, r)| (r.weight * f).abs());
+        let scaled = self.measured.iter().zip(rows).map(|(f, r)| (r.weight * f).abs());
         scaled.fold((0.0, 0.0), |(m, s), w| (f64::max(m, w), s + w * w))
     }
 
@@ -340,7 +346,7 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
                 }
                 (EventKind::FixedEpoch, _) => return Err(GuidanceFailure::Plan(format!("row {i}: a fixed-epoch event with a flyby row"))),
             };
-            rows.push(Row { node, weight: spec.weight, quantity });
+            rows.push(Row { node, weight: spec.weight, quantity, free_time_s: event.free_time_s });
         }
         let tol = Tolerances { max_steps: ARC_STEPS.min(ground.prop.tol.max_steps), ..ground.prop.tol };
         let capped = Propagator { tol, ..*ground.prop };
@@ -393,27 +399,31 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
             }
             arcs.push((end.state, phi, tr.approaches));
         }
-        let mut values = Vec::with_capacity(self.rows.len());
-        let mut gradients = Vec::with_capacity(self.rows.len());
+        let n = self.rows.len();
+        let (mut values, mut measured, mut rates, mut gradients) =
+            (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
         for row in &self.rows {
             let (end, phi_end, found) = &arcs[row.node];
-            let (c, f, phi) = match row.quantity {
+            let (c, (f, miss), rate, phi) = match row.quantity {
                 Quantity::State { component, target } => {
                     let c: [f64; 6] = core::array::from_fn(|i| if i == component { 1.0 } else { 0.0 });
-                    (c, end[component] - target, *phi_end)
+                    let f = end[component] - target;
+                    (c, (f, f), 0.0, *phi_end)
                 }
                 Quantity::Flyby { flyby, kind, epoch } => {
                     let fb = &self.ground.flybys[flyby];
                     let (_, ca) = nearest_approach(found.iter().map(|a| ((), a)), fb.body, epoch)
                         .ok_or_else(|| GuidanceFailure::FlybyLost(fb.label.clone()))?;
-                    let (c, f) = flyby_row(kind, fb, epoch, ca).ok_or_else(|| GuidanceFailure::Plan("a state row on a flyby".into()))?;
-                    (c, f, ca.stm.unwrap_or(Stm::IDENTITY))
+                    let r = flyby_row(kind, fb, epoch, ca).ok_or_else(|| GuidanceFailure::Plan("a state row on a flyby".into()))?;
+                    (r.gradient, (r.linear(row.free_time_s), r.miss(row.free_time_s)), r.rate, ca.stm.unwrap_or(Stm::IDENTITY))
                 }
             };
             values.push(f);
+            measured.push(miss);
+            rates.push(rate);
             gradients.push(row_times(&c, &phi));
         }
-        Ok(Evaluation { defects, stms, values, gradients })
+        Ok(Evaluation { defects, stms, values, measured, rates, gradients })
     }
 
     /// The condensed step at `z`: the rows of the update (sensitivities
@@ -440,7 +450,7 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
         // defines it about ρ = x_k(s) − x*_k.
         let rho: [f64; 6] = core::array::from_fn(|i| z.x[0][i] - self.nominal_k[i]);
         let mut rows = heapless::Vec::new();
-        for ((row, f), c) in self.rows.iter().zip(&ev.values).zip(&ev.gradients) {
+        for (((row, f), c), &rate) in self.rows.iter().zip(&ev.values).zip(&ev.gradients).zip(&ev.rates) {
             let mut sens = vec![[0.0; 6]; tcms_ahead];
             sens[row.node] = *c;
             for n in (0..row.node).rev() {
@@ -452,12 +462,12 @@ impl<'g, 'a> TargetShooting<'g, 'a> {
                 constant += sj[3] * dv[0] + sj[4] * dv[1] + sj[5] * dv[2];
             }
             let sens = heapless::Vec::from_slice(&sens).map_err(|_| GuidanceFailure::Capacity("sensitivities"))?;
-            rows.push(RowUpdate { sens, constant }).map_err(|_| GuidanceFailure::Capacity("rows"))?;
+            rows.push(RowUpdate { sens, constant, rate }).map_err(|_| GuidanceFailure::Capacity("rows"))?;
         }
         let law = LawUpdate::Target { rows };
         let solve = |law: &LawUpdate<MAX_TCMS, MAX_ROWS>| {
             let update = Guidance { law: law.clone(), ..self.template.clone() };
-            let mut scratch = TgProblem { rows: heapless::Vec::new(), tcms: 0 };
+            let mut scratch = TgProblem::new();
             match solve_tcm(plan, self.k, &rho, Some(&update), &mut scratch) {
                 Ok(Solution::Target(t)) => Ok(t),
                 Ok(_) => Err(GuidanceFailure::Plan("the plan's law is not TG".into())),

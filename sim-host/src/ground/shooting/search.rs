@@ -37,7 +37,7 @@ impl TargetShooting<'_, '_> {
                 Quantity::Flyby { flyby, kind, epoch } => {
                     let fb = &self.ground.flybys[flyby];
                     let (_, ca) = nearest_approach(tr.approaches.iter().map(|a| ((), a)), fb.body, epoch)?;
-                    flyby_row(kind, fb, epoch, ca)?.1
+                    flyby_row(kind, fb, epoch, ca)?.miss(row.free_time_s)
                 }
             };
             if (row.weight * f).abs() >= 1.0 {
