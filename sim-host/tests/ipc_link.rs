@@ -95,17 +95,20 @@ fn a_campaign_through_flight_processes_equals_the_in_process_one_and_two_run_at_
 }
 
 /// TG by multiple shooting flies the same through flight processes as in
-/// process: its updates are guidance updates like the passes'.
+/// process: its updates are guidance updates like the passes'. So it does
+/// with free target times, which the flight software eliminates.
 #[test]
 fn tg_by_multiple_shooting_flies_the_same_through_flight_processes() {
-    let (a, c) = (dir("ms-ipc"), dir("ms-inproc"));
-    let args = ["--nav", "surrogate", "--laws", "tg", "--tg-solve", "multiple"];
-    let ipc = run(&a, 12, &[&args[..], &["--link", "ipc"]].concat());
-    assert!(ipc.status.success(), "{}", String::from_utf8_lossy(&ipc.stderr));
-    assert!(run(&c, 12, &args).status.success());
-    assert_eq!(summary(&a), summary(&c), "ipc vs in process");
-    for d in [a, c] {
-        let _ = std::fs::remove_dir_all(d);
+    for (tag, free) in [("ms", &[][..]), ("ms-free", &["--free-time-min", "30"][..])] {
+        let (a, c) = (dir(&format!("{tag}-ipc")), dir(&format!("{tag}-inproc")));
+        let args = [&["--nav", "surrogate", "--laws", "tg", "--tg-solve", "multiple"][..], free].concat();
+        let ipc = run(&a, 12, &[&args[..], &["--link", "ipc"]].concat());
+        assert!(ipc.status.success(), "{}", String::from_utf8_lossy(&ipc.stderr));
+        assert!(run(&c, 12, &args).status.success());
+        assert_eq!(summary(&a), summary(&c), "{tag}: ipc vs in process");
+        for d in [a, c] {
+            let _ = std::fs::remove_dir_all(d);
+        }
     }
 }
 

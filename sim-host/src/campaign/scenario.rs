@@ -597,6 +597,24 @@ impl Scenario {
             return Err(ScenarioError::Value { key: format!("optimise.{key}"), value: value.to_string(), why });
         }
         self.check_passes()?;
+        let windows: Vec<(String, f64)> = match &self.guidance.free_time_min {
+            FreeTimes::Every(m) => vec![("guidance.free_time_min".into(), *m)],
+            FreeTimes::PerFlyby(map) => map.iter().map(|(l, m)| (format!("guidance.free_time_min.{l}"), *m)).collect(),
+        };
+        for (key, minutes) in windows {
+            if !(minutes.is_finite() && minutes >= 0.0) {
+                return Err(ScenarioError::Value { key, value: minutes.to_string(), why: "a window must be finite and ≥ 0 minutes" });
+            }
+        }
+        if let FreeTimes::PerFlyby(map) = &self.guidance.free_time_min {
+            if let Some(label) = map.keys().find(|l| !n.events.iter().any(|e| &e.label == *l)) {
+                return Err(ScenarioError::Value {
+                    key: "guidance.free_time_min".into(),
+                    value: label.clone(),
+                    why: "names no flyby of the tour",
+                });
+            }
+        }
         let targets = self.parsed_targets()?;
         check_targets(n, &targets).map_err(|e| ScenarioError::Target(e.to_string()))?;
         crate::tour::uplink::check_timeline(n, &self.uplink()?).map(|_| ()).map_err(ScenarioError::Timeline)

@@ -9,7 +9,7 @@ use crate::cli::Error;
 use sim_host::campaign::scenario::NavMode;
 use sim_host::campaign::{Campaign, CampaignError, DirLock, Manifest, Shard};
 use sim_host::ground::guidance::TgSolve;
-use sim_host::tour::uplink::Law;
+use sim_host::tour::uplink::{FreeTimes, Law};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -52,6 +52,10 @@ pub struct Args {
     /// guidance.tg_solve; default single).
     #[arg(long, value_enum)]
     tg_solve: Option<TgSolve>,
+    /// TG's free target times: every flyby's C/A may fall within this many
+    /// minutes of its nominal epoch (overrides guidance.free_time_min).
+    #[arg(long, value_name = "MIN")]
+    free_time_min: Option<f64>,
     #[command(flatten)]
     run: RunArgs,
     /// Run slice K of N ("K/N"; "/N" takes K from SLURM_ARRAY_TASK_ID,
@@ -96,6 +100,9 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     }
     sc.guidance.passes = args.guidance_passes.unwrap_or(sc.guidance.passes);
     sc.guidance.tg_solve = args.tg_solve.unwrap_or(sc.guidance.tg_solve);
+    if let Some(min) = args.free_time_min {
+        sc.guidance.free_time_min = FreeTimes::Every(min);
+    }
     sc.check_passes()?;
     if let Some(file) = args.emit_sbatch {
         let tasks = match &args.shard {

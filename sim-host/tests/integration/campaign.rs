@@ -92,19 +92,32 @@ fn one_thread_two_threads_and_four_shards_give_the_same_bits() {
 }
 
 /// TG by multiple shooting gives the same bits on one and two threads:
-/// each sample carries its own warm starts from TCM to TCM.
+/// each sample carries its own warm starts from TCM to TCM. So it does
+/// with free target times.
 #[test]
 fn tg_by_multiple_shooting_gives_the_same_bits_on_one_and_two_threads() {
     let mut sc = small(8, 2);
     sc.laws = vec![sim_host::tour::uplink::Law::Tg];
     sc.guidance.set("recentred").unwrap();
     sc.guidance.tg_solve = sim_host::ground::guidance::TgSolve::Multiple;
+    let mut free = sc.clone();
+    free.guidance.free_time_min = sim_host::tour::uplink::FreeTimes::Every(30.0);
     let c = Campaign::new(sc).unwrap();
     let (a, b) = (tmp("ms-t1"), tmp("ms-t2"));
     run(&c, &a, Shard::ALL, 1);
     run(&c, &b, Shard::ALL, 2);
     assert_eq!(merge(&a), merge(&b), "summary.json differs between 1 and 2 threads");
     assert_eq!(parts(&a, 4), parts(&b, 4));
+    let f = Campaign::new(free).unwrap();
+    let (fa, fb) = (tmp("ms-free-t1"), tmp("ms-free-t2"));
+    run(&f, &fa, Shard::ALL, 1);
+    run(&f, &fb, Shard::ALL, 2);
+    assert_eq!(merge(&fa), merge(&fb), "free times: summary.json differs between 1 and 2 threads");
+    assert_eq!(parts(&fa, 4), parts(&fb, 4));
+    assert_ne!(merge(&fa), merge(&a), "the free times changed nothing");
+    for d in [fa, fb] {
+        let _ = std::fs::remove_dir_all(d);
+    }
     // The report names the solve, not a pass count it did not use.
     let html = std::fs::read_to_string(a.join("report.html")).unwrap();
     assert!(
@@ -491,6 +504,25 @@ fn the_command_line_refuses_what_cannot_work_before_any_flight() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(Manifest::load(&dir.join("campaign-mini")).unwrap().scenario.seed, 5);
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// A free target time that cannot be flown is refused by its key before
+/// any flight: a negative or non-finite window, a flyby the tour does not
+/// have.
+#[test]
+fn free_target_times_that_cannot_be_flown_are_refused_by_key() {
+    use sim_host::tour::uplink::FreeTimes;
+    let per = |label: &str, min: f64| FreeTimes::PerFlyby([(label.to_string(), min)].into());
+    for (free, says) in [
+        (FreeTimes::Every(-5.0), "guidance.free_time_min = -5"),
+        (per("8C1", f64::NAN), "guidance.free_time_min.8C1"),
+        (per("9X9", 30.0), "9X9"),
+    ] {
+        let mut sc = Scenario::reference();
+        sc.guidance.free_time_min = free;
+        let err = Campaign::new(sc).err().expect("refused").to_string();
+        assert!(err.contains(says), "{err}");
+    }
 }
 
 #[test]
