@@ -198,6 +198,22 @@ pub fn reference_tg_problem() -> TgProblem<24, 12> {
     p
 }
 
+/// [`reference_tg_problem`] with the C/As of the second and third flybys
+/// free, the second's window (1 µs) narrower than its shift: the worst
+/// case of [`crate::tg::solve_with_times`], two eliminations and a window
+/// that binds (two factorisations).
+pub fn reference_tg_problem_free() -> TgProblem<24, 12> {
+    let mut plan = reference_plan(GuidanceLaw::Target(TgSettings::default()), NavSource::GroundFix);
+    for (e, window_s) in [(1, 1.0e-6), (2, 3600.0)] {
+        if let Some(ev) = plan.events.get_mut(e) {
+            ev.free_time_s = window_s;
+        }
+    }
+    let mut p = TgProblem::new();
+    plan.tg_problem(0, &reference_deviation(), &mut p);
+    p
+}
+
 /// A deviation of the size of the scenario's dispersion: 5 km, 1 cm/s.
 pub fn reference_deviation() -> StateDev {
     [4.0, -5.0, 3.0, 1.0e-5, -0.7e-5, 0.4e-5]

@@ -629,22 +629,25 @@ impl<const T: usize, const R: usize, const K: usize> Plan<T, R, K> {
             }
             let _ = out.rows.push(row);
         }
-        while let Some(t) = of_row.iter().take(out.rows.len()).position(|(_, _, gives)| *gives) {
-            let (Some(&trigger), Some(&(event, rate, _))) = (out.rows.get(t), of_row.get(t)) else { break };
+        for (t, &(event, rate, gives)) in of_row.iter().enumerate().take(out.rows.len()) {
+            let Some(&trigger) = out.rows.get(t).filter(|_| gives) else { continue };
             for (i, (row, (e, ci, _))) in out.rows.iter_mut().zip(&of_row).enumerate() {
                 if *e == event && i != t {
                     let alpha = ci / rate;
-                    for (b, g) in row.b.as_flattened_mut().iter_mut().zip(trigger.b.as_flattened()) {
-                        *b -= alpha * g;
-                    }
+                    crate::dense::axpy(row.b.as_flattened_mut(), -alpha, trigger.b.as_flattened());
                     row.rhs -= alpha * trigger.rhs;
                 }
             }
-            out.rows.remove(t);
-            of_row.copy_within(t + 1.., t);
             let bound_s = self.events.get(usize::from(event)).map_or(0.0, |e| e.free_time_s);
             let _ = out.times.push(FreeTime { trigger, rate, bound_s, fixed_s: None });
         }
+        // The trigger rows that gave their times leave the rows.
+        let mut i = 0;
+        out.rows.retain(|_| {
+            let gives = of_row.get(i).is_some_and(|r| r.2);
+            i += 1;
+            !gives
+        });
     }
 
     /// The plan's identity: the CRC-32 of its postcard payload (the bytes

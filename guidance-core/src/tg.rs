@@ -275,6 +275,7 @@ pub fn solve<const R: usize, const T: usize>(problem: &TgProblem<R, T>, settings
 /// bound fixed there, the most violated first, and solved again. The
 /// problem is left as last solved (fixed times' trigger rows among its
 /// rows).
+#[inline(never)]
 pub fn solve_with_times<const R: usize, const T: usize>(
     problem: &mut TgProblem<R, T>,
     settings: &TgSettings,

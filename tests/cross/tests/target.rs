@@ -65,6 +65,11 @@ fn host_results() -> BTreeMap<String, Vec<u64>> {
     let sol = tg::solve(&problem, &TgSettings::default()).unwrap();
     r.insert("tg.dv".into(), bits(&sol.dv.map(|d| d.0).as_flattened()[..3 * problem.tcms]));
     r.insert("tg.residuals".into(), bits(&sol.residuals[..problem.rows.len()]));
+    let mut free = fixtures::reference_tg_problem_free();
+    let sol = tg::solve_with_times(&mut free, &TgSettings::default()).unwrap();
+    assert!(free.times[0].fixed_s.is_some() && free.times[1].fixed_s.is_none(), "the fixture's first window binds, its second not");
+    r.insert("tg_free.dv".into(), bits(&sol.dv.map(|d| d.0).as_flattened()[..3 * free.tcms]));
+    r.insert("tg_free.times".into(), bits(&sol.times_s[..free.times.len()]));
     let (dx, stm, q) = fixtures::reference_dg();
     r.insert("dg.dv".into(), bits(&dg::solve(&dx, &stm, q).unwrap().0));
     let (mut nav, stm, nominal, m) = fixtures::reference_filter();
@@ -115,10 +120,13 @@ fn check(cpu: &str) {
     for l in stdout.lines().filter(|l| ["calibration", "cost ", "image ", "plan "].iter().any(|p| l.starts_with(p))) {
         report.push_str(&format!("{cpu}: {l}\n"));
     }
-    let tg_cost = fields(&stdout, "cost tg_solve");
-    assert!(tg_cost["stack"] < TG_STACK, "TG stack {} B over budget", tg_cost["stack"]);
-    if cpu == "m7" {
-        assert!(tg_cost["instructions"] < TG_INSTRUCTIONS_M7, "TG {} instructions over budget", tg_cost["instructions"]);
+    // The budget holds with free times too, a window binding.
+    for entry in ["cost tg_solve ", "cost tg_solve_free "] {
+        let tg_cost = fields(&stdout, entry);
+        assert!(tg_cost["stack"] < TG_STACK, "{entry}: TG stack {} B over budget", tg_cost["stack"]);
+        if cpu == "m7" {
+            assert!(tg_cost["instructions"] < TG_INSTRUCTIONS_M7, "{entry}: TG {} instructions over budget", tg_cost["instructions"]);
+        }
     }
     let (_, elf) = run_firmware(cpu, "exec-image");
     let flash = flash_bytes(&elf);

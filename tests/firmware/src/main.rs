@@ -197,6 +197,18 @@ fn main() -> ! {
             ok = false;
         }
     }
+    // The same with two free C/A times, one window binding.
+    let mut free = black_box(fixtures::reference_tg_problem_free());
+    match measure("tg_solve_free", per_tick, || tg::solve_with_times(&mut free, &settings)) {
+        Ok(sol) => {
+            result("tg_free.dv", &sol.dv.map(|d| d.0).as_flattened()[..3 * free.tcms]);
+            result("tg_free.times", &sol.times_s[..free.times.len()]);
+        }
+        Err(e) => {
+            hprintln!("tg_solve_free failed: {:?}", e);
+            ok = false;
+        }
+    }
 
     // Differential guidance.
     let (dx, stm, q) = black_box(fixtures::reference_dg());
