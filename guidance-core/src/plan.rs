@@ -353,7 +353,8 @@ pub use crate::frame::BufferTooSmall;
 /// How well posed each TG solve of the plan will be.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Posedness {
-    /// Rows ahead (events after the TCM).
+    /// Rows ahead (events after the TCM), less the trigger rows that give
+    /// a free C/A time (each eliminates its time, not an impulse).
     pub rows: u16,
     /// Unknowns: 3 × TCMs from this one on that precede the last event ahead.
     pub unknowns: u16,
