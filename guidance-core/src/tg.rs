@@ -274,7 +274,7 @@ pub fn solve<const R: usize, const T: usize>(problem: &TgProblem<R, T>, settings
 /// target times"): [`solve`], then each time whose shift crosses its
 /// bound fixed there, the most violated first, and solved again. The
 /// problem is left as last solved (fixed times' trigger rows among its
-/// rows).
+/// rows): solve a problem once, as [`crate::plan::Plan`] builds it.
 #[inline(never)]
 pub fn solve_with_times<const R: usize, const T: usize>(
     problem: &mut TgProblem<R, T>,

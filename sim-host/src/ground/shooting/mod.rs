@@ -75,7 +75,7 @@
 //!
 //! **Acceleration**: near feasibility (merit below [`ACCELERATE_BELOW`])
 //! the iteration `Δv ← F(Δv)`, `F` the minimum-norm solution at `Δv`, is
-//! Anderson-accelerated over the last [`MEMORY`] iterates ([`anderson`]):
+//! Anderson-accelerated over the last [`MEMORY`] iterates ([`crate::ground::anderson`]):
 //! its linear tail (the step falling by 0.75–0.95 per iteration where the
 //! Lagrangian's curvature on the null space is nearly flat) then ends in a
 //! few iterations.
@@ -141,12 +141,12 @@ pub const DIRECT_ITERATIONS: usize = 8;
 pub const HALVINGS: usize = 6;
 /// Halvings of the null-space part of a step before only its feasibility
 /// part is taken.
-const NULL_HALVINGS: usize = 6;
+pub const NULL_HALVINGS: usize = 6;
 /// Anderson acceleration of the minimum-norm iteration starts once the
 /// merit is below this many tolerances (the linear tail).
-const ACCELERATE_BELOW: f64 = 1e3;
+pub const ACCELERATE_BELOW: f64 = 1e3;
 /// Iterations Anderson acceleration remembers.
-const MEMORY: usize = 5;
+pub const MEMORY: usize = 5;
 /// The smallest continuation increment before the solve has failed.
 pub const MIN_INCREMENT: f64 = 1.0 / 32.0;
 /// Iterations over all stages at most.
