@@ -64,9 +64,10 @@ fn re_centred_guidance_through_the_fmu_uplink_equals_the_in_process_one() {
 fn tg_by_multiple_shooting_through_the_fmu_equals_the_in_process_one() {
     // Multiple shooting's updates (continuation stages included) reach the
     // FMU as any guidance update.
+    // (Free target times change the plan, and the FMU carries the
+    // reference scenario's own plans: it refuses another's by name, so
+    // they are tested through the flight processes, which take the plan.)
     through_the_fmu_and_in_process("multiple", "12", &["--laws", "tg", "--tg-solve", "multiple"]);
-    // With free target times the executive eliminates each C/A shift.
-    through_the_fmu_and_in_process("multiple-free", "12", &["--laws", "tg", "--tg-solve", "multiple", "--free-time-min", "30"]);
 }
 
 #[test]
