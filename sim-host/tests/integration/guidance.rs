@@ -99,6 +99,34 @@ impl Case {
         let tr = self.prop().propagate(slot.od_end, &x, &[to], &mans, &spec, false).unwrap();
         (tr.samples[0].state, tr.approaches)
     }
+
+    /// Fly the planned `sequence` (from TCM `k` on, with the nominal's
+    /// maneuvers) from the cut-off of TCM `k` (nominal + `dx`) to the end:
+    /// per flyby after TCM `k`, its label, altitude error (km) and C/A
+    /// epoch less the nominal's (s).
+    fn flown_flybys(&self, k: usize, dx: &[f64; 6], sequence: &[DeltaV]) -> Vec<(String, f64, f64)> {
+        let slot = &self.plan.tcms[k];
+        let nom = self.plan.nodes[self.plan.node_at(slot.od_end).unwrap()].nominal;
+        let x: [f64; 6] = core::array::from_fn(|i| nom[i] + dx[i]);
+        let mut mans: Vec<Maneuver> =
+            sequence.iter().zip(&self.plan.tcms[k..]).map(|(dv, s)| Maneuver { epoch: s.epoch, dv_kms: dv.0 }).collect();
+        mans.extend(self.n.maneuvers.iter().copied());
+        let specs: Vec<ApproachSpec> = self.n.events.iter().map(|e| ApproachSpec { body: e.body, max_distance_km: 2e5 }).collect();
+        let tr = self.prop().propagate(slot.od_end, &x, &[self.n.spec.end], &mans, &specs, false).unwrap();
+        let mut errors = Vec::new();
+        for ev in self.n.events.iter().filter(|e| e.epoch.0 > slot.epoch.0) {
+            let ca = tr
+                .approaches
+                .iter()
+                .filter(|a| a.body == ev.body)
+                .min_by(|a, b| (a.epoch.0 - ev.epoch.0).abs().total_cmp(&(b.epoch.0 - ev.epoch.0).abs()))
+                .unwrap_or_else(|| panic!("{} not found", ev.label));
+            let r = ca.relative();
+            let alt = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt() - ev.body.radius_km() - ev.altitude_km;
+            errors.push((ev.label.clone(), alt, ca.epoch.0 - ev.epoch.0));
+        }
+        errors
+    }
 }
 
 /// Each pass cuts the miss by ≥ 100× until it is below `floor`.
@@ -215,27 +243,7 @@ fn multiple_shooting_converges_through_three_flybys_and_the_sequence_meets_them(
     assert!(multiple.misses.last().is_some_and(|m| *m < 1.0), "{:?}", multiple.misses);
     let ex = c.executive(k, &dx, Some(&multiple));
     assert_eq!(ex.0.map(f64::to_bits), multiple.command.0.map(f64::to_bits), "the executive's command is the ground's");
-    // Fly the whole planned sequence from the cut-off.
-    let slot = &c.plan.tcms[k];
-    let nom = c.plan.nodes[c.plan.node_at(slot.od_end).unwrap()].nominal;
-    let x: [f64; 6] = core::array::from_fn(|i| nom[i] + dx[i]);
-    let mut mans: Vec<Maneuver> =
-        multiple.sequence.iter().zip(&c.plan.tcms[k..]).map(|(dv, s)| Maneuver { epoch: s.epoch, dv_kms: dv.0 }).collect();
-    mans.extend(c.n.maneuvers.iter().copied());
-    let specs: Vec<ApproachSpec> = c.n.events.iter().map(|e| ApproachSpec { body: e.body, max_distance_km: 2e5 }).collect();
-    let tr = c.prop().propagate(slot.od_end, &x, &[c.n.spec.end], &mans, &specs, false).unwrap();
-    let mut errors = Vec::new();
-    for ev in c.n.events.iter().filter(|e| e.epoch.0 > slot.epoch.0) {
-        let ca = tr
-            .approaches
-            .iter()
-            .filter(|a| a.body == ev.body)
-            .min_by(|a, b| (a.epoch.0 - ev.epoch.0).abs().total_cmp(&(b.epoch.0 - ev.epoch.0).abs()))
-            .unwrap_or_else(|| panic!("{} not found", ev.label));
-        let r = ca.relative();
-        let alt = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt() - ev.body.radius_km() - ev.altitude_km;
-        errors.push((ev.label.clone(), alt, ca.epoch.0 - ev.epoch.0));
-    }
+    let errors = c.flown_flybys(k, &dx, &multiple.sequence);
     println!("flown sequence, altitude error km and C/A epoch error s per flyby: {errors:?}");
     let (label, alt, dt) = &errors[0];
     assert!(alt.abs() < 1e-2 && dt.abs() < 1.0, "{label}: {alt} km, {dt} s");
@@ -385,29 +393,10 @@ fn free_times_at_tcm_1(dx: &[f64; 6], fixed: &Iterated, window_s: f64) -> f64 {
     let norm = |s: &[DeltaV]| s.iter().flat_map(|d| d.0).map(|v| v * v).sum::<f64>().sqrt();
     println!("‖Δv‖: fixed times {:.4} m/s, free {:.4} m/s", 1e3 * norm(&fixed.sequence), 1e3 * norm(&free.sequence));
     assert!(norm(&free.sequence) <= norm(&fixed.sequence) + 1e-5 * (fixed.sequence.len() as f64).sqrt());
-    // Fly the whole planned sequence from the cut-off.
-    let slot = &c.plan.tcms[0];
-    let nom = c.plan.nodes[c.plan.node_at(slot.od_end).unwrap()].nominal;
-    let x: [f64; 6] = core::array::from_fn(|i| nom[i] + dx[i]);
-    let mut mans: Vec<Maneuver> =
-        free.sequence.iter().zip(&c.plan.tcms[..]).map(|(dv, s)| Maneuver { epoch: s.epoch, dv_kms: dv.0 }).collect();
-    mans.extend(c.n.maneuvers.iter().copied());
-    let specs: Vec<ApproachSpec> = c.n.events.iter().map(|e| ApproachSpec { body: e.body, max_distance_km: 2e5 }).collect();
-    let tr = c.prop().propagate(slot.od_end, &x, &[c.n.spec.end], &mans, &specs, false).unwrap();
-    let ahead: Vec<_> = c.n.events.iter().filter(|e| e.epoch.0 > slot.epoch.0).collect();
-    for (ev, tol_km) in ahead.iter().zip([1e-2, 5e-2, 5.0]) {
-        let ca = tr
-            .approaches
-            .iter()
-            .filter(|a| a.body == ev.body)
-            .min_by(|a, b| (a.epoch.0 - ev.epoch.0).abs().total_cmp(&(b.epoch.0 - ev.epoch.0).abs()))
-            .unwrap_or_else(|| panic!("{} not found", ev.label));
-        let r = ca.relative();
-        let alt = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt() - ev.body.radius_km() - ev.altitude_km;
-        let shift = ca.epoch.0 - ev.epoch.0;
-        println!("{}: altitude error {alt:.4} km, C/A {shift:+.1} s from the nominal epoch", ev.label);
-        assert!(alt.abs() < tol_km, "{}: {alt} km", ev.label);
-        assert!(shift.abs() <= window_s + 1.0, "{}: C/A {shift} s off", ev.label);
+    for ((label, alt, shift), tol_km) in c.flown_flybys(0, dx, &free.sequence).iter().zip([1e-2, 5e-2, 5.0]) {
+        println!("{label}: altitude error {alt:.4} km, C/A {shift:+.1} s from the nominal epoch");
+        assert!(alt.abs() < tol_km, "{label}: {alt} km");
+        assert!(shift.abs() <= window_s + 1.0, "{label}: C/A {shift} s off");
     }
     norm(&free.sequence)
 }
