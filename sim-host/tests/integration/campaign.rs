@@ -102,22 +102,23 @@ fn tg_by_multiple_shooting_gives_the_same_bits_on_one_and_two_threads() {
     sc.guidance.tg_solve = sim_host::ground::guidance::TgSolve::Multiple;
     let mut free = sc.clone();
     free.guidance.free_time_min = sim_host::tour::uplink::FreeTimes::Every(30.0);
-    let c = Campaign::new(sc).unwrap();
-    let (a, b) = (tmp("ms-t1"), tmp("ms-t2"));
-    run(&c, &a, Shard::ALL, 1);
-    run(&c, &b, Shard::ALL, 2);
-    assert_eq!(merge(&a), merge(&b), "summary.json differs between 1 and 2 threads");
-    assert_eq!(parts(&a, 4), parts(&b, 4));
-    let f = Campaign::new(free).unwrap();
-    let (fa, fb) = (tmp("ms-free-t1"), tmp("ms-free-t2"));
-    run(&f, &fa, Shard::ALL, 1);
-    run(&f, &fb, Shard::ALL, 2);
-    assert_eq!(merge(&fa), merge(&fb), "free times: summary.json differs between 1 and 2 threads");
-    assert_eq!(parts(&fa, 4), parts(&fb, 4));
-    assert_ne!(merge(&fa), merge(&a), "the free times changed nothing");
-    for d in [fa, fb] {
-        let _ = std::fs::remove_dir_all(d);
-    }
+    // One scenario's campaign on 1 and 2 threads: the same bits; its
+    // first directory and summary.
+    let on_both = |sc: Scenario, tag: &str| {
+        let c = Campaign::new(sc).unwrap();
+        let (a, b) = (tmp(&format!("{tag}-t1")), tmp(&format!("{tag}-t2")));
+        run(&c, &a, Shard::ALL, 1);
+        run(&c, &b, Shard::ALL, 2);
+        assert_eq!(merge(&a), merge(&b), "{tag}: summary.json differs between 1 and 2 threads");
+        assert_eq!(parts(&a, 4), parts(&b, 4));
+        let _ = std::fs::remove_dir_all(b);
+        let summary = merge(&a);
+        (a, summary)
+    };
+    let (a, fixed) = on_both(sc, "ms");
+    let (fa, with_free) = on_both(free, "ms-free");
+    assert_ne!(with_free, fixed, "the free times changed nothing");
+    let _ = std::fs::remove_dir_all(fa);
     // The report names the solve, not a pass count it did not use.
     let html = std::fs::read_to_string(a.join("report.html")).unwrap();
     assert!(
@@ -125,9 +126,7 @@ fn tg_by_multiple_shooting_gives_the_same_bits_on_one_and_two_threads() {
         "{}",
         &html[html.find("Guidance linearisation").unwrap_or(0)..][..600]
     );
-    for d in [a, b] {
-        let _ = std::fs::remove_dir_all(d);
-    }
+    let _ = std::fs::remove_dir_all(a);
 }
 
 /// A small scenario file beside `dir` (`samples` in parts of 4) and the
