@@ -15,6 +15,7 @@
 //! | [`physics`] | bodies, ephemeris, time, force model, integrator, propagation |
 //! | [`input`] | TOML input files (scenarios, tours): read and parsed, errors naming the file |
 //! | [`tour`] | tour files, nominal design, timeline and uplink, OEM |
+//! | [`libration`] | the Earth–Moon kind's design: CR3BP halo orbits |
 //! | [`navigation`] | simulated tracking, knowledge against the truth |
 //! | [`ground`] | the ground's updates of the filter's chain and of the guidance |
 //! | [`links`] | the flight software as the simulator sees it: in process, FMU, iceoryx2 |
@@ -29,6 +30,7 @@
 pub mod campaign;
 pub mod ground;
 pub mod input;
+pub mod libration;
 pub mod links;
 pub mod navigation;
 pub mod optimise;

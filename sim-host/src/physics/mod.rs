@@ -6,6 +6,7 @@
 pub mod body;
 pub mod chebyshev;
 pub mod choice;
+pub mod cr3bp;
 pub mod dop853;
 pub mod dynamics;
 pub mod ephemeris;
