@@ -24,8 +24,9 @@
 //!    until the Jacobi constant passes the one asked, then with `C`
 //!    itself held (`x₀`, `z₀`, `ẏ₀` free, the row `∂C/∂x₀` added).
 
-use crate::physics::cr3bp::{stm, with_identity, Collinear, Cr3bp};
+use crate::physics::cr3bp::{stm, Collinear, Cr3bp};
 use crate::physics::dop853::{integrate, Control, DenseStep, Tolerances};
+use crate::physics::dynamics::with_identity;
 use serde::Serialize;
 
 /// Which half of the family: the sign of `z` at the x–z crossings.
@@ -322,5 +323,34 @@ mod tests {
         // in reciprocal pairs (two at 1 for a periodic orbit).
         let m = nalgebra::Matrix6::from_fn(|i, j| halo.monodromy[i][j]);
         assert!((m.determinant() - 1.0).abs() < 1e-6, "{}", m.determinant());
+    }
+
+    #[test]
+    fn the_halo_flown_in_the_inertial_model_on_a_circular_moon_keeps_its_jacobi_constant() {
+        use crate::physics::dop853::Tolerances;
+        use crate::physics::earth_moon::{CircularMoon, EarthMoonDynamics, LunarForces};
+        use crate::physics::synodic::{time_unit_s, SynodicFrame, MU as EM_MU, REFERENCE_DISTANCE_KM};
+        use guidance_core::Epoch;
+        let sys = Cr3bp { mu: EM_MU };
+        let (halo, _) = halo_with_jacobi(&sys, Collinear::L2, Branch::Northern, 3.09).unwrap();
+        let moon = CircularMoon { distance_km: REFERENCE_DISTANCE_KM, phase_rad: 1.1 };
+        let dynamics = EarthMoonDynamics { ephemeris: &moon, forces: LunarForces::EARTH_MOON, srp_km3_s2: 0.0 };
+        let t0 = 7.6e8;
+        let x0 = SynodicFrame::at(&moon, Epoch(t0), false).unwrap().to_inertial(&halo.x0);
+        let synodic = |t: f64, x: &[f64; 6]| SynodicFrame::at(&moon, Epoch(t), false).unwrap().to_synodic(x);
+        let c0 = sys.jacobi(&synodic(t0, &x0));
+        let tol = Tolerances { rtol: 1e-13, atol: 1e-12, ..Tolerances::default() };
+        let mut worst = 0.0_f64;
+        let t1 = t0 + halo.period * time_unit_s();
+        let (_, x1, _) = integrate(&dynamics, t0, &x0, t1, &tol, |d| {
+            worst = worst.max((sys.jacobi(&synodic(d.t_end(), &d.state_at(d.t_end()))) - c0).abs());
+            Control::Continue
+        })
+        .unwrap();
+        assert!((c0 - 3.09).abs() < 1e-12 && worst < 1e-12, "C₀ − 3.09 = {:e}, drift {worst:e}", c0 - 3.09);
+        // And it closes: the inertial flight agrees with the CR3BP's.
+        let back = synodic(t1, &x1);
+        let miss = (0..6).fold(0.0_f64, |m, k| m.max((back[k] - halo.x0[k]).abs()));
+        assert!(miss < 1e-9, "{miss:e}");
     }
 }

@@ -127,7 +127,8 @@ impl Ode<6> for Cr3bp {
 }
 
 /// The state with its STM, `[ρ; ρ̇; Φ]`, Φ row-major in `y[6..42]`,
-/// `Φ̇ = A Φ` (module documentation); start it with `Φ = I`.
+/// `Φ̇ = A Φ` (module documentation); start it with `Φ = I`
+/// ([`crate::physics::dynamics::with_identity`]).
 impl Ode<42> for Cr3bp {
     type Error = Infallible;
     fn rhs(&self, _t: f64, y: &[f64; 42], dy: &mut [f64; 42]) -> Result<(), Infallible> {
@@ -151,16 +152,6 @@ impl Ode<42> for Cr3bp {
     }
 }
 
-/// `[x; Φ = I]`, the start of an [`Ode<42>`] integration.
-pub fn with_identity(x: &[f64; 6]) -> [f64; 42] {
-    let mut y = [0.0; 42];
-    y[..6].copy_from_slice(x);
-    for i in 0..6 {
-        y[6 + 7 * i] = 1.0;
-    }
-    y
-}
-
 /// Φ of an [`Ode<42>`] state.
 pub fn stm(y: &[f64; 42]) -> [[f64; 6]; 6] {
     core::array::from_fn(|i| core::array::from_fn(|j| y[6 + 6 * i + j]))
@@ -170,6 +161,7 @@ pub fn stm(y: &[f64; 42]) -> [[f64; 6]; 6] {
 mod tests {
     use super::*;
     use crate::physics::dop853::{integrate, Control, Tolerances};
+    use crate::physics::dynamics::with_identity;
 
     /// The Earth–Moon mass parameter of docs/scenarios/lumio.md.
     const MU: f64 = 0.012_150_584_269_94;

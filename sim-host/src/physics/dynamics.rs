@@ -93,7 +93,7 @@ impl<'e> Dynamics<'e> {
         let want_g = jac.is_some();
         point_mass(mu, r, &mut a, want_g.then_some(&mut g));
         if self.forces.j2 {
-            j2(t, r, &mut a, want_g.then_some(&mut g));
+            j2(Body::Jupiter.mu_km3_s2(), J2_JUPITER, R_JUPITER_KM, &jupiter_pole(t), r, &mut a, want_g.then_some(&mut g));
         }
         let p = self.perturbers(t)?;
         for i in 0..p.n {
@@ -114,7 +114,7 @@ impl<'e> Dynamics<'e> {
 }
 
 /// Add `−μ d/d³` to `a` and `−μ/d³ (I − 3 d̂d̂ᵀ)` to `g`.
-fn point_mass(mu: f64, d: &[f64; 3], a: &mut [f64; 3], g: Option<&mut [[f64; 3]; 3]>) {
+pub(crate) fn point_mass(mu: f64, d: &[f64; 3], a: &mut [f64; 3], g: Option<&mut [[f64; 3]; 3]>) {
     let r2 = dot(d, d);
     let r = r2.sqrt();
     let m3 = mu / (r2 * r);
@@ -131,13 +131,14 @@ fn point_mass(mu: f64, d: &[f64; 3], a: &mut [f64; 3], g: Option<&mut [[f64; 3];
     }
 }
 
-/// Add the J2 acceleration and its gradient (module documentation).
-fn j2(t: f64, r: &[f64; 3], a: &mut [f64; 3], g: Option<&mut [[f64; 3]; 3]>) {
-    let p = jupiter_pole(t);
-    let k = -1.5 * J2_JUPITER * Body::Jupiter.mu_km3_s2() * R_JUPITER_KM * R_JUPITER_KM;
+/// Add the J2 acceleration and its gradient (module documentation) of a
+/// body of parameter `mu` (km³/s²), zonal coefficient `j2` at reference
+/// radius `radius_km`, spin axis `p` (unit, ICRF).
+pub(crate) fn j2(mu: f64, j2: f64, radius_km: f64, p: &[f64; 3], r: &[f64; 3], a: &mut [f64; 3], g: Option<&mut [[f64; 3]; 3]>) {
+    let k = -1.5 * j2 * mu * radius_km * radius_km;
     let r2 = dot(r, r);
     let rn = r2.sqrt();
-    let s = dot(&p, r);
+    let s = dot(p, r);
     let r5 = 1.0 / (r2 * r2 * rn);
     let r7 = r5 / r2;
     let f = r5 - 5.0 * s * s * r7;
@@ -183,18 +184,35 @@ impl Ode<42> for Dynamics<'_> {
     fn rhs(&self, t: f64, y: &[f64; 42], dy: &mut [f64; 42]) -> Result<(), EphemerisError> {
         let mut g = [[0.0; 3]; 3];
         let a = self.acceleration(t, &[y[0], y[1], y[2]], Some(&mut g))?;
-        dy[..3].copy_from_slice(&y[3..6]);
-        dy[3..6].copy_from_slice(&a);
-        let psi = |i: usize, j: usize| y[6 + 6 * i + j];
-        let tau = STM_TIME_SCALE_S;
-        for j in 0..6 {
-            for i in 0..3 {
-                dy[6 + 6 * i + j] = psi(i + 3, j) / tau;
-                dy[6 + 6 * (i + 3) + j] = tau * (g[i][0] * psi(0, j) + g[i][1] * psi(1, j) + g[i][2] * psi(2, j));
-            }
-        }
+        scaled_variational(y, &a, &g, dy);
         Ok(())
     }
+}
+
+/// The right-hand side of `[r; v; Ψ]` (the [`Ode<42>`] system) from the
+/// acceleration `a` and its gradient `g = ∂a/∂r` at `y`, for every force
+/// model whose acceleration depends on position only.
+pub(crate) fn scaled_variational(y: &[f64; 42], a: &[f64; 3], g: &[[f64; 3]; 3], dy: &mut [f64; 42]) {
+    dy[..3].copy_from_slice(&y[3..6]);
+    dy[3..6].copy_from_slice(a);
+    let psi = |i: usize, j: usize| y[6 + 6 * i + j];
+    let tau = STM_TIME_SCALE_S;
+    for j in 0..6 {
+        for i in 0..3 {
+            dy[6 + 6 * i + j] = psi(i + 3, j) / tau;
+            dy[6 + 6 * (i + 3) + j] = tau * (g[i][0] * psi(0, j) + g[i][1] * psi(1, j) + g[i][2] * psi(2, j));
+        }
+    }
+}
+
+/// `[x; Ψ = I]`, the start of an [`Ode<42>`] integration.
+pub fn with_identity(x: &[f64; 6]) -> [f64; 42] {
+    let mut y = [0.0; 42];
+    y[..6].copy_from_slice(x);
+    for i in 0..6 {
+        y[6 + 7 * i] = 1.0;
+    }
+    y
 }
 
 /// `Φ = S⁻¹ Ψ S` from an augmented state of the [`Ode<42>`] system.

@@ -9,10 +9,12 @@ pub mod choice;
 pub mod cr3bp;
 pub mod dop853;
 pub mod dynamics;
+pub mod earth_moon;
 pub mod ephemeris;
 pub mod jet;
 pub mod propagate;
 #[cfg(feature = "spice")]
 pub mod spice;
+pub mod synodic;
 pub mod time;
 pub mod vec3;

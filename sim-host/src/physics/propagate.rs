@@ -138,12 +138,7 @@ impl Augmented<6> for Plain {
 struct WithStm;
 impl Augmented<42> for WithStm {
     fn start(x: &[f64; 6]) -> [f64; 42] {
-        let mut y = [0.0; 42];
-        y[..6].copy_from_slice(x);
-        for i in 0..6 {
-            y[6 + 7 * i] = 1.0;
-        }
-        y
+        crate::physics::dynamics::with_identity(x)
     }
     fn stm(y: &[f64; 42]) -> Option<Stm> {
         Some(crate::physics::dynamics::stm_of(y))
@@ -315,7 +310,7 @@ impl Propagator<'_> {
 /// Illinois method (Dowell & Jarratt 1971): regula falsi that halves the
 /// retained end's value when the same end is kept twice; superlinear and
 /// never leaves the bracket. Stops when the bracket is below `tol`.
-fn illinois<E>(f: impl Fn(f64) -> Result<f64, E>, mut a: f64, mut fa: f64, mut b: f64, mut fb: f64, tol: f64) -> Result<f64, E> {
+pub(crate) fn illinois<E>(f: impl Fn(f64) -> Result<f64, E>, mut a: f64, mut fa: f64, mut b: f64, mut fb: f64, tol: f64) -> Result<f64, E> {
     if fa == 0.0 {
         return Ok(a);
     }

@@ -10,6 +10,7 @@
 //! with the file and the body named, before any trajectory is flown.
 
 use crate::physics::body::Body;
+use crate::physics::earth_moon::{LunarBody, LunarEphemeris, LunarError};
 use crate::physics::ephemeris::{BodyState, DAY_S};
 use crate::physics::time::iso_tdb;
 use anise::constants::orientations::J2000;
@@ -33,12 +34,16 @@ pub const fn naif_id(body: Body) -> i32 {
     }
 }
 
+/// NAIF id of the Moon.
+pub const MOON: i32 = 301;
+
 /// A name for NAIF id `id` in messages.
 pub fn naif_name(id: i32) -> String {
     let known = [Body::Jupiter, Body::Io, Body::Europa, Body::Ganymede, Body::Callisto, Body::Sun, Body::Earth];
     match known.iter().find(|b| naif_id(**b) == id) {
         Some(b) => format!("{} (NAIF {id})", b.name()),
         None if id == JUPITER_BARYCENTRE => format!("the Jupiter barycentre (NAIF {id})"),
+        None if id == MOON => format!("moon (NAIF {id})"),
         None => format!("NAIF {id}"),
     }
 }
@@ -156,9 +161,22 @@ impl SpkFile {
         Ok(())
     }
 
-    /// State of `target` relative to `observer` (NAIF ids), km and km/s.
+    /// State of `target` relative to `observer` (NAIF ids), km and km/s,
+    /// at hifitime's TDB `epoch` (the Jovian kind's reading, kept for its
+    /// results' bits: hifitime's TDB and SPICE's ET differ by
+    /// microseconds, 10 cm for Jupiter; [`SpkFile::state_et`] reads the
+    /// kernel at the epoch itself).
     pub fn state(&self, target: i32, observer: i32, epoch: Epoch) -> Result<BodyState, KernelError> {
-        let t = hifitime::Epoch::from_tdb_seconds(epoch.0);
+        self.query(target, observer, epoch, hifitime::Epoch::from_tdb_seconds(epoch.0))
+    }
+
+    /// State of `target` relative to `observer` at `epoch` taken as SPICE
+    /// ephemeris time (TDB as the kernel's own time argument).
+    pub fn state_et(&self, target: i32, observer: i32, epoch: Epoch) -> Result<BodyState, KernelError> {
+        self.query(target, observer, epoch, hifitime::Epoch::from_et_seconds(epoch.0))
+    }
+
+    fn query(&self, target: i32, observer: i32, epoch: Epoch, t: hifitime::Epoch) -> Result<BodyState, KernelError> {
         let query = || self.almanac.translate(Frame::new(target, J2000), Frame::new(observer, J2000), t, None);
         let failed = |reason: String| KernelError::Query {
             path: self.path.clone(),
@@ -175,5 +193,42 @@ impl SpkFile {
         } else {
             Err(failed("the kernel gave a non-finite state".into()))
         }
+    }
+}
+
+/// The Earth–Moon kind's ephemeris from one SPK kernel (DE440): the Moon
+/// and the Sun relative to the Earth, both checked over the design's
+/// window when opened ([`SpkFile::check`]), so that a state asked inside
+/// it is only refused for a damaged segment.
+pub struct LunarKernel {
+    spk: SpkFile,
+}
+
+impl LunarKernel {
+    /// Open the kernel at `path` for epochs in `[from, to]`.
+    pub fn open(path: &str, from: Epoch, to: Epoch) -> Result<LunarKernel, KernelError> {
+        let spk = SpkFile::load(path)?;
+        let earth = naif_id(Body::Earth);
+        for target in [MOON, naif_id(Body::Sun)] {
+            spk.check(target, earth, from, to)?;
+        }
+        Ok(LunarKernel { spk })
+    }
+}
+
+impl LunarEphemeris for LunarKernel {
+    fn state(&self, body: LunarBody, epoch: Epoch) -> Result<BodyState, LunarError> {
+        if !epoch.0.is_finite() {
+            return Err(LunarError::NonFiniteEpoch(epoch.0));
+        }
+        let target = match body {
+            LunarBody::Moon => MOON,
+            LunarBody::Sun => naif_id(Body::Sun),
+        };
+        self.spk.state_et(target, naif_id(Body::Earth), epoch).map_err(|_| LunarError::NoState { body, epoch_s: epoch.0 })
+    }
+
+    fn describe(&self) -> String {
+        format!("SPK kernel {} (Moon and Sun relative to the Earth)", self.spk.path())
     }
 }

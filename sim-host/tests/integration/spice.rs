@@ -322,3 +322,42 @@ fn a_campaign_flies_on_de440_and_every_output_says_so() {
     assert!(n.ephemeris.starts_with("hybrid"), "{}", n.ephemeris);
     assert!(std::fs::read_to_string(dir.join("n.oem")).unwrap().contains("hybrid"));
 }
+
+#[test]
+fn the_moon_and_the_sun_from_de440_agree_with_an_independent_reader_of_the_kernel() {
+    use sim_host::physics::earth_moon::{LunarBody, LunarEphemeris};
+    use sim_host::physics::spice::LunarKernel;
+    // LUMIO's design window, January–March 2024, and a day beyond.
+    let (from, to) = (parse_epoch("2024-01-01T00:00:00").unwrap(), parse_epoch("2024-04-01T00:00:00").unwrap());
+    let kernel = LunarKernel::open(&de440(), from, to).unwrap();
+    let epochs: Vec<f64> = (0..7).map(|k| from.0 + k as f64 * 15.1 * DAY_S + 1234.5).collect();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/lunar_reference.py");
+    let out = Command::new("python3")
+        .arg(script)
+        .arg(de440())
+        .args(epochs.iter().map(|t| format!("{t:?}")))
+        .output()
+        .expect("python3 with jplephem (scripts/test-all.sh installs it)");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<Vec<f64>> =
+        String::from_utf8_lossy(&out.stdout).lines().map(|l| l.split_whitespace().map(|c| c.parse().unwrap()).collect()).collect();
+    assert_eq!(lines.len(), epochs.len());
+    let mut worst = [[0.0_f64; 2]; 2]; // [Moon, Sun] × [position, velocity]
+    for (t, line) in epochs.iter().zip(&lines) {
+        for (k, body) in [LunarBody::Moon, LunarBody::Sun].into_iter().enumerate() {
+            let s = kernel.state(body, Epoch(*t)).unwrap();
+            for i in 0..6 {
+                worst[k][i / 3] = worst[k][i / 3].max((s[i] - line[6 * k + i]).abs());
+            }
+        }
+    }
+    // The same coefficients read twice: they differ by how each carries
+    // the epoch (anise in nanoseconds of hifitime, jplephem as a two-part
+    // Julian date of 0.2 µs resolution here): below 10⁻⁶ km at the Moon's
+    // 1 km/s, 3·10⁻⁵ km at the Sun's 30 km/s; velocities 10⁻⁹ km/s
+    // (measured 1.2·10⁻⁷ km, 3.3·10⁻⁶ km, 7·10⁻¹³ km/s).
+    assert!(worst[0][0] < 1e-6 && worst[1][0] < 3e-5 && worst[0][1].max(worst[1][1]) < 1e-9, "{worst:?} km, km/s");
+    // And the window is enforced by name before any use.
+    let late = LunarKernel::open(&de440(), from, parse_epoch("2700-01-01T00:00:00").unwrap()).err().unwrap().to_string();
+    assert!(late.contains("covers") && late.contains("NAIF"), "{late}");
+}
