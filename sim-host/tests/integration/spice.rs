@@ -361,3 +361,34 @@ fn the_moon_and_the_sun_from_de440_agree_with_an_independent_reader_of_the_kerne
     let late = LunarKernel::open(&de440(), from, parse_epoch("2700-01-01T00:00:00").unwrap()).err().unwrap().to_string();
     assert!(late.contains("covers") && late.contains("NAIF"), "{late}");
 }
+
+#[test]
+fn the_quasi_halo_converges_in_de440_over_the_design_window_and_stays_near_its_jacobi_constant() {
+    use sim_host::libration::halo::{halo_with_jacobi, Branch};
+    use sim_host::libration::quasi_halo::quasi_halo;
+    use sim_host::physics::cr3bp::{Collinear, Cr3bp};
+    use sim_host::physics::earth_moon::{EarthMoonDynamics, LunarForces, SRP_GAMMA0_KM3_S2};
+    use sim_host::physics::spice::LunarKernel;
+    use sim_host::physics::synodic::MU;
+    let (from, to) = (parse_epoch("2024-01-01T00:00:00").unwrap(), parse_epoch("2024-04-30T00:00:00").unwrap());
+    let kernel = LunarKernel::open(&de440(), from, to).unwrap();
+    let sys = Cr3bp { mu: MU };
+    let (halo, _) = halo_with_jacobi(&sys, Collinear::L2, Branch::Northern, 3.09).unwrap();
+    let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: LunarForces::FULL, srp_km3_s2: SRP_GAMMA0_KM3_S2 * 0.08 * 0.02 };
+    let q = quasi_halo(&dynamics, &sys, &halo, from, to, 4).unwrap();
+    // Continuity to the integrator's accuracy, 10⁻⁶ km and 10⁻⁹ km/s
+    // (measured 8·10⁻⁷ km, 5·10⁻¹² km/s after 7 iterations).
+    assert!(q.continuity_km < 1e-6 && q.continuity_km_s < 1e-9, "{:e} km {:e} km/s", q.continuity_km, q.continuity_km_s);
+    // Each node re-flown from its predecessor lands on it (the residual
+    // is real, not the solver's own bookkeeping).
+    for w in q.nodes.windows(2).step_by(7) {
+        let end = sim_host::libration::flow::flow(&dynamics, w[0].epoch, &w[0].state, w[1].epoch).unwrap();
+        let miss = (0..3).map(|k| (end[k] - w[1].state[k]).powi(2)).sum::<f64>().sqrt();
+        assert!(miss < 1e-5, "{miss} km");
+    }
+    // The Sun and the Moon's eccentric orbit make C vary along the orbit
+    // by a few 10⁻², about the CR3BP's 3.09 (measured 3.063–3.107, mean
+    // 3.0905).
+    assert!((q.jacobi[1] - 3.09).abs() < 5e-3 && q.jacobi[2] - q.jacobi[0] < 0.1, "{:?}", q.jacobi);
+    assert!((q.z_amplitude_km - halo.z_amplitude * 384_400.0).abs() < 0.05 * 49_000.0, "{} km", q.z_amplitude_km);
+}
