@@ -35,3 +35,55 @@ pub fn read(path: &Path) -> Result<String, InputError> {
 pub fn parse<T: DeserializeOwned>(text: &str, path: &str) -> Result<T, InputError> {
     toml::from_str(text).map_err(|e| InputError::Parse { path: path.into(), message: e.to_string() })
 }
+
+/// The kind of mission a scenario file describes, its top-level `kind`
+/// key (docs/REFERENCE.md, "Mission kinds"): what dynamics, events and
+/// nominal design it takes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MissionKind {
+    /// A multi-flyby tour of the Galilean moons (the key may be left out).
+    #[default]
+    JovianTour,
+    /// A transfer from a low lunar orbit to an Earth–Moon L2 quasi-halo.
+    EarthMoon,
+}
+
+impl MissionKind {
+    /// Every kind, as the `kind` key spells it.
+    pub const ALL: [MissionKind; 2] = [MissionKind::JovianTour, MissionKind::EarthMoon];
+
+    /// As the `kind` key spells it.
+    pub const fn name(self) -> &'static str {
+        match self {
+            MissionKind::JovianTour => "jovian-tour",
+            MissionKind::EarthMoon => "earth-moon",
+        }
+    }
+
+    /// Whether this is the Jovian tour (the default, left out of written files).
+    pub fn is_jovian_tour(&self) -> bool {
+        *self == MissionKind::JovianTour
+    }
+}
+
+/// The kind `text` (named `path` in messages) names with its top-level
+/// `kind` key; a Jovian tour when it has none. Read before the rest, so
+/// that a file of another kind is refused by its kind, not by the first
+/// key the other kind does not know.
+pub fn kind_of(text: &str, path: &str) -> Result<MissionKind, InputError> {
+    let table: toml::Table = parse(text, path)?;
+    match table.get("kind") {
+        None => Ok(MissionKind::JovianTour),
+        Some(toml::Value::String(s)) => MissionKind::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| InputError::Parse {
+            path: path.into(),
+            message: format!(
+                "kind = {s:?}: not a mission kind; the kinds are {}",
+                MissionKind::ALL.iter().map(|k| format!("{:?}", k.name())).collect::<Vec<_>>().join(", ")
+            ),
+        }),
+        Some(v) => {
+            Err(InputError::Parse { path: path.into(), message: format!("kind = {v}: a mission kind is a string, e.g. \"earth-moon\"") })
+        }
+    }
+}

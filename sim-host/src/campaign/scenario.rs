@@ -11,7 +11,7 @@
 
 use crate::campaign::sample::ErrorModel;
 use crate::ground::guidance::TgSolve;
-use crate::input::InputError;
+use crate::input::{InputError, MissionKind};
 use crate::navigation::tracking::TrackingSettings;
 use crate::physics::choice::EphemerisChoice;
 use crate::tour::nominal::{Nominal, TourSpec};
@@ -29,6 +29,10 @@ pub const REFERENCE_TOML: &str = include_str!("../../data/europa-reference.toml"
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
+    /// The mission kind: a campaign flies the Jovian tour's (the key is
+    /// left out of written files).
+    #[serde(skip_serializing_if = "MissionKind::is_jovian_tour")]
+    pub kind: MissionKind,
     /// A name for the report.
     pub name: String,
     /// Campaign seed: sample `i` draws from the stream `(seed, i)` alone.
@@ -377,6 +381,7 @@ pub struct Timeline {
 impl Default for Scenario {
     fn default() -> Self {
         Scenario {
+            kind: MissionKind::JovianTour,
             name: "Europa phase, reference".into(),
             seed: 20_300_901,
             samples: 1000,
@@ -455,6 +460,14 @@ pub enum ScenarioError {
     /// The file could not be read, or is not a scenario's TOML.
     #[error(transparent)]
     Input(#[from] InputError),
+    /// A scenario of a mission kind campaigns do not fly.
+    #[error("{path}: kind = {kind:?}: campaigns, UQ and the schedule optimisation fly the jovian-tour kind; an {kind} scenario is designed by `sim-host nominal --design --scenario {path}`")]
+    Kind {
+        /// The file.
+        path: String,
+        /// Its kind.
+        kind: &'static str,
+    },
     /// A value out of its domain.
     #[error("{key} = {value}: {why}")]
     Value {
@@ -484,8 +497,13 @@ pub enum ScenarioError {
 }
 
 impl Scenario {
-    /// Parse `text` (named `path` in messages).
+    /// Parse `text` (named `path` in messages); a file of another mission
+    /// kind is refused by its kind.
     pub fn parse(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
+        let kind = crate::input::kind_of(text, path)?;
+        if kind != MissionKind::JovianTour {
+            return Err(ScenarioError::Kind { path: path.into(), kind: kind.name() });
+        }
         Ok(crate::input::parse(text, path)?)
     }
 

@@ -9,6 +9,7 @@ mod cut;
 mod ephemeris;
 mod error;
 mod fly;
+mod libration;
 mod nominal;
 mod optimise;
 mod parts;

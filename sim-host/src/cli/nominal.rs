@@ -4,6 +4,7 @@
 use crate::cli::args::{read_nominal, EphemerisArgs};
 use crate::cli::error::{json, write};
 use crate::cli::Error;
+use sim_host::input::MissionKind;
 use sim_host::physics::ephemeris::Ephemeris;
 use sim_host::physics::time::iso_tdb;
 use sim_host::tour::nominal::{design_tolerances, FlybyReport, Nominal, Shooting, TourSpec};
@@ -25,6 +26,18 @@ pub struct Args {
     /// most this many iterations (moves the untargeted latitudes).
     #[arg(long, default_value_t = 0, requires = "design")]
     min_eu1: usize,
+    /// With --design: a scenario file of another mission kind to design
+    /// instead of a tour (today the earth-moon kind,
+    /// sim-host/data/lumio.toml; needs the spice feature).
+    #[arg(long, requires = "design", conflicts_with_all = ["tour", "min_eu1"], value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// With --scenario: the SPK kernel (DE440) with the Moon and the Sun,
+    /// over the file's dynamics.kernel.
+    #[arg(long, requires = "scenario", value_name = "FILE")]
+    spk: Option<String>,
+    /// With --scenario: the folder the design is written to.
+    #[arg(long, requires = "scenario", default_value = "design-earth-moon")]
+    out_dir: PathBuf,
     /// Nominal file to load (default: the built-in one).
     #[arg(long, conflicts_with = "design")]
     file: Option<PathBuf>,
@@ -37,7 +50,17 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<(), Error> {
-    let Args { ephemeris, design, tour, min_eu1, file, out, oem } = args;
+    let Args { ephemeris, design, tour, min_eu1, scenario, spk, out_dir, file, out, oem } = args;
+    if let Some(path) = scenario {
+        let text = crate::cli::error::read(&path)?;
+        return match sim_host::input::kind_of(&text, &path.display().to_string()).map_err(|e| Error::Refused(e.to_string()))? {
+            MissionKind::EarthMoon => crate::cli::libration::run(&path, spk.as_deref(), &out_dir),
+            MissionKind::JovianTour => Err(Error::Refused(format!(
+                "{}: a jovian-tour scenario flies its tour's nominal: design the tour with --tour FILE",
+                path.display()
+            ))),
+        };
+    }
     // One ephemeris, opened once, over the phase designed or stored.
     let stored = if design { None } else { Some(read_nominal(file.as_deref())?) };
     let spec = match (&stored, &tour) {

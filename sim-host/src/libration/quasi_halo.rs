@@ -11,12 +11,13 @@
 //! kilometre and a metre per second weigh alike; the least-norm step keeps
 //! the solution near the seed's geometry (the CR3BP halo), the ends free.
 
-use crate::libration::flow::{flow_stm, FlowError};
+use crate::libration::flow::{flow, flow_stm, FlowError};
 use crate::libration::halo::{Halo, TOLERANCES as CR3BP_TOLERANCES};
 use crate::physics::cr3bp::Cr3bp;
 use crate::physics::dop853::{integrate, Control};
 use crate::physics::earth_moon::{EarthMoonDynamics, LunarError};
 use crate::physics::synodic::{time_unit_s, SynodicFrame, REFERENCE_DISTANCE_KM};
+use crate::physics::time::iso_tdb;
 use guidance_core::Epoch;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -71,6 +72,16 @@ pub enum QuasiHaloError {
         /// Why.
         error: FlowError,
     },
+    /// A state was asked outside the nodes' span.
+    #[error("epoch {epoch} is outside the quasi-halo, {from} to {to}")]
+    Outside {
+        /// The epoch asked, ISO TDB.
+        epoch: String,
+        /// The first node's, ISO TDB.
+        from: String,
+        /// The last node's.
+        to: String,
+    },
     /// Newton did not converge.
     #[error("multiple shooting did not converge in {iterations} iterations: continuity {km:e} km, {km_s:e} km/s")]
     NotConverged {
@@ -81,6 +92,25 @@ pub enum QuasiHaloError {
         /// Velocity residual left, km/s.
         km_s: f64,
     },
+}
+
+impl QuasiHalo {
+    /// The state at `epoch` (geocentric inertial), flown from the node
+    /// before it.
+    pub fn state_at(&self, dynamics: &EarthMoonDynamics, epoch: Epoch) -> Result<[f64; 6], QuasiHaloError> {
+        let outside = || QuasiHaloError::Outside {
+            epoch: iso_tdb(epoch),
+            from: self.nodes.first().map_or_else(String::new, |n| iso_tdb(n.epoch)),
+            to: self.nodes.last().map_or_else(String::new, |n| iso_tdb(n.epoch)),
+        };
+        let k = self.nodes.partition_point(|n| n.epoch.0 <= epoch.0);
+        let last = self.nodes.last().ok_or_else(outside)?;
+        if k == 0 || !epoch.0.is_finite() || epoch.0 > last.epoch.0 {
+            return Err(outside());
+        }
+        let node = &self.nodes[k - 1];
+        flow(dynamics, node.epoch, &node.state, epoch).map_err(|error| QuasiHaloError::Flow { node: k - 1, error })
+    }
 }
 
 /// Continuity wanted: 10⁻⁶ km and 10⁻⁹ km/s, the integrator's own

@@ -1,6 +1,7 @@
 //! CCSDS Orbit Ephemeris Message (502.0-B-3) export of a trajectory, KVN
-//! form, written with the `ccsds-ndm` crate: centre JUPITER, frame ICRF,
-//! time system TDB, km and km/s.
+//! form, written with the `ccsds-ndm` crate: frame ICRF, time system TDB,
+//! km and km/s; centre JUPITER for a tour (the Earth–Moon kind writes
+//! EARTH through the same [`to_kvn`]).
 
 use ccsds_ndm::common::{OdmHeader, StateVectorAcc};
 use ccsds_ndm::messages::oem::{Oem, OemBody, OemData, OemMetadata, OemSegment};
@@ -29,10 +30,11 @@ fn ccsds_epoch(e: Epoch) -> Result<ccsds_ndm::types::Epoch, OemError> {
     text.parse().map_err(|err| OemError::Ndm(format!("epoch {text}: {err:?}")))
 }
 
-/// The KVN text of an OEM for `object` with `states` (epoch, [r; v]).
-/// The creation date is the first state's epoch, so that the same
-/// trajectory always gives the same file.
-pub fn to_kvn(object: &str, states: &[(Epoch, [f64; 6])], comment: &str) -> Result<String, OemError> {
+/// The KVN text of an OEM for `object` with `states` (epoch, [r; v])
+/// about `centre` (a CCSDS centre name: `JUPITER`, `EARTH`). The creation
+/// date is the first state's epoch, so that the same trajectory always
+/// gives the same file.
+pub fn to_kvn(object: &str, centre: &str, states: &[(Epoch, [f64; 6])], comment: &str) -> Result<String, OemError> {
     let (Some(first), Some(last)) = (states.first(), states.last()) else { return Err(OemError::TooFewStates(states.len())) };
     if states.len() < 2 {
         return Err(OemError::TooFewStates(states.len()));
@@ -54,7 +56,7 @@ pub fn to_kvn(object: &str, states: &[(Epoch, [f64; 6])], comment: &str) -> Resu
     let metadata = OemMetadata::builder()
         .object_name(object)
         .object_id("UNKNOWN")
-        .center_name("JUPITER")
+        .center_name(centre)
         .ref_frame("ICRF")
         .time_system("TDB")
         .start_time(ccsds_epoch(first.0)?)
@@ -92,5 +94,5 @@ pub fn nominal_kvn(n: &crate::tour::nominal::Nominal, eph: &dyn crate::physics::
     let states = crate::tour::uplink::NominalFlow::new(n, eph).and_then(|f| f.states(&epochs))?;
     let rows: Vec<(Epoch, [f64; 6])> = epochs.into_iter().zip(states).collect();
     let comment = format!("{} nominal of sim-host, ephemeris: {}", n.spec.name, n.ephemeris);
-    to_kvn(&n.spec.spacecraft, &rows, &comment)
+    to_kvn(&n.spec.spacecraft, "JUPITER", &rows, &comment)
 }

@@ -4,6 +4,8 @@
 
 use sim_host::campaign::scenario::{Scenario, REFERENCE_TOML};
 use sim_host::campaign::Campaign;
+use sim_host::input::MissionKind;
+use sim_host::libration::design::EarthMoonScenario;
 use std::process::Command;
 
 #[test]
@@ -23,8 +25,9 @@ fn every_shipped_scenario_file_loads_and_builds_its_campaign() {
     for entry in std::fs::read_dir(&data).unwrap() {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        // Tour files are read by tests/tour.rs.
-        if path.extension().is_some_and(|e| e == "toml") && !name.starts_with("tour-") {
+        // Tour files are read by tests/tour.rs, other kinds below.
+        let jovian = || sim_host::input::kind_of(&std::fs::read_to_string(&path).unwrap(), &name).unwrap() == MissionKind::JovianTour;
+        if path.extension().is_some_and(|e| e == "toml") && !name.starts_with("tour-") && jovian() {
             let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             let c = Campaign::new(s).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             let tcms = if name.starts_with("europa-") { 5 } else { 7 };
@@ -175,4 +178,49 @@ fn a_scenario_with_the_europa_tour_file_flies_the_built_in_campaign() {
     assert_eq!(a.flybys, b.flybys);
     assert_eq!(built_in.nominal(), from_file.nominal());
     assert_ne!(a.fingerprint, b.fingerprint, "the scenario names its tour: another campaign");
+}
+
+#[test]
+fn the_earth_moon_scenario_loads_and_other_kinds_are_refused_by_name_before_any_flight() {
+    // The shipped LUMIO file is of its kind and every value checks.
+    let lumio = EarthMoonScenario::lumio().unwrap();
+    assert_eq!(lumio.kind, MissionKind::EarthMoon);
+    let w = lumio.window().unwrap();
+    assert!(w.ephemeris.0 .0 < w.arrivals.0 .0 && w.arrivals.1 .0 < w.halo.1 .0);
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/lumio.toml");
+    // A campaign on it is refused by its kind, naming what designs it.
+    let (err, made) = cli("earth-moon", &std::fs::read_to_string(path).unwrap());
+    assert!(err.contains("kind = \"earth-moon\"") && err.contains("nominal --design --scenario"), "{err}");
+    assert!(!made);
+    // An unknown kind is refused naming the kinds there are.
+    let (err, _) = cli("mars", "kind = \"mars-sample-return\"\nseed = 3\n");
+    assert!(err.contains("kind = \"mars-sample-return\"") && err.contains("\"jovian-tour\", \"earth-moon\""), "{err}");
+    // The design without a kernel, or with a bad value, is refused by key
+    // before anything is flown.
+    let design = |toml: &str| {
+        let file = std::env::temp_dir().join(format!("sim-host-em-{}-{}.toml", toml.len(), std::process::id()));
+        std::fs::write(&file, toml).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
+            .args(["nominal", "--design", "--scenario"])
+            .arg(&file)
+            .args(["--out-dir", "/nonexistent/never"])
+            .output()
+            .unwrap();
+        let _ = std::fs::remove_file(&file);
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let text = std::fs::read_to_string(path).unwrap();
+    let err = design(&text);
+    assert!(err.contains("dynamics.kernel") && err.contains("--spk"), "{err}");
+    let err = design(&text.replace("e = 0.65848", "e = 1.2"));
+    assert!(err.contains("llo.e = 1.2") && err.contains("ellipse"), "{err}");
+    let err = design(&text.replace("arrival_to = \"2024-03-17T00:00:00\"", "arrival_to = \"2025-03-20T00:00:00\""));
+    assert!(err.contains("manifold.arrival_from") && err.contains("stretch_horizon_d"), "{err}");
+    let err = design(&text.replace("[llo]", "[llo]\nperiod_d = 3"));
+    assert!(err.contains("period_d"), "{err}");
+    // A Jovian scenario is not designed through --scenario.
+    let reference = concat!(env!("CARGO_MANIFEST_DIR"), "/data/europa-reference.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host")).args(["nominal", "--design", "--scenario", reference]).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--tour"));
 }

@@ -392,3 +392,110 @@ fn the_quasi_halo_converges_in_de440_over_the_design_window_and_stays_near_its_j
     assert!((q.jacobi[1] - 3.09).abs() < 5e-3 && q.jacobi[2] - q.jacobi[0] < 0.1, "{:?}", q.jacobi);
     assert!((q.z_amplitude_km - halo.z_amplitude * 384_400.0).abs() < 0.05 * 49_000.0, "{} km", q.z_amplitude_km);
 }
+
+/// The shipped LUMIO scenario with the arrivals cut to `from`–`to` and
+/// SLSQP to `evaluations`: a design small enough for a test.
+fn lumio_short(from: &str, to: &str, evaluations: usize) -> sim_host::libration::design::EarthMoonScenario {
+    let mut s = sim_host::libration::design::EarthMoonScenario::lumio().unwrap();
+    s.halo.to = "2024-04-30T00:00:00".into();
+    s.manifold.arrival_from = from.into();
+    s.manifold.arrival_to = to.into();
+    s.transfer.max_evaluations = evaluations;
+    s
+}
+
+#[test]
+fn a_designed_lumio_transfer_meets_the_llo_and_re_propagated_arrives_on_the_quasi_halo() {
+    use sim_host::libration::design::design;
+    use sim_host::physics::earth_moon::{LunarBody, LunarEphemeris, MU_MOON_KM3_S2};
+    use sim_host::physics::spice::LunarKernel;
+    // Arrivals over a day in the cheapest family of the full design
+    // (docs/scenarios/lumio.md, "Our transfers").
+    let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-02T00:00:00", 200);
+    let w = scenario.window().unwrap();
+    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1).unwrap();
+    let d = design(&scenario, &kernel, |_| ()).unwrap();
+    assert!(!d.transfers.is_empty(), "no transfer from {} guesses", d.guesses.len());
+    for t in &d.transfers {
+        let tr = &t.transfer;
+        // The scenario's expectation: 14–18 days, tens of m/s.
+        assert!((14.0..=18.0).contains(&tr.time_of_flight_d()), "ToF {} d", tr.time_of_flight_d());
+        assert!(tr.total_dv_m_s() > 30.0 && tr.total_dv_m_s() < 120.0, "{} m/s", tr.total_dv_m_s());
+        // Continuity at the LLO to a metre; flown forward from the LLO
+        // with its SMIM the transfer arrives within 100 m of the
+        // quasi-halo (the backward flight's noise, 1e-4 km at the LLO,
+        // grown by the forward flight; measured 4 m to 13 m).
+        assert!(tr.continuity_km < 1e-3, "{} km", tr.continuity_km);
+        assert!(t.arrival_miss_km < 0.1, "{} km", t.arrival_miss_km);
+        // The departure is on the LLO: with the SMIM taken off, a
+        // Moon-centred state of the ellipse's semi-major axis.
+        let moon = kernel.state(LunarBody::Moon, tr.departure).unwrap();
+        let rel: Vec<f64> = (0..6).map(|k| tr.departure_state[k] - moon[k] - if k >= 3 { tr.dv_smim_kms[k - 3] } else { 0.0 }).collect();
+        let r = (rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt();
+        let v2 = rel[3] * rel[3] + rel[4] * rel[4] + rel[5] * rel[5];
+        let a = 1.0 / (2.0 / r - v2 / MU_MOON_KM3_S2);
+        assert!((a - scenario.llo.a_km).abs() < 1e-3, "a = {a} km");
+    }
+}
+
+#[test]
+fn the_transfers_reduced_gradient_matches_central_differences() {
+    use sim_host::libration::halo::halo_with_jacobi;
+    use sim_host::libration::llo::LloAngles;
+    use sim_host::libration::manifold::leg;
+    use sim_host::libration::quasi_halo::quasi_halo;
+    use sim_host::libration::transfer::{meet_first_guess, patch, reduced_cost};
+    use sim_host::physics::cr3bp::{Collinear, Cr3bp};
+    use sim_host::physics::earth_moon::EarthMoonDynamics;
+    use sim_host::physics::spice::LunarKernel;
+    use sim_host::physics::synodic::MU;
+    let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-01T12:00:00", 0);
+    let w = scenario.window().unwrap();
+    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1).unwrap();
+    let sys = Cr3bp { mu: MU };
+    let (halo, _) = halo_with_jacobi(&sys, Collinear::L2, scenario.halo.branch, scenario.halo.jacobi).unwrap();
+    let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
+    let q = quasi_halo(&dynamics, &sys, &halo, w.halo.0, w.halo.1, 4).unwrap();
+    let legs: Vec<_> = (0..5)
+        .flat_map(|k| {
+            [1.0, -1.0].map(|s| leg(&dynamics, &q, Epoch(w.arrivals.0 .0 + k as f64 * 10_800.0), s, 1e-3, 16.0 * DAY_S, 20.0 * DAY_S))
+        })
+        .filter_map(Result::ok)
+        .collect();
+    let mut guesses = patch(&scenario.llo, &scenario.patching.grid, &legs);
+    guesses.sort_by(|a, b| a.distance_km.total_cmp(&b.distance_km));
+    let g = guesses[0];
+    let dv0 = meet_first_guess(&dynamics, &q, &scenario.llo, &g).unwrap();
+    // Off the optimum, where the gradient is not zero.
+    let z = [g.periselene.epoch.0 + 600.0, g.arrival.0, g.angles.i + 0.01, g.angles.raan + 0.01, g.angles.argp, g.angles.nu + 0.01];
+    let at = |z: [f64; 6]| {
+        reduced_cost(&dynamics, &q, &scenario.llo, Epoch(z[0]), Epoch(z[1]), &LloAngles::from_array([z[2], z[3], z[4], z[5]]), dv0).unwrap()
+    };
+    let (_, grad, _) = at(z);
+    let scale = grad.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    for k in 0..6 {
+        // Steps of a minute and 1e-4 rad: truncation (h² times the third
+        // derivative) is 1e-8 of the gradient; the cost's noise (the
+        // meeting solved to 1e-4 km, 1e-10 in J) over 2h is 1e-5 of it.
+        let h = if k < 2 { 60.0 } else { 1e-4 };
+        let (mut up, mut dn) = (z, z);
+        up[k] += h;
+        dn[k] -= h;
+        let unit = if k < 2 { 3600.0 } else { 1.0 };
+        let fd = (at(up).0 - at(dn).0) / (2.0 * h) * unit;
+        assert!((fd - grad[k]).abs() < 1e-3 * scale, "dJ/dz{k}: analytic {:e}, differences {fd:e}", grad[k]);
+    }
+}
+
+#[test]
+fn an_earth_moon_design_outside_its_kernel_is_refused_by_name() {
+    use sim_host::physics::spice::LunarKernel;
+    let mut s = lumio_short("2024-03-01T00:00:00", "2024-03-01T12:00:00", 0);
+    s.halo.from = "2650-01-01T00:00:00".into();
+    s.halo.to = "2651-01-01T00:00:00".into();
+    s.manifold.arrival_from = "2650-02-01T00:00:00".into();
+    s.manifold.arrival_to = "2650-02-02T00:00:00".into();
+    let w = s.window().unwrap();
+    let e = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1).err().unwrap().to_string();
+    assert!(e.contains("covers") && (e.contains("moon (NAIF 301)") || e.contains("sun (NAIF 10)")), "{e}");
+}
