@@ -1,9 +1,11 @@
-//! The desktop high-fidelity simulator: Jovian dynamics, ephemeris,
-//! integrator with STM and events, nominal tour design, uplink builder and
-//! Monte Carlo navigation campaigns flying [`guidance_core`].
+//! The desktop high-fidelity simulator: Jovian and Earth–Moon dynamics,
+//! ephemeris, integrator with STM and events, nominal design (tours, and
+//! transfers to an L2 quasi-halo), uplink builder and Monte Carlo
+//! navigation campaigns flying [`guidance_core`].
 //!
 //! Units: km, s, km/s; epochs are [`guidance_core::Epoch`] (TDB seconds
-//! past J2000); frame: Jupiter-centred, ICRF axes.
+//! past J2000); frame: Jupiter-centred (the Earth–Moon kind: geocentric),
+//! ICRF axes.
 //!
 //! The layers, each importing only those above it in this table
 //! (`scripts/module-map.sh` prints who imports whom and fails on an
@@ -12,10 +14,10 @@
 //! | layer | modules |
 //! |---|---|
 //! | [`rng`] | the reproducible random streams |
-//! | [`physics`] | bodies, ephemeris, time, force model, integrator, propagation |
+//! | [`physics`] | bodies, ephemeris, time, force models (Jovian, Earth–Moon, the CR3BP), synodic frame, integrator, propagation |
 //! | [`input`] | TOML input files (scenarios, tours): read and parsed, errors naming the file |
 //! | [`tour`] | tour files, nominal design, timeline and uplink, OEM |
-//! | [`libration`] | the Earth–Moon kind's design: CR3BP halo orbits |
+//! | [`libration`] | the Earth–Moon kind's design: CR3BP halo, quasi-halo, stable manifold, LLO transfers |
 //! | [`navigation`] | simulated tracking, knowledge against the truth |
 //! | [`ground`] | the ground's updates of the filter's chain and of the guidance |
 //! | [`links`] | the flight software as the simulator sees it: in process, FMU, iceoryx2 |
