@@ -58,6 +58,7 @@ pub fn run(path: &Path, spk: Option<&str>, out: &Path) -> Result<(), Error> {
         let states = sampled(&dynamics, tr.departure, &tr.departure_state, tr.arrival, 600.0)?;
         write(&out.join(format!("transfer-{:02}.oem", k + 1)), oem_of(&states, "LUMIO transfer", &comment)?)?;
     }
+    figures(out, &dynamics, &result, &scenario)?;
     print_table(&result, scenario.transfer.keep_under_m_s);
     println!("design: {seconds:.1} s on {} threads; written to {}", rayon::current_num_threads(), out.display());
     Ok(())
@@ -188,4 +189,65 @@ fn print_table(d: &Design, under: f64) {
         let theirs = PUBLISHED.get(k).map_or(String::new(), |p| format!("{:<4} {:<10} {:>6.2} {:>7.2}", p.0, p.1, p.2, p.3));
         println!("{ours} | thesis: {theirs}");
     }
+}
+
+/// The figures: the quasi-halo and the transfers in the synodic frame
+/// (x–y and x–z), and the patching distance of every guess.
+fn figures(out: &Path, dynamics: &EarthMoonDynamics, d: &Design, scenario: &EarthMoonScenario) -> Result<(), Error> {
+    use plotters::style::RGBColor;
+    use sim_host::campaign::figure::{figure, Series};
+    use sim_host::physics::synodic::SynodicFrame;
+    let synodic = |states: &[(Epoch, [f64; 6])]| -> Result<Vec<[f64; 6]>, Error> {
+        states
+            .iter()
+            .map(|(t, x)| {
+                SynodicFrame::at(dynamics.ephemeris, *t, dynamics.forces.sun)
+                    .map(|f| f.to_synodic(x))
+                    .map_err(|e| Error::Refused(format!("figure: {e}")))
+            })
+            .collect()
+    };
+    let halo: Vec<(Epoch, [f64; 6])> = quasi_states(dynamics, d)?.into_iter().step_by(6).collect();
+    let halo = synodic(&halo)?;
+    let mut transfers = Vec::new();
+    for t in &d.transfers {
+        let tr = &t.transfer;
+        transfers.push(synodic(&sampled(dynamics, tr.departure, &tr.departure_state, tr.arrival, 1800.0)?)?);
+    }
+    let colours = [RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189), RGBColor(255, 127, 14)];
+    for (name, k, label) in [("synodic-xy.svg", 1, "y"), ("synodic-xz.svg", 2, "z")] {
+        let mut series = vec![Series {
+            name: "quasi-halo".into(),
+            color: RGBColor(31, 119, 180),
+            points: halo.iter().map(|s| (s[0], s[k])).collect(),
+            dashed: false,
+        }];
+        for (j, tr) in transfers.iter().enumerate().take(4) {
+            series.push(Series {
+                name: format!("transfer {}", j + 1),
+                color: colours[j],
+                points: tr.iter().map(|s| (s[0], s[k])).collect(),
+                dashed: j > 0,
+            });
+        }
+        let notes = vec![format!(
+            "{}: the Moon at x = {:.4}, L2 at 1.1557; units of the Earth–Moon distance",
+            scenario.name,
+            1.0 - sim_host::physics::synodic::MU
+        )];
+        let svg = figure(&format!("The quasi-halo and the transfers, synodic x–{label}"), "x", label, &series, false, &notes);
+        write(&out.join(name), svg)?;
+    }
+    let a0 = d.guesses.iter().map(|g| g.arrival.0).fold(f64::INFINITY, f64::min);
+    let points: Vec<(f64, f64)> = d.guesses.iter().map(|g| ((g.arrival.0 - a0) / 86_400.0, g.distance_km.log10())).collect();
+    let series = vec![Series { name: "best guess of each leg".into(), color: RGBColor(31, 119, 180), points, dashed: false }];
+    let notes = vec![format!(
+        "{} guesses; {} within {} km (optimised)",
+        d.guesses.len(),
+        d.guesses.iter().filter(|g| g.distance_km <= scenario.patching.within_km).count(),
+        scenario.patching.within_km
+    )];
+    let svg =
+        figure("Patching: periselene distance per guess", "arrival, days from the first", "log10 distance, km", &series, true, &notes);
+    write(&out.join("patching.svg"), svg)
 }
