@@ -145,6 +145,14 @@ pub enum DesignError {
     /// The quasi-halo did not converge.
     #[error("quasi-halo: {0}")]
     QuasiHalo(#[from] QuasiHaloError),
+    /// A transfer could not be flown forward from its departure.
+    #[error("the transfer from {departure} flown forward: {error}")]
+    Reflown {
+        /// Its departure, ISO TDB.
+        departure: String,
+        /// Why.
+        error: crate::libration::flow::FlowError,
+    },
 }
 
 /// The design's epochs, parsed.
@@ -362,7 +370,7 @@ pub fn design(scenario: &EarthMoonScenario, ephemeris: &dyn LunarEphemeris, mut 
 /// Fly the transfer forward from its departure and measure the arrival.
 fn check(dynamics: &EarthMoonDynamics, quasi: &QuasiHalo, transfer: Transfer) -> Result<DesignedTransfer, DesignError> {
     let end = flow(dynamics, transfer.departure, &transfer.departure_state, transfer.arrival)
-        .map_err(|e| DesignError::QuasiHalo(QuasiHaloError::Flow { node: 0, error: e }))?;
+        .map_err(|error| DesignError::Reflown { departure: crate::physics::time::iso_tdb(transfer.departure), error })?;
     let h = quasi.state_at(dynamics, transfer.arrival)?;
     let dr = (0..3).map(|k| (end[k] - h[k]).powi(2)).sum::<f64>().sqrt();
     let dv = (0..3).map(|k| (end[3 + k] - (h[3 + k] - transfer.dv_him_kms[k])).powi(2)).sum::<f64>().sqrt();
