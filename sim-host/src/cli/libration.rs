@@ -2,13 +2,16 @@
 //! Earth–Moon kind: the halo, the quasi-halo, the manifold, the patched
 //! guesses and the optimised transfers, written to a folder (the design
 //! as JSON, the solutions' table as CSV, each transfer and the quasi-halo
-//! as CCSDS OEM about the Earth) and the table printed beside the thesis's.
+//! as CCSDS OEM about the Earth, each transfer's DG plan as JSON and as the
+//! binary uplink frame, the figures) and the table printed beside the
+//! thesis's.
 
 use crate::cli::error::{json, write};
 use crate::cli::Error;
 use guidance_core::Epoch;
 use sim_host::libration::design::{design, Design, EarthMoonScenario};
 use sim_host::libration::flow::flow;
+use sim_host::libration::uplink::dg_plan;
 use sim_host::physics::earth_moon::{EarthMoonDynamics, LunarEphemeris};
 use sim_host::physics::time::iso_tdb;
 use sim_host::tour::oem::to_kvn;
@@ -57,6 +60,11 @@ pub fn run(path: &Path, spk: Option<&str>, out: &Path) -> Result<(), Error> {
         let tr = &t.transfer;
         let states = sampled(&dynamics, tr.departure, &tr.departure_state, tr.arrival, 600.0)?;
         write(&out.join(format!("transfer-{:02}.oem", k + 1)), oem_of(&states, "LUMIO transfer", &comment)?)?;
+        let plan = dg_plan(&dynamics, tr).map_err(|e| Error::Refused(format!("the DG plan of transfer {}: {e}", k + 1)))?;
+        write(&out.join(format!("plan-dg-{:02}.json", k + 1)), json("the plan", &plan)?)?;
+        let mut buf = vec![0u8; 1 << 17];
+        let bytes = plan.encode(&mut buf).map_err(|_| Error::Refused("plan frame exceeds 128 KiB".into()))?;
+        write(&out.join(format!("plan-dg-{:02}.bin", k + 1)), bytes)?;
     }
     figures(out, &dynamics, &result, &scenario)?;
     print_table(&result, scenario.transfer.keep_under_m_s);

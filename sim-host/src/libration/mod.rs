@@ -2,7 +2,8 @@
 //! (docs/scenarios/lumio.md): halo orbits of the CR3BP by differential
 //! correction and continuation, the flow of the ephemeris model, the
 //! quasi-halo there by multiple shooting, its stable manifold, the low
-//! lunar orbit, and the transfers patched and optimised between them.
+//! lunar orbit, the transfers patched and optimised between them, and the
+//! DG plan along a transfer.
 
 pub mod design;
 pub mod flow;
@@ -11,3 +12,4 @@ pub mod llo;
 pub mod manifold;
 pub mod quasi_halo;
 pub mod transfer;
+pub mod uplink;

@@ -499,3 +499,42 @@ fn an_earth_moon_design_outside_its_kernel_is_refused_by_name() {
     let e = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1).err().unwrap().to_string();
     assert!(e.contains("covers") && (e.contains("moon (NAIF 301)") || e.contains("sun (NAIF 10)")), "{e}");
 }
+
+#[test]
+fn the_dg_plan_of_a_designed_transfer_steers_a_displaced_state_back_to_the_nominal_at_the_next_maneuver() {
+    use sim_host::libration::design::design;
+    use sim_host::libration::flow::flow;
+    use sim_host::libration::uplink::dg_plan;
+    use sim_host::physics::earth_moon::EarthMoonDynamics;
+    use sim_host::physics::spice::LunarKernel;
+    let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-01T06:00:00", 100);
+    let w = scenario.window().unwrap();
+    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1).unwrap();
+    let d = design(&scenario, &kernel, |_| ()).unwrap();
+    let tr = &d.transfers.first().expect("a transfer").transfer;
+    let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
+    let plan = dg_plan(&dynamics, tr).unwrap();
+    // The rules: TCM1 2 d and TCM2 8 d after the SMIM, their arcs' ends a
+    // day before; the plan round-trips through its binary frame.
+    let days = |e: Epoch| (e.0 - tr.departure.0) / DAY_S;
+    assert_eq!(plan.tcms.iter().map(|s| (days(s.od_end), days(s.epoch))).collect::<Vec<_>>(), [(1.0, 2.0), (7.0, 8.0)]);
+    let mut buf = vec![0u8; 1 << 17];
+    let bytes = plan.encode(&mut buf).unwrap().to_vec();
+    assert_eq!(guidance_core::plan::Plan::decode(&bytes).unwrap(), plan);
+    // DG at TCM1 on a state 1 km and 1 cm/s off the nominal aims at the
+    // nominal position at TCM2: flown in the full model the miss there is
+    // second order (1 km of the first order against 0.1 % of it).
+    let k1 = plan.node_at(plan.tcms[0].epoch).unwrap();
+    let x1 = plan.nodes[k1].nominal;
+    let dx = [1.0, -0.6, 0.4, 1e-5, -1e-5, 0.5e-5];
+    let dv = guidance_core::dg::solve(&dx, &plan.tcms[0].dg_stm, 0.0).unwrap();
+    let start: [f64; 6] = core::array::from_fn(|i| x1[i] + dx[i] + if i >= 3 { dv.0[i - 3] } else { 0.0 });
+    let reached = flow(&dynamics, plan.tcms[0].epoch, &start, plan.tcms[1].epoch).unwrap();
+    let k2 = plan.node_at(plan.tcms[1].epoch).unwrap();
+    let nominal = plan.nodes[k2].nominal;
+    let miss = (0..3).map(|k| (reached[k] - nominal[k]).powi(2)).sum::<f64>().sqrt();
+    let undriven = flow(&dynamics, plan.tcms[0].epoch, &core::array::from_fn(|i| x1[i] + dx[i]), plan.tcms[1].epoch).unwrap();
+    let drift = (0..3).map(|k| (undriven[k] - nominal[k]).powi(2)).sum::<f64>().sqrt();
+    eprintln!("DG at TCM1: {miss:.2e} km left at TCM2 against {drift:.2} km uncorrected");
+    assert!(miss < 1e-3 * drift, "DG leaves {miss} km at TCM2 (uncorrected {drift} km)");
+}

@@ -1,0 +1,158 @@
+//! The Earth–Moon kind's navigation timeline and DG plan along a designed
+//! transfer (docs/scenarios/lumio.md, "Uplink").
+//!
+//! The timeline on LUMIO's rules, from the SMIM at `t_d`: an OD arc on
+//! days 0–1, a day of cut-off, TCM1 at `t_d + 2 d` (the earliest its
+//! bounds, 2–8 d, allow); an OD arc on days 6–7, a day of cut-off, TCM2 at
+//! `t_d + 8 d` (6 d after TCM1, at least the 5.5 d asked), which must lie
+//! at least 3 days before the HIM. The plan is guidance-core's, as the
+//! Jovian one: each TCM's `dg_stm` is `Φ(t_k, t_{k+1})` along the transfer
+//! to the next guidance epoch (TCM2, then the HIM), so that DG aims each
+//! correction at the nominal position at the next maneuver; the HIM's
+//! state is a fixed-epoch event with six state rows (1 km, 1 mm/s) for TG;
+//! the nominal chain has the start, the arc ends, the TCMs and the end.
+
+use crate::libration::flow::{flow_stm, FlowError};
+use crate::libration::transfer::Transfer;
+use crate::physics::earth_moon::EarthMoonDynamics;
+use crate::physics::ephemeris::DAY_S;
+use crate::physics::time::iso_tdb;
+use guidance_core::plan::{Event, EventKind, GuidanceLaw, NavSource, Node, Plan, PlanError, RowKind, TargetRowSpec, TcmSlot, PLAN_VERSION};
+use guidance_core::{Epoch, Stm};
+
+/// Days after the SMIM: OD arcs `[start, end]` and the TCM of each.
+pub const RULES_D: [(f64, f64, f64); 2] = [(0.0, 1.0, 2.0), (6.0, 7.0, 8.0)];
+/// The last TCM at least this before the HIM, days.
+pub const LAST_TCM_BEFORE_HIM_D: f64 = 3.0;
+/// 1σ of the initial state at the SMIM (docs/scenarios/lumio.md), km and km/s:
+/// the plan's prior variances.
+pub const INITIAL_SIGMA: [f64; 2] = [1.0, 1e-5];
+
+/// Why no plan was built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EarthMoonUplinkError {
+    /// The transfer is too short for the rules.
+    #[error(
+        "TCM2 at {tcm2} is less than {LAST_TCM_BEFORE_HIM_D} days before the HIM at {him}: the transfer is too short for the timeline"
+    )]
+    TooShort {
+        /// TCM2's epoch, ISO TDB.
+        tcm2: String,
+        /// The HIM's.
+        him: String,
+    },
+    /// The transfer could not be flown between two guidance epochs.
+    #[error("flow: {0}")]
+    Flow(#[from] FlowError),
+    /// The plan failed its own validation.
+    #[error("plan: {0:?}")]
+    Plan(PlanError),
+}
+
+/// One TCM opportunity: OD arc and TCM epoch.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Opportunity {
+    /// Start of the OD arc.
+    pub od_start: Epoch,
+    /// Its end (the data cut-off).
+    pub od_end: Epoch,
+    /// The TCM.
+    pub tcm: Epoch,
+}
+
+/// The timeline of a transfer from `departure` to `arrival`.
+pub fn timeline(departure: Epoch, arrival: Epoch) -> Result<Vec<Opportunity>, EarthMoonUplinkError> {
+    let at = |d: f64| Epoch(departure.0 + d * DAY_S);
+    let opps: Vec<Opportunity> = RULES_D.iter().map(|&(a, b, t)| Opportunity { od_start: at(a), od_end: at(b), tcm: at(t) }).collect();
+    if let Some(last) = opps.last() {
+        if last.tcm.0 > arrival.0 - LAST_TCM_BEFORE_HIM_D * DAY_S {
+            return Err(EarthMoonUplinkError::TooShort { tcm2: iso_tdb(last.tcm), him: iso_tdb(arrival) });
+        }
+    }
+    Ok(opps)
+}
+
+/// The DG plan along `transfer` (module documentation).
+pub fn dg_plan(dynamics: &EarthMoonDynamics, transfer: &Transfer) -> Result<Plan, EarthMoonUplinkError> {
+    let (t0, x0, end) = (transfer.departure, transfer.departure_state, transfer.arrival);
+    let opps = timeline(t0, end)?;
+    let [p, v] = INITIAL_SIGMA.map(|s| s * s);
+    let mut plan = Plan {
+        version: PLAN_VERSION,
+        law: GuidanceLaw::Differential { q_s2: 0.0 },
+        horizon: 0,
+        nav: NavSource::GroundFix,
+        gate_nis: 25.0,
+        process_noise_psd: 0.0,
+        prior_var: [p, p, p, v, v, v],
+        arc_prior_var: [0.0; 6],
+        start: t0,
+        end,
+        tcms: heapless::Vec::new(),
+        events: heapless::Vec::new(),
+        rows: heapless::Vec::new(),
+        nodes: heapless::Vec::new(),
+    };
+    // The chain: the start, each arc end and TCM, the end; states and
+    // STMs node to node along the transfer.
+    let mut epochs = vec![t0];
+    for o in &opps {
+        epochs.extend([o.od_end, o.tcm]);
+    }
+    epochs.push(end);
+    let mut states = vec![(x0, Stm::IDENTITY)];
+    for w in epochs.windows(2) {
+        let prev = states.last().map_or(x0, |s| s.0);
+        states.push(flow_stm(dynamics, w[0], &prev, w[1])?);
+    }
+    for (e, (x, stm)) in epochs.iter().zip(&states) {
+        let _ = plan.nodes.push(Node { epoch: *e, nominal: *x, stm: *stm });
+    }
+    // Φ between guidance epochs, as products of the chain's STMs.
+    let phi_between = |a: Epoch, b: Epoch| -> Stm {
+        let mut m = nalgebra::Matrix6::<f64>::identity();
+        for (k, e) in epochs.iter().enumerate().skip(1) {
+            if e.0 > a.0 && e.0 <= b.0 {
+                m = states[k].1.matrix() * m;
+            }
+        }
+        Stm::from_matrix(&m)
+    };
+    for (k, o) in opps.iter().enumerate() {
+        let next = opps.get(k + 1).map_or(end, |q| q.tcm);
+        let _ = plan.tcms.push(TcmSlot { od_start: o.od_start, od_end: o.od_end, epoch: o.tcm, dg_stm: phi_between(o.tcm, next) });
+    }
+    let label = heapless::String::try_from("HIM").unwrap_or_default();
+    let _ = plan.events.push(Event { label, epoch: end, kind: EventKind::FixedEpoch, free_time_s: 0.0 });
+    for i in 0..6u8 {
+        let mut sens = heapless::Vec::new();
+        for slot in &plan.tcms {
+            let phi = phi_between(slot.epoch, end);
+            let _ = sens.push(phi.0[usize::from(i)]);
+        }
+        let weight = if i < 3 { 1.0 } else { 1e3 };
+        let _ = plan.rows.push(TargetRowSpec { event: 0, kind: RowKind::State(i), weight, rate: 0.0, sens });
+    }
+    plan.validate().map_err(EarthMoonUplinkError::Plan)?;
+    Ok(plan)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_timeline_follows_the_rules_and_a_short_transfer_is_refused() {
+        let t0 = Epoch(7.6e8);
+        let opps = timeline(t0, Epoch(t0.0 + 15.0 * DAY_S)).unwrap();
+        let days = |e: Epoch| (e.0 - t0.0) / DAY_S;
+        assert_eq!(
+            opps.iter().map(|o| (days(o.od_start), days(o.od_end), days(o.tcm))).collect::<Vec<_>>(),
+            [(0.0, 1.0, 2.0), (6.0, 7.0, 8.0)]
+        );
+        // TCM1 within its 2–8 d bounds, TCM2 at least 5.5 d after it.
+        assert!(days(opps[0].tcm) >= 2.0 && days(opps[0].tcm) <= 8.0 && days(opps[1].tcm) - days(opps[0].tcm) >= 5.5);
+        let e = timeline(t0, Epoch(t0.0 + 10.9 * DAY_S)).unwrap_err().to_string();
+        assert!(e.contains("too short"), "{e}");
+    }
+}
