@@ -538,3 +538,39 @@ fn the_dg_plan_of_a_designed_transfer_steers_a_displaced_state_back_to_the_nomin
     eprintln!("DG at TCM1: {miss:.2e} km left at TCM2 against {drift:.2} km uncorrected");
     assert!(miss < 1e-3 * drift, "DG leaves {miss} km at TCM2 (uncorrected {drift} km)");
 }
+
+#[test]
+fn a_point_fixed_in_the_synodic_frame_moves_as_the_earth_moon_line_does_in_de440() {
+    use sim_host::physics::earth_moon::{LunarBody, LunarEphemeris};
+    use sim_host::physics::spice::LunarKernel;
+    use sim_host::physics::synodic::{SynodicFrame, MU};
+    let (from, to) = (parse_epoch("2024-01-01T00:00:00").unwrap(), parse_epoch("2024-04-01T00:00:00").unwrap());
+    let kernel = LunarKernel::open(&de440(), from, to).unwrap();
+    for k in 0..6 {
+        let t = Epoch(from.0 + k as f64 * 13.7 * DAY_S);
+        let frame = SynodicFrame::at(&kernel, t, true).unwrap();
+        let moon = kernel.state(LunarBody::Moon, t).unwrap();
+        // The primaries: the Earth at the origin of the geocentric frame and
+        // DE440's Moon are (−μ, 0, 0) and (1 − μ, 0, 0) at rest.
+        let (m, e) = (frame.to_inertial(&[1.0 - MU, 0.0, 0.0, 0.0, 0.0, 0.0]), frame.to_inertial(&[-MU, 0.0, 0.0, 0.0, 0.0, 0.0]));
+        for i in 0..6 {
+            assert!((m[i] - moon[i]).abs() < 1e-9 * moon[i].abs().max(1.0), "Moon {i}: {} vs {}", m[i], moon[i]);
+            assert!(e[i].abs() < 1e-9, "Earth {i}: {}", e[i]);
+        }
+        // A point at rest off the line moves with it: its inertial
+        // velocity is the central difference of its inertial positions
+        // (the frame rebuilt at t ± 60 s from DE440). The difference's
+        // truncation is 2·10⁻⁹ km/s; the frame's turning about x, ω_x =
+        // ℓ (a_M·ẑ)/‖h‖, takes a_M out of the plane from the Sun's tide
+        // alone and misses the planets' (up to 10⁻⁴ of it): of ω_x r ≈
+        // 10⁻³ km/s here, 10⁻⁷ km/s (measured 3.6·10⁻⁸).
+        let p = [0.4, 0.3, -0.1, 0.0, 0.0, 0.0];
+        let x = frame.to_inertial(&p);
+        let at = |dt: f64| SynodicFrame::at(&kernel, Epoch(t.0 + dt), true).unwrap().to_inertial(&p);
+        let (up, dn) = (at(60.0), at(-60.0));
+        for i in 0..3 {
+            let fd = (up[i] - dn[i]) / 120.0;
+            assert!((fd - x[3 + i]).abs() < 2e-7, "v{i}: {fd} vs {}", x[3 + i]);
+        }
+    }
+}
