@@ -55,18 +55,21 @@ pub fn run(path: &Path, spk: Option<&str>, out: &Path) -> Result<(), Error> {
     let dynamics =
         EarthMoonDynamics { ephemeris: ephemeris.as_ref(), forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
     let comment = format!("{}, sim-host, ephemeris: {}", scenario.name, ephemeris.describe());
-    write(&out.join("quasi-halo.oem"), oem_of(&quasi_states(&dynamics, &result)?, "LUMIO quasi-halo", &comment)?)?;
+    let halo = quasi_states(&dynamics, &result)?;
+    write(&out.join("quasi-halo.oem"), to_kvn("LUMIO quasi-halo", "EARTH", &halo, &comment)?)?;
+    let mut flown = Vec::with_capacity(result.transfers.len());
     for (k, t) in result.transfers.iter().enumerate() {
         let tr = &t.transfer;
         let states = sampled(&dynamics, tr.departure, &tr.departure_state, tr.arrival, 600.0)?;
-        write(&out.join(format!("transfer-{:02}.oem", k + 1)), oem_of(&states, "LUMIO transfer", &comment)?)?;
+        write(&out.join(format!("transfer-{:02}.oem", k + 1)), to_kvn("LUMIO transfer", "EARTH", &states, &comment)?)?;
+        flown.push(states);
         let plan = dg_plan(&dynamics, tr).map_err(|e| Error::Refused(format!("the DG plan of transfer {}: {e}", k + 1)))?;
         write(&out.join(format!("plan-dg-{:02}.json", k + 1)), json("the plan", &plan)?)?;
         let mut buf = vec![0u8; 1 << 17];
         let bytes = plan.encode(&mut buf).map_err(|_| Error::Refused("plan frame exceeds 128 KiB".into()))?;
         write(&out.join(format!("plan-dg-{:02}.bin", k + 1)), bytes)?;
     }
-    figures(out, &dynamics, &result, &scenario)?;
+    figures(out, &dynamics, &result, &scenario, &halo, &flown)?;
     print_table(&result, scenario.transfer.keep_under_m_s);
     println!("design: {seconds:.1} s on {} threads; written to {}", rayon::current_num_threads(), out.display());
     Ok(())
@@ -115,11 +118,6 @@ fn quasi_states(dynamics: &EarthMoonDynamics, d: &Design) -> Result<Vec<(Epoch, 
     Ok(out)
 }
 
-/// An OEM about the Earth (ICRF, TDB).
-fn oem_of(states: &[(Epoch, [f64; 6])], object: &str, comment: &str) -> Result<String, Error> {
-    Ok(to_kvn(object, "EARTH", states, comment)?)
-}
-
 /// The solutions as CSV: one row per optimised transfer.
 fn csv(d: &Design) -> String {
     let mut s = String::from(
@@ -127,7 +125,6 @@ fn csv(d: &Design) -> String {
     );
     for (k, t) in d.transfers.iter().enumerate() {
         let tr = &t.transfer;
-        let n = |v: &[f64; 3]| 1e3 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         s.push_str(&format!(
             "{},{},{},{},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{:.2e},{:.2e},{}\n",
             k + 1,
@@ -135,8 +132,8 @@ fn csv(d: &Design) -> String {
             iso_tdb(tr.departure),
             iso_tdb(tr.arrival),
             tr.time_of_flight_d(),
-            n(&tr.dv_smim_kms),
-            n(&tr.dv_him_kms),
+            tr.smim_m_s(),
+            tr.him_m_s(),
             tr.total_dv_m_s(),
             tr.angles.i.to_degrees(),
             tr.angles.raan.to_degrees(),
@@ -183,14 +180,13 @@ fn print_table(d: &Design, under: f64) {
     for k in 0..d.transfers.len().max(PUBLISHED.len()) {
         let ours = d.transfers.get(k).map_or(format!("{:50}", ""), |t| {
             let tr = &t.transfer;
-            let n = |v: &[f64; 3]| 1e3 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             format!(
                 "{:<5} {:<10} {:>7.2} {:>8.2} {:>7.2} {:>8.2}",
                 k + 1,
                 &iso_tdb(tr.departure)[..10],
                 tr.time_of_flight_d(),
-                n(&tr.dv_smim_kms),
-                n(&tr.dv_him_kms),
+                tr.smim_m_s(),
+                tr.him_m_s(),
                 tr.total_dv_m_s()
             )
         });
@@ -201,7 +197,15 @@ fn print_table(d: &Design, under: f64) {
 
 /// The figures: the quasi-halo and the transfers in the synodic frame
 /// (x–y and x–z), and the patching distance of every guess.
-fn figures(out: &Path, dynamics: &EarthMoonDynamics, d: &Design, scenario: &EarthMoonScenario) -> Result<(), Error> {
+/// `halo` and `transfers` are the states the OEMs hold.
+fn figures(
+    out: &Path,
+    dynamics: &EarthMoonDynamics,
+    d: &Design,
+    scenario: &EarthMoonScenario,
+    halo: &[(Epoch, [f64; 6])],
+    transfers: &[Vec<(Epoch, [f64; 6])>],
+) -> Result<(), Error> {
     use plotters::style::RGBColor;
     use sim_host::campaign::figure::{figure, Series};
     use sim_host::physics::synodic::SynodicFrame;
@@ -215,13 +219,9 @@ fn figures(out: &Path, dynamics: &EarthMoonDynamics, d: &Design, scenario: &Eart
             })
             .collect()
     };
-    let halo: Vec<(Epoch, [f64; 6])> = quasi_states(dynamics, d)?.into_iter().step_by(6).collect();
-    let halo = synodic(&halo)?;
-    let mut transfers = Vec::new();
-    for t in &d.transfers {
-        let tr = &t.transfer;
-        transfers.push(synodic(&sampled(dynamics, tr.departure, &tr.departure_state, tr.arrival, 1800.0)?)?);
-    }
+    let every = |states: &[(Epoch, [f64; 6])], n: usize| synodic(&states.iter().step_by(n).copied().collect::<Vec<_>>());
+    let halo = every(halo, 6)?;
+    let transfers: Vec<Vec<[f64; 6]>> = transfers.iter().take(4).map(|t| every(t, 3)).collect::<Result<_, _>>()?;
     let colours = [RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189), RGBColor(255, 127, 14)];
     for (name, k, label) in [("synodic-xy.svg", 1, "y"), ("synodic-xz.svg", 2, "z")] {
         let mut series = vec![Series {
@@ -230,7 +230,7 @@ fn figures(out: &Path, dynamics: &EarthMoonDynamics, d: &Design, scenario: &Eart
             points: halo.iter().map(|s| (s[0], s[k])).collect(),
             dashed: false,
         }];
-        for (j, tr) in transfers.iter().enumerate().take(4) {
+        for (j, tr) in transfers.iter().enumerate() {
             series.push(Series {
                 name: format!("transfer {}", j + 1),
                 color: colours[j],

@@ -133,9 +133,19 @@ impl Transfer {
         (self.arrival.0 - self.departure.0) / DAY_S
     }
 
+    /// `‖Δv_SMIM‖`, m/s.
+    pub fn smim_m_s(&self) -> f64 {
+        1e3 * norm3(&self.dv_smim_kms)
+    }
+
+    /// `‖Δv_HIM‖`, m/s.
+    pub fn him_m_s(&self) -> f64 {
+        1e3 * norm3(&self.dv_him_kms)
+    }
+
     /// `‖Δv_SMIM‖ + ‖Δv_HIM‖`, m/s.
     pub fn total_dv_m_s(&self) -> f64 {
-        1e3 * (norm3(&self.dv_smim_kms) + norm3(&self.dv_him_kms))
+        self.smim_m_s() + self.him_m_s()
     }
 }
 

@@ -97,14 +97,7 @@ impl<'e> Dynamics<'e> {
         }
         let p = self.perturbers(t)?;
         for i in 0..p.n {
-            let rb = p.r[i];
-            let d = [r[0] - rb[0], r[1] - rb[1], r[2] - rb[2]];
-            point_mass(p.mu[i], &d, &mut a, want_g.then_some(&mut g));
-            // Indirect term: the body's pull on Jupiter, independent of r.
-            let rb3 = dot(&rb, &rb).sqrt().powi(3);
-            for k in 0..3 {
-                a[k] -= p.mu[i] * rb[k] / rb3;
-            }
+            third_body(p.mu[i], &p.r[i], r, &mut a, want_g.then_some(&mut g));
         }
         if let Some(out) = jac {
             *out = g;
@@ -128,6 +121,18 @@ pub(crate) fn point_mass(mu: f64, d: &[f64; 3], a: &mut [f64; 3], g: Option<&mut
                 g[i][j] += m5 * d[i] * d[j] - if i == j { m3 } else { 0.0 };
             }
         }
+    }
+}
+
+/// Add a third body of parameter `mu` at `rb` (from the central body):
+/// its pull on the spacecraft at `r` less its pull on the central body
+/// (the indirect term, independent of `r`), and the gradient of the first.
+pub(crate) fn third_body(mu: f64, rb: &[f64; 3], r: &[f64; 3], a: &mut [f64; 3], g: Option<&mut [[f64; 3]; 3]>) {
+    let d = [r[0] - rb[0], r[1] - rb[1], r[2] - rb[2]];
+    point_mass(mu, &d, a, g);
+    let rb3 = dot(rb, rb).sqrt().powi(3);
+    for k in 0..3 {
+        a[k] -= mu * rb[k] / rb3;
     }
 }
 

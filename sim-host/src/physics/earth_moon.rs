@@ -19,9 +19,8 @@
 //! inertial frame (the test of the model and of the synodic frame).
 
 use crate::physics::dop853::Ode;
-use crate::physics::dynamics::{j2, point_mass, scaled_variational};
+use crate::physics::dynamics::{j2, point_mass, scaled_variational, third_body};
 use crate::physics::ephemeris::{BodyState, DAY_S};
-use crate::physics::vec3::dot;
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
 
@@ -181,17 +180,6 @@ impl EarthMoonDynamics<'_> {
             *out = g;
         }
         Ok(a)
-    }
-}
-
-/// Add a third body of parameter `mu` at `rb` (geocentric): its pull on
-/// the spacecraft at `r` less its pull on the Earth.
-fn third_body(mu: f64, rb: &[f64; 3], r: &[f64; 3], a: &mut [f64; 3], g: Option<&mut [[f64; 3]; 3]>) {
-    let d = [r[0] - rb[0], r[1] - rb[1], r[2] - rb[2]];
-    point_mass(mu, &d, a, g);
-    let rb3 = dot(rb, rb).sqrt().powi(3);
-    for k in 0..3 {
-        a[k] -= mu * rb[k] / rb3;
     }
 }
 
