@@ -4,8 +4,10 @@
 //! cannon-ball solar radiation pressure (docs/scenarios/lumio.md,
 //! "Dynamics"; docs/METHODS.md §9.1):
 //!
-//! `a = −μ_E r/r³ + a_J2(r) − Σ_{b ∈ {Moon, Sun}} μ_b (d_b/d_b³ + r_b/r_b³) + a_SRP`,
-//! `d_b = r − r_b`, `a_SRP = Γ d_S/d_S³` with `Γ = γ₀ c_r (A/m)`.
+//! `a = −μ_E r/r³ + a_J2(r) − Σ_b μ_b (d_b/d_b³ + r_b/r_b³) + a_SRP`,
+//! `d_b = r − r_b`, `a_SRP = Γ d_S/d_S³` with `Γ = γ₀ c_r (A/m)`, the sum
+//! over the Moon, the Sun and, when asked, the seven other planets (their
+//! systems' barycentres, DE440's μ).
 //!
 //! The J2 term and the point masses are those of the Jovian model
 //! ([`crate::physics::dynamics`]) with the Earth's constants; its pole is
@@ -39,7 +41,7 @@ pub const J2_EARTH: f64 = 0.001_082_616;
 /// The scenario's SRP constant γ₀, km³/s², as printed.
 pub const SRP_GAMMA0_KM3_S2: f64 = 2.210_656_810_8e6;
 
-/// A body of this kind's ephemeris.
+/// A body of this kind's ephemeris; a planet is its system's barycentre.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LunarBody {
@@ -47,6 +49,49 @@ pub enum LunarBody {
     Moon,
     /// The Sun.
     Sun,
+    /// Mercury.
+    Mercury,
+    /// Venus.
+    Venus,
+    /// The Mars system.
+    Mars,
+    /// The Jupiter system.
+    Jupiter,
+    /// The Saturn system.
+    Saturn,
+    /// The Uranus system.
+    Uranus,
+    /// The Neptune system.
+    Neptune,
+}
+
+impl LunarBody {
+    /// The planets other than the Earth, innermost first.
+    pub const PLANETS: [LunarBody; 7] = [
+        LunarBody::Mercury,
+        LunarBody::Venus,
+        LunarBody::Mars,
+        LunarBody::Jupiter,
+        LunarBody::Saturn,
+        LunarBody::Uranus,
+        LunarBody::Neptune,
+    ];
+
+    /// μ, km³/s²: DE440's (Park et al. 2021, Table 8; a planet with its
+    /// satellites).
+    pub const fn mu_km3_s2(self) -> f64 {
+        match self {
+            LunarBody::Moon => MU_MOON_KM3_S2,
+            LunarBody::Sun => MU_SUN_KM3_S2,
+            LunarBody::Mercury => 22_031.868_551,
+            LunarBody::Venus => 324_858.592,
+            LunarBody::Mars => 42_828.375_816,
+            LunarBody::Jupiter => 126_712_764.1,
+            LunarBody::Saturn => 37_940_584.841_8,
+            LunarBody::Uranus => 5_794_556.4,
+            LunarBody::Neptune => 6_836_527.100_58,
+        }
+    }
 }
 
 /// Why the ephemeris gave no state.
@@ -122,13 +167,29 @@ pub struct LunarForces {
     pub j2: bool,
     /// Solar radiation pressure (needs the Sun's position).
     pub srp: bool,
+    /// The seven other planets as third bodies (off unless asked: a
+    /// scenario file without the key keeps the model it had).
+    #[serde(default)]
+    pub planets: bool,
 }
 
 impl LunarForces {
-    /// Every term: the scenario's model.
-    pub const FULL: LunarForces = LunarForces { sun: true, j2: true, srp: true };
+    /// The scenario's model: the Sun, J2 and SRP, no planets.
+    pub const FULL: LunarForces = LunarForces { sun: true, j2: true, srp: true, planets: false };
     /// The Earth and the Moon only: the CR3BP when the Moon's orbit is a circle.
-    pub const EARTH_MOON: LunarForces = LunarForces { sun: false, j2: false, srp: false };
+    pub const EARTH_MOON: LunarForces = LunarForces { sun: false, j2: false, srp: false, planets: false };
+
+    /// The bodies whose states the model asks of its ephemeris.
+    pub fn bodies(self) -> Vec<LunarBody> {
+        let mut bodies = vec![LunarBody::Moon];
+        if self.sun || self.srp {
+            bodies.push(LunarBody::Sun);
+        }
+        if self.planets {
+            bodies.extend(LunarBody::PLANETS);
+        }
+        bodies
+    }
 }
 
 /// The Earth's spin axis (IAU WGCCRE, precession only) at `t` s TDB past
@@ -176,6 +237,12 @@ impl EarthMoonDynamics<'_> {
                 point_mass(-self.srp_km3_s2, &d, &mut a, want.then_some(&mut g));
             }
         }
+        if self.forces.planets {
+            for planet in LunarBody::PLANETS {
+                let p = self.ephemeris.state(planet, Epoch(t))?;
+                third_body(planet.mu_km3_s2(), &[p[0], p[1], p[2]], r, &mut a, want.then_some(&mut g));
+            }
+        }
         if let Some(out) = jac {
             *out = g;
         }
@@ -211,13 +278,18 @@ mod tests {
     use crate::physics::dop853::{integrate, Control, Tolerances};
     use crate::physics::dynamics::{stm_of, with_identity};
 
-    /// A stand-in for the Sun for the gradient test: fixed far away.
+    /// A stand-in for the Sun and the planets for the gradient tests:
+    /// fixed far away (the planets closer than they come, to weigh).
     struct FixedSun;
     impl LunarEphemeris for FixedSun {
         fn state(&self, body: LunarBody, epoch: Epoch) -> Result<BodyState, LunarError> {
             match body {
                 LunarBody::Moon => CircularMoon { distance_km: 384_400.0, phase_rad: 0.3 }.state(body, epoch),
                 LunarBody::Sun => Ok([1.4e8, -3.0e7, 1.1e7, 0.0, 0.0, 0.0]),
+                planet => {
+                    let k = LunarBody::PLANETS.iter().position(|&p| p == planet).unwrap_or(0) as f64;
+                    Ok([2.0e6 * (k + 1.0), -1.5e6 * k, 4.0e5, 0.0, 0.0, 0.0])
+                }
             }
         }
         fn describe(&self) -> String {
@@ -227,7 +299,8 @@ mod tests {
 
     #[test]
     fn the_gradient_matches_central_differences_of_the_acceleration() {
-        let dynamics = EarthMoonDynamics { ephemeris: &FixedSun, forces: LunarForces::FULL, srp_km3_s2: 1e9 };
+        let forces = LunarForces { planets: true, ..LunarForces::FULL };
+        let dynamics = EarthMoonDynamics { ephemeris: &FixedSun, forces, srp_km3_s2: 1e9 };
         let r = [3.1e5, 1.4e5, 2.2e4];
         let mut g = [[0.0; 3]; 3];
         dynamics.acceleration(0.0, &r, Some(&mut g)).unwrap();
@@ -248,7 +321,8 @@ mod tests {
 
     #[test]
     fn the_stm_matches_central_differences_of_the_flow() {
-        let dynamics = EarthMoonDynamics { ephemeris: &FixedSun, forces: LunarForces::FULL, srp_km3_s2: 1e9 };
+        let forces = LunarForces { planets: true, ..LunarForces::FULL };
+        let dynamics = EarthMoonDynamics { ephemeris: &FixedSun, forces, srp_km3_s2: 1e9 };
         let tol = Tolerances { rtol: 1e-13, atol: 1e-13, ..Tolerances::default() };
         let x0 = [3.9e5, 1.8e5, 2.0e4, -0.45, 0.85, 0.1];
         let t1 = 5.0 * DAY_S;

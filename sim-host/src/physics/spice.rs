@@ -44,7 +44,10 @@ pub fn naif_name(id: i32) -> String {
         Some(b) => format!("{} (NAIF {id})", b.name()),
         None if id == JUPITER_BARYCENTRE => format!("the Jupiter barycentre (NAIF {id})"),
         None if id == MOON => format!("moon (NAIF {id})"),
-        None => format!("NAIF {id}"),
+        None => match LunarBody::PLANETS.iter().find(|b| lunar_naif_id(**b) == id) {
+            Some(b) => format!("the {b:?} barycentre (NAIF {id})"),
+            None => format!("NAIF {id}"),
+        },
     }
 }
 
@@ -205,14 +208,31 @@ pub struct LunarKernel {
 }
 
 impl LunarKernel {
-    /// Open the kernel at `path` for epochs in `[from, to]`.
-    pub fn open(path: &str, from: Epoch, to: Epoch) -> Result<LunarKernel, KernelError> {
+    /// Open the kernel at `path` for the states of `bodies` relative to the
+    /// Earth at epochs in `[from, to]` ([`LunarForces::bodies`]).
+    ///
+    /// [`LunarForces::bodies`]: crate::physics::earth_moon::LunarForces::bodies
+    pub fn open(path: &str, from: Epoch, to: Epoch, bodies: &[LunarBody]) -> Result<LunarKernel, KernelError> {
         let spk = SpkFile::load(path)?;
-        let earth = naif_id(Body::Earth);
-        for target in [MOON, naif_id(Body::Sun)] {
-            spk.check(target, earth, from, to)?;
+        for &body in bodies {
+            spk.check(lunar_naif_id(body), naif_id(Body::Earth), from, to)?;
         }
         Ok(LunarKernel { spk })
+    }
+}
+
+/// The NAIF id of `body`: a planet's system barycentre (1, 2, 4, …, 8).
+const fn lunar_naif_id(body: LunarBody) -> i32 {
+    match body {
+        LunarBody::Moon => MOON,
+        LunarBody::Sun => naif_id(Body::Sun),
+        LunarBody::Mercury => 1,
+        LunarBody::Venus => 2,
+        LunarBody::Mars => 4,
+        LunarBody::Jupiter => 5,
+        LunarBody::Saturn => 6,
+        LunarBody::Uranus => 7,
+        LunarBody::Neptune => 8,
     }
 }
 
@@ -221,14 +241,10 @@ impl LunarEphemeris for LunarKernel {
         if !epoch.0.is_finite() {
             return Err(LunarError::NonFiniteEpoch(epoch.0));
         }
-        let target = match body {
-            LunarBody::Moon => MOON,
-            LunarBody::Sun => naif_id(Body::Sun),
-        };
-        self.spk.state_et(target, naif_id(Body::Earth), epoch).map_err(|_| LunarError::NoState { body, epoch_s: epoch.0 })
+        self.spk.state_et(lunar_naif_id(body), naif_id(Body::Earth), epoch).map_err(|_| LunarError::NoState { body, epoch_s: epoch.0 })
     }
 
     fn describe(&self) -> String {
-        format!("SPK kernel {} (Moon and Sun relative to the Earth)", self.spk.path())
+        format!("SPK kernel {} (the Moon, the Sun and the planets relative to the Earth)", self.spk.path())
     }
 }

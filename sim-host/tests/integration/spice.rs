@@ -10,6 +10,7 @@ use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::{Campaign, CampaignError};
 use sim_host::physics::body::{Body, MOONS};
 use sim_host::physics::choice::{ChoiceError, ChosenEphemeris, EphemerisChoice, Source};
+use sim_host::physics::earth_moon::LunarForces;
 use sim_host::physics::ephemeris::{Ephemeris, DAY_S};
 use sim_host::physics::spice::KernelError;
 use sim_host::physics::time::parse_epoch;
@@ -324,12 +325,14 @@ fn a_campaign_flies_on_de440_and_every_output_says_so() {
 }
 
 #[test]
-fn the_moon_and_the_sun_from_de440_agree_with_an_independent_reader_of_the_kernel() {
-    use sim_host::physics::earth_moon::{LunarBody, LunarEphemeris};
+fn the_moon_the_sun_and_the_planets_from_de440_agree_with_an_independent_reader_of_the_kernel() {
+    use sim_host::physics::earth_moon::LunarEphemeris;
     use sim_host::physics::spice::LunarKernel;
     // LUMIO's design window, January–March 2024, and a day beyond.
     let (from, to) = (parse_epoch("2024-01-01T00:00:00").unwrap(), parse_epoch("2024-04-01T00:00:00").unwrap());
-    let kernel = LunarKernel::open(&de440(), from, to).unwrap();
+    let all = LunarForces { planets: true, ..LunarForces::FULL }.bodies();
+    assert_eq!(all.len(), 9);
+    let kernel = LunarKernel::open(&de440(), from, to, &all).unwrap();
     let epochs: Vec<f64> = (0..7).map(|k| from.0 + k as f64 * 15.1 * DAY_S + 1234.5).collect();
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/lunar_reference.py");
     let out = Command::new("python3")
@@ -342,9 +345,10 @@ fn the_moon_and_the_sun_from_de440_agree_with_an_independent_reader_of_the_kerne
     let lines: Vec<Vec<f64>> =
         String::from_utf8_lossy(&out.stdout).lines().map(|l| l.split_whitespace().map(|c| c.parse().unwrap()).collect()).collect();
     assert_eq!(lines.len(), epochs.len());
-    let mut worst = [[0.0_f64; 2]; 2]; // [Moon, Sun] × [position, velocity]
+    let mut worst = [[0.0_f64; 2]; 9]; // [Moon, Sun, planets…] × [position, velocity]
     for (t, line) in epochs.iter().zip(&lines) {
-        for (k, body) in [LunarBody::Moon, LunarBody::Sun].into_iter().enumerate() {
+        assert_eq!(line.len(), 6 * all.len());
+        for (k, &body) in all.iter().enumerate() {
             let s = kernel.state(body, Epoch(*t)).unwrap();
             for i in 0..6 {
                 worst[k][i / 3] = worst[k][i / 3].max((s[i] - line[6 * k + i]).abs());
@@ -354,11 +358,18 @@ fn the_moon_and_the_sun_from_de440_agree_with_an_independent_reader_of_the_kerne
     // The same coefficients read twice: they differ by how each carries
     // the epoch (anise in nanoseconds of hifitime, jplephem as a two-part
     // Julian date of 0.2 µs resolution here): below 10⁻⁶ km at the Moon's
-    // 1 km/s, 3·10⁻⁵ km at the Sun's 30 km/s; velocities 10⁻⁹ km/s
-    // (measured 1.2·10⁻⁷ km, 3.3·10⁻⁶ km, 7·10⁻¹³ km/s).
-    assert!(worst[0][0] < 1e-6 && worst[1][0] < 3e-5 && worst[0][1].max(worst[1][1]) < 1e-9, "{worst:?} km, km/s");
+    // 1 km/s, 3·10⁻⁵ km at the Sun's 30 km/s, 10⁻⁴ km at the planets'
+    // ≤ 80 km/s about the Earth; velocities 10⁻⁹ km/s (measured 1.2·10⁻⁷ km,
+    // 3.3·10⁻⁶ km, 7·10⁻¹³ km/s for the Moon and the Sun).
+    let planets = worst[2..].iter().fold([0.0_f64; 2], |m, w| [m[0].max(w[0]), m[1].max(w[1])]);
+    eprintln!("kernel against jplephem: Moon {:?}, Sun {:?}, planets {planets:?} (km, km/s)", worst[0], worst[1]);
+    assert!(worst[0][0] < 1e-6 && worst[1][0] < 3e-5 && planets[0] < 1e-4, "{worst:?} km");
+    assert!(worst.iter().all(|w| w[1] < 1e-9), "{worst:?} km/s");
     // And the window is enforced by name before any use.
-    let late = LunarKernel::open(&de440(), from, parse_epoch("2700-01-01T00:00:00").unwrap()).err().unwrap().to_string();
+    let late = LunarKernel::open(&de440(), from, parse_epoch("2700-01-01T00:00:00").unwrap(), &LunarForces::FULL.bodies())
+        .err()
+        .unwrap()
+        .to_string();
     assert!(late.contains("covers") && late.contains("NAIF"), "{late}");
 }
 
@@ -371,7 +382,7 @@ fn the_quasi_halo_converges_in_de440_over_the_design_window_and_stays_near_its_j
     use sim_host::physics::spice::LunarKernel;
     use sim_host::physics::synodic::MU;
     let (from, to) = (parse_epoch("2024-01-01T00:00:00").unwrap(), parse_epoch("2024-04-30T00:00:00").unwrap());
-    let kernel = LunarKernel::open(&de440(), from, to).unwrap();
+    let kernel = LunarKernel::open(&de440(), from, to, &LunarForces::FULL.bodies()).unwrap();
     let sys = Cr3bp { mu: MU };
     let (halo, _) = halo_with_jacobi(&sys, Collinear::L2, Branch::Northern, 3.09).unwrap();
     let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: LunarForces::FULL, srp_km3_s2: SRP_GAMMA0_KM3_S2 * 0.08 * 0.02 };
@@ -407,15 +418,18 @@ fn lumio_short(from: &str, to: &str, evaluations: usize) -> sim_host::libration:
 #[test]
 fn a_designed_lumio_transfer_meets_the_llo_and_re_propagated_arrives_on_the_quasi_halo() {
     use sim_host::libration::design::design;
-    use sim_host::physics::earth_moon::{LunarBody, LunarEphemeris, MU_MOON_KM3_S2};
+    use sim_host::libration::flow::flow;
+    use sim_host::physics::earth_moon::{EarthMoonDynamics, LunarBody, LunarEphemeris, MU_MOON_KM3_S2};
     use sim_host::physics::spice::LunarKernel;
     // Arrivals over a day in the cheapest family of the full design
     // (docs/scenarios/lumio.md, "Our transfers").
     let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-02T00:00:00", 200);
     let w = scenario.window().unwrap();
-    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1).unwrap();
+    let all = LunarForces { planets: true, ..LunarForces::FULL }.bodies();
+    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1, &all).unwrap();
     let d = design(&scenario, &kernel, |_| ()).unwrap();
     assert!(!d.transfers.is_empty(), "no transfer from {} guesses", d.guesses.len());
+    let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
     for t in &d.transfers {
         let tr = &t.transfer;
         // The scenario's expectation: 14–18 days, tens of m/s.
@@ -451,7 +465,7 @@ fn the_transfers_reduced_gradient_matches_central_differences() {
     use sim_host::physics::synodic::MU;
     let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-01T12:00:00", 0);
     let w = scenario.window().unwrap();
-    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1).unwrap();
+    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1, &LunarForces::FULL.bodies()).unwrap();
     let sys = Cr3bp { mu: MU };
     let (halo, _) = halo_with_jacobi(&sys, Collinear::L2, scenario.halo.branch, scenario.halo.jacobi).unwrap();
     let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
@@ -496,7 +510,7 @@ fn an_earth_moon_design_outside_its_kernel_is_refused_by_name() {
     s.manifold.arrival_from = "2650-02-01T00:00:00".into();
     s.manifold.arrival_to = "2650-02-02T00:00:00".into();
     let w = s.window().unwrap();
-    let e = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1).err().unwrap().to_string();
+    let e = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1, &LunarForces::FULL.bodies()).err().unwrap().to_string();
     assert!(e.contains("covers") && (e.contains("moon (NAIF 301)") || e.contains("sun (NAIF 10)")), "{e}");
 }
 
@@ -509,7 +523,7 @@ fn the_dg_plan_of_a_designed_transfer_steers_a_displaced_state_back_to_the_nomin
     use sim_host::physics::spice::LunarKernel;
     let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-01T06:00:00", 100);
     let w = scenario.window().unwrap();
-    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1).unwrap();
+    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1, &LunarForces::FULL.bodies()).unwrap();
     let d = design(&scenario, &kernel, |_| ()).unwrap();
     let tr = &d.transfers.first().expect("a transfer").transfer;
     let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
@@ -545,7 +559,7 @@ fn a_point_fixed_in_the_synodic_frame_moves_as_the_earth_moon_line_does_in_de440
     use sim_host::physics::spice::LunarKernel;
     use sim_host::physics::synodic::{SynodicFrame, MU};
     let (from, to) = (parse_epoch("2024-01-01T00:00:00").unwrap(), parse_epoch("2024-04-01T00:00:00").unwrap());
-    let kernel = LunarKernel::open(&de440(), from, to).unwrap();
+    let kernel = LunarKernel::open(&de440(), from, to, &LunarForces::FULL.bodies()).unwrap();
     for k in 0..6 {
         let t = Epoch(from.0 + k as f64 * 13.7 * DAY_S);
         let frame = SynodicFrame::at(&kernel, t, true).unwrap();
