@@ -118,6 +118,14 @@ impl QuasiHalo {
 const CONVERGED_KM: f64 = 1e-6;
 const CONVERGED_KM_S: f64 = 1e-9;
 
+/// The integrator's noise over a segment: its 10⁻¹² relative error of
+/// 4·10⁵ km (4·10⁻⁷ km) a step, a random walk over the 30-odd steps of a
+/// quarter revolution, 2·10⁻⁶ km, bounded here by 10⁻⁵ km. Newton's
+/// iteration, quadratic above it, stalls on it: a step that does not halve
+/// the continuity below this bound has reached the floor, and the nodes
+/// are taken as they are (measured: 1.3·10⁻⁶ km with the planets on).
+const FLOOR_KM: f64 = 1e-5;
+
 /// The quasi-halo over `[from, to]` from `halo` (of `sys`), `per_revolution`
 /// nodes a period, in `dynamics`.
 pub fn quasi_halo(
@@ -153,6 +161,7 @@ pub fn quasi_halo(
     let scale = |i: usize| if i < 3 { REFERENCE_DISTANCE_KM } else { REFERENCE_DISTANCE_KM / t_unit };
     let rows = 6 * (n - 1);
     let mut iterations = 0;
+    let mut previous_km = f64::INFINITY;
     loop {
         let segments: Vec<Result<([f64; 6], guidance_core::Stm), QuasiHaloError>> = (0..n - 1)
             .into_par_iter()
@@ -180,9 +189,11 @@ pub fn quasi_halo(
                 j[(6 * k + i, 6 * (k + 1) + i)] = -1.0;
             }
         }
-        if km < CONVERGED_KM && km_s < CONVERGED_KM_S {
+        let stalled = km < FLOOR_KM && km_s < CONVERGED_KM_S && km > 0.5 * previous_km;
+        if (km < CONVERGED_KM && km_s < CONVERGED_KM_S) || stalled {
             return finish(dynamics, sys, nodes, iterations, km, km_s);
         }
+        previous_km = km;
         if iterations >= 20 || !(km.is_finite() && km_s.is_finite()) {
             return Err(QuasiHaloError::NotConverged { iterations, km, km_s });
         }
