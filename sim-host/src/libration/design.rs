@@ -6,6 +6,7 @@
 //! `[design]` part of an `kind = "earth-moon"` scenario file
 //! (docs/REFERENCE.md, "Earth–Moon scenarios").
 
+use crate::libration::arrival::{halo_arrival, ArrivalError, HaloArrival, HaloTrack};
 use crate::libration::flow::flow;
 use crate::libration::halo::{halo_with_jacobi, Branch, Halo, HaloError};
 use crate::libration::llo::LloShape;
@@ -145,6 +146,9 @@ pub enum DesignError {
     /// The quasi-halo did not converge.
     #[error("quasi-halo: {0}")]
     QuasiHalo(#[from] QuasiHaloError),
+    /// The halo-arrival event on a re-flown transfer failed.
+    #[error("arrival: {0}")]
+    Arrival(#[from] ArrivalError),
     /// A transfer could not be flown forward from its departure.
     #[error("the transfer from {departure} flown forward: {error}")]
     Reflown {
@@ -296,6 +300,8 @@ pub struct DesignedTransfer {
     pub arrival_miss_km: f64,
     /// And its velocity's from the halo's less the HIM, m/s.
     pub arrival_miss_m_s: f64,
+    /// The halo-arrival event on that flight, within a day of the arrival.
+    pub arrival: HaloArrival,
 }
 
 /// Design every transfer of `scenario` over `ephemeris` (opened over
@@ -374,5 +380,9 @@ fn check(dynamics: &EarthMoonDynamics, quasi: &QuasiHalo, transfer: Transfer) ->
     let h = quasi.state_at(dynamics, transfer.arrival)?;
     let dr = (0..3).map(|k| (end[k] - h[k]).powi(2)).sum::<f64>().sqrt();
     let dv = (0..3).map(|k| (end[3 + k] - (h[3 + k] - transfer.dv_him_kms[k])).powi(2)).sum::<f64>().sqrt();
-    Ok(DesignedTransfer { transfer, arrival_miss_km: dr, arrival_miss_m_s: 1e3 * dv })
+    let nodes = (quasi.nodes.first().map_or(transfer.arrival, |n| n.epoch), quasi.nodes.last().map_or(transfer.arrival, |n| n.epoch));
+    let window = (Epoch((transfer.arrival.0 - DAY_S).max(nodes.0 .0)), Epoch((transfer.arrival.0 + DAY_S).min(nodes.1 .0)));
+    let track = HaloTrack::new(dynamics, quasi, window.0, window.1)?;
+    let arrival = halo_arrival(dynamics, &track, transfer.departure, &transfer.departure_state)?;
+    Ok(DesignedTransfer { transfer, arrival_miss_km: dr, arrival_miss_m_s: 1e3 * dv, arrival })
 }

@@ -441,6 +441,26 @@ fn a_designed_lumio_transfer_meets_the_llo_and_re_propagated_arrives_on_the_quas
         // grown by the forward flight; measured 4 m to 13 m).
         assert!(tr.continuity_km < 1e-3, "{} km", tr.continuity_km);
         assert!(t.arrival_miss_km < 0.1, "{} km", t.arrival_miss_km);
+        // The halo-arrival event on that flight finds the arrival: no
+        // farther than the miss at the nominal epoch, and where the HIM's
+        // relative velocity (metres a second) would have carried it off in
+        // the time between (under a minute for 100 m at 2 m/s).
+        let a = &t.arrival;
+        eprintln!("arrival event: {:.1} m, {:+.1} s from the nominal arrival", 1e3 * a.distance_km, a.epoch.0 - tr.arrival.0);
+        assert!(a.distance_km <= t.arrival_miss_km && (a.epoch.0 - tr.arrival.0).abs() < 60.0, "{a:?}");
+        // The planets, left out of the design, move the arrival by a few
+        // kilometres: flown with them the transfer still arrives within
+        // the 30 km the navigation is allowed (docs/scenarios/lumio.md).
+        let planets = EarthMoonDynamics {
+            ephemeris: &kernel,
+            forces: LunarForces { planets: true, ..scenario.dynamics.forces },
+            srp_km3_s2: scenario.dynamics.srp_km3_s2(),
+        };
+        let off = flow(&planets, tr.departure, &tr.departure_state, tr.arrival).unwrap();
+        let on = flow(&dynamics, tr.departure, &tr.departure_state, tr.arrival).unwrap();
+        let shift = (0..3).map(|k| (off[k] - on[k]).powi(2)).sum::<f64>().sqrt();
+        eprintln!("the planets move the arrival by {shift:.3} km");
+        assert!(shift > 1e-3 && shift < 30.0, "{shift} km");
         // The departure is on the LLO: with the SMIM taken off, a
         // Moon-centred state of the ellipse's semi-major axis.
         let moon = kernel.state(LunarBody::Moon, tr.departure).unwrap();
