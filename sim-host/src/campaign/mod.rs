@@ -19,6 +19,7 @@
 //! ([`report`]) and side-by-side comparison ([`compare`]).
 
 pub mod compare;
+pub mod earth_moon;
 mod error;
 pub mod figure;
 mod flown;

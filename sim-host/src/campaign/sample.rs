@@ -9,6 +9,8 @@
 
 use crate::ground::filter::{Burn, Ground, RecentreError};
 use crate::ground::guidance::{GuidanceGround, Planned, TgSolve};
+use crate::libration::arrival::ArrivalError;
+use crate::libration::flow::FlowError;
 use crate::links::{FlightLink, LinkError};
 use crate::navigation::knowledge::{ArcEnd, Axes, Knowledge};
 use crate::navigation::tracking::{Made, Schedule, TrackingSettings};
@@ -85,7 +87,7 @@ impl ErrorModel {
 }
 
 /// Capacity of TCM slots drawn per sample (the plan's capacity).
-const SLOTS: usize = MAX_TCMS;
+pub(crate) const SLOTS: usize = MAX_TCMS;
 
 /// A sample's standard-normal draws, in their fixed order: the initial
 /// state, the first maneuver, the OD errors, the TCMs, then the later
@@ -125,6 +127,21 @@ impl Draws {
             }
         }
         d
+    }
+
+    /// The six initial-state draws.
+    pub fn initial(&self) -> [f64; 6] {
+        self.initial
+    }
+
+    /// The OD draws of TCM slot `k` (zero beyond the slots).
+    pub fn od_at(&self, k: usize) -> [f64; 6] {
+        self.od.get(k).copied().unwrap_or([0.0; 6])
+    }
+
+    /// The execution draws of TCM slot `k` (zero beyond the slots).
+    pub fn tcm_at(&self, k: usize) -> [f64; 3] {
+        self.tcm.get(k).copied().unwrap_or([0.0; 3])
     }
 
     /// The values of `inputs`.
@@ -242,7 +259,7 @@ pub fn executed(dv: &[f64; 3], m: f64, p1: f64, p2: f64) -> [f64; 3] {
 /// cross-track; [`line_of_sight`]), per position and velocity block: the
 /// error `Aᵀ (σ ⊙ ξ)` of 1σ `sd` and draws `ξ`, and the covariance
 /// `Aᵀ diag(var) A`.
-fn od_surrogate(los: &Axes, sd: &[f64; 6], var: &[f64; 6], xi: &[f64; 6]) -> ([f64; 6], [[f64; 6]; 6]) {
+pub(crate) fn od_surrogate(los: &Axes, sd: &[f64; 6], var: &[f64; 6], xi: &[f64; 6]) -> ([f64; 6], [[f64; 6]; 6]) {
     let err = core::array::from_fn(|k| (0..3).map(|i| los[i][k % 3] * sd[k / 3 * 3 + i] * xi[k / 3 * 3 + i]).sum());
     let p = core::array::from_fn(|i| {
         core::array::from_fn(|j| {
@@ -366,6 +383,12 @@ pub enum SampleError {
     /// The ground could not re-centre the filter's reference.
     #[error("re-centring: {0}")]
     Recentre(#[from] RecentreError),
+    /// The Earth–Moon kind's truth could not be flown.
+    #[error("truth flight: {0}")]
+    Flow(#[from] FlowError),
+    /// The Earth–Moon kind's arrival on the quasi-halo was not found.
+    #[error("arrival: {0}")]
+    Arrival(#[from] ArrivalError),
 }
 
 /// Everything a sample needs that does not change between samples.

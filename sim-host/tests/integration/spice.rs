@@ -608,3 +608,135 @@ fn a_point_fixed_in_the_synodic_frame_moves_as_the_earth_moon_line_does_in_de440
         }
     }
 }
+
+/// A link that records every step's input and reply.
+struct Recording {
+    inner: Box<dyn sim_host::links::FlightLink>,
+    steps: Vec<(guidance_core::exec::Input, sim_host::links::Reply)>,
+}
+
+impl sim_host::links::FlightLink for Recording {
+    fn step(&mut self, epoch: Epoch, input: &guidance_core::exec::Input) -> Result<sim_host::links::Reply, sim_host::links::LinkError> {
+        let reply = self.inner.step(epoch, input)?;
+        self.steps.push((*input, reply));
+        Ok(reply)
+    }
+    fn reset(&mut self) -> Result<(), sim_host::links::LinkError> {
+        self.steps.clear();
+        self.inner.reset()
+    }
+}
+
+#[test]
+fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_linear_covariance_predicts() {
+    use guidance_core::exec::Input;
+    use nalgebra::{Matrix6, Vector6};
+    use rayon::prelude::*;
+    use sim_host::campaign::earth_moon::{cholesky_lower, departure_covariance, EarthMoonSetup};
+    use sim_host::campaign::sample::{Draws, ErrorModel};
+    use sim_host::libration::arrival::HaloTrack;
+    use sim_host::libration::design::design;
+    use sim_host::libration::uplink::dg_plan;
+    use sim_host::physics::earth_moon::EarthMoonDynamics;
+    use sim_host::physics::spice::LunarKernel;
+    use sim_host::tour::uplink::Law;
+    let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-01T06:00:00", 100);
+    let w = scenario.window().unwrap();
+    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1, &LunarForces::FULL.bodies()).unwrap();
+    let d = design(&scenario, &kernel, |_| ()).unwrap();
+    let designed = d.transfers.first().expect("a transfer");
+    let tr = &designed.transfer;
+    let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
+    let plan = dg_plan(&dynamics, tr).unwrap();
+    let track = HaloTrack::new(&dynamics, &d.quasi_halo, Epoch(tr.arrival.0 - DAY_S), Epoch(tr.arrival.0 + DAY_S)).unwrap();
+    let setup = |errors: ErrorModel| EarthMoonSetup {
+        dynamics,
+        transfer: tr,
+        plan: &plan,
+        track: &track,
+        errors,
+        departure_factor: cholesky_lower(&departure_covariance(&errors, &tr.dv_smim_kms)).unwrap(),
+    };
+    let link = || Recording { inner: sim_host::campaign::in_process(Law::Dg, &plan).unwrap(), steps: Vec::new() };
+    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+
+    // Every error zero: no TCM to speak of, the nominal's arrival and HIM.
+    let quiet = setup(ErrorModel::NONE);
+    let s = quiet.fly(&mut link(), 0, &Draws::new(7, 0)).unwrap();
+    let him_nominal = tr.dv_him_kms.map(|v| 1e3 * v);
+    let him_off = norm(&[0, 1, 2].map(|i| s.him_mps[i] - him_nominal[i]));
+    eprintln!(
+        "errors zero: TCMs {:.1e} {:.1e} m/s, arrival {:.1} m, HIM {:.1e} m/s off the nominal",
+        norm(&s.tcm_dv_mps[0]),
+        norm(&s.tcm_dv_mps[1]),
+        1e3 * s.arrival.distance_km,
+        him_off
+    );
+    assert!(s.tcm_dv_mps.iter().all(|v| norm(v) < 1e-3), "{:?}", s.tcm_dv_mps);
+    assert!(s.arrival.distance_km < 0.1 && him_off < 1e-2, "{:?}, HIM {him_off} m/s off", s.arrival);
+
+    // The spec's dispersion and SMIM execution, the OD surrogate of 1 km and
+    // 1 mm/s along the Earth line of sight, 4 km and 4 mm/s across it.
+    let errors = ErrorModel {
+        tcm_magnitude: 0.0,
+        tcm_pointing_deg: 0.0,
+        initial_position_km: 1.0,
+        initial_velocity_kms: 1e-5,
+        eu1_magnitude: 0.01,
+        eu1_pointing_deg: 1.0,
+        ..ErrorModel::REFERENCE
+    };
+    let dispersed = setup(errors);
+    // The executive's TCMs are the ground's DG from the same fix, bit for
+    // bit: Φ(t_k, cut-off) from the plan's chain, then guidance-core's DG.
+    let mut rec = link();
+    let one = dispersed.fly(&mut rec, 3, &Draws::new(7, 3)).unwrap();
+    for (k, slot) in plan.tcms.iter().enumerate() {
+        let (Input::Fix(fix), reply) = &rec.steps[k] else { panic!("step {k} is not a fix") };
+        let node = plan.node_at(slot.epoch).unwrap();
+        let dx = plan.nodes[node].stm.matrix() * Vector6::from_column_slice(&fix.dx);
+        let ground = guidance_core::dg::solve(&core::array::from_fn(|i| dx[i]), &slot.dg_stm, 0.0).unwrap();
+        assert_eq!(reply.command.unwrap().dv.0.map(f64::to_bits), ground.0.map(f64::to_bits), "TCM{}", k + 1);
+        assert_eq!(one.tcm_dv_mps[k], ground.mps());
+    }
+
+    // TCM1 over 400 samples against the linear covariance: the truth's
+    // deviation at the cut-off Φ₀ L ξ plus the fix's error, through
+    // Φ(t₁, cut-off) and DG (linear in the estimate: its columns from unit
+    // estimates), C = D Φ₁ (Φ₀ P₀ Φ₀ᵀ + P_OD) Φ₁ᵀ Dᵀ.
+    let samples: Vec<_> = (0..400u64).into_par_iter().map(|i| dispersed.fly(&mut link(), i, &Draws::new(7, i)).unwrap()).collect();
+    let slot = &plan.tcms[0];
+    let (cut, tcm) = (plan.node_at(slot.od_end).unwrap(), plan.node_at(slot.epoch).unwrap());
+    let phi0 = (1..=cut).fold(Matrix6::identity(), |m, k| plan.nodes[k].stm.matrix() * m);
+    let phi1 = plan.nodes[tcm].stm.matrix();
+    let p0 = Matrix6::from_fn(|i, j| departure_covariance(&errors, &tr.dv_smim_kms)[i][j]);
+    // The surrogate's covariance on the line of sight at the cut-off (the
+    // nominal's: a dispersed state's axes differ by 10⁻⁵ rad).
+    let x_cut = plan.nodes[cut].nominal;
+    let los = sim_host::navigation::knowledge::line_of_sight(&x_cut, &[0.0; 6]);
+    let a = nalgebra::Matrix3::from_fn(|i, j| los[i][j]);
+    let block = |sr: f64, st: f64| a.transpose() * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(sr * sr, st * st, st * st)) * a;
+    let mut p_od = Matrix6::zeros();
+    p_od.fixed_view_mut::<3, 3>(0, 0).copy_from(&block(errors.od_radial_km, errors.od_transverse_km));
+    p_od.fixed_view_mut::<3, 3>(3, 3).copy_from(&block(errors.od_radial_kms, errors.od_transverse_kms));
+    let mut dmat = nalgebra::Matrix3x6::zeros();
+    for j in 0..6 {
+        let mut e = [0.0; 6];
+        e[j] = 1.0;
+        let col = guidance_core::dg::solve(&e, &slot.dg_stm, 0.0).unwrap();
+        for i in 0..3 {
+            dmat[(i, j)] = col.0[i];
+        }
+    }
+    let g = dmat * phi1;
+    let c = g * (phi0 * p0 * phi0.transpose() + p_od) * g.transpose();
+    let predicted = 1e6 * c.trace();
+    let mc = samples.iter().map(|s| s.tcm_dv_mps[0].iter().map(|v| v * v).sum::<f64>()).sum::<f64>() / samples.len() as f64;
+    eprintln!("TCM1: E‖Δv‖² {mc:.4} m²/s² over 400 samples, linear {predicted:.4}; 1σ {:.3} m/s", predicted.sqrt());
+    // The mean square of 400 samples of a Gaussian's square norm: relative
+    // error at most √(2/400) = 7 % (one direction dominating); 3σ.
+    assert!((mc / predicted - 1.0).abs() < 0.21, "MC {mc}, linear {predicted}");
+    let arrivals: Vec<f64> = samples.iter().map(|s| s.arrival.distance_km).collect();
+    let worst = arrivals.iter().fold(0.0_f64, |m, &v| m.max(v));
+    eprintln!("arrival: worst {worst:.2} km of 400, P(≤ 30 km) = {}", arrivals.iter().filter(|&&v| v <= 30.0).count() as f64 / 400.0);
+}

@@ -1,0 +1,154 @@
+//! One sample of the Earth–Moon kind: a designed transfer flown from its
+//! dispersed departure through TCM1 and TCM2, each computed on board by
+//! the executive from its uplinked plan and the ground's fix at the arc's
+//! cut-off, to its arrival on the quasi-halo, where the HIM is what puts
+//! the truth onto it (docs/scenarios/lumio.md, "Navigation").
+//!
+//! The departure's dispersion is the scenario's folded one: the initial
+//! state's 1σ (`σ_r`, `σ_v` per axis) and the SMIM's execution error
+//! (magnitude `σ_m`, pointing `σ_p` per axis) in one 6-D covariance,
+//!
+//! `P₀ = diag(σ_r² I, σ_v² I) + [[0, 0], [0, ‖Δv_S‖² (σ_m² ŝŝᵀ + σ_p² (I − ŝŝᵀ))]]`,
+//!
+//! `ŝ` the SMIM's direction, the small-angle linearisation of the
+//! execution model ([`super::sample::executed`]); a sample's departure is
+//! `x_S + L ξ` with `L Lᵀ = P₀` and `ξ` its six initial draws, so that
+//! Monte Carlo and a quadrature in those six inputs (PCE-CUT4 with d = 6)
+//! see the same distribution.
+
+use super::sample::{executed, od_surrogate, Draws, ErrorModel, SampleError, SLOTS};
+use crate::libration::arrival::{halo_arrival, HaloArrival, HaloTrack};
+use crate::libration::flow::flow;
+use crate::libration::transfer::Transfer;
+use crate::links::FlightLink;
+use crate::navigation::knowledge::{line_of_sight, rtn, ArcEnd, Knowledge};
+use crate::physics::earth_moon::EarthMoonDynamics;
+use guidance_core::exec::{Input, NavFix};
+use guidance_core::plan::Plan;
+use guidance_core::{DeltaV, Epoch};
+use serde::{Deserialize, Serialize};
+
+const DEG: f64 = core::f64::consts::PI / 180.0;
+
+/// The folded departure covariance `P₀` of `errors` about the SMIM
+/// `dv_smim_kms` (module documentation), km², km²/s².
+pub fn departure_covariance(errors: &ErrorModel, dv_smim_kms: &[f64; 3]) -> [[f64; 6]; 6] {
+    let (sr, sv) = (errors.initial_position_km, errors.initial_velocity_kms);
+    let n2: f64 = dv_smim_kms.iter().map(|v| v * v).sum();
+    let mut p = [[0.0; 6]; 6];
+    for i in 0..3 {
+        p[i][i] = sr * sr;
+        p[3 + i][3 + i] = sv * sv;
+    }
+    if n2 > 0.0 {
+        let s = dv_smim_kms.map(|v| v / n2.sqrt());
+        let (m2, p2) = (errors.eu1_magnitude.powi(2), (errors.eu1_pointing_deg * DEG).powi(2));
+        for i in 0..3 {
+            for j in 0..3 {
+                let ss = s[i] * s[j];
+                let eye = if i == j { 1.0 } else { 0.0 };
+                p[3 + i][3 + j] += n2 * (m2 * ss + p2 * (eye - ss));
+            }
+        }
+    }
+    p
+}
+
+/// The lower Cholesky factor `L` of `p` (`L Lᵀ = p`); `None` if `p` is not
+/// positive definite (an error model with a zero 1σ is, with its zero
+/// rows: those are left zero).
+pub fn cholesky_lower(p: &[[f64; 6]; 6]) -> Option<[[f64; 6]; 6]> {
+    let mut l = [[0.0; 6]; 6];
+    for j in 0..6 {
+        let d = p[j][j] - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+        if d < 0.0 || !d.is_finite() {
+            return None;
+        }
+        l[j][j] = d.sqrt();
+        for i in j + 1..6 {
+            let s = p[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
+            l[i][j] = if l[j][j] > 0.0 { s / l[j][j] } else { 0.0 };
+        }
+    }
+    Some(l)
+}
+
+/// Everything a sample of this kind needs that does not change between
+/// samples.
+pub struct EarthMoonSetup<'e> {
+    /// The truth's force model.
+    pub dynamics: EarthMoonDynamics<'e>,
+    /// The nominal transfer.
+    pub transfer: &'e Transfer,
+    /// The plan the executive flies.
+    pub plan: &'e Plan,
+    /// The quasi-halo about the arrival.
+    pub track: &'e HaloTrack,
+    /// The error models: the initial state and the SMIM (as the
+    /// deterministic maneuver's execution), the OD surrogate on the Earth
+    /// line of sight, the TCMs' execution.
+    pub errors: ErrorModel,
+    /// `L` of the folded departure covariance ([`departure_covariance`]).
+    pub departure_factor: [[f64; 6]; 6],
+}
+
+/// What one sample of this kind measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EarthMoonSample {
+    /// Sample index.
+    pub index: u64,
+    /// Commanded Δv of TCM1 and TCM2, m/s (zero when none was commanded).
+    pub tcm_dv_mps: Vec<[f64; 3]>,
+    /// The executive's status word after each cut-off.
+    pub status: Vec<u32>,
+    /// The fix's error and covariance at each arc end.
+    pub arc_ends: Vec<ArcEnd>,
+    /// The truth's arrival on the quasi-halo.
+    pub arrival: HaloArrival,
+    /// The HIM there: the quasi-halo's velocity less the truth's, m/s.
+    pub him_mps: [f64; 3],
+}
+
+impl EarthMoonSetup<'_> {
+    /// Fly sample `index` with `draws` through `link` (reset first).
+    pub fn fly(&self, link: &mut dyn FlightLink, index: u64, draws: &Draws) -> Result<EarthMoonSample, SampleError> {
+        link.reset()?;
+        let tr = self.transfer;
+        let xi = draws.initial();
+        let l = &self.departure_factor;
+        let mut x: [f64; 6] = core::array::from_fn(|i| tr.departure_state[i] + (0..6).map(|j| l[i][j] * xi[j]).sum::<f64>());
+        let mut t = tr.departure;
+        let e = &self.errors;
+        let (mut tcm_dv_mps, mut status, mut arc_ends) = (Vec::new(), Vec::new(), Vec::new());
+        for (k, slot) in self.plan.tcms.iter().enumerate() {
+            x = flow(&self.dynamics, t, &x, slot.od_end)?;
+            t = slot.od_end;
+            let node = self.nominal_at(t).unwrap_or(x);
+            let los = line_of_sight(&x, &[0.0; 6]);
+            let sd = [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
+            let var = sd.map(|s| (s * s).max(1e-18));
+            let (err, p) = od_surrogate(&los, &sd, &var, &draws.od_at(k % SLOTS));
+            arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
+            let fix = NavFix { epoch: t, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
+            let reply = link.step(t, &Input::Fix(fix))?;
+            status.push(reply.status);
+            let dv = reply.command.map_or(DeltaV::ZERO, |c| c.dv);
+            tcm_dv_mps.push(dv.mps());
+            x = flow(&self.dynamics, t, &x, slot.epoch)?;
+            t = slot.epoch;
+            let z = draws.tcm_at(k % SLOTS);
+            let burnt = executed(&dv.0, e.tcm_magnitude * z[0], e.tcm_pointing_deg * DEG * z[1], e.tcm_pointing_deg * DEG * z[2]);
+            for i in 0..3 {
+                x[3 + i] += burnt[i];
+            }
+        }
+        let arrival = halo_arrival(&self.dynamics, self.track, t, &x)?;
+        let him_mps = [3, 4, 5].map(|i| -1e3 * arrival.relative[i]);
+        Ok(EarthMoonSample { index, tcm_dv_mps, status, arc_ends, arrival, him_mps })
+    }
+
+    /// The plan's nominal state at `epoch`, if it is a node.
+    fn nominal_at(&self, epoch: Epoch) -> Option<[f64; 6]> {
+        self.plan.node_at(epoch).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal)
+    }
+}
