@@ -1,8 +1,10 @@
 //! One sample of the Earth–Moon kind: a designed transfer flown from its
 //! dispersed departure through TCM1 and TCM2, each computed on board by
-//! the executive from its uplinked plan and the ground's fix at the arc's
-//! cut-off, to its arrival on the quasi-halo, where the HIM is what puts
-//! the truth onto it (docs/scenarios/lumio.md, "Navigation").
+//! the executive from its uplinked plan and either the ground's fix at the
+//! arc's cut-off (the OD surrogate on the Earth line of sight) or its own
+//! filter on the station's range and range-rate, to its arrival on the
+//! quasi-halo, where the HIM is what puts the truth onto it
+//! (docs/scenarios/lumio.md, "Navigation").
 //!
 //! The departure's dispersion is the scenario's folded one: the initial
 //! state's 1σ (`σ_r`, `σ_v` per axis) and the SMIM's execution error
@@ -16,14 +18,16 @@
 //! Monte Carlo and a quadrature in those six inputs (PCE-CUT4 with d = 6)
 //! see the same distribution.
 
-use super::sample::{executed, od_surrogate, Draws, ErrorModel, SampleError, SLOTS};
+use super::sample::{estimate_error, executed, od_surrogate, Draws, ErrorModel, SampleError, Tracking, TrackingCounts, SLOTS};
 use crate::libration::arrival::{halo_arrival, HaloArrival, HaloTrack};
 use crate::libration::flow::flow;
 use crate::libration::transfer::Transfer;
 use crate::links::FlightLink;
+use crate::links::Reply;
 use crate::navigation::knowledge::{line_of_sight, rtn, ArcEnd, Knowledge};
-use crate::physics::earth_moon::EarthMoonDynamics;
-use guidance_core::exec::{Input, NavFix};
+use crate::navigation::tracking::TrackingNoise;
+use crate::physics::earth_moon::{EarthMoonDynamics, Geocentric};
+use guidance_core::exec::{status, Input, NavFix};
 use guidance_core::plan::Plan;
 use guidance_core::{DeltaV, Epoch};
 use serde::{Deserialize, Serialize};
@@ -90,6 +94,9 @@ pub struct EarthMoonSetup<'e> {
     pub errors: ErrorModel,
     /// `L` of the folded departure covariance ([`departure_covariance`]).
     pub departure_factor: [[f64; 6]; 6],
+    /// With the on-board filter: the tracking (its plan has a node at
+    /// every scheduled epoch); `None`: the ground's fix by the surrogate.
+    pub tracking: Option<Tracking<'e>>,
 }
 
 /// What one sample of this kind measured.
@@ -101,8 +108,11 @@ pub struct EarthMoonSample {
     pub tcm_dv_mps: Vec<[f64; 3]>,
     /// The executive's status word after each cut-off.
     pub status: Vec<u32>,
-    /// The fix's error and covariance at each arc end.
+    /// The knowledge at each arc end: the fix's error and covariance, or
+    /// the filter's estimate against the truth.
     pub arc_ends: Vec<ArcEnd>,
+    /// With the filter: what the tracking did.
+    pub tracking: TrackingCounts,
     /// The truth's arrival on the quasi-halo.
     pub arrival: HaloArrival,
     /// The HIM there: the quasi-halo's velocity less the truth's, m/s.
@@ -120,17 +130,44 @@ impl EarthMoonSetup<'_> {
         let mut t = tr.departure;
         let e = &self.errors;
         let (mut tcm_dv_mps, mut status, mut arc_ends) = (Vec::new(), Vec::new(), Vec::new());
+        let mut counts = TrackingCounts::default();
+        let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
         for (k, slot) in self.plan.tcms.iter().enumerate() {
-            x = flow(&self.dynamics, t, &x, slot.od_end)?;
-            t = slot.od_end;
-            let node = self.nominal_at(t).unwrap_or(x);
-            let los = line_of_sight(&x, &[0.0; 6]);
-            let sd = [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
-            let var = sd.map(|s| (s * s).max(1e-18));
-            let (err, p) = od_surrogate(&los, &sd, &var, &draws.od_at(k % SLOTS));
-            arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
-            let fix = NavFix { epoch: t, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
-            let reply = link.step(t, &Input::Fix(fix))?;
+            let reply = match (&self.tracking, noise.as_mut()) {
+                (Some(tr), Some(noise)) => {
+                    let view = Geocentric(self.dynamics.ephemeris);
+                    for sl in tr.schedule.slots.iter().filter(|sl| sl.arc == k) {
+                        x = flow(&self.dynamics, t, &x, sl.epoch)?;
+                        t = sl.epoch;
+                        for made in noise.measure(tr.settings, &view, sl, &x)? {
+                            let reply = link.step(t, &Input::Measurement(made.measurement))?;
+                            let rejected = reply.status & status::REJECTED != 0;
+                            counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
+                            counts.rejected += u32::from(rejected);
+                            counts.outliers_planted += u32::from(made.outlier);
+                            counts.outliers_rejected += u32::from(made.outlier && rejected);
+                        }
+                    }
+                    x = flow(&self.dynamics, t, &x, slot.od_end)?;
+                    t = slot.od_end;
+                    let reply = link.step(t, &Input::Tick)?;
+                    arc_ends.push(self.known(&reply, t, &x));
+                    reply
+                }
+                _ => {
+                    x = flow(&self.dynamics, t, &x, slot.od_end)?;
+                    t = slot.od_end;
+                    let node = self.nominal_at(t).unwrap_or(x);
+                    let los = line_of_sight(&x, &[0.0; 6]);
+                    let sd =
+                        [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
+                    let var = sd.map(|s| (s * s).max(1e-18));
+                    let (err, p) = od_surrogate(&los, &sd, &var, &draws.od_at(k % SLOTS));
+                    arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
+                    let fix = NavFix { epoch: t, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
+                    link.step(t, &Input::Fix(fix))?
+                }
+            };
             status.push(reply.status);
             let dv = reply.command.map_or(DeltaV::ZERO, |c| c.dv);
             tcm_dv_mps.push(dv.mps());
@@ -144,7 +181,19 @@ impl EarthMoonSetup<'_> {
         }
         let arrival = halo_arrival(&self.dynamics, self.track, t, &x)?;
         let him_mps = [3, 4, 5].map(|i| -1e3 * arrival.relative[i]);
-        Ok(EarthMoonSample { index, tcm_dv_mps, status, arc_ends, arrival, him_mps })
+        Ok(EarthMoonSample { index, tcm_dv_mps, status, arc_ends, tracking: counts, arrival, him_mps })
+    }
+
+    /// The filter's knowledge in `reply` at the cut-off `t` against the
+    /// truth `x`, on the nominal's RTN axes and the Earth line of sight.
+    fn known(&self, reply: &Reply, t: Epoch, x: &[f64; 6]) -> ArcEnd {
+        match (reply.estimate, self.nominal_at(t)) {
+            (Some(est), Some(nom)) if est.epoch == t => {
+                let err = estimate_error(&est, x, &nom);
+                ArcEnd { rtn: Knowledge::on(&rtn(&nom), &err, &est.p), los: Knowledge::on(&line_of_sight(&nom, &[0.0; 6]), &err, &est.p) }
+            }
+            _ => ArcEnd::UNKNOWN,
+        }
     }
 
     /// The plan's nominal state at `epoch`, if it is a node.

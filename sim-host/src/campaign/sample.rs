@@ -417,7 +417,7 @@ pub struct Setup<'e> {
 }
 
 /// `δx̂ − δx` of `est` against the truth `x` about the nominal `nominal`.
-fn estimate_error(est: &NavState, x: &[f64; 6], nominal: &[f64; 6]) -> [f64; 6] {
+pub(crate) fn estimate_error(est: &NavState, x: &[f64; 6], nominal: &[f64; 6]) -> [f64; 6] {
     core::array::from_fn(|i| est.dx[i] - (x[i] - nominal[i]))
 }
 

@@ -10,7 +10,8 @@
 //! to the next guidance epoch (TCM2, then the HIM), so that DG aims each
 //! correction at the nominal position at the next maneuver; the HIM's
 //! state is a fixed-epoch event with six state rows (1 km, 1 mm/s) for TG;
-//! the nominal chain has the start, the arc ends, the TCMs and the end.
+//! the nominal chain has the start, the arc ends, the TCMs and the end,
+//! and with the on-board filter every measurement epoch.
 
 use crate::libration::flow::{flow_stm, FlowError};
 use crate::libration::transfer::Transfer;
@@ -44,6 +45,14 @@ pub enum EarthMoonUplinkError {
     /// The transfer could not be flown between two guidance epochs.
     #[error("flow: {0}")]
     Flow(#[from] FlowError),
+    /// More chain nodes than a plan holds.
+    #[error("{nodes} chain nodes (the measurement epochs among them) exceed the plan's {capacity}")]
+    Capacity {
+        /// Nodes asked.
+        nodes: usize,
+        /// The plan's capacity.
+        capacity: usize,
+    },
     /// The plan failed its own validation.
     #[error("plan: {0:?}")]
     Plan(PlanError),
@@ -72,8 +81,26 @@ pub fn timeline(departure: Epoch, arrival: Epoch) -> Result<Vec<Opportunity>, Ea
     Ok(opps)
 }
 
-/// The DG plan along `transfer` (module documentation).
-pub fn dg_plan(dynamics: &EarthMoonDynamics, transfer: &Transfer) -> Result<Plan, EarthMoonUplinkError> {
+/// The on-board filter a plan asks for: its measurement epochs (each a
+/// chain node) and its tuning.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FilterPlan {
+    /// Every scheduled measurement epoch, in order.
+    pub measurement_epochs: Vec<Epoch>,
+    /// Gate on a measurement's `ν²/S`.
+    pub gate_nis: f64,
+    /// White-acceleration process noise PSD, km²/s³.
+    pub process_noise_psd: f64,
+    /// The prior's variances at the departure, km², km²/s² (the folded
+    /// departure covariance's diagonal: the SMIM's execution error is most
+    /// of it).
+    pub prior_var: [f64; 6],
+}
+
+/// The DG plan along `transfer` (module documentation): the ground's fix
+/// at each cut-off, or with `filter` the on-board filter on its
+/// measurements.
+pub fn dg_plan(dynamics: &EarthMoonDynamics, transfer: &Transfer, filter: Option<&FilterPlan>) -> Result<Plan, EarthMoonUplinkError> {
     let (t0, x0, end) = (transfer.departure, transfer.departure_state, transfer.arrival);
     let opps = timeline(t0, end)?;
     let [p, v] = INITIAL_SIGMA.map(|s| s * s);
@@ -81,10 +108,10 @@ pub fn dg_plan(dynamics: &EarthMoonDynamics, transfer: &Transfer) -> Result<Plan
         version: PLAN_VERSION,
         law: GuidanceLaw::Differential { q_s2: 0.0 },
         horizon: 0,
-        nav: NavSource::GroundFix,
-        gate_nis: 25.0,
-        process_noise_psd: 0.0,
-        prior_var: [p, p, p, v, v, v],
+        nav: if filter.is_some() { NavSource::OnboardFilter } else { NavSource::GroundFix },
+        gate_nis: filter.map_or(25.0, |f| f.gate_nis),
+        process_noise_psd: filter.map_or(0.0, |f| f.process_noise_psd),
+        prior_var: filter.map_or([p, p, p, v, v, v], |f| f.prior_var),
         arc_prior_var: [0.0; 6],
         start: t0,
         end,
@@ -93,13 +120,21 @@ pub fn dg_plan(dynamics: &EarthMoonDynamics, transfer: &Transfer) -> Result<Plan
         rows: heapless::Vec::new(),
         nodes: heapless::Vec::new(),
     };
-    // The chain: the start, each arc end and TCM, the end; states and
-    // STMs node to node along the transfer.
+    // The chain: the start, the measurement epochs, each arc end and TCM,
+    // the end; states and STMs node to node along the transfer.
     let mut epochs = vec![t0];
     for o in &opps {
         epochs.extend([o.od_end, o.tcm]);
     }
     epochs.push(end);
+    if let Some(f) = filter {
+        epochs.extend(f.measurement_epochs.iter().filter(|e| e.0 > t0.0 && e.0 < end.0));
+        epochs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        epochs.dedup();
+    }
+    if epochs.len() > plan.nodes.capacity() {
+        return Err(EarthMoonUplinkError::Capacity { nodes: epochs.len(), capacity: plan.nodes.capacity() });
+    }
     let mut states = vec![(x0, Stm::IDENTITY)];
     for w in epochs.windows(2) {
         let prev = states.last().map_or(x0, |s| s.0);

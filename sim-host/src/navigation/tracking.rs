@@ -64,6 +64,12 @@ impl Station {
         Station { name: "Malargue DSA 3".into(), latitude_deg: -35.776, longitude_deg: -69.398, height_m: 1550.0 }
     }
 
+    /// ASI's 64 m Sardinia Deep Space Antenna, LUMIO's station
+    /// (docs/scenarios/lumio.md): 39.493028° N, 9.245111° E, 206.4 m.
+    pub fn sardinia() -> Station {
+        Station { name: "Sardinia DSA".into(), latitude_deg: 39.493_028, longitude_deg: 9.245_111, height_m: 206.4 }
+    }
+
     /// Position on the Earth-fixed axes, km: the WGS-84 geodetic to
     /// Cartesian formula, `N = a / √(1 − e² sin²φ)`,
     /// `r = ((N + h) cos φ cos λ, (N + h) cos φ sin λ, (N(1 − e²) + h) sin φ)`.

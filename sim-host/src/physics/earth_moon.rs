@@ -20,9 +20,10 @@
 //! the CR3BP's circle, with which this model *is* the CR3BP seen from an
 //! inertial frame (the test of the model and of the synodic frame).
 
+use crate::physics::body::Body;
 use crate::physics::dop853::Ode;
 use crate::physics::dynamics::{j2, point_mass, scaled_variational, third_body};
-use crate::physics::ephemeris::{BodyState, DAY_S};
+use crate::physics::ephemeris::{BodyState, Ephemeris, EphemerisError, DAY_S};
 use guidance_core::Epoch;
 use serde::{Deserialize, Serialize};
 
@@ -154,6 +155,28 @@ impl LunarEphemeris for CircularMoon {
 
     fn describe(&self) -> String {
         format!("the Moon on a circle of {} km (CR3BP), no Sun", self.distance_km)
+    }
+}
+
+/// The kind's ephemeris as the navigation asks for bodies
+/// ([`Ephemeris`], the tour's central-body-relative interface): the Earth
+/// at the origin, the Sun from the lunar ephemeris, no other body.
+pub struct Geocentric<'e>(pub &'e dyn LunarEphemeris);
+
+impl Ephemeris for Geocentric<'_> {
+    fn state(&self, body: Body, epoch: Epoch) -> Result<BodyState, EphemerisError> {
+        if !epoch.0.is_finite() {
+            return Err(EphemerisError::NonFiniteEpoch(epoch.0));
+        }
+        match body {
+            Body::Earth => Ok([0.0; 6]),
+            Body::Sun => self.0.state(LunarBody::Sun, epoch).map_err(|_| EphemerisError::Kernel { body, epoch_s: epoch.0 }),
+            _ => Err(EphemerisError::UnknownBody(body)),
+        }
+    }
+
+    fn describe(&self) -> String {
+        self.0.describe()
     }
 }
 

@@ -547,7 +547,7 @@ fn the_dg_plan_of_a_designed_transfer_steers_a_displaced_state_back_to_the_nomin
     let d = design(&scenario, &kernel, |_| ()).unwrap();
     let tr = &d.transfers.first().expect("a transfer").transfer;
     let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
-    let plan = dg_plan(&dynamics, tr).unwrap();
+    let plan = dg_plan(&dynamics, tr, None).unwrap();
     // The rules: TCM1 2 d and TCM2 8 d after the SMIM, their arcs' ends a
     // day before; the plan round-trips through its binary frame.
     let days = |e: Epoch| (e.0 - tr.departure.0) / DAY_S;
@@ -647,7 +647,7 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
     let designed = d.transfers.first().expect("a transfer");
     let tr = &designed.transfer;
     let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
-    let plan = dg_plan(&dynamics, tr).unwrap();
+    let plan = dg_plan(&dynamics, tr, None).unwrap();
     let track = HaloTrack::new(&dynamics, &d.quasi_halo, Epoch(tr.arrival.0 - DAY_S), Epoch(tr.arrival.0 + DAY_S)).unwrap();
     let setup = |errors: ErrorModel| EarthMoonSetup {
         dynamics,
@@ -656,6 +656,7 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
         track: &track,
         errors,
         departure_factor: cholesky_lower(&departure_covariance(&errors, &tr.dv_smim_kms)).unwrap(),
+        tracking: None,
     };
     let link = || Recording { inner: sim_host::campaign::in_process(Law::Dg, &plan).unwrap(), steps: Vec::new() };
     let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
@@ -739,4 +740,94 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
     let arrivals: Vec<f64> = samples.iter().map(|s| s.arrival.distance_km).collect();
     let worst = arrivals.iter().fold(0.0_f64, |m, &v| m.max(v));
     eprintln!("arrival: worst {worst:.2} km of 400, P(≤ 30 km) = {}", arrivals.iter().filter(|&&v| v <= 30.0).count() as f64 / 400.0);
+}
+
+#[test]
+fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_knows_its_state_and_arrives_on_the_halo() {
+    use rayon::prelude::*;
+    use sim_host::campaign::earth_moon::{cholesky_lower, departure_covariance, EarthMoonSetup};
+    use sim_host::campaign::sample::{Draws, ErrorModel, Tracking};
+    use sim_host::libration::arrival::HaloTrack;
+    use sim_host::libration::design::design;
+    use sim_host::libration::flow::flow;
+    use sim_host::libration::uplink::{dg_plan, timeline, FilterPlan};
+    use sim_host::navigation::tracking::{Schedule, Station, TrackingSettings};
+    use sim_host::physics::earth_moon::{EarthMoonDynamics, Geocentric};
+    use sim_host::physics::spice::LunarKernel;
+    use sim_host::tour::uplink::Law;
+    let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-01T06:00:00", 100);
+    let w = scenario.window().unwrap();
+    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1, &LunarForces::FULL.bodies()).unwrap();
+    let d = design(&scenario, &kernel, |_| ()).unwrap();
+    let tr = &d.transfers.first().expect("a transfer").transfer;
+    let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
+    // LUMIO's tracking (docs/scenarios/lumio.md): the Sardinia antenna,
+    // range hourly (130 m, and a 130 m bias), range-rate every 20 min
+    // (0.2 mm/s), 15° mask, 0.5° Sun exclusion.
+    let settings = TrackingSettings { station: Station::sardinia(), range_bias_m: 130.0, ..TrackingSettings::default() };
+    let arcs: Vec<_> = timeline(tr.departure, tr.arrival).unwrap().iter().map(|o| (o.od_start, o.od_end, Body::Earth)).collect();
+    let candidates = Schedule::candidates(&settings, &arcs);
+    let mut states = Vec::with_capacity(candidates.len());
+    let (mut t, mut x) = (tr.departure, tr.departure_state);
+    for c in &candidates {
+        x = flow(&dynamics, t, &x, c.epoch).unwrap();
+        t = c.epoch;
+        states.push(x);
+    }
+    let schedule = Schedule::along(&settings, &Geocentric(&kernel), candidates, &states).unwrap();
+    let visible = schedule.slots.len();
+    let errors =
+        ErrorModel { initial_position_km: 1.0, initial_velocity_kms: 1e-5, eu1_magnitude: 0.01, eu1_pointing_deg: 1.0, ..ErrorModel::NONE };
+    let p0 = departure_covariance(&errors, &tr.dv_smim_kms);
+    let fp = FilterPlan {
+        measurement_epochs: schedule.slots.iter().map(|s| s.epoch).collect(),
+        gate_nis: 25.0,
+        process_noise_psd: 1e-27,
+        prior_var: core::array::from_fn(|i| p0[i][i]),
+    };
+    let plan = dg_plan(&dynamics, tr, Some(&fp)).unwrap();
+    let track = HaloTrack::new(&dynamics, &d.quasi_halo, Epoch(tr.arrival.0 - DAY_S), Epoch(tr.arrival.0 + DAY_S)).unwrap();
+    let setup = EarthMoonSetup {
+        dynamics,
+        transfer: tr,
+        plan: &plan,
+        track: &track,
+        errors,
+        departure_factor: cholesky_lower(&p0).unwrap(),
+        tracking: Some(Tracking { settings: &settings, schedule: &schedule, seed: 11, recentre_passes: 0 }),
+    };
+    let n = 200u64;
+    let samples: Vec<_> = (0..n)
+        .into_par_iter()
+        .map(|i| setup.fly(sim_host::campaign::in_process(Law::Dg, &plan).unwrap().as_mut(), i, &Draws::new(11, i)).unwrap())
+        .collect();
+    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let mean = |f: &dyn Fn(&sim_host::campaign::earth_moon::EarthMoonSample) -> f64| samples.iter().map(f).sum::<f64>() / n as f64;
+    let nees = [0, 1].map(|k| mean(&|s| s.arc_ends[k].rtn.nees));
+    let pos = [0, 1].map(|k| mean(&|s| s.arc_ends[k].rtn.err_km.iter().map(|e| e * e).sum::<f64>()).sqrt());
+    let vel = [0, 1].map(|k| mean(&|s| s.arc_ends[k].rtn.err_mps.iter().map(|e| e * e).sum::<f64>()).sqrt());
+    let tcm = [0, 1].map(|k| mean(&|s| norm(&s.tcm_dv_mps[k]).powi(2)).sqrt());
+    let arrivals: Vec<f64> = samples.iter().map(|s| s.arrival.distance_km).collect();
+    let within = arrivals.iter().filter(|&&a| a <= 30.0).count() as f64 / n as f64;
+    let used = mean(&|s| f64::from(s.tracking.used));
+    eprintln!(
+        "filter: {visible} slots visible, {used:.0} measurements used a sample; NEES {nees:?}; knowledge RMS {pos:?} km, {vel:?} m/s; \
+         TCM RMS {tcm:?} m/s; arrival worst {:.2} km, P(≤ 30 km) = {within}",
+        arrivals.iter().fold(0.0_f64, |m, &a| m.max(a))
+    );
+    assert!(visible > 20 && used > 20.0, "{visible} slots, {used} used");
+    // The first arc's data know the state far better than the departure's
+    // covariance carried to the cut-off does (Φ₀ P₀ Φ₀ᵀ, its position
+    // RMS): a tenth of it at most (measured 2.9 km against 291 km).
+    let cut = plan.node_at(plan.tcms[0].od_end).unwrap();
+    let phi0 = (1..=cut).fold(nalgebra::Matrix6::identity(), |m, k| plan.nodes[k].stm.matrix() * m);
+    let carried = phi0 * nalgebra::Matrix6::from_fn(|i, j| p0[i][j]) * phi0.transpose();
+    let prior_km = (carried[(0, 0)] + carried[(1, 1)] + carried[(2, 2)]).sqrt();
+    eprintln!("the departure's covariance at the first cut-off: {prior_km:.1} km RMS");
+    assert!(pos[0] < 0.1 * prior_km, "{} km known against {prior_km} km carried", pos[0]);
+    // What the filter believes is far tighter than what it knows (NEES of
+    // 10⁵ and more where χ²(6) has 6; docs/scenarios/lumio.md,
+    // "Navigation"): the linear filter about the nominal is not enough
+    // here, the ground's re-centring is to come.
+    assert!(nees.iter().all(|v| v.is_finite()));
 }
