@@ -18,7 +18,8 @@
 //! Monte Carlo and a quadrature in those six inputs (PCE-CUT4 with d = 6)
 //! see the same distribution.
 
-use super::sample::{estimate_error, executed, od_surrogate, Draws, ErrorModel, SampleError, Tracking, TrackingCounts, SLOTS};
+use super::sample::{estimate_error, executed, od_surrogate, recentre, Draws, ErrorModel, SampleError, Tracking, TrackingCounts, SLOTS};
+use crate::ground::filter::{Burn, Ground};
 use crate::libration::arrival::{halo_arrival, HaloArrival, HaloTrack};
 use crate::libration::flow::flow;
 use crate::libration::transfer::Transfer;
@@ -27,6 +28,7 @@ use crate::links::Reply;
 use crate::navigation::knowledge::{line_of_sight, rtn, ArcEnd, Knowledge};
 use crate::navigation::tracking::TrackingNoise;
 use crate::physics::earth_moon::{EarthMoonDynamics, Geocentric};
+use crate::physics::propagate::Maneuver;
 use guidance_core::exec::{status, Input, NavFix};
 use guidance_core::plan::Plan;
 use guidance_core::{DeltaV, Epoch};
@@ -95,8 +97,12 @@ pub struct EarthMoonSetup<'e> {
     /// `L` of the folded departure covariance ([`departure_covariance`]).
     pub departure_factor: [[f64; 6]; 6],
     /// With the on-board filter: the tracking (its plan has a node at
-    /// every scheduled epoch); `None`: the ground's fix by the surrogate.
+    /// every scheduled epoch) and the ground's re-centring passes per arc
+    /// ([`crate::ground::filter`]); `None`: the ground's fix by the
+    /// surrogate.
     pub tracking: Option<Tracking<'e>>,
+    /// [`Plan::id`] of `plan`, which the ground's updates name.
+    pub plan_id: u32,
 }
 
 /// What one sample of this kind measured.
@@ -132,25 +138,44 @@ impl EarthMoonSetup<'_> {
         let (mut tcm_dv_mps, mut status, mut arc_ends) = (Vec::new(), Vec::new(), Vec::new());
         let mut counts = TrackingCounts::default();
         let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
+        // The ground's anchor for the next arc's reference (the filter's
+        // solution at the last cut-off), and the TCMs it knows of.
+        let mut anchor = (0, self.plan.nodes.first().map_or(tr.departure_state, |n| n.nominal));
+        let mut burns: Vec<Burn> = Vec::new();
         for (k, slot) in self.plan.tcms.iter().enumerate() {
             let reply = match (&self.tracking, noise.as_mut()) {
                 (Some(tr), Some(noise)) => {
                     let view = Geocentric(self.dynamics.ephemeris);
+                    let mut arc_data = Vec::new();
                     for sl in tr.schedule.slots.iter().filter(|sl| sl.arc == k) {
                         x = flow(&self.dynamics, t, &x, sl.epoch)?;
                         t = sl.epoch;
-                        for made in noise.measure(tr.settings, &view, sl, &x)? {
-                            let reply = link.step(t, &Input::Measurement(made.measurement))?;
-                            let rejected = reply.status & status::REJECTED != 0;
-                            counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
-                            counts.rejected += u32::from(rejected);
-                            counts.outliers_planted += u32::from(made.outlier);
-                            counts.outliers_rejected += u32::from(made.outlier && rejected);
-                        }
+                        arc_data.push((t, noise.measure(tr.settings, &view, sl, &x)?));
                     }
                     x = flow(&self.dynamics, t, &x, slot.od_end)?;
                     t = slot.od_end;
+                    if tr.recentre_passes > 0 {
+                        let to = self.plan.node_at(slot.epoch).unwrap_or(anchor.0);
+                        let ground = Ground { prop: &self.dynamics, plan: self.plan, plan_id: self.plan_id };
+                        recentre(self.plan, link, &ground, (anchor.0, &anchor.1), to, &arc_data, tr.recentre_passes, &burns)?;
+                    }
+                    for (epoch, made) in &arc_data {
+                        for m in made {
+                            let reply = link.step(*epoch, &Input::Measurement(m.measurement))?;
+                            let rejected = reply.status & status::REJECTED != 0;
+                            counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
+                            counts.rejected += u32::from(rejected);
+                            counts.outliers_planted += u32::from(m.outlier);
+                            counts.outliers_rejected += u32::from(m.outlier && rejected);
+                        }
+                    }
                     let reply = link.step(t, &Input::Tick)?;
+                    if let (Some(est), Some(node)) = (reply.estimate, self.plan.node_at(t)) {
+                        if est.epoch == t {
+                            let nom = self.plan.nodes[node].nominal;
+                            anchor = (node, core::array::from_fn(|i| nom[i] + est.dx[i]));
+                        }
+                    }
                     arc_ends.push(self.known(&reply, t, &x));
                     reply
                 }
@@ -173,6 +198,11 @@ impl EarthMoonSetup<'_> {
             tcm_dv_mps.push(dv.mps());
             x = flow(&self.dynamics, t, &x, slot.epoch)?;
             t = slot.epoch;
+            burns.push(Burn {
+                maneuver: Maneuver { epoch: slot.epoch, dv_kms: dv.0 },
+                magnitude: e.tcm_magnitude,
+                pointing_rad: e.tcm_pointing_deg * DEG,
+            });
             let z = draws.tcm_at(k % SLOTS);
             let burnt = executed(&dv.0, e.tcm_magnitude * z[0], e.tcm_pointing_deg * DEG * z[1], e.tcm_pointing_deg * DEG * z[2]);
             for i in 0..3 {

@@ -422,60 +422,6 @@ pub(crate) fn estimate_error(est: &NavState, x: &[f64; 6], nominal: &[f64; 6]) -
 }
 
 impl Setup<'_> {
-    /// Re-centre the filter's reference for the arc ahead
-    /// ([`crate::ground::filter`]): from the anchor `(node, estimated state)`
-    /// to node `to`, then `passes − 1` times: fly the arc's measurements
-    /// `data` from the anchor's saved state, move the pivot so that the
-    /// reference passes through the solution, and re-centre on it; last,
-    /// add the flow's curvature over the gap before the data. The flight
-    /// software is left at the anchor's state on the last reference, ready
-    /// to take the arc's data for good.
-    #[allow(clippy::too_many_arguments)]
-    fn recentre(
-        &self,
-        link: &mut dyn FlightLink,
-        ground: &Ground,
-        (from, x_from): (usize, &[f64; 6]),
-        to: usize,
-        data: &[(Epoch, heapless::Vec<Made, { Schedule::PER_SLOT }>)],
-        passes: u32,
-        burns: &[Burn],
-    ) -> Result<(), SampleError> {
-        let saved = link.save()?;
-        let mut reference = ground.fly(from, x_from, to, burns)?;
-        // The anchor error the flow's curvature acts on: the anchor's own
-        // covariance, or, once an iteration linearises through the gap
-        // about the arc's solution, the smoothed one.
-        let mut spread = saved.nav.p;
-        for _ in 1..passes {
-            link.load(&saved)?;
-            link.update_reference(&reference.update)?;
-            let mut last = None;
-            for (epoch, made) in data {
-                for m in made {
-                    last = link.step(*epoch, &Input::Measurement(m.measurement))?.estimate.or(last);
-                }
-            }
-            let Some(est) = last else { break };
-            let Some(m) = self.plan.node_at(est.epoch) else { break };
-            let nom = self.plan.nodes[m].nominal;
-            let x_m: [f64; 6] = core::array::from_fn(|i| nom[i] + est.dx[i]);
-            let Some(x_pivot) = reference.step(m, &x_m) else { break };
-            if reference.pivot() == from {
-                spread = reference.smoothed(m, &est.p).unwrap_or(spread);
-            }
-            reference = reference.refly(ground, &x_pivot, burns)?;
-        }
-        let first = data.first().and_then(|(epoch, _)| self.plan.node_at(*epoch)).filter(|&g| g > from);
-        if let Some(g) = first {
-            let q = ground.curvature(&reference, &spread, g, burns)?;
-            reference.add_noise(g, &q)?;
-        }
-        link.load(&saved)?;
-        link.update_reference(&reference.update)?;
-        Ok(())
-    }
-
     /// The ground's guidance update for TCM `k` from the estimate `dx` at
     /// chain node `a` ([`crate::ground::guidance`]), uplinked; when none
     /// can be built or the flight software refuses it, the plan's rows are
@@ -518,4 +464,58 @@ impl Setup<'_> {
             Err(e) => Ok(TcmGuidance::FellBack(e.to_string())),
         }
     }
+}
+
+/// Re-centre the filter's reference for the arc ahead
+/// ([`crate::ground::filter`]): from the anchor `(node, estimated state)`
+/// to node `to`, then `passes − 1` times: fly the arc's measurements
+/// `data` from the anchor's saved state, move the pivot so that the
+/// reference passes through the solution, and re-centre on it; last,
+/// add the flow's curvature over the gap before the data. The flight
+/// software is left at the anchor's state on the last reference, ready
+/// to take the arc's data for good.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn recentre(
+    plan: &Plan,
+    link: &mut dyn FlightLink,
+    ground: &Ground,
+    (from, x_from): (usize, &[f64; 6]),
+    to: usize,
+    data: &[(Epoch, heapless::Vec<Made, { Schedule::PER_SLOT }>)],
+    passes: u32,
+    burns: &[Burn],
+) -> Result<(), SampleError> {
+    let saved = link.save()?;
+    let mut reference = ground.fly(from, x_from, to, burns)?;
+    // The anchor error the flow's curvature acts on: the anchor's own
+    // covariance, or, once an iteration linearises through the gap
+    // about the arc's solution, the smoothed one.
+    let mut spread = saved.nav.p;
+    for _ in 1..passes {
+        link.load(&saved)?;
+        link.update_reference(&reference.update)?;
+        let mut last = None;
+        for (epoch, made) in data {
+            for m in made {
+                last = link.step(*epoch, &Input::Measurement(m.measurement))?.estimate.or(last);
+            }
+        }
+        let Some(est) = last else { break };
+        let Some(m) = plan.node_at(est.epoch) else { break };
+        let nom = plan.nodes[m].nominal;
+        let x_m: [f64; 6] = core::array::from_fn(|i| nom[i] + est.dx[i]);
+        let Some(x_pivot) = reference.step(m, &x_m) else { break };
+        if reference.pivot() == from {
+            spread = reference.smoothed(m, &est.p).unwrap_or(spread);
+        }
+        reference = reference.refly(ground, &x_pivot, burns)?;
+    }
+    let first = data.first().and_then(|(epoch, _)| plan.node_at(*epoch)).filter(|&g| g > from);
+    if let Some(g) = first {
+        let q = ground.curvature(&reference, &spread, g, burns)?;
+        reference.add_noise(g, &q)?;
+    }
+    link.load(&saved)?;
+    link.update_reference(&reference.update)?;
+    Ok(())
 }

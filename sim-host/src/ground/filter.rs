@@ -36,6 +36,8 @@
 //! the unscented transform, and the update adds its covariance where the
 //! data begin.
 
+use crate::libration::flow::{flow, flow_stm, FlowError};
+use crate::physics::earth_moon::EarthMoonDynamics;
 use crate::physics::propagate::{Maneuver, PropagationError, Propagator};
 use guidance_core::plan::{Plan, MAX_NODES};
 use guidance_core::reference::{Leg, ReferenceUpdate};
@@ -76,12 +78,81 @@ impl Burn {
     }
 }
 
+/// The truth's force model as the ground flies its references: a state
+/// from `t0` to `t1` with the impulses of `maneuvers` at their epochs (one
+/// at `t0` before leaving), with its STM `Φ(t1, t0)` when asked. The
+/// Jovian kind's [`Propagator`] and the Earth–Moon kind's dynamics are
+/// both one.
+pub trait GroundFlow: Sync {
+    /// The state at `t1` and, with `with_stm`, the STM.
+    fn flow(
+        &self,
+        t0: Epoch,
+        x0: &[f64; 6],
+        t1: Epoch,
+        maneuvers: &[Maneuver],
+        with_stm: bool,
+    ) -> Result<([f64; 6], Option<Stm>), RecentreError>;
+}
+
+impl GroundFlow for Propagator<'_> {
+    fn flow(
+        &self,
+        t0: Epoch,
+        x0: &[f64; 6],
+        t1: Epoch,
+        maneuvers: &[Maneuver],
+        with_stm: bool,
+    ) -> Result<([f64; 6], Option<Stm>), RecentreError> {
+        let s =
+            self.propagate(t0, x0, &[t1], maneuvers, &[], with_stm)?.samples.last().copied().ok_or(PropagationError::EpochBehind(t1.0))?;
+        Ok((s.state, s.stm))
+    }
+}
+
+impl GroundFlow for EarthMoonDynamics<'_> {
+    fn flow(
+        &self,
+        t0: Epoch,
+        x0: &[f64; 6],
+        t1: Epoch,
+        maneuvers: &[Maneuver],
+        with_stm: bool,
+    ) -> Result<([f64; 6], Option<Stm>), RecentreError> {
+        let burns: Vec<&Maneuver> = maneuvers.iter().filter(|m| m.epoch.0 >= t0.0 && m.epoch.0 <= t1.0).collect();
+        let mut stops: Vec<Epoch> = burns.iter().map(|m| m.epoch).chain([t1]).collect();
+        stops.sort_by(|a, b| a.0.total_cmp(&b.0));
+        stops.dedup();
+        let (mut t, mut x, mut phi) = (t0, *x0, nalgebra::Matrix6::identity());
+        for stop in stops {
+            if stop.0 > t.0 {
+                if with_stm {
+                    let (y, step) = flow_stm(self, t, &x, stop)?;
+                    (x, phi) = (y, step.matrix() * phi);
+                } else {
+                    x = flow(self, t, &x, stop)?;
+                }
+                t = stop;
+            }
+            for m in burns.iter().filter(|m| m.epoch == stop) {
+                for k in 0..3 {
+                    x[3 + k] += m.dv_kms[k];
+                }
+            }
+        }
+        Ok((x, with_stm.then(|| Stm::from_matrix(&phi))))
+    }
+}
+
 /// Why the reference could not be flown.
 #[derive(Debug, thiserror::Error)]
 pub enum RecentreError {
     /// The propagation failed.
     #[error("reference propagation: {0}")]
     Propagation(#[from] PropagationError),
+    /// The Earth–Moon kind's flight failed.
+    #[error("reference flight: {0}")]
+    EarthMoon(#[from] FlowError),
     /// The node range is empty or outside the chain.
     #[error("reference from node {from} to node {to}: not a stretch of the {nodes}-node chain")]
     Range {
@@ -209,8 +280,8 @@ impl Reference {
 
 /// What the ground needs to re-centre.
 pub struct Ground<'a> {
-    /// The ground's propagator (the truth's force model).
-    pub prop: &'a Propagator<'a>,
+    /// The ground's flow (the truth's force model).
+    pub prop: &'a dyn GroundFlow,
     /// The plan whose chain is re-centred.
     pub plan: &'a Plan,
     /// Its [`Plan::id`], which every update names.
@@ -264,14 +335,13 @@ impl Ground<'_> {
                         x[3 + i] += b.maneuver.dv_kms[i];
                     }
                 }
-                let seg = self.prop.propagate(t, &x, &[stop], &[], &[], true)?;
-                let s = seg.samples.last().copied().ok_or(PropagationError::EpochBehind(stop.0))?;
-                let step = s.stm.unwrap_or(Stm::IDENTITY).matrix();
+                let (state, stm) = self.prop.flow(t, &x, stop, &[], true)?;
+                let step = stm.unwrap_or(Stm::IDENTITY).matrix();
                 phi = step * phi;
                 if uncertain {
                     noise = step * noise * step.transpose();
                 }
-                x = s.state;
+                x = state;
                 t = stop;
             }
             let jump = core::array::from_fn(|i| x[i] - pair[1].nominal[i] - (0..6).map(|k| phi[(i, k)] * start_offset[k]).sum::<f64>());
@@ -313,7 +383,7 @@ impl Ground<'_> {
             for sign in [1.0, -1.0] {
                 let dx = eig.eigenvectors.column(i) * (sign * a);
                 let x: [f64; 6] = core::array::from_fn(|j| reference.anchor[j] + dx[j]);
-                let y = self.prop.propagate(t0, &x, &[t1], &mans, &[], false)?.samples.last().map_or(x, |s| s.state);
+                let y = self.prop.flow(t0, &x, t1, &mans, false)?.0;
                 let lin = phi * dx;
                 rs.push(nalgebra::Vector6::from_fn(|j, _| y[j] - y0[j] - lin[j]));
             }

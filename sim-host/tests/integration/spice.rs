@@ -657,6 +657,7 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
         errors,
         departure_factor: cholesky_lower(&departure_covariance(&errors, &tr.dv_smim_kms)).unwrap(),
         tracking: None,
+        plan_id: plan.id(),
     };
     let link = || Recording { inner: sim_host::campaign::in_process(Law::Dg, &plan).unwrap(), steps: Vec::new() };
     let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
@@ -743,9 +744,9 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
 }
 
 #[test]
-fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_knows_its_state_and_arrives_on_the_halo() {
+fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_re_centred_by_the_ground_knows_its_state_and_arrives_on_the_halo() {
     use rayon::prelude::*;
-    use sim_host::campaign::earth_moon::{cholesky_lower, departure_covariance, EarthMoonSetup};
+    use sim_host::campaign::earth_moon::{cholesky_lower, departure_covariance, EarthMoonSample, EarthMoonSetup};
     use sim_host::campaign::sample::{Draws, ErrorModel, Tracking};
     use sim_host::libration::arrival::HaloTrack;
     use sim_host::libration::design::design;
@@ -764,9 +765,9 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_knows_its_state_and
     // LUMIO's tracking (docs/scenarios/lumio.md): the Sardinia antenna,
     // range hourly (130 m, and a 130 m bias), range-rate every 20 min
     // (0.2 mm/s), 15° mask, 0.5° Sun exclusion.
-    let settings = TrackingSettings { station: Station::sardinia(), range_bias_m: 130.0, ..TrackingSettings::default() };
+    let lumio = TrackingSettings { station: Station::sardinia(), range_bias_m: 130.0, ..TrackingSettings::default() };
     let arcs: Vec<_> = timeline(tr.departure, tr.arrival).unwrap().iter().map(|o| (o.od_start, o.od_end, Body::Earth)).collect();
-    let candidates = Schedule::candidates(&settings, &arcs);
+    let candidates = Schedule::candidates(&lumio, &arcs);
     let mut states = Vec::with_capacity(candidates.len());
     let (mut t, mut x) = (tr.departure, tr.departure_state);
     for c in &candidates {
@@ -774,8 +775,7 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_knows_its_state_and
         t = c.epoch;
         states.push(x);
     }
-    let schedule = Schedule::along(&settings, &Geocentric(&kernel), candidates, &states).unwrap();
-    let visible = schedule.slots.len();
+    let schedule = Schedule::along(&lumio, &Geocentric(&kernel), candidates, &states).unwrap();
     let errors =
         ErrorModel { initial_position_km: 1.0, initial_velocity_kms: 1e-5, eu1_magnitude: 0.01, eu1_pointing_deg: 1.0, ..ErrorModel::NONE };
     let p0 = departure_covariance(&errors, &tr.dv_smim_kms);
@@ -787,47 +787,61 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_knows_its_state_and
     };
     let plan = dg_plan(&dynamics, tr, Some(&fp)).unwrap();
     let track = HaloTrack::new(&dynamics, &d.quasi_halo, Epoch(tr.arrival.0 - DAY_S), Epoch(tr.arrival.0 + DAY_S)).unwrap();
-    let setup = EarthMoonSetup {
-        dynamics,
-        transfer: tr,
-        plan: &plan,
-        track: &track,
-        errors,
-        departure_factor: cholesky_lower(&p0).unwrap(),
-        tracking: Some(Tracking { settings: &settings, schedule: &schedule, seed: 11, recentre_passes: 0 }),
-    };
     let n = 200u64;
-    let samples: Vec<_> = (0..n)
-        .into_par_iter()
-        .map(|i| setup.fly(sim_host::campaign::in_process(Law::Dg, &plan).unwrap().as_mut(), i, &Draws::new(11, i)).unwrap())
-        .collect();
+    let fly = |settings: &TrackingSettings, passes: u32| -> Vec<EarthMoonSample> {
+        let setup = EarthMoonSetup {
+            dynamics,
+            transfer: tr,
+            plan: &plan,
+            track: &track,
+            errors,
+            departure_factor: cholesky_lower(&p0).unwrap(),
+            tracking: Some(Tracking { settings, schedule: &schedule, seed: 11, recentre_passes: passes }),
+            plan_id: plan.id(),
+        };
+        (0..n)
+            .into_par_iter()
+            .map(|i| setup.fly(sim_host::campaign::in_process(Law::Dg, &plan).unwrap().as_mut(), i, &Draws::new(11, i)).unwrap())
+            .collect()
+    };
     let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    let mean = |f: &dyn Fn(&sim_host::campaign::earth_moon::EarthMoonSample) -> f64| samples.iter().map(f).sum::<f64>() / n as f64;
-    let nees = [0, 1].map(|k| mean(&|s| s.arc_ends[k].rtn.nees));
-    let pos = [0, 1].map(|k| mean(&|s| s.arc_ends[k].rtn.err_km.iter().map(|e| e * e).sum::<f64>()).sqrt());
-    let vel = [0, 1].map(|k| mean(&|s| s.arc_ends[k].rtn.err_mps.iter().map(|e| e * e).sum::<f64>()).sqrt());
-    let tcm = [0, 1].map(|k| mean(&|s| norm(&s.tcm_dv_mps[k]).powi(2)).sqrt());
-    let arrivals: Vec<f64> = samples.iter().map(|s| s.arrival.distance_km).collect();
-    let within = arrivals.iter().filter(|&&a| a <= 30.0).count() as f64 / n as f64;
-    let used = mean(&|s| f64::from(s.tracking.used));
-    eprintln!(
-        "filter: {visible} slots visible, {used:.0} measurements used a sample; NEES {nees:?}; knowledge RMS {pos:?} km, {vel:?} m/s; \
-         TCM RMS {tcm:?} m/s; arrival worst {:.2} km, P(≤ 30 km) = {within}",
-        arrivals.iter().fold(0.0_f64, |m, &a| m.max(a))
-    );
-    assert!(visible > 20 && used > 20.0, "{visible} slots, {used} used");
-    // The first arc's data know the state far better than the departure's
-    // covariance carried to the cut-off does (Φ₀ P₀ Φ₀ᵀ, its position
-    // RMS): a tenth of it at most (measured 2.9 km against 291 km).
+    let mean = |samples: &[EarthMoonSample], f: &dyn Fn(&EarthMoonSample) -> f64| samples.iter().map(f).sum::<f64>() / n as f64;
+    let report = |label: &str, samples: &[EarthMoonSample]| {
+        let nees = [0, 1].map(|k| mean(samples, &|s| s.arc_ends[k].rtn.nees));
+        let pos = [0, 1].map(|k| mean(samples, &|s| s.arc_ends[k].rtn.err_km.iter().map(|e| e * e).sum::<f64>()).sqrt());
+        let vel = [0, 1].map(|k| mean(samples, &|s| s.arc_ends[k].rtn.err_mps.iter().map(|e| e * e).sum::<f64>()).sqrt());
+        let tcm = [0, 1].map(|k| mean(samples, &|s| norm(&s.tcm_dv_mps[k]).powi(2)).sqrt());
+        let worst = samples.iter().fold(0.0_f64, |m, s| m.max(s.arrival.distance_km));
+        let used = mean(samples, &|s| f64::from(s.tracking.used));
+        eprintln!(
+            "{label}: {used:.0} measurements used a sample; NEES {nees:.3?}; knowledge RMS {pos:.3?} km, {vel:.5?} m/s; \
+             TCM RMS {tcm:.3?} m/s; arrival worst {worst:.2} km"
+        );
+        (nees, pos, worst)
+    };
+    // The plan's chain alone: the first arc's data know the state far
+    // better than the departure's covariance carried to the cut-off does
+    // (Φ₀ P₀ Φ₀ᵀ, its position RMS; measured 2.9 km against 291 km), but
+    // the linear filter about the nominal believes tens of metres (NEES
+    // 2.5·10⁵, 1.1·10⁸ where χ²(6) has 6) and the second arc, six days of
+    // linear prediction later, is lost (79 km).
+    let (nees, pos, _) = report("the plan's chain", &fly(&lumio, 0));
     let cut = plan.node_at(plan.tcms[0].od_end).unwrap();
     let phi0 = (1..=cut).fold(nalgebra::Matrix6::identity(), |m, k| plan.nodes[k].stm.matrix() * m);
     let carried = phi0 * nalgebra::Matrix6::from_fn(|i, j| p0[i][j]) * phi0.transpose();
     let prior_km = (carried[(0, 0)] + carried[(1, 1)] + carried[(2, 2)]).sqrt();
-    eprintln!("the departure's covariance at the first cut-off: {prior_km:.1} km RMS");
     assert!(pos[0] < 0.1 * prior_km, "{} km known against {prior_km} km carried", pos[0]);
-    // What the filter believes is far tighter than what it knows (NEES of
-    // 10⁵ and more where χ²(6) has 6; docs/scenarios/lumio.md,
-    // "Navigation"): the linear filter about the nominal is not enough
-    // here, the ground's re-centring is to come.
-    assert!(nees.iter().all(|v| v.is_finite()));
+    assert!(nees[0] > 1e3 && pos[1] > 10.0, "{nees:?}, {pos:?} km");
+    // Re-centred by the ground on each arc's solution (three passes) the
+    // second arc knows the state to a few hundred metres and every sample
+    // arrives within the 30 km the scenario allows (measured 2.3 km at
+    // worst); the NEES left (18, 24) is the unmodelled 130 m range bias:
+    let recentred = fly(&lumio, 3);
+    let (nees, pos, worst) = report("re-centred", &recentred);
+    assert!(pos[1] < 1.0 && worst < 30.0, "{pos:?} km, arrival {worst} km");
+    assert!(nees.iter().all(|v| *v < 50.0), "{nees:?}");
+    // without it the filter is consistent: the mean NEES of 200 samples
+    // within 3σ of χ²(6)'s 6 (σ = √(12/200) = 0.24; measured 6.59, 6.69).
+    let (nees, _, _) = report("re-centred, no bias", &fly(&TrackingSettings { range_bias_m: 0.0, ..lumio.clone() }, 3));
+    assert!(nees.iter().all(|v| (v - 6.0).abs() < 3.0 * (12.0_f64 / 200.0).sqrt()), "{nees:?}");
 }

@@ -7,7 +7,9 @@
 //! through the plan's TCMs, one [`Voyage::od_arc`] and one
 //! [`Voyage::burn`] each.
 
-use super::{estimate_error, executed, od_surrogate, Draws, SampleError, SampleResult, Setup, TcmGuidance, TrackingCounts, SLOTS};
+use super::{
+    estimate_error, executed, od_surrogate, recentre, Draws, SampleError, SampleResult, Setup, TcmGuidance, TrackingCounts, SLOTS,
+};
 use crate::campaign::sample::{FlybyError, Tracking};
 use crate::ground::filter::{Burn, Ground};
 use crate::ground::guidance::Planned;
@@ -172,7 +174,7 @@ impl Voyage {
         if tr.recentre_passes > 0 {
             let to = s.plan.node_at(slot.epoch).unwrap_or(self.anchor.0);
             let ground = Ground { prop: &s.prop, plan: s.plan, plan_id: s.plan_id };
-            s.recentre(link, &ground, (self.anchor.0, &self.anchor.1), to, &arc_data, tr.recentre_passes, &self.burns)?;
+            recentre(s.plan, link, &ground, (self.anchor.0, &self.anchor.1), to, &arc_data, tr.recentre_passes, &self.burns)?;
         }
         for ((sl, xs), (_, made)) in slots.iter().zip(&states).zip(arc_data) {
             let mut last = None;
