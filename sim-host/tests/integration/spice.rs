@@ -845,3 +845,77 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_re_centred_by_the_g
     let (nees, _, _) = report("re-centred, no bias", &fly(&TrackingSettings { range_bias_m: 0.0, ..lumio.clone() }, 3));
     assert!(nees.iter().all(|v| (v - 6.0).abs() < 3.0 * (12.0_f64 / 200.0).sqrt()), "{nees:?}");
 }
+
+#[test]
+fn pce_cut4_in_the_six_departure_inputs_recovers_an_earth_moon_transfers_tcm_and_arrival_moments() {
+    use rayon::prelude::*;
+    use sim_host::campaign::earth_moon::{cholesky_lower, departure_covariance, EarthMoonSample, EarthMoonSetup};
+    use sim_host::campaign::sample::{Draws, ErrorModel, Uncertain};
+    use sim_host::libration::arrival::HaloTrack;
+    use sim_host::libration::design::design;
+    use sim_host::libration::uplink::dg_plan;
+    use sim_host::physics::earth_moon::EarthMoonDynamics;
+    use sim_host::physics::spice::LunarKernel;
+    use sim_host::tour::uplink::Law;
+    use sim_host::uq::cut::CutRule;
+    use sim_host::uq::hermite::Basis;
+    use sim_host::uq::pce::quadrature;
+    let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-01T06:00:00", 100);
+    let w = scenario.window().unwrap();
+    let kernel = LunarKernel::open(&de440(), w.ephemeris.0, w.ephemeris.1, &LunarForces::FULL.bodies()).unwrap();
+    let d = design(&scenario, &kernel, |_| ()).unwrap();
+    let tr = &d.transfers.first().expect("a transfer").transfer;
+    let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
+    let plan = dg_plan(&dynamics, tr, None).unwrap();
+    let track = HaloTrack::new(&dynamics, &d.quasi_halo, Epoch(tr.arrival.0 - DAY_S), Epoch(tr.arrival.0 + DAY_S)).unwrap();
+    // The six departure inputs alone (the spec's folded dispersion, the
+    // navigation perfect): what the thesis's PCE-CUT4 with d = 6 spans.
+    let errors =
+        ErrorModel { initial_position_km: 1.0, initial_velocity_kms: 1e-5, eu1_magnitude: 0.01, eu1_pointing_deg: 1.0, ..ErrorModel::NONE };
+    let setup = EarthMoonSetup {
+        dynamics,
+        transfer: tr,
+        plan: &plan,
+        track: &track,
+        errors,
+        departure_factor: cholesky_lower(&departure_covariance(&errors, &tr.dv_smim_kms)).unwrap(),
+        tracking: None,
+        plan_id: plan.id(),
+    };
+    let fly = |draws: Draws, i: u64| setup.fly(sim_host::campaign::in_process(Law::Dg, &plan).unwrap().as_mut(), i, &draws).unwrap();
+    // Outputs: TCM1's components and magnitude, TCM2's magnitude, the HIM's
+    // magnitude, m/s.
+    let outputs = |s: &EarthMoonSample| {
+        let n = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        vec![s.tcm_dv_mps[0][0], s.tcm_dv_mps[0][1], s.tcm_dv_mps[0][2], n(&s.tcm_dv_mps[0]), n(&s.tcm_dv_mps[1]), n(&s.him_mps)]
+    };
+    let names = ["TCM1 x", "TCM1 y", "TCM1 z", "‖TCM1‖", "‖TCM2‖", "‖HIM‖"];
+    let rule = CutRule::new(4, 6).unwrap();
+    assert_eq!(rule.points.len(), 77);
+    let inputs: Vec<Uncertain> = (0..6).map(Uncertain::Initial).collect();
+    let ys: Vec<Vec<f64>> = rule.points.par_iter().enumerate().map(|(i, p)| outputs(&fly(Draws::at(&inputs, p), i as u64))).collect();
+    let pce = quadrature(&Basis::new(6, 2), &rule, &ys).unwrap();
+    // The truth: 1000 samples; and Monte Carlo of PCE-CUT4's cost, 77.
+    let mc: Vec<Vec<f64>> = (0..1000u64).into_par_iter().map(|i| outputs(&fly(Draws::new(5, i), i))).collect();
+    let moments = |rows: &[Vec<f64>], k: usize| {
+        let n = rows.len() as f64;
+        let m = rows.iter().map(|r| r[k]).sum::<f64>() / n;
+        (m, (rows.iter().map(|r| (r[k] - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt())
+    };
+    for (k, name) in names.iter().enumerate() {
+        let (m, s) = moments(&mc, k);
+        let (m77, s77) = moments(&mc[..77], k);
+        let (mp, sp) = (pce[k].mean(), pce[k].std());
+        eprintln!(
+            "{name}: MC(1000) {m:.3} ± {s:.3}; PCE-CUT4 {mp:.3} ± {sp:.3} (σ {:+.1} %); MC(77) {m77:.3} ± {s77:.3} (σ {:+.1} %) m/s",
+            100.0 * (sp / s - 1.0),
+            100.0 * (s77 / s - 1.0)
+        );
+        // The components are nearly linear in the inputs: PCE's σ within
+        // the truth's own sampling error, 3/√2000 = 6.7 %, and its mean
+        // within 3σ/√1000 of the truth's.
+        if k < 3 {
+            assert!((sp / s - 1.0).abs() < 0.067 && (mp - m).abs() < 3.0 * s / 1000f64.sqrt(), "{name}: {mp} ± {sp} against {m} ± {s}");
+        }
+    }
+}
