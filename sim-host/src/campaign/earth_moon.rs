@@ -20,14 +20,18 @@
 
 use super::sample::{estimate_error, executed, od_surrogate, recentre, Draws, ErrorModel, SampleError, Tracking, TrackingCounts, SLOTS};
 use crate::ground::filter::{Burn, Ground};
-use crate::libration::arrival::{halo_arrival, HaloArrival, HaloTrack};
-use crate::libration::flow::flow;
+use crate::libration::arrival::{halo_arrival, ArrivalError, HaloArrival, HaloTrack};
+use crate::libration::flow::{flow, FlowError};
+use crate::libration::quasi_halo::QuasiHalo;
 use crate::libration::transfer::Transfer;
+use crate::libration::uplink::{dg_plan, timeline, EarthMoonUplinkError, FilterPlan};
 use crate::links::FlightLink;
 use crate::links::Reply;
 use crate::navigation::knowledge::{line_of_sight, rtn, ArcEnd, Knowledge};
-use crate::navigation::tracking::TrackingNoise;
+use crate::navigation::tracking::{Schedule, TrackingNoise, TrackingSettings};
+use crate::physics::body::Body;
 use crate::physics::earth_moon::{EarthMoonDynamics, Geocentric};
+use crate::physics::ephemeris::EphemerisError;
 use crate::physics::propagate::Maneuver;
 use guidance_core::exec::{status, Input, NavFix};
 use guidance_core::plan::Plan;
@@ -229,5 +233,120 @@ impl EarthMoonSetup<'_> {
     /// The plan's nominal state at `epoch`, if it is a node.
     fn nominal_at(&self, epoch: Epoch) -> Option<[f64; 6]> {
         self.plan.node_at(epoch).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal)
+    }
+}
+
+/// Why the flights of a transfer could not be prepared.
+#[derive(Debug, thiserror::Error)]
+pub enum FlightsError {
+    /// The transfer's DG plan.
+    #[error("the DG plan: {0}")]
+    Plan(#[from] EarthMoonUplinkError),
+    /// The nominal could not be flown to the tracking schedule's epochs.
+    #[error("the nominal at the tracking epochs: {0}")]
+    Flow(#[from] FlowError),
+    /// The tracking geometry.
+    #[error("the tracking schedule: {0}")]
+    Schedule(#[from] EphemerisError),
+    /// The quasi-halo about the arrival.
+    #[error("the quasi-halo about the arrival: {0}")]
+    Arrival(#[from] ArrivalError),
+    /// The folded departure covariance is not positive semi-definite (a
+    /// negative or non-finite 1σ).
+    #[error("the departure covariance of the error model is not positive semi-definite")]
+    Covariance,
+}
+
+/// The on-board filter a campaign of this kind flies: the tracking, its
+/// tuning and the ground's re-centring passes per arc.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FilterNav {
+    /// The station and its measurements.
+    pub tracking: TrackingSettings,
+    /// Gate on a measurement's `ν²/S`.
+    pub gate_nis: f64,
+    /// White-acceleration process noise PSD, km²/s³.
+    pub process_noise_psd: f64,
+    /// Ground re-centring passes per arc (0: the plan's chain).
+    pub recentre_passes: u32,
+}
+
+/// What the flights of one designed transfer share, built once: the plan
+/// (with the filter, a node at every epoch the nominal is tracked), the
+/// schedule, the quasi-halo held a day either side of the arrival, the
+/// departure's factor.
+pub struct EarthMoonFlights {
+    /// The nominal transfer.
+    pub transfer: Transfer,
+    /// Its DG plan.
+    pub plan: Plan,
+    /// With the filter: the navigation and the schedule.
+    pub filter: Option<(FilterNav, Schedule)>,
+    /// The quasi-halo about the arrival.
+    pub track: HaloTrack,
+    /// The error models.
+    pub errors: ErrorModel,
+    /// `L` of the folded departure covariance.
+    pub departure_factor: [[f64; 6]; 6],
+}
+
+impl EarthMoonFlights {
+    /// The flights of `transfer` (designed on `quasi` in `dynamics`) under
+    /// `errors`, navigated by the ground's fix or by `filter`.
+    pub fn new(
+        dynamics: &EarthMoonDynamics,
+        quasi: &QuasiHalo,
+        transfer: &Transfer,
+        errors: ErrorModel,
+        filter: Option<FilterNav>,
+    ) -> Result<EarthMoonFlights, FlightsError> {
+        let p0 = departure_covariance(&errors, &transfer.dv_smim_kms);
+        let departure_factor = cholesky_lower(&p0).ok_or(FlightsError::Covariance)?;
+        let (plan, filter) = match filter {
+            None => (dg_plan(dynamics, transfer, None)?, None),
+            Some(nav) => {
+                let arcs: Vec<_> =
+                    timeline(transfer.departure, transfer.arrival)?.iter().map(|o| (o.od_start, o.od_end, Body::Earth)).collect();
+                let candidates = Schedule::candidates(&nav.tracking, &arcs);
+                let mut states = Vec::with_capacity(candidates.len());
+                let (mut t, mut x) = (transfer.departure, transfer.departure_state);
+                for c in &candidates {
+                    x = flow(dynamics, t, &x, c.epoch)?;
+                    t = c.epoch;
+                    states.push(x);
+                }
+                let schedule = Schedule::along(&nav.tracking, &Geocentric(dynamics.ephemeris), candidates, &states)?;
+                let fp = FilterPlan {
+                    measurement_epochs: schedule.slots.iter().map(|s| s.epoch).collect(),
+                    gate_nis: nav.gate_nis,
+                    process_noise_psd: nav.process_noise_psd,
+                    prior_var: core::array::from_fn(|i| p0[i][i].max(1e-18)),
+                };
+                (dg_plan(dynamics, transfer, Some(&fp))?, Some((nav, schedule)))
+            }
+        };
+        let day = crate::physics::ephemeris::DAY_S;
+        let track = HaloTrack::new(dynamics, quasi, Epoch(transfer.arrival.0 - day), Epoch(transfer.arrival.0 + day))?;
+        Ok(EarthMoonFlights { transfer: transfer.clone(), plan, filter, track, errors, departure_factor })
+    }
+
+    /// A sample's setup in `dynamics` (the model the transfer was designed
+    /// in), the tracking noise drawn from `seed`'s streams.
+    pub fn setup<'a>(&'a self, dynamics: EarthMoonDynamics<'a>, seed: u64) -> EarthMoonSetup<'a> {
+        EarthMoonSetup {
+            dynamics,
+            transfer: &self.transfer,
+            plan: &self.plan,
+            track: &self.track,
+            errors: self.errors,
+            departure_factor: self.departure_factor,
+            tracking: self.filter.as_ref().map(|(nav, schedule)| Tracking {
+                settings: &nav.tracking,
+                schedule,
+                seed,
+                recentre_passes: nav.recentre_passes,
+            }),
+            plan_id: self.plan.id(),
+        }
     }
 }

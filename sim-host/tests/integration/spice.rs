@@ -632,11 +632,9 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
     use guidance_core::exec::Input;
     use nalgebra::{Matrix6, Vector6};
     use rayon::prelude::*;
-    use sim_host::campaign::earth_moon::{cholesky_lower, departure_covariance, EarthMoonSetup};
+    use sim_host::campaign::earth_moon::{departure_covariance, EarthMoonFlights};
     use sim_host::campaign::sample::{Draws, ErrorModel};
-    use sim_host::libration::arrival::HaloTrack;
     use sim_host::libration::design::design;
-    use sim_host::libration::uplink::dg_plan;
     use sim_host::physics::earth_moon::EarthMoonDynamics;
     use sim_host::physics::spice::LunarKernel;
     use sim_host::tour::uplink::Law;
@@ -647,23 +645,15 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
     let designed = d.transfers.first().expect("a transfer");
     let tr = &designed.transfer;
     let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
-    let plan = dg_plan(&dynamics, tr, None).unwrap();
-    let track = HaloTrack::new(&dynamics, &d.quasi_halo, Epoch(tr.arrival.0 - DAY_S), Epoch(tr.arrival.0 + DAY_S)).unwrap();
-    let setup = |errors: ErrorModel| EarthMoonSetup {
-        dynamics,
-        transfer: tr,
-        plan: &plan,
-        track: &track,
-        errors,
-        departure_factor: cholesky_lower(&departure_covariance(&errors, &tr.dv_smim_kms)).unwrap(),
-        tracking: None,
-        plan_id: plan.id(),
-    };
-    let link = || Recording { inner: sim_host::campaign::in_process(Law::Dg, &plan).unwrap(), steps: Vec::new() };
+    let flights = |errors: ErrorModel| EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, errors, None).unwrap();
+    let quiet_flights = flights(ErrorModel::NONE);
+    // The ground's fix: the plan does not depend on the error model.
+    let plan = &quiet_flights.plan;
+    let link = || Recording { inner: sim_host::campaign::in_process(Law::Dg, plan).unwrap(), steps: Vec::new() };
     let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
 
     // Every error zero: no TCM to speak of, the nominal's arrival and HIM.
-    let quiet = setup(ErrorModel::NONE);
+    let quiet = quiet_flights.setup(dynamics, 7);
     let s = quiet.fly(&mut link(), 0, &Draws::new(7, 0)).unwrap();
     let him_nominal = tr.dv_him_kms.map(|v| 1e3 * v);
     let him_off = norm(&[0, 1, 2].map(|i| s.him_mps[i] - him_nominal[i]));
@@ -688,7 +678,9 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
         eu1_pointing_deg: 1.0,
         ..ErrorModel::REFERENCE
     };
-    let dispersed = setup(errors);
+    let dispersed_flights = flights(errors);
+    assert_eq!(dispersed_flights.plan, *plan);
+    let dispersed = dispersed_flights.setup(dynamics, 7);
     // The executive's TCMs are the ground's DG from the same fix, bit for
     // bit: Φ(t_k, cut-off) from the plan's chain, then guidance-core's DG.
     let mut rec = link();
@@ -746,14 +738,11 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
 #[test]
 fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_re_centred_by_the_ground_knows_its_state_and_arrives_on_the_halo() {
     use rayon::prelude::*;
-    use sim_host::campaign::earth_moon::{cholesky_lower, departure_covariance, EarthMoonSample, EarthMoonSetup};
-    use sim_host::campaign::sample::{Draws, ErrorModel, Tracking};
-    use sim_host::libration::arrival::HaloTrack;
+    use sim_host::campaign::earth_moon::{departure_covariance, EarthMoonFlights, EarthMoonSample, FilterNav};
+    use sim_host::campaign::sample::{Draws, ErrorModel};
     use sim_host::libration::design::design;
-    use sim_host::libration::flow::flow;
-    use sim_host::libration::uplink::{dg_plan, timeline, FilterPlan};
-    use sim_host::navigation::tracking::{Schedule, Station, TrackingSettings};
-    use sim_host::physics::earth_moon::{EarthMoonDynamics, Geocentric};
+    use sim_host::navigation::tracking::{Station, TrackingSettings};
+    use sim_host::physics::earth_moon::EarthMoonDynamics;
     use sim_host::physics::spice::LunarKernel;
     use sim_host::tour::uplink::Law;
     let scenario = lumio_short("2024-03-01T00:00:00", "2024-03-01T06:00:00", 100);
@@ -766,44 +755,24 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_re_centred_by_the_g
     // range hourly (130 m, and a 130 m bias), range-rate every 20 min
     // (0.2 mm/s), 15° mask, 0.5° Sun exclusion.
     let lumio = TrackingSettings { station: Station::sardinia(), range_bias_m: 130.0, ..TrackingSettings::default() };
-    let arcs: Vec<_> = timeline(tr.departure, tr.arrival).unwrap().iter().map(|o| (o.od_start, o.od_end, Body::Earth)).collect();
-    let candidates = Schedule::candidates(&lumio, &arcs);
-    let mut states = Vec::with_capacity(candidates.len());
-    let (mut t, mut x) = (tr.departure, tr.departure_state);
-    for c in &candidates {
-        x = flow(&dynamics, t, &x, c.epoch).unwrap();
-        t = c.epoch;
-        states.push(x);
-    }
-    let schedule = Schedule::along(&lumio, &Geocentric(&kernel), candidates, &states).unwrap();
     let errors =
         ErrorModel { initial_position_km: 1.0, initial_velocity_kms: 1e-5, eu1_magnitude: 0.01, eu1_pointing_deg: 1.0, ..ErrorModel::NONE };
     let p0 = departure_covariance(&errors, &tr.dv_smim_kms);
-    let fp = FilterPlan {
-        measurement_epochs: schedule.slots.iter().map(|s| s.epoch).collect(),
-        gate_nis: 25.0,
-        process_noise_psd: 1e-27,
-        prior_var: core::array::from_fn(|i| p0[i][i]),
-    };
-    let plan = dg_plan(&dynamics, tr, Some(&fp)).unwrap();
-    let track = HaloTrack::new(&dynamics, &d.quasi_halo, Epoch(tr.arrival.0 - DAY_S), Epoch(tr.arrival.0 + DAY_S)).unwrap();
     let n = 200u64;
-    let fly = |settings: &TrackingSettings, passes: u32| -> Vec<EarthMoonSample> {
-        let setup = EarthMoonSetup {
-            dynamics,
-            transfer: tr,
-            plan: &plan,
-            track: &track,
-            errors,
-            departure_factor: cholesky_lower(&p0).unwrap(),
-            tracking: Some(Tracking { settings, schedule: &schedule, seed: 11, recentre_passes: passes }),
-            plan_id: plan.id(),
-        };
+    let flights = |tracking: &TrackingSettings, recentre_passes: u32| {
+        let nav = FilterNav { tracking: tracking.clone(), gate_nis: 25.0, process_noise_psd: 1e-27, recentre_passes };
+        EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, errors, Some(nav)).unwrap()
+    };
+    let fly = |f: &EarthMoonFlights| -> Vec<EarthMoonSample> {
+        let setup = f.setup(dynamics, 11);
         (0..n)
             .into_par_iter()
-            .map(|i| setup.fly(sim_host::campaign::in_process(Law::Dg, &plan).unwrap().as_mut(), i, &Draws::new(11, i)).unwrap())
+            .map(|i| setup.fly(sim_host::campaign::in_process(Law::Dg, &f.plan).unwrap().as_mut(), i, &Draws::new(11, i)).unwrap())
             .collect()
     };
+    let chain = flights(&lumio, 0);
+    let visible = chain.filter.as_ref().map_or(0, |(_, s)| s.slots.len());
+    assert!(visible > 20, "{visible} slots");
     let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     let mean = |samples: &[EarthMoonSample], f: &dyn Fn(&EarthMoonSample) -> f64| samples.iter().map(f).sum::<f64>() / n as f64;
     let report = |label: &str, samples: &[EarthMoonSample]| {
@@ -825,7 +794,8 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_re_centred_by_the_g
     // the linear filter about the nominal believes tens of metres (NEES
     // 2.5·10⁵, 1.1·10⁸ where χ²(6) has 6) and the second arc, six days of
     // linear prediction later, is lost (79 km).
-    let (nees, pos, _) = report("the plan's chain", &fly(&lumio, 0));
+    let (nees, pos, _) = report("the plan's chain", &fly(&chain));
+    let plan = &chain.plan;
     let cut = plan.node_at(plan.tcms[0].od_end).unwrap();
     let phi0 = (1..=cut).fold(nalgebra::Matrix6::identity(), |m, k| plan.nodes[k].stm.matrix() * m);
     let carried = phi0 * nalgebra::Matrix6::from_fn(|i, j| p0[i][j]) * phi0.transpose();
@@ -836,24 +806,22 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_re_centred_by_the_g
     // second arc knows the state to a few hundred metres and every sample
     // arrives within the 30 km the scenario allows (measured 2.3 km at
     // worst); the NEES left (18, 24) is the unmodelled 130 m range bias:
-    let recentred = fly(&lumio, 3);
+    let recentred = fly(&flights(&lumio, 3));
     let (nees, pos, worst) = report("re-centred", &recentred);
     assert!(pos[1] < 1.0 && worst < 30.0, "{pos:?} km, arrival {worst} km");
     assert!(nees.iter().all(|v| *v < 50.0), "{nees:?}");
     // without it the filter is consistent: the mean NEES of 200 samples
     // within 3σ of χ²(6)'s 6 (σ = √(12/200) = 0.24; measured 6.59, 6.69).
-    let (nees, _, _) = report("re-centred, no bias", &fly(&TrackingSettings { range_bias_m: 0.0, ..lumio.clone() }, 3));
+    let (nees, _, _) = report("re-centred, no bias", &fly(&flights(&TrackingSettings { range_bias_m: 0.0, ..lumio.clone() }, 3)));
     assert!(nees.iter().all(|v| (v - 6.0).abs() < 3.0 * (12.0_f64 / 200.0).sqrt()), "{nees:?}");
 }
 
 #[test]
 fn pce_cut4_in_the_six_departure_inputs_recovers_an_earth_moon_transfers_tcm_and_arrival_moments() {
     use rayon::prelude::*;
-    use sim_host::campaign::earth_moon::{cholesky_lower, departure_covariance, EarthMoonSample, EarthMoonSetup};
+    use sim_host::campaign::earth_moon::{EarthMoonFlights, EarthMoonSample};
     use sim_host::campaign::sample::{Draws, ErrorModel, Uncertain};
-    use sim_host::libration::arrival::HaloTrack;
     use sim_host::libration::design::design;
-    use sim_host::libration::uplink::dg_plan;
     use sim_host::physics::earth_moon::EarthMoonDynamics;
     use sim_host::physics::spice::LunarKernel;
     use sim_host::tour::uplink::Law;
@@ -866,23 +834,14 @@ fn pce_cut4_in_the_six_departure_inputs_recovers_an_earth_moon_transfers_tcm_and
     let d = design(&scenario, &kernel, |_| ()).unwrap();
     let tr = &d.transfers.first().expect("a transfer").transfer;
     let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
-    let plan = dg_plan(&dynamics, tr, None).unwrap();
-    let track = HaloTrack::new(&dynamics, &d.quasi_halo, Epoch(tr.arrival.0 - DAY_S), Epoch(tr.arrival.0 + DAY_S)).unwrap();
     // The six departure inputs alone (the spec's folded dispersion, the
     // navigation perfect): what the thesis's PCE-CUT4 with d = 6 spans.
     let errors =
         ErrorModel { initial_position_km: 1.0, initial_velocity_kms: 1e-5, eu1_magnitude: 0.01, eu1_pointing_deg: 1.0, ..ErrorModel::NONE };
-    let setup = EarthMoonSetup {
-        dynamics,
-        transfer: tr,
-        plan: &plan,
-        track: &track,
-        errors,
-        departure_factor: cholesky_lower(&departure_covariance(&errors, &tr.dv_smim_kms)).unwrap(),
-        tracking: None,
-        plan_id: plan.id(),
-    };
-    let fly = |draws: Draws, i: u64| setup.fly(sim_host::campaign::in_process(Law::Dg, &plan).unwrap().as_mut(), i, &draws).unwrap();
+    let flights = EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, errors, None).unwrap();
+    let setup = flights.setup(dynamics, 5);
+    let fly =
+        |draws: Draws, i: u64| setup.fly(sim_host::campaign::in_process(Law::Dg, &flights.plan).unwrap().as_mut(), i, &draws).unwrap();
     // Outputs: TCM1's components and magnitude, TCM2's magnitude, the HIM's
     // magnitude, m/s.
     let outputs = |s: &EarthMoonSample| {
