@@ -57,6 +57,8 @@ cargo clippy --workspace --all-targets --locked --features "$FEATURES" -- -D war
 # Only sim-host has optional features: its code without them is linted too.
 say "lints (sim-host, default features)"
 cargo clippy -p sim-host --all-targets --locked -- -D warnings
+say "docs (every intra-doc link resolves)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked --features "$FEATURES"
 say "lints (firmware, thumbv7em-none-eabihf)"
 (cd tests/firmware && cargo clippy --release --locked -- -D warnings)
 say "guidance-core builds for the target without test fixtures"

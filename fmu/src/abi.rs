@@ -90,10 +90,10 @@ pub unsafe fn slice<'a, T>(p: *const T, n: usize) -> Result<&'a [T], CallError> 
     }
 }
 
-/// As [`slice`], writable.
+/// As [`slice()`], writable.
 ///
 /// # Safety
-/// As [`slice`], and the elements are not aliased.
+/// As [`slice()`], and the elements are not aliased.
 pub unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Result<&'a mut [T], CallError> {
     if n == 0 {
         Ok(&mut [])

@@ -513,7 +513,7 @@ impl Instance {
     /// cmd.epoch`) is withdrawn; new uplink frames are applied; each new
     /// input takes effect at its own epoch (`meas.epoch`, `fix.epoch`),
     /// after the cut-offs before it have been closed; then the executive
-    /// is advanced to `t + h` ([`Instance::advance`]).
+    /// is advanced to `t + h` (`Instance::advance`).
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<bool, CallError> {
         self.sequence("doStep", &[Mode::StepComplete])?;
         if !(h >= 0.0 && h.is_finite()) {

@@ -73,7 +73,7 @@ pub enum CampaignError {
         /// The first missing part.
         first: u64,
     },
-    /// A stop was requested ([`interrupt`]): the part in flight was
+    /// A stop was requested ([`crate::campaign::interrupt`]): the part in flight was
     /// dropped, the parts stored before it are kept.
     #[error("interrupted")]
     Interrupted,

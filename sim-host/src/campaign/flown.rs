@@ -85,7 +85,7 @@ pub(super) fn flown_on(stored: Nominal, eph: &dyn Ephemeris, moved: &[&str]) -> 
 
 /// A campaign's nominal as it is flown: loaded or designed, with the
 /// scenario's moved maneuvers ([`Scenario::moved_maneuvers`]), converged on
-/// the ephemeris tabulated over the phase ([`Campaign::flown_nominal`]).
+/// the ephemeris tabulated over the phase ([`crate::campaign::Campaign::flown_nominal`]).
 pub struct FlownNominal {
     pub(super) nominal: Nominal,
     pub(super) eph: ChebyshevEphemeris<ChosenEphemeris>,

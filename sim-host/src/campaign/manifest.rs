@@ -15,7 +15,7 @@ pub struct Manifest {
     pub fingerprint: String,
     /// The scenario, as run.
     pub scenario: Scenario,
-    /// The ephemeris flown on, as [`Ephemeris::describe`] says it.
+    /// The ephemeris flown on, as [`crate::physics::ephemeris::Ephemeris::describe`] says it.
     #[serde(default)]
     pub ephemeris: String,
     /// The samples' inputs when they are a design's points, not draws.
@@ -178,7 +178,7 @@ impl Manifest {
     /// Before any design: refuse `dir` when its `campaign.json` holds
     /// another scenario (the sample count aside, which a campaign grows
     /// by), naming the settings that differ. The same scenario on another
-    /// nominal or build is found by [`Manifest::write_or_check`] once the
+    /// nominal or build is found by `Manifest::write_or_check` once the
     /// fingerprint is known.
     pub fn check_scenario(dir: &Path, scenario: &Scenario) -> Result<(), CampaignError> {
         if !dir.join("campaign.json").is_file() {

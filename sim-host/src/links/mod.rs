@@ -1,8 +1,8 @@
 //! The link between the simulator and the flight software:
 //! `step(epoch, input) -> reply`. The campaign talks only to
 //! [`FlightLink`]; the in-process executive is one implementation, an FMU
-//! ([`fmu`], feature `fmu-link`) another, and a flight-software process
-//! over shared memory ([`ipc`], feature `ipc-link`) a third.
+//! (`links::fmu`, feature `fmu-link`) another, and a flight-software process
+//! over shared memory (`links::ipc`, feature `ipc-link`) a third.
 
 #[cfg(feature = "fmu-link")]
 pub mod fmi3;

@@ -88,7 +88,7 @@ fn nominal_epochs(n: &crate::tour::nominal::Nominal) -> Vec<Epoch> {
 }
 
 /// The OEM of nominal `n`, flown leg by leg on `eph`
-/// ([`crate::tour::uplink::NominalFlow`]) at [`nominal_epochs`].
+/// ([`crate::tour::uplink::NominalFlow`]) at `nominal_epochs`.
 pub fn nominal_kvn(n: &crate::tour::nominal::Nominal, eph: &dyn crate::physics::ephemeris::Ephemeris) -> Result<String, OemError> {
     let epochs = nominal_epochs(n);
     let states = crate::tour::uplink::NominalFlow::new(n, eph).and_then(|f| f.states(&epochs))?;
