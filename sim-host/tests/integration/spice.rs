@@ -773,6 +773,12 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_re_centred_by_the_g
     let chain = flights(&lumio, 0);
     let visible = chain.filter.as_ref().map_or(0, |(_, s)| s.slots.len());
     assert!(visible > 20, "{visible} slots");
+    // The filter's plan, a node at every tracked epoch, round-trips
+    // through its binary frame.
+    let mut buf = vec![0u8; 1 << 17];
+    let bytes = chain.plan.encode(&mut buf).unwrap().to_vec();
+    assert_eq!(guidance_core::plan::Plan::decode(&bytes).unwrap(), chain.plan);
+    assert_eq!(chain.plan.nodes.len(), visible + 6, "the start, two arc ends, two TCMs, the HIM and every tracked epoch");
     let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     let mean = |samples: &[EarthMoonSample], f: &dyn Fn(&EarthMoonSample) -> f64| samples.iter().map(f).sum::<f64>() / n as f64;
     let report = |label: &str, samples: &[EarthMoonSample]| {
