@@ -814,6 +814,13 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_re_centred_by_the_g
     // worst); the NEES left (18, 24) is the unmodelled 130 m range bias:
     let recentred = fly(&flights(&lumio, 3));
     let (nees, pos, worst) = report("re-centred", &recentred);
+    // The thesis's figure of merit, the TCMs' 99 % quantiles (kernel
+    // estimate; its solution 53: 25.2 and 2.7 m/s).
+    use sim_host::campaign::stats::{kqe, sorted};
+    let q99 = [0, 1].map(|k| kqe(&sorted(&recentred.iter().map(|s| norm(&s.tcm_dv_mps[k])).collect::<Vec<_>>()), 0.99));
+    let him = kqe(&sorted(&recentred.iter().map(|s| norm(&s.him_mps)).collect::<Vec<_>>()), 0.99);
+    eprintln!("Q99: TCM1 {:.2} m/s, TCM2 {:.2} m/s, HIM {him:.2} m/s (nominal HIM {:.2} m/s)", q99[0], q99[1], 1e3 * norm(&tr.dv_him_kms));
+    assert!(q99[0] > q99[1] && q99[0] < 60.0, "{q99:?}");
     assert!(pos[1] < 1.0 && worst < 30.0, "{pos:?} km, arrival {worst} km");
     assert!(nees.iter().all(|v| *v < 50.0), "{nees:?}");
     // without it the filter is consistent: the mean NEES of 200 samples
