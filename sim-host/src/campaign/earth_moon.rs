@@ -34,7 +34,7 @@ use crate::physics::earth_moon::{EarthMoonDynamics, Geocentric};
 use crate::physics::ephemeris::EphemerisError;
 use crate::physics::propagate::Maneuver;
 use guidance_core::exec::{status, Input, NavFix};
-use guidance_core::plan::Plan;
+use guidance_core::plan::{Plan, TcmSlot};
 use guidance_core::{DeltaV, Epoch};
 use serde::{Deserialize, Serialize};
 
@@ -129,92 +129,52 @@ pub struct EarthMoonSample {
     pub him_mps: [f64; 3],
 }
 
+/// A sample as it flies: the truth, what the ground knows, what is
+/// recorded.
+struct Passage {
+    /// The true state at `t`.
+    x: [f64; 6],
+    t: Epoch,
+    /// The ground's anchor for the next arc's reference: (node, the
+    /// filter's solution there).
+    anchor: (usize, [f64; 6]),
+    /// The TCMs commanded so far, with their execution 1σ.
+    burns: Vec<Burn>,
+    /// The filter's tracking noise stream.
+    noise: Option<TrackingNoise>,
+    counts: TrackingCounts,
+    arc_ends: Vec<ArcEnd>,
+    tcm_dv_mps: Vec<[f64; 3]>,
+    status: Vec<u32>,
+}
+
 impl EarthMoonSetup<'_> {
     /// Fly sample `index` with `draws` through `link` (reset first).
     pub fn fly(&self, link: &mut dyn FlightLink, index: u64, draws: &Draws) -> Result<EarthMoonSample, SampleError> {
         link.reset()?;
         let tr = self.transfer;
-        let xi = draws.initial();
-        let l = &self.departure_factor;
-        let mut x: [f64; 6] = core::array::from_fn(|i| tr.departure_state[i] + (0..6).map(|j| l[i][j] * xi[j]).sum::<f64>());
-        let mut t = tr.departure;
-        let e = &self.errors;
-        let (mut tcm_dv_mps, mut status, mut arc_ends) = (Vec::new(), Vec::new(), Vec::new());
-        let mut counts = TrackingCounts::default();
-        let mut noise = self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index));
-        // The ground's anchor for the next arc's reference (the filter's
-        // solution at the last cut-off), and the TCMs it knows of.
-        let mut anchor = (0, self.plan.nodes.first().map_or(tr.departure_state, |n| n.nominal));
-        let mut burns: Vec<Burn> = Vec::new();
+        let (xi, l) = (draws.initial(), &self.departure_factor);
+        let mut p = Passage {
+            x: core::array::from_fn(|i| tr.departure_state[i] + (0..6).map(|j| l[i][j] * xi[j]).sum::<f64>()),
+            t: tr.departure,
+            anchor: (0, self.plan.nodes.first().map_or(tr.departure_state, |n| n.nominal)),
+            burns: Vec::new(),
+            noise: self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index)),
+            counts: TrackingCounts::default(),
+            arc_ends: Vec::new(),
+            tcm_dv_mps: Vec::new(),
+            status: Vec::new(),
+        };
         for (k, slot) in self.plan.tcms.iter().enumerate() {
-            let reply = match (&self.tracking, noise.as_mut()) {
-                (Some(tr), Some(noise)) => {
-                    let view = Geocentric(self.dynamics.ephemeris);
-                    let mut arc_data = Vec::new();
-                    for sl in tr.schedule.slots.iter().filter(|sl| sl.arc == k) {
-                        x = flow(&self.dynamics, t, &x, sl.epoch)?;
-                        t = sl.epoch;
-                        arc_data.push((t, noise.measure(tr.settings, &view, sl, &x)?));
-                    }
-                    x = flow(&self.dynamics, t, &x, slot.od_end)?;
-                    t = slot.od_end;
-                    if tr.recentre_passes > 0 {
-                        let to = self.plan.node_at(slot.epoch).unwrap_or(anchor.0);
-                        let ground = Ground { prop: &self.dynamics, plan: self.plan, plan_id: self.plan_id };
-                        recentre(self.plan, link, &ground, (anchor.0, &anchor.1), to, &arc_data, tr.recentre_passes, &burns)?;
-                    }
-                    for (epoch, made) in &arc_data {
-                        for m in made {
-                            let reply = link.step(*epoch, &Input::Measurement(m.measurement))?;
-                            let rejected = reply.status & status::REJECTED != 0;
-                            counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
-                            counts.rejected += u32::from(rejected);
-                            counts.outliers_planted += u32::from(m.outlier);
-                            counts.outliers_rejected += u32::from(m.outlier && rejected);
-                        }
-                    }
-                    let reply = link.step(t, &Input::Tick)?;
-                    if let (Some(est), Some(node)) = (reply.estimate, self.plan.node_at(t)) {
-                        if est.epoch == t {
-                            let nom = self.plan.nodes[node].nominal;
-                            anchor = (node, core::array::from_fn(|i| nom[i] + est.dx[i]));
-                        }
-                    }
-                    arc_ends.push(self.known(&reply, t, &x));
-                    reply
-                }
-                _ => {
-                    x = flow(&self.dynamics, t, &x, slot.od_end)?;
-                    t = slot.od_end;
-                    let node = self.nominal_at(t).unwrap_or(x);
-                    let los = line_of_sight(&x, &[0.0; 6]);
-                    let sd =
-                        [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
-                    let var = sd.map(|s| (s * s).max(1e-18));
-                    let (err, p) = od_surrogate(&los, &sd, &var, &draws.od_at(k % SLOTS));
-                    arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
-                    let fix = NavFix { epoch: t, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
-                    link.step(t, &Input::Fix(fix))?
-                }
+            let reply = match &self.tracking {
+                Some(tracking) => p.filter_arc(self, link, k, slot, tracking)?,
+                None => p.surrogate_arc(self, link, k, slot, draws)?,
             };
-            status.push(reply.status);
-            let dv = reply.command.map_or(DeltaV::ZERO, |c| c.dv);
-            tcm_dv_mps.push(dv.mps());
-            x = flow(&self.dynamics, t, &x, slot.epoch)?;
-            t = slot.epoch;
-            burns.push(Burn {
-                maneuver: Maneuver { epoch: slot.epoch, dv_kms: dv.0 },
-                magnitude: e.tcm_magnitude,
-                pointing_rad: e.tcm_pointing_deg * DEG,
-            });
-            let z = draws.tcm_at(k % SLOTS);
-            let burnt = executed(&dv.0, e.tcm_magnitude * z[0], e.tcm_pointing_deg * DEG * z[1], e.tcm_pointing_deg * DEG * z[2]);
-            for i in 0..3 {
-                x[3 + i] += burnt[i];
-            }
+            p.burn(self, k, slot, &reply, draws)?;
         }
-        let arrival = halo_arrival(&self.dynamics, self.track, t, &x)?;
+        let arrival = halo_arrival(&self.dynamics, self.track, p.t, &p.x)?;
         let him_mps = [3, 4, 5].map(|i| -1e3 * arrival.relative[i]);
+        let Passage { tcm_dv_mps, status, arc_ends, counts, .. } = p;
         Ok(EarthMoonSample { index, tcm_dv_mps, status, arc_ends, tracking: counts, arrival, him_mps })
     }
 
@@ -233,6 +193,108 @@ impl EarthMoonSetup<'_> {
     /// The plan's nominal state at `epoch`, if it is a node.
     fn nominal_at(&self, epoch: Epoch) -> Option<[f64; 6]> {
         self.plan.node_at(epoch).and_then(|i| self.plan.nodes.get(i)).map(|nd| nd.nominal)
+    }
+}
+
+impl Passage {
+    /// The truth flown to `to`.
+    fn fly_to(&mut self, s: &EarthMoonSetup, to: Epoch) -> Result<(), SampleError> {
+        self.x = flow(&s.dynamics, self.t, &self.x, to)?;
+        self.t = to;
+        Ok(())
+    }
+
+    /// TCM `k`'s OD arc with the filter in the loop: the truth measured at
+    /// every scheduled epoch of the arc, the ground's re-centring on them,
+    /// the measurements to the flight software, then a tick at the
+    /// cut-off, where it computes the TCM.
+    fn filter_arc(
+        &mut self,
+        s: &EarthMoonSetup,
+        link: &mut dyn FlightLink,
+        k: usize,
+        slot: &TcmSlot,
+        tr: &Tracking,
+    ) -> Result<Reply, SampleError> {
+        let view = Geocentric(s.dynamics.ephemeris);
+        let mut arc_data = Vec::new();
+        for sl in tr.schedule.slots.iter().filter(|sl| sl.arc == k) {
+            self.fly_to(s, sl.epoch)?;
+            if let Some(noise) = self.noise.as_mut() {
+                arc_data.push((sl.epoch, noise.measure(tr.settings, &view, sl, &self.x)?));
+            }
+        }
+        self.fly_to(s, slot.od_end)?;
+        if tr.recentre_passes > 0 {
+            let to = s.plan.node_at(slot.epoch).unwrap_or(self.anchor.0);
+            let ground = Ground { prop: &s.dynamics, plan: s.plan, plan_id: s.plan_id };
+            recentre(s.plan, link, &ground, (self.anchor.0, &self.anchor.1), to, &arc_data, tr.recentre_passes, &self.burns)?;
+        }
+        for (epoch, made) in &arc_data {
+            for m in made {
+                let reply = link.step(*epoch, &Input::Measurement(m.measurement))?;
+                let rejected = reply.status & status::REJECTED != 0;
+                self.counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
+                self.counts.rejected += u32::from(rejected);
+                self.counts.outliers_planted += u32::from(m.outlier);
+                self.counts.outliers_rejected += u32::from(m.outlier && rejected);
+            }
+        }
+        let t = self.t;
+        let reply = link.step(t, &Input::Tick)?;
+        if let (Some(est), Some(node)) = (reply.estimate, s.plan.node_at(t)) {
+            if est.epoch == t {
+                let nom = s.plan.nodes[node].nominal;
+                self.anchor = (node, core::array::from_fn(|i| nom[i] + est.dx[i]));
+            }
+        }
+        self.arc_ends.push(s.known(&reply, t, &self.x));
+        Ok(reply)
+    }
+
+    /// TCM `k`'s OD arc by the surrogate: the truth to the cut-off and the
+    /// ground's fix there, its error on the Earth line of sight
+    /// (docs/METHODS.md §3).
+    fn surrogate_arc(
+        &mut self,
+        s: &EarthMoonSetup,
+        link: &mut dyn FlightLink,
+        k: usize,
+        slot: &TcmSlot,
+        draws: &Draws,
+    ) -> Result<Reply, SampleError> {
+        let e = &s.errors;
+        self.fly_to(s, slot.od_end)?;
+        let (t, x) = (self.t, self.x);
+        let node = s.nominal_at(t).unwrap_or(x);
+        let los = line_of_sight(&x, &[0.0; 6]);
+        let sd = [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
+        let var = sd.map(|s| (s * s).max(1e-18));
+        let (err, p) = od_surrogate(&los, &sd, &var, &draws.od_at(k % SLOTS));
+        self.arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
+        let fix = NavFix { epoch: t, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
+        Ok(link.step(t, &Input::Fix(fix))?)
+    }
+
+    /// TCM `k` as commanded in `reply`: recorded, known to the ground with
+    /// its execution 1σ, and flown with this sample's execution errors.
+    fn burn(&mut self, s: &EarthMoonSetup, k: usize, slot: &TcmSlot, reply: &Reply, draws: &Draws) -> Result<(), SampleError> {
+        let e = &s.errors;
+        self.status.push(reply.status);
+        let dv = reply.command.map_or(DeltaV::ZERO, |c| c.dv);
+        self.tcm_dv_mps.push(dv.mps());
+        self.fly_to(s, slot.epoch)?;
+        self.burns.push(Burn {
+            maneuver: Maneuver { epoch: slot.epoch, dv_kms: dv.0 },
+            magnitude: e.tcm_magnitude,
+            pointing_rad: e.tcm_pointing_deg * DEG,
+        });
+        let z = draws.tcm_at(k % SLOTS);
+        let burnt = executed(&dv.0, e.tcm_magnitude * z[0], e.tcm_pointing_deg * DEG * z[1], e.tcm_pointing_deg * DEG * z[2]);
+        for (v, b) in self.x[3..].iter_mut().zip(burnt) {
+            *v += b;
+        }
+        Ok(())
     }
 }
 
