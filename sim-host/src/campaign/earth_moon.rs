@@ -18,7 +18,7 @@
 //! Monte Carlo and a quadrature in those six inputs (PCE-CUT4 with d = 6)
 //! see the same distribution.
 
-use super::sample::{estimate_error, executed, od_surrogate, recentre, Draws, ErrorModel, SampleError, Tracking, TrackingCounts, SLOTS};
+use super::sample::{estimate_error, executed, recentre, surrogate_fix, Draws, ErrorModel, SampleError, Tracking, TrackingCounts, SLOTS};
 use crate::ground::filter::{Burn, Ground};
 use crate::libration::arrival::{halo_arrival, ArrivalError, HaloArrival, HaloTrack};
 use crate::libration::flow::{flow, FlowError};
@@ -33,7 +33,7 @@ use crate::physics::body::Body;
 use crate::physics::earth_moon::{EarthMoonDynamics, Geocentric};
 use crate::physics::ephemeris::EphemerisError;
 use crate::physics::propagate::Maneuver;
-use guidance_core::exec::{status, Input, NavFix};
+use guidance_core::exec::{status, Input};
 use guidance_core::plan::{Plan, TcmSlot};
 use guidance_core::{DeltaV, Epoch};
 use serde::{Deserialize, Serialize};
@@ -263,16 +263,11 @@ impl Passage {
         slot: &TcmSlot,
         draws: &Draws,
     ) -> Result<Reply, SampleError> {
-        let e = &s.errors;
         self.fly_to(s, slot.od_end)?;
         let (t, x) = (self.t, self.x);
         let node = s.nominal_at(t).unwrap_or(x);
-        let los = line_of_sight(&x, &[0.0; 6]);
-        let sd = [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
-        let var = sd.map(|s| (s * s).max(1e-18));
-        let (err, p) = od_surrogate(&los, &sd, &var, &draws.od_at(k % SLOTS));
-        self.arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
-        let fix = NavFix { epoch: t, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
+        let (fix, end) = surrogate_fix(&s.errors, &line_of_sight(&x, &[0.0; 6]), t, &x, &node, &draws.od_at(k % SLOTS));
+        self.arc_ends.push(end);
         Ok(link.step(t, &Input::Fix(fix))?)
     }
 

@@ -12,7 +12,7 @@ use crate::ground::guidance::{GuidanceGround, Planned, TgSolve};
 use crate::libration::arrival::ArrivalError;
 use crate::libration::flow::FlowError;
 use crate::links::{FlightLink, LinkError};
-use crate::navigation::knowledge::{ArcEnd, Axes, Knowledge};
+use crate::navigation::knowledge::{rtn, ArcEnd, Axes, Knowledge};
 use crate::navigation::tracking::{Made, Schedule, TrackingSettings};
 use crate::physics::ephemeris::{Ephemeris, EphemerisError};
 use crate::physics::propagate::{PropagationError, Propagator};
@@ -20,7 +20,7 @@ use crate::physics::vec3::{cross, unit};
 use crate::rng::Stream;
 use crate::tour::nominal::Nominal;
 use crate::tour::MANEUVERS;
-use guidance_core::exec::Input;
+use guidance_core::exec::{Input, NavFix};
 use guidance_core::od::NavState;
 use guidance_core::plan::{Plan, MAX_TCMS};
 use guidance_core::Epoch;
@@ -259,7 +259,7 @@ pub fn executed(dv: &[f64; 3], m: f64, p1: f64, p2: f64) -> [f64; 3] {
 /// cross-track; [`line_of_sight`]), per position and velocity block: the
 /// error `Aᵀ (σ ⊙ ξ)` of 1σ `sd` and draws `ξ`, and the covariance
 /// `Aᵀ diag(var) A`.
-pub(crate) fn od_surrogate(los: &Axes, sd: &[f64; 6], var: &[f64; 6], xi: &[f64; 6]) -> ([f64; 6], [[f64; 6]; 6]) {
+fn od_surrogate(los: &Axes, sd: &[f64; 6], var: &[f64; 6], xi: &[f64; 6]) -> ([f64; 6], [[f64; 6]; 6]) {
     let err = core::array::from_fn(|k| (0..3).map(|i| los[i][k % 3] * sd[k / 3 * 3 + i] * xi[k / 3 * 3 + i]).sum());
     let p = core::array::from_fn(|i| {
         core::array::from_fn(|j| {
@@ -272,6 +272,18 @@ pub(crate) fn od_surrogate(los: &Axes, sd: &[f64; 6], var: &[f64; 6], xi: &[f64;
         })
     });
     (err, p)
+}
+
+/// The ground's fix at `epoch` by the OD surrogate (docs/METHODS.md §3):
+/// the truth `x` less the nominal `node`, plus the surrogate's error of
+/// `e` on the Earth line-of-sight axes `los` from the draws `xi`; and the
+/// knowledge it gives, on the nominal's RTN axes and on `los`.
+pub(crate) fn surrogate_fix(e: &ErrorModel, los: &Axes, epoch: Epoch, x: &[f64; 6], node: &[f64; 6], xi: &[f64; 6]) -> (NavFix, ArcEnd) {
+    let sd = [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
+    let var = sd.map(|s| (s * s).max(1e-18));
+    let (err, p) = od_surrogate(los, &sd, &var, xi);
+    let fix = NavFix { epoch, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
+    (fix, ArcEnd { rtn: Knowledge::on(&rtn(node), &err, &p), los: Knowledge::on(los, &err, &p) })
 }
 
 /// What one sample measured.

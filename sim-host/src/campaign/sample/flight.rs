@@ -8,7 +8,7 @@
 //! [`Voyage::burn`] each.
 
 use super::{
-    estimate_error, executed, od_surrogate, recentre, Draws, SampleError, SampleResult, Setup, TcmGuidance, TrackingCounts, SLOTS,
+    estimate_error, executed, recentre, surrogate_fix, Draws, SampleError, SampleResult, Setup, TcmGuidance, TrackingCounts, SLOTS,
 };
 use crate::campaign::sample::{FlybyError, Tracking};
 use crate::ground::filter::{Burn, Ground};
@@ -19,7 +19,7 @@ use crate::navigation::tracking::TrackingNoise;
 use crate::physics::body::Body;
 use crate::physics::propagate::{Approach, ApproachSpec, Maneuver};
 use crate::physics::vec3::{cross, unit};
-use guidance_core::exec::{status, Input, NavFix};
+use guidance_core::exec::{status, Input};
 use guidance_core::od::NavState;
 use guidance_core::plan::TcmSlot;
 use guidance_core::{DeltaV, Epoch};
@@ -229,12 +229,8 @@ impl Voyage {
         let x = self.x;
         let node = s.nominal_at(slot.od_end).unwrap_or(x);
         let earth = s.ephemeris.state(Body::Earth, slot.od_end)?;
-        let sd = [e.od_radial_km, e.od_transverse_km, e.od_transverse_km, e.od_radial_kms, e.od_transverse_kms, e.od_transverse_kms];
-        let var = sd.map(|s| (s * s).max(1e-18));
-        let los = line_of_sight(&x, &earth);
-        let (err, p) = od_surrogate(&los, &sd, &var, &draws.od[k % SLOTS]);
-        let fix = NavFix { epoch: slot.od_end, dx: core::array::from_fn(|i| x[i] - node[i] + err[i]), var };
-        self.arc_ends.push(ArcEnd { rtn: Knowledge::on(&rtn(&node), &err, &p), los: Knowledge::on(&los, &err, &p) });
+        let (fix, end) = surrogate_fix(e, &line_of_sight(&x, &earth), slot.od_end, &x, &node, &draws.od[k % SLOTS]);
+        self.arc_ends.push(end);
         self.guidance.push(s.guide(link, k, s.plan.node_at(slot.od_end).map(|a| (a, fix.dx)), &mut self.planned)?);
         Ok(link.step(slot.od_end, &Input::Fix(fix))?)
     }
