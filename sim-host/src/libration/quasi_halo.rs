@@ -121,9 +121,10 @@ const CONVERGED_KM_S: f64 = 1e-9;
 /// The integrator's noise over a segment: its 10⁻¹² relative error of
 /// 4·10⁵ km (4·10⁻⁷ km) a step, a random walk over the 30-odd steps of a
 /// quarter revolution, 2·10⁻⁶ km, bounded here by 10⁻⁵ km. Newton's
-/// iteration, quadratic above it, stalls on it: a step that does not halve
-/// the continuity below this bound has reached the floor, and the nodes
-/// are taken as they are (measured: 1.3·10⁻⁶ km with the planets on).
+/// iteration, quadratic above it, wanders on it: a step that does not
+/// lower a continuity already below this bound has reached the floor, and
+/// the nodes are taken as they are (with the planets on it wanders at
+/// 1.3·10⁻⁶ km).
 const FLOOR_KM: f64 = 1e-5;
 
 /// The quasi-halo over `[from, to]` from `halo` (of `sys`), `per_revolution`
@@ -189,7 +190,7 @@ pub fn quasi_halo(
                 j[(6 * k + i, 6 * (k + 1) + i)] = -1.0;
             }
         }
-        let stalled = km < FLOOR_KM && km_s < CONVERGED_KM_S && km > 0.5 * previous_km;
+        let stalled = km < FLOOR_KM && km_s < CONVERGED_KM_S && km >= previous_km;
         if (km < CONVERGED_KM && km_s < CONVERGED_KM_S) || stalled {
             return finish(dynamics, sys, nodes, iterations, km, km_s);
         }
