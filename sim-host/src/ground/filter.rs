@@ -79,8 +79,10 @@ impl Burn {
 }
 
 /// The truth's force model as the ground flies its references: a state
-/// from `t0` to `t1` with the impulses of `maneuvers` at their epochs (one
-/// at `t0` before leaving), with its STM `Φ(t1, t0)` when asked. The
+/// from `t0` to `t1` (either way) with the impulses of `maneuvers` at
+/// their epochs, added forward (one at `t0` before leaving) and taken off
+/// backward, as [`Propagator`] does, with its STM `Φ(t1, t0)` when asked.
+/// The
 /// Jovian kind's [`Propagator`] and the Earth–Moon kind's dynamics are
 /// both one.
 pub trait GroundFlow: Sync {
@@ -119,13 +121,18 @@ impl GroundFlow for EarthMoonDynamics<'_> {
         maneuvers: &[Maneuver],
         with_stm: bool,
     ) -> Result<([f64; 6], Option<Stm>), RecentreError> {
-        let burns: Vec<&Maneuver> = maneuvers.iter().filter(|m| m.epoch.0 >= t0.0 && m.epoch.0 <= t1.0).collect();
+        // In the direction of travel: forward, each impulse added when its
+        // epoch is reached, one at t0 before leaving; backward, taken off,
+        // one at t0 left alone (the state there is after it).
+        let dir = if t1.0 >= t0.0 { 1.0 } else { -1.0 };
+        let ahead = |e: f64| if dir > 0.0 { e >= t0.0 } else { e < t0.0 };
+        let burns: Vec<&Maneuver> = maneuvers.iter().filter(|m| ahead(m.epoch.0) && dir * (t1.0 - m.epoch.0) >= 0.0).collect();
         let mut stops: Vec<Epoch> = burns.iter().map(|m| m.epoch).chain([t1]).collect();
-        stops.sort_by(|a, b| a.0.total_cmp(&b.0));
+        stops.sort_by(|a, b| (dir * a.0).total_cmp(&(dir * b.0)));
         stops.dedup();
         let (mut t, mut x, mut phi) = (t0, *x0, nalgebra::Matrix6::identity());
         for stop in stops {
-            if stop.0 > t.0 {
+            if dir * (stop.0 - t.0) > 0.0 {
                 if with_stm {
                     let (y, step) = flow_stm(self, t, &x, stop)?;
                     (x, phi) = (y, step.matrix() * phi);
@@ -136,7 +143,7 @@ impl GroundFlow for EarthMoonDynamics<'_> {
             }
             for m in burns.iter().filter(|m| m.epoch == stop) {
                 for k in 0..3 {
-                    x[3 + k] += m.dv_kms[k];
+                    x[3 + k] += dir * m.dv_kms[k];
                 }
             }
         }
@@ -407,4 +414,42 @@ fn burn_at(burns: &[&Burn], t: Epoch, i: usize) -> f64 {
         return 0.0;
     }
     burns.iter().filter(|b| b.maneuver.epoch == t).map(|b| b.maneuver.dv_kms[i - 3]).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::earth_moon::{CircularMoon, LunarForces};
+    use crate::physics::ephemeris::DAY_S;
+
+    /// The Earth–Moon flow with an impulse on the way, forward and back:
+    /// back at the start, the impulse taken off; its STM against central
+    /// differences of the flow (the impulse does not change it).
+    #[test]
+    fn the_earth_moon_ground_flow_adds_impulses_forward_and_takes_them_off_backward() {
+        let moon = CircularMoon { distance_km: 384_400.0, phase_rad: 0.2 };
+        let dynamics = EarthMoonDynamics { ephemeris: &moon, forces: LunarForces::EARTH_MOON, srp_km3_s2: 0.0 };
+        let (t0, t1) = (Epoch(7.6e8), Epoch(7.6e8 + 3.0 * DAY_S));
+        let x0 = [3.2e5, 1.1e5, 1.5e4, -0.3, 0.8, 0.05];
+        let burn = [Maneuver { epoch: Epoch(t0.0 + DAY_S), dv_kms: [1e-3, -2e-3, 5e-4] }];
+        let (x1, phi) = dynamics.flow(t0, &x0, t1, &burn, true).unwrap();
+        let (back, _) = dynamics.flow(t1, &x1, t0, &burn, false).unwrap();
+        let miss = (0..6).fold(0.0_f64, |m, i| m.max((back[i] - x0[i]).abs() / if i < 3 { 1.0 } else { 1e-6 }));
+        assert!(miss < 1e-3, "back at the start to {miss:e} (km, mm/s)");
+        // Without the impulse the end differs by its flow.
+        let (free, _) = dynamics.flow(t0, &x0, t1, &[], false).unwrap();
+        assert!((0..3).map(|i| (free[i] - x1[i]).powi(2)).sum::<f64>().sqrt() > 10.0);
+        let phi = phi.unwrap();
+        for j in 0..6 {
+            let h = if j < 3 { 1e-2 } else { 1e-7 };
+            let (mut up, mut dn) = (x0, x0);
+            up[j] += h;
+            dn[j] -= h;
+            let (fu, fd) = (dynamics.flow(t0, &up, t1, &burn, false).unwrap().0, dynamics.flow(t0, &dn, t1, &burn, false).unwrap().0);
+            for i in 0..6 {
+                let scale = phi.0[i].iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+                assert!(((fu[i] - fd[i]) / (2.0 * h) - phi.0[i][j]).abs() < 1e-5 * scale, "Φ[{i}][{j}]");
+            }
+        }
+    }
 }
