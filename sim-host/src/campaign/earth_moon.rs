@@ -18,6 +18,10 @@
 //! Monte Carlo and a quadrature in those six inputs (PCE-CUT4 with d = 6)
 //! see the same distribution.
 
+mod flown;
+
+pub use flown::FlownTransfer;
+
 use super::sample::{estimate_error, executed, recentre, surrogate_fix, Draws, ErrorModel, SampleError, Tracking, TrackingCounts, SLOTS};
 use crate::ground::filter::{Burn, Ground};
 use crate::libration::arrival::{halo_arrival, ArrivalError, HaloArrival, HaloTrack};

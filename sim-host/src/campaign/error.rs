@@ -24,6 +24,15 @@ pub enum CampaignError {
         /// What failed.
         message: String,
     },
+    /// An Earth–Moon campaign's transfer could not be opened or prepared:
+    /// the `[earth_moon]` key at fault.
+    #[error("earth_moon.{key}: {message}")]
+    EarthMoon {
+        /// The key (`scenario`, `design`, `transfer`, …).
+        key: &'static str,
+        /// What is wrong.
+        message: String,
+    },
     /// The plans could not be built.
     #[error("uplink: {0}")]
     Uplink(#[from] UplinkError),

@@ -33,6 +33,29 @@ pub struct Manifest {
     /// the tracking schedule); empty with the surrogate.
     #[serde(default)]
     pub history: Vec<HistoryEpoch>,
+    /// The Earth–Moon kind: the transfer flown and its nominal arrival
+    /// (absent for the tour).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arrival: Option<ArrivalRow>,
+}
+
+/// The transfer an Earth–Moon campaign flies, as designed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArrivalRow {
+    /// Its number in the design (from 1, cheapest first).
+    pub transfer: usize,
+    /// The SMIM's epoch (the departure from the LLO), TDB.
+    pub departure_tdb: String,
+    /// The nominal arrival on the quasi-halo, TDB.
+    pub arrival_tdb: String,
+    /// Time of flight, days.
+    pub time_of_flight_d: f64,
+    /// The nominal SMIM, m/s.
+    pub smim_mps: f64,
+    /// The nominal HIM, m/s.
+    pub him_mps: f64,
+    /// The arrival's allowed distance from the quasi-halo, km.
+    pub within_km: f64,
 }
 
 /// An epoch of the knowledge history.
@@ -135,7 +158,12 @@ pub fn part_path(dir: &Path, p: u64) -> PathBuf {
 impl Manifest {
     /// The record layout.
     pub fn layout(&self) -> Layout {
-        Layout { tcms: self.tcms, flybys: self.flybys.iter().map(|f| f.label.clone()).collect(), history: self.history.len() }
+        Layout {
+            tcms: self.tcms,
+            flybys: self.flybys.iter().map(|f| f.label.clone()).collect(),
+            history: self.history.len(),
+            arrival: self.arrival.is_some(),
+        }
     }
 
     /// Samples of part `p`.

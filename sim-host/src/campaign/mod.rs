@@ -35,9 +35,11 @@ pub mod stats;
 pub mod store;
 pub mod summary;
 
+use crate::campaign::earth_moon::FlownTransfer;
 use crate::campaign::sample::{Draws, SampleError, SampleResult, Setup, TcmGuidance, Tracking, Uncertain};
 use crate::campaign::scenario::{NavMode, Scenario};
 use crate::campaign::store::{history_row, knowledge_row, write_part, GuidanceColumns, Layout, Record, HISTORY, KNOWLEDGE};
+use crate::input::MissionKind;
 pub use crate::links::{in_process, LinkFactory};
 use crate::links::{FlightLink, LinkError};
 use crate::navigation::tracking::{Schedule, TrackingSettings};
@@ -61,7 +63,7 @@ pub use flown::FlownNominal;
 use flown::{flown_on, NominalSource};
 pub use lock::DirLock;
 pub(crate) use manifest::differences;
-pub use manifest::{part_path, write_atomic, FlybyRow, HistoryEpoch, Manifest, PartsStatus, TimelineRow};
+pub use manifest::{part_path, write_atomic, ArrivalRow, FlybyRow, HistoryEpoch, Manifest, PartsStatus, TimelineRow};
 use manifest::{range_text, remove_leftovers};
 pub use shard::Shard;
 /// FNV-1a, 64 bit, of `bytes`, as hex.
@@ -76,14 +78,30 @@ pub struct Campaign {
     pub manifest: Manifest,
     /// With the filter in the loop: the tracking schedule.
     pub schedule: Option<Schedule>,
-    nominal: Nominal,
     /// Per law: its plan and the plan's id.
     plans: Vec<(Law, Plan, u32)>,
-    end_state: [f64; 6],
-    eph: ChebyshevEphemeris<ChosenEphemeris>,
+    kind: Kind,
     design: Design,
     /// Fall-backs to the nominal rows told on stderr so far.
     fallbacks_told: AtomicU64,
+}
+
+/// What a campaign flies, by mission kind.
+enum Kind {
+    /// The Jovian tour.
+    Tour(Box<Tour>),
+    /// A designed Earth–Moon transfer.
+    EarthMoon(Box<FlownTransfer>),
+}
+
+/// What the tour's samples share.
+struct Tour {
+    /// The nominal as flown.
+    nominal: Nominal,
+    /// Its state at the phase end.
+    end_state: [f64; 6],
+    /// The ephemeris tabulated over the phase.
+    eph: ChebyshevEphemeris<ChosenEphemeris>,
 }
 
 /// Fall-backs to the nominal rows a campaign lists on stderr; the rest are
@@ -136,10 +154,46 @@ fn tracking_schedule(
 pub const RESTARTS: u32 = 8;
 
 impl Campaign {
-    /// Validate `scenario`, load its nominal, build a plan per law.
+    /// Validate `scenario`, load its nominal (or, for the Earth–Moon kind,
+    /// its designed transfer), build a plan per law.
     pub fn new(scenario: Scenario) -> Result<Campaign, CampaignError> {
+        if scenario.kind == MissionKind::EarthMoon {
+            return Campaign::earth_moon(scenario);
+        }
         let flown = Campaign::flown_nominal(&scenario)?;
         Campaign::on(scenario, flown)
+    }
+
+    /// The campaign of an Earth–Moon `scenario`: its transfer opened
+    /// ([`FlownTransfer::open`]), DG's plan, one HIM arrival row in the
+    /// manifest instead of flybys.
+    fn earth_moon(scenario: Scenario) -> Result<Campaign, CampaignError> {
+        let flown = FlownTransfer::open(&scenario)?;
+        let plan = flown.flights.plan.clone();
+        let id = plan.id();
+        let schedule = flown.flights.filter.as_ref().map(|(_, s)| s.clone());
+        let mut ident = serde_json::to_vec(&Scenario { samples: 0, ..scenario.clone() }).unwrap_or_default();
+        ident.extend(&flown.identity);
+        let manifest = Manifest {
+            fingerprint: fingerprint(&ident),
+            ephemeris: flown.ephemeris(),
+            design: None,
+            tcms: plan.tcms.len(),
+            timeline: flown.timeline(),
+            flybys: Vec::new(),
+            parts: scenario.samples.div_ceil(scenario.part_size),
+            history: Vec::new(),
+            arrival: Some(flown.row.clone()),
+            scenario,
+        };
+        Ok(Campaign {
+            manifest,
+            schedule,
+            plans: vec![(Law::Dg, plan, id)],
+            kind: Kind::EarthMoon(Box::new(flown)),
+            design: Design::Random,
+            fallbacks_told: AtomicU64::new(0),
+        })
     }
 
     /// The nominal `scenario` flies: its stored nominal or its tour
@@ -148,6 +202,12 @@ impl Campaign {
     /// keeps the flyby targets, within the tour's design limits), on the
     /// ephemeris tabulated over the phase.
     pub fn flown_nominal(scenario: &Scenario) -> Result<FlownNominal, CampaignError> {
+        if scenario.kind != MissionKind::JovianTour {
+            return Err(CampaignError::EarthMoon {
+                key: "scenario",
+                message: "a campaign of this kind flies a designed transfer, not a tour's nominal".into(),
+            });
+        }
         let from = NominalSource::of(scenario)?;
         let moved = !scenario.timeline.maneuver_epochs.is_empty();
         if let (NominalSource::Stored(n), false) = (&from, moved) {
@@ -238,9 +298,17 @@ impl Campaign {
                     .map(|x| HistoryEpoch { epoch_tdb: iso_tdb(x.epoch), day: (x.epoch.0 - nominal.spec.start.0) / 86_400.0, arc: x.arc })
                     .collect()
             }),
+            arrival: None,
             scenario,
         };
-        Ok(Campaign { manifest, schedule, nominal, plans, end_state, eph, design: Design::Random, fallbacks_told: AtomicU64::new(0) })
+        Ok(Campaign {
+            manifest,
+            schedule,
+            plans,
+            kind: Kind::Tour(Box::new(Tour { nominal, end_state, eph })),
+            design: Design::Random,
+            fallbacks_told: AtomicU64::new(0),
+        })
     }
 
     /// This campaign flying the points of a design named `label` (e.g.
@@ -277,9 +345,22 @@ impl Campaign {
         }
     }
 
-    /// The nominal flown (re-converged on the campaign's ephemeris).
-    pub fn nominal(&self) -> &Nominal {
-        &self.nominal
+    /// The tour's nominal flown (re-converged on the campaign's
+    /// ephemeris); `None` for another mission kind.
+    pub fn nominal(&self) -> Option<&Nominal> {
+        match &self.kind {
+            Kind::Tour(t) => Some(&t.nominal),
+            Kind::EarthMoon(_) => None,
+        }
+    }
+
+    /// The deterministic maneuvers' Δv, m/s: the tour's maneuvers, or the
+    /// Earth–Moon transfer's SMIM and HIM.
+    pub fn deterministic_dv_mps(&self) -> Vec<f64> {
+        match &self.kind {
+            Kind::Tour(t) => t.nominal.maneuvers_dv_mps.clone(),
+            Kind::EarthMoon(f) => vec![f.row.smim_mps, f.row.him_mps],
+        }
     }
 
     /// The plan flown with `law`.
@@ -292,17 +373,17 @@ impl Campaign {
         self.manifest.part_samples(p)
     }
 
-    fn setup<'a>(&'a self, law: Law, plan: &'a Plan, plan_id: u32) -> Setup<'a> {
+    fn setup<'a>(&'a self, tour: &'a Tour, law: Law, plan: &'a Plan, plan_id: u32) -> Setup<'a> {
         Setup {
             guidance_passes: self.manifest.scenario.guidance.passes_for(law),
             tg_solve: self.manifest.scenario.guidance.tg_solve,
             plan_id,
-            nominal: &self.nominal,
+            nominal: &tour.nominal,
             plan,
-            prop: Propagator { dynamics: Dynamics::new(&self.eph, self.nominal.forces), tol: self.nominal.tolerances },
-            ephemeris: &self.eph as &dyn Ephemeris,
+            prop: Propagator { dynamics: Dynamics::new(&tour.eph, tour.nominal.forces), tol: tour.nominal.tolerances },
+            ephemeris: &tour.eph as &dyn Ephemeris,
             errors: self.manifest.scenario.errors(),
-            end_state: self.end_state,
+            end_state: tour.end_state,
             tracking: self.schedule.as_ref().map(|schedule| Tracking {
                 settings: &self.manifest.scenario.tracking,
                 schedule,
@@ -319,91 +400,105 @@ impl Campaign {
     /// the tick.
     pub fn fly(&self, links: &mut [Box<dyn FlightLink>], i: u64) -> Result<Vec<Record>, CampaignError> {
         let draws = self.draws(i);
-        let k = self.manifest.tcms;
-        let nf = self.manifest.flybys.len();
         let mut out = Vec::with_capacity(self.plans.len());
         for ((law, plan, id), link) in self.plans.iter().zip(links.iter_mut()) {
-            out.push(match self.fly_one(*law, plan, *id, link.as_mut(), i, &draws)? {
-                Ok(r) => Record {
-                    sample: i,
-                    law: *law,
-                    error: String::new(),
-                    total_dv_mps: r.total_dv_mps,
-                    tcm_dv_mps: r.tcm_dv_mps,
-                    tcm_status: r.status,
-                    flybys: r.flybys.iter().map(|f| [f.epoch_s, f.altitude_km, f.latitude_deg]).collect(),
-                    final_position_error_km: r.final_position_error_km,
-                    final_velocity_error_mps: r.final_velocity_error_mps,
-                    knowledge: r.arc_ends.iter().map(knowledge_row).collect(),
-                    tracking: [r.tracking.used, r.tracking.rejected, r.tracking.outliers_planted, r.tracking.outliers_rejected],
-                    history: r.history.iter().map(history_row).collect(),
-                    guidance: guidance_columns(&r.guidance),
-                },
-                Err(e) => Record {
-                    sample: i,
-                    law: *law,
-                    error: e.to_string(),
-                    total_dv_mps: f64::NAN,
-                    tcm_dv_mps: vec![[f64::NAN; 3]; k],
-                    tcm_status: vec![0; k],
-                    flybys: vec![[f64::NAN; 3]; nf],
-                    final_position_error_km: f64::NAN,
-                    final_velocity_error_mps: f64::NAN,
-                    knowledge: vec![[f64::NAN; KNOWLEDGE]; k],
-                    tracking: [0; 4],
-                    history: vec![[f32::NAN; HISTORY]; self.manifest.history.len()],
-                    guidance: GuidanceColumns::failed(k),
-                },
+            out.push(match &self.kind {
+                Kind::Tour(tour) => {
+                    let setup = self.setup(tour, *law, plan, *id);
+                    let result = self.with_restarts(link.as_mut(), i, |link| setup.fly(link, i, &draws))?;
+                    if let Ok(r) = &result {
+                        self.tell_fallbacks(*law, i, &r.guidance);
+                    }
+                    self.tour_record(*law, i, result)
+                }
+                Kind::EarthMoon(flown) => flown.record(*law, i, self.with_restarts(link.as_mut(), i, |link| flown.fly(link, i, &draws))?),
             });
         }
         Ok(out)
     }
 
-    /// Fly one sample. If the link itself failed (not a refusal): restart
-    /// it and fly the sample again, up to [`RESTARTS`] times (a flight
-    /// process lost twice in one sample is not a reason to lose the
-    /// sample; one lost every time is); a restart lost while starting is
-    /// retried within the same count; if none can start, the campaign
-    /// fails with the link's error.
-    fn fly_one(
+    /// Sample `i`'s record of the tour, flown with `law` (`result`) or failed.
+    fn tour_record(&self, law: Law, i: u64, result: Result<SampleResult, SampleError>) -> Record {
+        let k = self.manifest.tcms;
+        let nf = self.manifest.flybys.len();
+        match result {
+            Ok(r) => Record {
+                sample: i,
+                law,
+                error: String::new(),
+                total_dv_mps: r.total_dv_mps,
+                tcm_dv_mps: r.tcm_dv_mps,
+                tcm_status: r.status,
+                flybys: r.flybys.iter().map(|f| [f.epoch_s, f.altitude_km, f.latitude_deg]).collect(),
+                final_position_error_km: r.final_position_error_km,
+                final_velocity_error_mps: r.final_velocity_error_mps,
+                knowledge: r.arc_ends.iter().map(knowledge_row).collect(),
+                tracking: [r.tracking.used, r.tracking.rejected, r.tracking.outliers_planted, r.tracking.outliers_rejected],
+                history: r.history.iter().map(history_row).collect(),
+                guidance: guidance_columns(&r.guidance),
+                arrival: None,
+            },
+            Err(e) => Record {
+                sample: i,
+                law,
+                error: e.to_string(),
+                total_dv_mps: f64::NAN,
+                tcm_dv_mps: vec![[f64::NAN; 3]; k],
+                tcm_status: vec![0; k],
+                flybys: vec![[f64::NAN; 3]; nf],
+                final_position_error_km: f64::NAN,
+                final_velocity_error_mps: f64::NAN,
+                knowledge: vec![[f64::NAN; KNOWLEDGE]; k],
+                tracking: [0; 4],
+                history: vec![[f32::NAN; HISTORY]; self.manifest.history.len()],
+                guidance: GuidanceColumns::failed(k),
+                arrival: None,
+            },
+        }
+    }
+
+    /// Fly one sample with `fly`. If the link itself failed (not a
+    /// refusal): restart it and fly the sample again, up to [`RESTARTS`]
+    /// times (a flight process lost twice in one sample is not a reason to
+    /// lose the sample; one lost every time is); a restart lost while
+    /// starting is retried within the same count; if none can start, the
+    /// campaign fails with the link's error.
+    fn with_restarts<T>(
         &self,
-        law: Law,
-        plan: &Plan,
-        plan_id: u32,
         link: &mut dyn FlightLink,
         i: u64,
-        draws: &Draws,
-    ) -> Result<Result<SampleResult, SampleError>, CampaignError> {
-        let setup = self.setup(law, plan, plan_id);
-        let mut result = setup.fly(link, i, draws);
+        fly: impl Fn(&mut dyn FlightLink) -> Result<T, SampleError>,
+    ) -> Result<Result<T, SampleError>, CampaignError> {
+        let mut result = fly(link);
         for attempt in 1..=RESTARTS {
             let Err(SampleError::Link(LinkError::Link(why))) = &result else { break };
             match link.restart() {
                 Ok(()) => {
                     eprintln!("sample {i}: {why}; flight software restarted, flying the sample again (attempt {attempt} of {RESTARTS})");
-                    result = setup.fly(link, i, draws);
+                    result = fly(link);
                 }
                 // A flight process lost while starting: start another.
                 Err(e) if attempt < RESTARTS => eprintln!("sample {i}: {why}; the restart failed ({e}), starting again"),
                 Err(restart) => return Err(CampaignError::Lost { sample: i, why: why.clone(), restart }),
             }
         }
-        if let Ok(r) = &result {
-            for (k, g) in r.guidance.iter().enumerate() {
-                if let TcmGuidance::FellBack(why) = g {
-                    match self.fallbacks_told.fetch_add(1, Ordering::Relaxed) {
-                        n if n < FALLBACKS_LISTED => {
-                            eprintln!("sample {i}, TCM {} ({}): {why}; flown on the nominal rows", k + 1, law.name())
-                        }
-                        FALLBACKS_LISTED => eprintln!(
-                            "more TCMs fall back to the nominal rows: the summary counts them (\"fall-backs\"), they are not listed"
-                        ),
-                        _ => {}
+        Ok(result)
+    }
+
+    /// The first [`FALLBACKS_LISTED`] fall-backs to the nominal rows on
+    /// stderr, then one line saying the summary counts the rest.
+    fn tell_fallbacks(&self, law: Law, i: u64, guidance: &[TcmGuidance]) {
+        for (k, g) in guidance.iter().enumerate() {
+            if let TcmGuidance::FellBack(why) = g {
+                match self.fallbacks_told.fetch_add(1, Ordering::Relaxed) {
+                    n if n < FALLBACKS_LISTED => eprintln!("sample {i}, TCM {} ({}): {why}; flown on the nominal rows", k + 1, law.name()),
+                    FALLBACKS_LISTED => {
+                        eprintln!("more TCMs fall back to the nominal rows: the summary counts them (\"fall-backs\"), they are not listed")
                     }
+                    _ => {}
                 }
             }
         }
-        Ok(result)
     }
 
     /// The record layout.
@@ -463,9 +558,13 @@ impl Campaign {
     /// it completes. Returns (parts flown, parts found done).
     pub fn run(&self, dir: &Path, shard: Shard, make: &LinkFactory, tick: &(dyn Fn(u64) + Sync)) -> Result<(u64, u64), CampaignError> {
         self.manifest.write_or_check(dir)?;
-        // The nominal as flown (re-converged on the campaign's ephemeris).
-        let nominal = serde_json::to_string_pretty(&self.nominal).unwrap_or_default();
-        write_atomic(&dir.join("nominal.json"), nominal.as_bytes())?;
+        // The nominal as flown (the tour's re-converged on the campaign's
+        // ephemeris), or the designed transfer.
+        let (name, nominal) = match &self.kind {
+            Kind::Tour(t) => ("nominal.json", serde_json::to_string_pretty(&t.nominal)),
+            Kind::EarthMoon(f) => ("transfer.json", serde_json::to_string_pretty(&f.flights.transfer)),
+        };
+        write_atomic(&dir.join(name), nominal.unwrap_or_default().as_bytes())?;
         let (mut flown, mut found) = (0, 0);
         for p in (shard.index..self.manifest.parts).step_by(shard.count as usize) {
             let path = part_path(dir, p);

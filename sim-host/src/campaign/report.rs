@@ -12,6 +12,8 @@ use crate::campaign::store::Record;
 use crate::campaign::summary::{ArcKnowledge, GuidanceSummary, HistoryPoint, LawSummary, Summary, QUANTITIES};
 use crate::campaign::{write_atomic, CampaignError, FlybyRow};
 use plotters::style::{RGBColor, BLACK};
+
+mod arrival;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -63,9 +65,15 @@ const COST_ROWS: [CostRow; 8] = [
 /// A row of the end-of-phase errors: its name and the spread it shows.
 type FinalRow = (&'static str, fn(&LawSummary) -> &Spread);
 
-/// The end-of-phase rows of the error table.
-const FINAL_ROWS: [FinalRow; 2] =
-    [("final position, km", |l| &l.final_position_error_km), ("final velocity, m/s", |l| &l.final_velocity_error_mps)];
+/// The end-of-phase rows of the error table: at the tour's end, or at
+/// the Earth–Moon kind's arrival on the quasi-halo.
+fn final_rows(m: &crate::campaign::Manifest) -> [FinalRow; 2] {
+    if m.arrival.is_some() {
+        [("arrival distance to halo, km", |l| &l.final_position_error_km), ("arrival ‖HIM‖, m/s", |l| &l.final_velocity_error_mps)]
+    } else {
+        [("final position, km", |l| &l.final_position_error_km), ("final velocity, m/s", |l| &l.final_velocity_error_mps)]
+    }
+}
 
 /// `"<event>.<quantity>"` and `" *"` if that quantity is a guidance target.
 fn target_key(f: &FlybyRow, q: &str) -> (String, &'static str) {
@@ -104,13 +112,15 @@ pub fn text_table(s: &Summary) -> String {
             }
         }
     }
-    for (name, get) in FINAL_ROWS {
+    for (name, get) in final_rows(&s.campaign) {
         let _ = write!(t, "\n{name:<34}");
         for (_, l) in &laws {
             let _ = write!(t, "{:>36}", spread_text(get(l)));
         }
     }
-    t.push_str("\n(* a guidance target)");
+    if !s.campaign.flybys.is_empty() {
+        t.push_str("\n(* a guidance target)");
+    }
     if let Some(p) = &s.paired {
         let _ = write!(
             t,
@@ -148,6 +158,7 @@ pub fn text_table(s: &Summary) -> String {
             );
         }
     }
+    t.push_str(&arrival::text(s));
     t.push_str(&knowledge_table(s));
     t
 }
@@ -559,7 +570,9 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
         }
         h.push_str("</tr>\n");
     }
-    h.push_str("</table>\n<h2>Flyby errors: mean, σ, [2.5, 97.5] percentile interval</h2>\n<table><tr><th>quantity (* targeted)</th>");
+    let errors_at = if m.flybys.is_empty() { "Errors at the arrival" } else { "Flyby errors" };
+    let _ =
+        write!(h, "</table>\n<h2>{errors_at}: mean, σ, [2.5, 97.5] percentile interval</h2>\n<table><tr><th>quantity (* targeted)</th>");
     for (k, _) in &laws {
         let _ = write!(h, "<th>{} mean</th><th>σ</th><th>[2.5, 97.5]</th>", law_label(k));
     }
@@ -579,7 +592,7 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
             h.push_str("</tr>\n");
         }
     }
-    for (name, get) in FINAL_ROWS {
+    for (name, get) in final_rows(m) {
         let _ = write!(h, "<tr><td>{name}</td>");
         for (_, l) in &laws {
             let v = get(l);
@@ -605,17 +618,22 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
     }
     h.push_str(&guidance_section(&laws));
     let [pdf, cdf, tail] = dv_figures(s, records);
-    let _ = write!(h, "<h2>Stochastic Δv</h2>\n<div class=\"figs\">{pdf}{cdf}{tail}</div>\n<h2>Flyby errors</h2>\n<div class=\"figs\">");
-    for e in 0..m.flybys.len() {
-        for q in 0..QUANTITIES.len() {
-            h.push_str(&error_histogram(s, records, e, q));
+    let _ = write!(h, "<h2>Stochastic Δv</h2>\n<div class=\"figs\">{pdf}{cdf}{tail}</div>\n");
+    h.push_str(&arrival::html(s, records));
+    if !m.flybys.is_empty() {
+        h.push_str("<h2>Flyby errors</h2>\n<div class=\"figs\">");
+        for e in 0..m.flybys.len() {
+            for q in 0..QUANTITIES.len() {
+                h.push_str(&error_histogram(s, records, e, q));
+            }
         }
+        h.push_str("</div>\n<h2>Dispersion at each flyby</h2>\n<div class=\"figs\">");
+        for e in 0..m.flybys.len() {
+            h.push_str(&dispersion(s, records, e));
+        }
+        h.push_str("</div>\n");
     }
-    h.push_str("</div>\n<h2>Dispersion at each flyby</h2>\n<div class=\"figs\">");
-    for e in 0..m.flybys.len() {
-        h.push_str(&dispersion(s, records, e));
-    }
-    h.push_str("</div>\n<h2>Navigation knowledge at each cut-off</h2>\n<p>The estimate handed to guidance (the surrogate's, or the filter's) against the truth: mean NEES against the 95 % bounds of a consistent estimate, RMS error / mean 1σ per RTN axis, and 1σ on the Earth line-of-sight axes (the surrogate's frame).</p>\n<table><tr><th>arc</th>");
+    h.push_str("<h2>Navigation knowledge at each cut-off</h2>\n<p>The estimate handed to guidance (the surrogate's, or the filter's) against the truth: mean NEES against the 95 % bounds of a consistent estimate, RMS error / mean 1σ per RTN axis, and 1σ on the Earth line-of-sight axes (the surrogate's frame).</p>\n<table><tr><th>arc</th>");
     for (k, _) in &laws {
         for head in KNOWLEDGE_HEADS {
             let _ = write!(h, "<th>{} {head}</th>", law_label(k));

@@ -78,6 +78,30 @@ pub struct Scenario {
     /// file and of a campaign's identity when at its defaults).
     #[serde(skip_serializing_if = "OptimiseSettings::is_default")]
     pub optimise: OptimiseSettings,
+    /// With `kind = "earth-moon"`: the designed transfer the campaign flies
+    /// (absent, and left out of written files, for the tour).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub earth_moon: Option<EarthMoonSource>,
+}
+
+/// `[earth_moon]`: which designed transfer an Earth–Moon campaign flies,
+/// and what its arrival must meet.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EarthMoonSource {
+    /// The design's scenario file (`kind = "earth-moon"`, its `[dynamics]`
+    /// the truth's force model; its `dynamics.kernel` the kernel unless
+    /// `ephemeris.planets` names one); relative to this file.
+    pub scenario: String,
+    /// The `design.json` that `sim-host nominal --design` wrote for it;
+    /// relative to this file.
+    pub design: String,
+    /// The transfer flown, numbered from 1 as the design's table numbers
+    /// them (cheapest first).
+    pub transfer: usize,
+    /// The arrival's allowed distance from the quasi-halo, km: the
+    /// summary's `P(distance ≤ within_km)`.
+    pub within_km: f64,
 }
 
 /// The TCM-schedule optimisation of `sim-host optimise` (docs/METHODS.md §8).
@@ -399,6 +423,7 @@ impl Default for Scenario {
             guidance: GuidanceSettings::default(),
             ephemeris: EphemerisChoice::default(),
             optimise: OptimiseSettings::default(),
+            earth_moon: None,
         }
     }
 }
@@ -460,8 +485,9 @@ pub enum ScenarioError {
     /// The file could not be read, or is not a scenario's TOML.
     #[error(transparent)]
     Input(#[from] InputError),
-    /// A scenario of a mission kind campaigns do not fly.
-    #[error("{path}: kind = {kind:?}: campaigns, UQ and the schedule optimisation fly the jovian-tour kind; an {kind} scenario is designed by `sim-host nominal --design --scenario {path}`")]
+    /// A design scenario of another mission kind (no `[earth_moon]` table
+    /// naming a designed transfer to fly).
+    #[error("{path}: kind = {kind:?} without an [earth_moon] table is a design scenario: `sim-host nominal --design --scenario {path}` designs it; a campaign of its transfers names the design in [earth_moon] (docs/REFERENCE.md, \"Earth–Moon campaigns\")")]
     Kind {
         /// The file.
         path: String,
@@ -501,10 +527,22 @@ impl Scenario {
     /// kind is refused by its kind.
     pub fn parse(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
         let kind = crate::input::kind_of(text, path)?;
-        if kind != MissionKind::JovianTour {
+        let flies = match kind {
+            MissionKind::JovianTour => true,
+            MissionKind::EarthMoon => toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("earth_moon")),
+        };
+        if !flies {
             return Err(ScenarioError::Kind { path: path.into(), kind: kind.name() });
         }
-        Ok(crate::input::parse(text, path)?)
+        let s: Scenario = crate::input::parse(text, path)?;
+        if (s.kind == MissionKind::EarthMoon) != s.earth_moon.is_some() {
+            return Err(ScenarioError::Value {
+                key: "earth_moon".into(),
+                value: s.kind.name().into(),
+                why: "an [earth_moon] table belongs to a kind = \"earth-moon\" campaign, and only there",
+            });
+        }
+        Ok(s)
     }
 
     /// Read and parse a file; its `tour`, if relative, is taken from the
@@ -521,9 +559,13 @@ impl Scenario {
             }));
         }
         let mut s = Scenario::parse(&text, &path.display().to_string())?;
-        if let (Some(t), Some(dir)) = (&s.tour, path.parent()) {
-            let joined = dir.join(t);
-            s.tour = Some(std::fs::canonicalize(&joined).unwrap_or(joined).display().to_string());
+        let from_here = |t: &str| {
+            let joined = path.parent().unwrap_or(Path::new(".")).join(t);
+            std::fs::canonicalize(&joined).unwrap_or(joined).display().to_string()
+        };
+        s.tour = s.tour.as_deref().map(from_here);
+        if let Some(em) = s.earth_moon.as_mut() {
+            (em.scenario, em.design) = (from_here(&em.scenario), from_here(&em.design));
         }
         Ok(s)
     }
@@ -535,8 +577,10 @@ impl Scenario {
         Scenario::parse(REFERENCE_TOML, "europa-reference.toml").unwrap_or_default()
     }
 
-    /// Check every value, and the targets against the tour `n`.
-    pub fn validate(&self, n: &Nominal) -> Result<(), ScenarioError> {
+    /// Check the values every mission kind's campaign has: the error
+    /// models' 1σ, the campaign's size, the laws, the tracking, the filter,
+    /// the optimisation's settings and the ground's passes.
+    pub fn validate_settings(&self) -> Result<(), ScenarioError> {
         let bad = |key: &str, value: f64, why| Err(ScenarioError::Value { key: key.into(), value: value.to_string(), why });
         let e = &self.errors;
         for (key, v) in [
@@ -555,29 +599,6 @@ impl Scenario {
                 return bad(key, v, "a 1σ must be finite and ≥ 0");
             }
         }
-        let t = &self.timeline;
-        for (key, v) in [
-            ("timeline.before_ca_days", t.before_ca_days),
-            ("timeline.od_after_ca_days", t.od_after_ca_days),
-            ("timeline.cutoff_days", t.cutoff_days),
-            ("timeline.cycle_days", t.cycle_days),
-            ("timeline.min_arc_days", t.min_arc_days),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(key, v, "must be finite and > 0");
-            }
-        }
-        if t.cycle_days < t.cutoff_days + t.min_arc_days {
-            return bad(
-                "timeline.cycle_days",
-                t.cycle_days,
-                "must be at least cutoff_days + min_arc_days (each OD arc ends after the previous TCM)",
-            );
-        }
-        if t.before_ca == BeforeCa::OdEnd && t.before_ca_days <= t.cutoff_days {
-            return bad("timeline.before_ca_days", t.before_ca_days, "with before_ca = \"od_end\" it must exceed cutoff_days");
-        }
-        self.check_source()?;
         if self.samples == 0 {
             return bad("samples", 0.0, "must be ≥ 1");
         }
@@ -614,7 +635,37 @@ impl Scenario {
         if let Err((key, value, why)) = self.optimise.check() {
             return Err(ScenarioError::Value { key: format!("optimise.{key}"), value: value.to_string(), why });
         }
-        self.check_passes()?;
+        self.check_passes()
+    }
+
+    /// Check every value, and the timeline and the targets against the
+    /// tour `n`.
+    pub fn validate(&self, n: &Nominal) -> Result<(), ScenarioError> {
+        let bad = |key: &str, value: f64, why| Err(ScenarioError::Value { key: key.into(), value: value.to_string(), why });
+        self.validate_settings()?;
+        let t = &self.timeline;
+        for (key, v) in [
+            ("timeline.before_ca_days", t.before_ca_days),
+            ("timeline.od_after_ca_days", t.od_after_ca_days),
+            ("timeline.cutoff_days", t.cutoff_days),
+            ("timeline.cycle_days", t.cycle_days),
+            ("timeline.min_arc_days", t.min_arc_days),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(key, v, "must be finite and > 0");
+            }
+        }
+        if t.cycle_days < t.cutoff_days + t.min_arc_days {
+            return bad(
+                "timeline.cycle_days",
+                t.cycle_days,
+                "must be at least cutoff_days + min_arc_days (each OD arc ends after the previous TCM)",
+            );
+        }
+        if t.before_ca == BeforeCa::OdEnd && t.before_ca_days <= t.cutoff_days {
+            return bad("timeline.before_ca_days", t.before_ca_days, "with before_ca = \"od_end\" it must exceed cutoff_days");
+        }
+        self.check_source()?;
         let windows: Vec<(String, f64)> = match &self.guidance.free_time_min {
             FreeTimes::Every(m) => vec![("guidance.free_time_min".into(), *m)],
             FreeTimes::PerFlyby(map) => map.iter().map(|(l, m)| (format!("guidance.free_time_min.{l}"), *m)).collect(),

@@ -18,6 +18,9 @@
 //! | `L_latitude_deg` | f64 | C/A latitude − nominal, degrees |
 //! | `final_position_error_km` | f64 | ‖r − r_nominal‖ at the phase end, km |
 //! | `final_velocity_error_mps` | f64 | ‖v − v_nominal‖ at the phase end, m/s |
+//! | `arrival_epoch_s` | f64 | Earth–Moon kind: the halo-arrival event's epoch − the nominal arrival, s |
+//! | `him_dvx_mps`, `_dvy_`, `_dvz_`, `him_mps` | f64 | Earth–Moon kind: the HIM there (the quasi-halo's velocity less the truth's), ICRF, and its magnitude, m/s |
+//! | `arrival_x_km`, `_y_`, `_z_` | f64 | Earth–Moon kind: the truth less the quasi-halo there, on the synodic axes (x̂ Earth to Moon, ẑ the Moon's orbit normal), km |
 //! | `tcmK_nees` | f64 | NEES `eᵀP⁻¹e` of the fix at arc K's end (χ²(6) if consistent) |
 //! | `tcmK_err_{r,t,n}_km`, `_sig_` | f64 | its position error and 1σ, radial / along / cross-track of the nominal, km |
 //! | `tcmK_err_{r,t,n}_mps`, `_sig_` | f64 | the same for velocity, m/s |
@@ -30,7 +33,10 @@
 //! | `guidance_notes` | utf8 | why updates failed, per TCM; empty when none did |
 //!
 //! With the surrogate the knowledge columns hold the surrogate's error and
-//! covariance and the measurement counts are 0.
+//! covariance and the measurement counts are 0. In a campaign of the
+//! Earth–Moon kind the phase ends at the arrival on the quasi-halo: the
+//! final position error is the distance to it there, the final velocity
+//! error `‖HIM‖`, and there are no flyby columns.
 //!
 //! Failed samples carry NaN in every number. The file's key-value
 //! metadata holds `campaign` (the campaign's fingerprint) and `part`.
@@ -79,6 +85,24 @@ pub struct Record {
     pub history: Vec<[f32; HISTORY]>,
     /// How each TCM's guidance was linearised.
     pub guidance: GuidanceColumns,
+    /// Earth–Moon kind: the arrival on the quasi-halo.
+    pub arrival: Option<ArrivalColumns>,
+}
+
+/// The arrival of a record of the Earth–Moon kind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArrivalColumns {
+    /// The halo-arrival event's epoch less the nominal arrival, s.
+    pub epoch_s: f64,
+    /// The HIM, ICRF, m/s.
+    pub him_mps: [f64; 3],
+    /// The truth less the quasi-halo, on the synodic axes, km.
+    pub synodic_km: [f64; 3],
+}
+
+impl ArrivalColumns {
+    /// A failed sample's.
+    pub const FAILED: ArrivalColumns = ArrivalColumns { epoch_s: f64::NAN, him_mps: [f64::NAN; 3], synodic_km: [f64::NAN; 3] };
 }
 
 /// The guidance columns of a record.
@@ -105,9 +129,15 @@ impl GuidanceColumns {
     /// Re-centred, a pass diverged: the best update before it was flown.
     pub const STALLED: u32 = 4;
 
+    /// The columns of `tcms` TCMs flown about the nominal, without a
+    /// ground pass.
+    pub fn nominal(tcms: usize) -> GuidanceColumns {
+        GuidanceColumns { mode: vec![GuidanceColumns::NOMINAL; tcms], misses: vec![Vec::new(); tcms], notes: String::new() }
+    }
+
     /// The columns of a failed sample with `tcms` TCMs.
     pub fn failed(tcms: usize) -> GuidanceColumns {
-        GuidanceColumns { mode: vec![0; tcms], misses: vec![Vec::new(); tcms], notes: String::new() }
+        GuidanceColumns::nominal(tcms)
     }
 }
 
@@ -180,6 +210,8 @@ pub struct Layout {
     pub flybys: Vec<String>,
     /// History points per record (0: no history columns).
     pub history: usize,
+    /// The arrival columns (the Earth–Moon kind).
+    pub arrival: bool,
 }
 
 /// A parquet file that cannot be read as a part of this campaign.
@@ -215,6 +247,10 @@ fn misses_item() -> Arc<Field> {
 
 const FLYBY_QUANTITIES: [&str; 3] = ["epoch_s", "altitude_km", "latitude_deg"];
 
+/// The arrival columns, in order.
+const ARRIVAL_COLUMNS: [&str; 8] =
+    ["arrival_epoch_s", "him_dvx_mps", "him_dvy_mps", "him_dvz_mps", "him_mps", "arrival_x_km", "arrival_y_km", "arrival_z_km"];
+
 impl Layout {
     fn columns(&self) -> Vec<(String, DataType)> {
         let mut c = vec![("sample".into(), DataType::UInt64), ("law".into(), DataType::Utf8), ("error".into(), DataType::Utf8)];
@@ -233,6 +269,9 @@ impl Layout {
         }
         c.push(("final_position_error_km".into(), DataType::Float64));
         c.push(("final_velocity_error_mps".into(), DataType::Float64));
+        if self.arrival {
+            c.extend(ARRIVAL_COLUMNS.iter().map(|q| (q.to_string(), DataType::Float64)));
+        }
         for k in 1..=self.tcms {
             c.extend(KNOWLEDGE_COLUMNS.iter().map(|q| (format!("tcm{k}_{q}"), DataType::Float64)));
         }
@@ -279,6 +318,17 @@ impl Layout {
         }
         cols.push(f(&|r| r.final_position_error_km));
         cols.push(f(&|r| r.final_velocity_error_mps));
+        if self.arrival {
+            let a = |r: &Record| r.arrival.unwrap_or(ArrivalColumns::FAILED);
+            cols.push(f(&|r| a(r).epoch_s));
+            for q in 0..3 {
+                cols.push(f(&|r| a(r).him_mps[q]));
+            }
+            cols.push(f(&|r| a(r).him_mps.iter().map(|v| v * v).sum::<f64>().sqrt()));
+            for q in 0..3 {
+                cols.push(f(&|r| a(r).synodic_km[q]));
+            }
+        }
         for k in 0..self.tcms {
             for q in 0..KNOWLEDGE {
                 cols.push(f(&|r| r.knowledge.get(k).map_or(f64::NAN, |v| v[q])));
@@ -382,6 +432,17 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
             }
             let (fp, fv) = (f64s(c)?.value(r), f64s(c + 1)?.value(r));
             c += 2;
+            let arrival = if layout.arrival {
+                let a = ArrivalColumns {
+                    epoch_s: f64s(c)?.value(r),
+                    him_mps: [f64s(c + 1)?.value(r), f64s(c + 2)?.value(r), f64s(c + 3)?.value(r)],
+                    synodic_km: [f64s(c + 5)?.value(r), f64s(c + 6)?.value(r), f64s(c + 7)?.value(r)],
+                };
+                c += ARRIVAL_COLUMNS.len();
+                Some(a)
+            } else {
+                None
+            };
             let mut knowledge = Vec::with_capacity(layout.tcms);
             for _ in 0..layout.tcms {
                 let mut v = [0.0; KNOWLEDGE];
@@ -436,6 +497,7 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
                 tracking,
                 history,
                 guidance,
+                arrival,
             });
         }
     }

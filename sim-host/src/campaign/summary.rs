@@ -53,6 +53,69 @@ pub struct LawSummary {
     pub knowledge_history: Vec<HistoryPoint>,
     /// What the law was linearised about, and how the ground's passes went.
     pub guidance: GuidanceSummary,
+    /// The Earth–Moon kind: the arrival on the quasi-halo (absent for the
+    /// tour).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arrival: Option<ArrivalSummary>,
+}
+
+/// The arrival on the quasi-halo over the samples, and the transfer's cost
+/// as the thesis's Problem 1 counts it (docs/scenarios/lumio.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArrivalSummary {
+    /// `‖HIM‖` per sample, m/s.
+    pub him_mps: Cost,
+    /// The distance to the quasi-halo at the arrival, km.
+    pub distance_km: Cost,
+    /// The arrival's epoch less the nominal's, s.
+    pub epoch_s: Spread,
+    /// The allowed distance, km.
+    pub within_km: f64,
+    /// `P(distance ≤ within_km)` over every sample, a failed one counted
+    /// outside.
+    pub p_within: f64,
+    /// Its 95 % Wilson score interval.
+    pub p_within_ci: [f64; 2],
+    /// `Δv_D`: the nominal's SMIM and HIM, m/s.
+    pub dv_deterministic_mps: f64,
+    /// `Δv_D+S = Δv_D + Σ_j Q(0.99, ‖Δv_j‖)`, the TCMs' 99 % quantiles by
+    /// the kernel estimator, m/s.
+    pub dv_deterministic_stochastic_mps: f64,
+}
+
+/// The 95 % Wilson score interval of a proportion `k / n`:
+/// `(p̂ + z²/2n ± z √(p̂(1 − p̂)/n + z²/4n²)) / (1 + z²/n)`, `z = 1.96`
+/// (Wilson 1927); `[0, 1]` with no sample.
+pub fn wilson_interval(k: usize, n: usize) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let (z, n) = (1.959_963_984_540_054_f64, n as f64);
+    let p = k as f64 / n;
+    let centre = p + z * z / (2.0 * n);
+    let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    let d = 1.0 + z * z / n;
+    [((centre - half) / d).max(0.0), ((centre + half) / d).min(1.0)]
+}
+
+fn arrival_summary(m: &Manifest, a: &crate::campaign::ArrivalRow, rows: &[&Record], per_tcm: &[Cost]) -> ArrivalSummary {
+    let s = &m.scenario;
+    let ok: Vec<&&Record> = rows.iter().filter(|r| r.error.is_empty()).collect();
+    let distance: Vec<f64> = ok.iter().map(|r| r.final_position_error_km).collect();
+    let him: Vec<f64> = ok.iter().map(|r| r.final_velocity_error_mps).collect();
+    let epoch: Vec<f64> = ok.iter().map(|r| r.arrival.map_or(f64::NAN, |x| x.epoch_s)).collect();
+    let within = distance.iter().filter(|&&d| d <= a.within_km).count();
+    let dv_d = a.smim_mps + a.him_mps;
+    ArrivalSummary {
+        him_mps: Cost::of(&him, s.bootstrap, s.seed),
+        distance_km: Cost::of(&distance, s.bootstrap, s.seed),
+        epoch_s: Spread::of(&epoch),
+        within_km: a.within_km,
+        p_within: within as f64 / rows.len().max(1) as f64,
+        p_within_ci: wilson_interval(within, rows.len()),
+        dv_deterministic_mps: dv_d,
+        dv_deterministic_stochastic_mps: dv_d + per_tcm.iter().map(|c| c.kqe_p99).sum::<f64>(),
+    }
 }
 
 /// The guidance linearisation of one law over the samples.
@@ -257,7 +320,7 @@ fn law_summary(m: &Manifest, law: Law, rows: &[&Record]) -> LawSummary {
     let failures = rows.iter().filter(|r| !r.error.is_empty()).take(5).map(|r| format!("sample {}: {}", r.sample, r.error)).collect();
     let s = &m.scenario;
     let total: Vec<f64> = ok.iter().map(|r| r.total_dv_mps).collect();
-    let per_tcm = (0..m.tcms)
+    let per_tcm: Vec<Cost> = (0..m.tcms)
         .map(|k| {
             let v: Vec<f64> =
                 ok.iter().map(|r| r.tcm_dv_mps.get(k).map_or(f64::NAN, |d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())).collect();
@@ -273,6 +336,7 @@ fn law_summary(m: &Manifest, law: Law, rows: &[&Record]) -> LawSummary {
     }
     let fin: Vec<f64> = ok.iter().map(|r| r.final_position_error_km).collect();
     let fin_v: Vec<f64> = ok.iter().map(|r| r.final_velocity_error_mps).collect();
+    let arrival = m.arrival.as_ref().map(|a| arrival_summary(m, a, rows, &per_tcm));
     LawSummary {
         samples: ok.len(),
         failed: rows.len() - ok.len(),
@@ -286,6 +350,7 @@ fn law_summary(m: &Manifest, law: Law, rows: &[&Record]) -> LawSummary {
         tracking: tracking_summary(&ok),
         knowledge_history: (0..m.history.len()).map(|i| history_point(&ok, i)).collect(),
         guidance: guidance_summary(m, law, &ok),
+        arrival,
     }
 }
 

@@ -47,6 +47,12 @@ pub fn announce(campaign: &Campaign, shard: Shard, t0: Instant) {
         t0.elapsed().as_secs_f64()
     );
     eprintln!("  ephemeris: {}", m.ephemeris);
+    if let Some(a) = &m.arrival {
+        eprintln!(
+            "  transfer {}: SMIM {} ({:.2} m/s), arrival {} after {:.2} d (HIM {:.2} m/s), within {} km of the quasi-halo",
+            a.transfer, a.departure_tdb, a.smim_mps, a.arrival_tdb, a.time_of_flight_d, a.him_mps, a.within_km
+        );
+    }
     if let Some(d) = &m.design {
         eprintln!("  samples: {d}");
     }

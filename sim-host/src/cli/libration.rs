@@ -12,7 +12,7 @@ use guidance_core::Epoch;
 use sim_host::libration::design::{design, Design, EarthMoonScenario};
 use sim_host::libration::flow::flow;
 use sim_host::libration::uplink::dg_plan;
-use sim_host::physics::earth_moon::{EarthMoonDynamics, LunarBody, LunarEphemeris};
+use sim_host::physics::earth_moon::{open_lunar_kernel, EarthMoonDynamics};
 use sim_host::physics::time::iso_tdb;
 use sim_host::tour::oem::to_kvn;
 use std::path::{Path, PathBuf};
@@ -44,7 +44,9 @@ pub fn run(path: &Path, spk: Option<&str>, out: &Path) -> Result<(), Error> {
             )))
         }
     };
-    let ephemeris = open(&kernel, window.ephemeris.0, window.ephemeris.1, &scenario.dynamics.forces.bodies())?;
+    let ephemeris =
+        open_lunar_kernel(&kernel.display().to_string(), window.ephemeris.0, window.ephemeris.1, &scenario.dynamics.forces.bodies())
+            .map_err(|e| Error::Refused(e.to_string()))?;
     let started = Instant::now();
     let result = design(&scenario, ephemeris.as_ref(), |stage| eprintln!("[{:7.1} s] {stage}", started.elapsed().as_secs_f64()))
         .map_err(|e| Error::Refused(format!("{name}: {e}")))?;
@@ -73,22 +75,6 @@ pub fn run(path: &Path, spk: Option<&str>, out: &Path) -> Result<(), Error> {
     print_table(&result, scenario.transfer.keep_under_m_s);
     println!("design: {seconds:.1} s on {} threads; written to {}", rayon::current_num_threads(), out.display());
     Ok(())
-}
-
-/// The lunar ephemeris from the kernel (feature `spice`).
-#[cfg(feature = "spice")]
-fn open(kernel: &Path, from: Epoch, to: Epoch, bodies: &[LunarBody]) -> Result<Box<dyn LunarEphemeris>, Error> {
-    let k = sim_host::physics::spice::LunarKernel::open(&kernel.display().to_string(), from, to, bodies)
-        .map_err(|e| Error::Refused(e.to_string()))?;
-    Ok(Box::new(k))
-}
-
-#[cfg(not(feature = "spice"))]
-fn open(kernel: &Path, _: Epoch, _: Epoch, _: &[LunarBody]) -> Result<Box<dyn LunarEphemeris>, Error> {
-    Err(Error::Refused(format!(
-        "the earth-moon kind reads {} through the spice feature: build with cargo run --release -p sim-host --features spice",
-        kernel.display()
-    )))
 }
 
 /// States every `step_s` from `t0` to `t1` (and `t1`).

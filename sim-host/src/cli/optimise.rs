@@ -234,7 +234,7 @@ fn optimise(
             let records = campaign.manifest.read_all(&dir)?;
             let summary = Summary::of(&campaign.manifest, &records);
             report::write(&dir, &summary, &records, true)?;
-            let mps: f64 = campaign.nominal().maneuvers_dv_mps.iter().sum();
+            let mps: f64 = campaign.deterministic_dv_mps().iter().sum();
             flown.push((campaign.manifest.clone(), records, mps));
         }
         let (m, (r0, m0), (r1, m1)) = (&flown[0].0, (&flown[0].1, flown[0].2), (&flown[1].1, flown[1].2));

@@ -267,7 +267,7 @@ impl EarthMoonScenario {
 }
 
 /// The design's results.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Design {
     /// The CR3BP halo.
     pub halo: Halo,
@@ -291,7 +291,7 @@ pub struct Design {
 }
 
 /// An optimised transfer and its check by re-propagation.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DesignedTransfer {
     /// The solution.
     pub transfer: Transfer,

@@ -27,10 +27,10 @@
 use crate::physics::cr3bp::{stm, Collinear, Cr3bp};
 use crate::physics::dop853::{integrate, Control, DenseStep, Tolerances};
 use crate::physics::dynamics::with_identity;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Which half of the family: the sign of `z` at the x–z crossings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Branch {
     /// `z > 0` at both crossings (Howell's class I).
@@ -40,7 +40,7 @@ pub enum Branch {
 }
 
 /// A periodic orbit of the family, non-dimensional.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Halo {
     /// The state at the crossing nearer the smaller primary,
     /// `(x, 0, z, 0, ẏ, 0)`.

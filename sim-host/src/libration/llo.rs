@@ -26,7 +26,7 @@ pub struct LloShape {
 }
 
 /// The free angles: orientation and where on the ellipse, rad.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LloAngles {
     /// Inclination to the Moon's equator.
     pub i: f64,

@@ -25,10 +25,10 @@ use crate::physics::earth_moon::{EarthMoonDynamics, LunarBody, LunarError};
 use crate::physics::propagate::illinois;
 use crate::physics::synodic::{time_unit_s, REFERENCE_DISTANCE_KM};
 use guidance_core::Epoch;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A closest approach to the Moon on a backward leg.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Periselene {
     /// Its epoch.
     pub epoch: Epoch,
@@ -39,7 +39,7 @@ pub struct Periselene {
 }
 
 /// One trajectory of the manifold.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ManifoldLeg {
     /// The arrival epoch on the quasi-halo.
     pub arrival: Epoch,

@@ -20,10 +20,10 @@ use crate::physics::synodic::{time_unit_s, SynodicFrame, REFERENCE_DISTANCE_KM};
 use crate::physics::time::iso_tdb;
 use guidance_core::Epoch;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One node of the quasi-halo.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Node {
     /// Its epoch.
     pub epoch: Epoch,
@@ -32,7 +32,7 @@ pub struct Node {
 }
 
 /// The converged quasi-halo and what it is.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QuasiHalo {
     /// The nodes, in time order; the trajectory between two is the flow
     /// from the first.

@@ -64,7 +64,7 @@ impl PatchGrid {
 }
 
 /// A first guess: a leg's periselene and the LLO orientation nearest it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Guess {
     /// The leg's index among those flown.
     pub leg: usize,
@@ -103,7 +103,7 @@ pub fn patch(shape: &LloShape, grid: &PatchGrid, legs: &[ManifoldLeg]) -> Vec<Gu
 }
 
 /// An optimised transfer.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Transfer {
     /// The guess it started from.
     pub guess: Guess,

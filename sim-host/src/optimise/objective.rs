@@ -109,6 +109,7 @@ mod tests {
             tracking: [0; 4],
             history: Vec::new(),
             guidance: Default::default(),
+            arrival: None,
         }
     }
 

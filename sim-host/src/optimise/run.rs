@@ -158,7 +158,7 @@ impl Run {
         let tcm_epochs: Vec<String> = campaign.manifest.timeline.iter().map(|t| t.tcm_tdb.clone()).collect();
         let records = campaign.fly_all(&in_process, &|_| {}).map_err(|e| e.to_string())?;
         let o = &self.scenario.optimise;
-        let cost = Cost::of(&records, &campaign.nominal().maneuvers_dv_mps, o.final_position_km);
+        let cost = Cost::of(&records, &campaign.deterministic_dv_mps(), o.final_position_km);
         let fallbacks = records.iter().flat_map(|r| r.guidance.mode.iter()).filter(|&&m| m == GuidanceColumns::FELL_BACK).count();
         let worst = f64::from_bits(self.worst.load(Ordering::Relaxed)).max(cost.j_mps);
         self.worst.store(worst.to_bits(), Ordering::Relaxed);

@@ -121,6 +121,32 @@ pub trait LunarEphemeris: Sync {
     fn describe(&self) -> String;
 }
 
+/// The lunar ephemeris of the SPK kernel at `path` (DE440), checked over
+/// `from`–`to` for `bodies` (feature `spice`; without it, refused by
+/// name).
+#[cfg(feature = "spice")]
+pub fn open_lunar_kernel(
+    path: &str,
+    from: Epoch,
+    to: Epoch,
+    bodies: &[LunarBody],
+) -> Result<Box<dyn LunarEphemeris>, crate::physics::choice::ChoiceError> {
+    let kernel = crate::physics::spice::LunarKernel::open(path, from, to, bodies)
+        .map_err(|source| crate::physics::choice::ChoiceError::Kernel { group: "planets", source })?;
+    Ok(Box::new(kernel))
+}
+
+/// See the `spice` build's: this build reads no kernel.
+#[cfg(not(feature = "spice"))]
+pub fn open_lunar_kernel(
+    path: &str,
+    _from: Epoch,
+    _to: Epoch,
+    _bodies: &[LunarBody],
+) -> Result<Box<dyn LunarEphemeris>, crate::physics::choice::ChoiceError> {
+    Err(crate::physics::choice::ChoiceError::NoSpice { group: "planets", path: path.into() })
+}
+
 /// The Moon on the CR3BP's circle: radius `distance_km` in the ICRF x–y
 /// plane, rate `n = √((μ_E + μ_M)/ℓ³)`, at `phase` rad at J2000; no Sun.
 #[derive(Debug, Clone, Copy, PartialEq)]

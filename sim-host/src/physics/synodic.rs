@@ -102,8 +102,10 @@ impl SynodicFrame {
         self.l
     }
 
-    /// `Cᵀ u`: a geocentric vector in the frame's axes.
-    fn rotate_in(&self, u: &[f64; 3]) -> [f64; 3] {
+    /// `Cᵀ u`: a vector of ICRF axes (a difference of positions, km) in
+    /// the frame's axes: x̂ from the Earth to the Moon, ẑ along the Moon's
+    /// orbital angular momentum.
+    pub fn rotate_in(&self, u: &[f64; 3]) -> [f64; 3] {
         core::array::from_fn(|k| dot(&self.axes[k], u))
     }
 

@@ -134,7 +134,7 @@ pub fn prepare(scenario: Scenario, settings: Settings) -> Result<Prepared, UqErr
     }
     let errors = scenario.errors();
     let campaign = Campaign::new(scenario)?;
-    let inputs = uncertain_inputs(&errors, campaign.manifest.tcms, campaign.nominal().maneuvers.len());
+    let inputs = uncertain_inputs(&errors, campaign.manifest.tcms, campaign.nominal().map_or(0, |n| n.maneuvers.len()));
     if inputs.is_empty() {
         return Err(UqError::NoInputs);
     }

@@ -8,6 +8,7 @@
 
 mod campaign;
 mod dynamics;
+mod earth_moon;
 mod ephemeris;
 mod guidance;
 mod linearity;

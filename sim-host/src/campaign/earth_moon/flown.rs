@@ -1,0 +1,218 @@
+//! The transfer a campaign of the Earth–Moon kind flies: the one its
+//! scenario's `[earth_moon]` table names in a design (`design.json` of
+//! `sim-host nominal --design`), opened with the design scenario's force
+//! model on the kernel over the transfer, and what the campaign's
+//! manifest and records say of it (docs/REFERENCE.md, "Earth–Moon
+//! campaigns").
+//!
+//! The kind's rules, checked before the kernel is opened: DG is the only
+//! law (the thesis's guidance: differential guidance to the nominal at the
+//! next maneuver), about the plan's nominal rows; the timeline is the
+//! kind's own (OD on days 0–1 and 6–7, TCM1 on day 2, TCM2 on day 8, a
+//! day of cut-off each; [`crate::libration::uplink::timeline`]), so the
+//! tour's timeline, targets, nominal and tour keys are refused if set.
+
+use super::{EarthMoonFlights, EarthMoonSample, FilterNav};
+use crate::campaign::error::CampaignError;
+use crate::campaign::manifest::{ArrivalRow, TimelineRow};
+use crate::campaign::sample::{Draws, SampleError};
+use crate::campaign::scenario::{Linearisation, NavMode, Scenario, Timeline};
+use crate::campaign::store::{knowledge_row, ArrivalColumns, GuidanceColumns, Record};
+use crate::libration::design::{Design, EarthMoonScenario};
+use crate::libration::uplink::timeline;
+use crate::links::FlightLink;
+use crate::physics::choice::Source;
+use crate::physics::earth_moon::{open_lunar_kernel, EarthMoonDynamics, LunarEphemeris, LunarForces};
+use crate::physics::ephemeris::DAY_S;
+use crate::physics::synodic::SynodicFrame;
+use crate::physics::time::iso_tdb;
+use crate::tour::uplink::Law;
+use guidance_core::Epoch;
+use std::path::Path;
+
+/// A designed transfer ready to fly, with its kernel.
+pub struct FlownTransfer {
+    kernel: Box<dyn LunarEphemeris>,
+    forces: LunarForces,
+    srp_km3_s2: f64,
+    seed: u64,
+    /// What every flight shares (the plan, the schedule, the quasi-halo
+    /// about the arrival, the departure's factor).
+    pub flights: EarthMoonFlights,
+    /// The manifest's row of the transfer.
+    pub row: ArrivalRow,
+    /// What the campaign's identity takes from the transfer: the design
+    /// scenario's dynamics, the transfer and the quasi-halo, as JSON.
+    pub identity: Vec<u8>,
+}
+
+/// `Err` naming `[earth_moon].key`.
+fn bad(key: &'static str, message: impl Into<String>) -> CampaignError {
+    CampaignError::EarthMoon { key, message: message.into() }
+}
+
+/// The kind's rules on the campaign scenario `s` (module documentation).
+fn check(s: &Scenario) -> Result<(), CampaignError> {
+    s.validate_settings()?;
+    let Some(em) = &s.earth_moon else { return Err(bad("scenario", "a campaign of the earth-moon kind needs an [earth_moon] table")) };
+    if s.laws != [Law::Dg] {
+        return Err(bad(
+            "scenario",
+            "the earth-moon kind flies DG alone (laws = [\"dg\"]): its guidance is DG to the nominal at the next maneuver",
+        ));
+    }
+    if s.guidance.dg != Linearisation::Nominal {
+        return Err(bad("scenario", "the earth-moon kind flies DG about the plan's nominal rows: set guidance.dg = \"nominal\""));
+    }
+    let tour_keys = [
+        ("nominal", s.nominal.is_some()),
+        ("tour", s.tour.is_some()),
+        ("targets", !s.targets.is_empty()),
+        ("timeline", s.timeline != Timeline::default()),
+        ("filter.arc_prior_position_km", s.filter.arc_prior_position_km != 0.0 || s.filter.arc_prior_velocity_mps != 0.0),
+    ];
+    if let Some((key, _)) = tour_keys.iter().find(|(_, set)| *set) {
+        return Err(bad(
+            "scenario",
+            format!("{key} is the tour's; the earth-moon kind's timeline and targets are its own (docs/REFERENCE.md)"),
+        ));
+    }
+    if em.transfer == 0 {
+        return Err(bad("transfer", "0: transfers are numbered from 1, as the design's table numbers them"));
+    }
+    if !(em.within_km.is_finite() && em.within_km > 0.0) {
+        return Err(bad("within_km", format!("{}: must be finite and > 0", em.within_km)));
+    }
+    Ok(())
+}
+
+impl FlownTransfer {
+    /// Check `s` by the kind's rules, read its design scenario and design,
+    /// open the kernel over the transfer (a day before the departure to two
+    /// after the arrival) and prepare the flights.
+    pub fn open(s: &Scenario) -> Result<FlownTransfer, CampaignError> {
+        check(s)?;
+        let Some(em) = &s.earth_moon else { return Err(bad("scenario", "no [earth_moon] table")) };
+        let text = crate::input::read(Path::new(&em.scenario)).map_err(|e| bad("scenario", e.to_string()))?;
+        let design_scenario = EarthMoonScenario::parse(&text, &em.scenario).map_err(|e| bad("scenario", e.to_string()))?;
+        let json = std::fs::read_to_string(&em.design).map_err(|e| bad("design", format!("{}: {e}", em.design)))?;
+        let design: Design = serde_json::from_str(&json)
+            .map_err(|e| bad("design", format!("{}: not a design of `sim-host nominal --design`: {e}", em.design)))?;
+        let n = design.transfers.len();
+        let designed = design
+            .transfers
+            .get(em.transfer - 1)
+            .ok_or_else(|| bad("transfer", format!("{}: the design {} has {n} transfers", em.transfer, em.design)))?;
+        let tr = &designed.transfer;
+        let d = &design_scenario.dynamics;
+        let kernel = match (&s.ephemeris.planets, &d.kernel) {
+            (Source::Spk(p), _) => p.clone(),
+            (Source::Embedded, Some(k)) => Path::new(&em.scenario).parent().unwrap_or(Path::new(".")).join(k).display().to_string(),
+            (Source::Embedded, None) => {
+                return Err(bad(
+                    "scenario",
+                    format!("{} names no dynamics.kernel: set ephemeris.planets (or --planets) to DE440", em.scenario),
+                ))
+            }
+        };
+        let (from, to) = (Epoch(tr.departure.0 - DAY_S), Epoch(tr.arrival.0 + 2.0 * DAY_S));
+        let kernel = open_lunar_kernel(&kernel, from, to, &d.forces.bodies()).map_err(|e| CampaignError::Ephemeris(Box::new(e)))?;
+        let filter = (s.nav == NavMode::Filter).then(|| FilterNav {
+            tracking: s.tracking.clone(),
+            gate_nis: s.filter.gate_nis,
+            process_noise_psd: s.filter.process_noise_km2_s3,
+            recentre_passes: s.filter.recentre_passes,
+        });
+        let dynamics = EarthMoonDynamics { ephemeris: kernel.as_ref(), forces: d.forces, srp_km3_s2: d.srp_km3_s2() };
+        let flights =
+            EarthMoonFlights::new(&dynamics, &design.quasi_halo, tr, s.errors(), filter).map_err(|e| bad("transfer", e.to_string()))?;
+        let norm = |v: &[f64; 3]| 1e3 * v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let row = ArrivalRow {
+            transfer: em.transfer,
+            departure_tdb: iso_tdb(tr.departure),
+            arrival_tdb: iso_tdb(tr.arrival),
+            time_of_flight_d: tr.time_of_flight_d(),
+            smim_mps: norm(&tr.dv_smim_kms),
+            him_mps: norm(&tr.dv_him_kms),
+            within_km: em.within_km,
+        };
+        let mut identity = serde_json::to_vec(d).unwrap_or_default();
+        identity.extend(serde_json::to_vec(tr).unwrap_or_default());
+        identity.extend(serde_json::to_vec(&design.quasi_halo).unwrap_or_default());
+        Ok(FlownTransfer { kernel, forces: d.forces, srp_km3_s2: d.srp_km3_s2(), seed: s.seed, flights, row, identity })
+    }
+
+    /// The truth's force model.
+    pub fn dynamics(&self) -> EarthMoonDynamics<'_> {
+        EarthMoonDynamics { ephemeris: self.kernel.as_ref(), forces: self.forces, srp_km3_s2: self.srp_km3_s2 }
+    }
+
+    /// What the kernel is, as the outputs state it.
+    pub fn ephemeris(&self) -> String {
+        self.kernel.describe()
+    }
+
+    /// Fly sample `index` with `draws` through `link`.
+    pub fn fly(&self, link: &mut dyn FlightLink, index: u64, draws: &Draws) -> Result<EarthMoonSample, SampleError> {
+        self.flights.setup(self.dynamics(), self.seed).fly(link, index, draws)
+    }
+
+    /// The manifest's timeline: each TCM before the HIM.
+    pub fn timeline(&self) -> Vec<TimelineRow> {
+        let tr = &self.flights.transfer;
+        timeline(tr.departure, tr.arrival)
+            .unwrap_or_default()
+            .iter()
+            .map(|o| TimelineRow {
+                od_start_tdb: iso_tdb(o.od_start),
+                od_end_tdb: iso_tdb(o.od_end),
+                tcm_tdb: iso_tdb(o.tcm),
+                before: "HIM".into(),
+            })
+            .collect()
+    }
+
+    /// Sample `index`'s record, flown with `law` (`result`) or failed.
+    pub fn record(&self, law: Law, index: u64, result: Result<EarthMoonSample, SampleError>) -> Record {
+        let k = self.flights.plan.tcms.len();
+        match result {
+            Ok(s) => Record {
+                sample: index,
+                law,
+                error: String::new(),
+                total_dv_mps: s.tcm_dv_mps.iter().map(|v| v.iter().map(|x| x * x).sum::<f64>().sqrt()).sum(),
+                tcm_dv_mps: s.tcm_dv_mps,
+                tcm_status: s.status,
+                flybys: Vec::new(),
+                final_position_error_km: s.arrival.distance_km,
+                final_velocity_error_mps: s.him_mps.iter().map(|v| v * v).sum::<f64>().sqrt(),
+                knowledge: s.arc_ends.iter().map(knowledge_row).collect(),
+                tracking: [s.tracking.used, s.tracking.rejected, s.tracking.outliers_planted, s.tracking.outliers_rejected],
+                history: Vec::new(),
+                guidance: GuidanceColumns::nominal(k),
+                arrival: Some(ArrivalColumns {
+                    epoch_s: s.arrival.epoch.0 - self.flights.transfer.arrival.0,
+                    him_mps: s.him_mps,
+                    synodic_km: SynodicFrame::at(self.kernel.as_ref(), s.arrival.epoch, false)
+                        .map_or([f64::NAN; 3], |f| f.rotate_in(&[s.arrival.relative[0], s.arrival.relative[1], s.arrival.relative[2]])),
+                }),
+            },
+            Err(e) => Record {
+                sample: index,
+                law,
+                error: e.to_string(),
+                total_dv_mps: f64::NAN,
+                tcm_dv_mps: vec![[f64::NAN; 3]; k],
+                tcm_status: vec![0; k],
+                flybys: Vec::new(),
+                final_position_error_km: f64::NAN,
+                final_velocity_error_mps: f64::NAN,
+                knowledge: vec![[f64::NAN; crate::campaign::store::KNOWLEDGE]; k],
+                tracking: [0; 4],
+                history: Vec::new(),
+                guidance: GuidanceColumns::failed(k),
+                arrival: Some(ArrivalColumns::FAILED),
+            },
+        }
+    }
+}
