@@ -169,11 +169,20 @@ fn load_plan(resources: &Path, file: &str) -> Result<(Box<Plan>, u32), CallError
     let bytes = std::fs::read(&path).map_err(|e| CallError::Plan(format!("plan {}: {e}", path.display())))?;
     let mut plan = Box::new(Plan::empty());
     plan.decode_into(&bytes).map_err(|e| CallError::Plan(format!("plan {}: {e}", path.display())))?;
-    let crc = bytes.iter().fold(0x811c_9dc5u32, |h, &b| (h ^ u32::from(b)).wrapping_mul(0x0100_0193));
-    Ok((plan, crc))
+    Ok((plan, plan_crc(&bytes)))
 }
 
 const PLAN_FILE: u32 = vr("plan_file");
+const PLAN: u32 = vr("plan");
+
+/// Where a plan set through the `plan` parameter came from, as a saved
+/// state names it (a resource's name otherwise).
+const PLAN_PARAMETER: &str = "(the plan parameter)";
+
+/// FNV-1a, 32 bit, of a plan's frame.
+fn plan_crc(bytes: &[u8]) -> u32 {
+    bytes.iter().fold(0x811c_9dc5u32, |h, &b| (h ^ u32::from(b)).wrapping_mul(0x0100_0193))
+}
 const LAW: u32 = vr("law");
 const DG_Q: u32 = vr("dg_q");
 const GATE: u32 = vr("gate_nis");
@@ -294,6 +303,7 @@ impl Instance {
     /// Setup: the start time must lie within the plan.
     pub fn setup(&mut self, start_time: f64) -> Result<(), CallError> {
         self.sequence("setting up the experiment", &[Mode::Instantiated])?;
+        self.select_plan()?;
         if !(start_time >= self.plan.start.0 && start_time <= self.plan.end.0) {
             return Err(CallError::Argument(format!(
                 "start time {start_time} s is outside the plan [{}, {}] s (FMU time is TDB s past J2000)",
@@ -321,14 +331,36 @@ impl Instance {
         Ok(())
     }
 
-    /// The executive for the current parameters (reloading the plan if
-    /// `plan_file` names another one).
-    fn build_executive(&mut self) -> Result<Box<Executive>, CallError> {
-        let file = self.string(PLAN_FILE);
-        if file != self.plan_file {
-            (self.plan, self.plan_crc) = load_plan(&self.resources, &file)?;
-            self.plan_file = file;
+    /// The plan the parameters name, loaded when they changed: the `plan`
+    /// frame if one is set, else `plan_file`'s resource. A frame that does
+    /// not decode is refused with the decoder's reason.
+    fn select_plan(&mut self) -> Result<(), CallError> {
+        let frame = match self.values.get(PLAN as usize) {
+            Some(Value::Binary(b)) => b.clone(),
+            Some(Value::String(s)) => unhex(s).map_err(|why| CallError::Plan(format!("plan: {why}")))?,
+            _ => Vec::new(),
+        };
+        if frame.is_empty() {
+            let file = self.string(PLAN_FILE);
+            if file != self.plan_file {
+                (self.plan, self.plan_crc) = load_plan(&self.resources, &file)?;
+                self.plan_file = file;
+            }
+            return Ok(());
         }
+        let crc = plan_crc(&frame);
+        if self.plan_file != PLAN_PARAMETER || crc != self.plan_crc {
+            let mut plan = Box::new(Plan::empty());
+            plan.decode_into(&frame).map_err(|e| CallError::Plan(format!("plan: {e}")))?;
+            (self.plan, self.plan_crc, self.plan_file) = (plan, crc, PLAN_PARAMETER.into());
+        }
+        Ok(())
+    }
+
+    /// The executive for the current parameters (reloading the plan if
+    /// they name another one).
+    fn build_executive(&mut self) -> Result<Box<Executive>, CallError> {
+        self.select_plan()?;
         let mut plan = self.plan.clone();
         match self.integer(LAW) {
             0 => {}

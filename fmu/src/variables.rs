@@ -101,9 +101,10 @@ const fn o(name: &'static str, unit: &'static str, description: &'static str, st
 use Start::{Boolean as B, Integer as I, Real as R, String as S};
 
 /// Every variable; the value reference is the index.
-pub const VARIABLES: [Variable; 79] = [
+pub const VARIABLES: [Variable; 80] = [
     // Parameters: the plan and what may override it.
     p("plan_file", "", "Plan frame (binary uplink) in resources/", S("plan.gcpl")),
+    p("plan", "", "The plan's binary frame itself, uplinked by the master in place of plan_file's (FMI 2.0: in hexadecimal); empty: plan_file", Start::Binary),
     p("law", "", "Guidance law: 0 as the plan says, 1 target guidance, 2 differential guidance", I(0)),
     p("dg_q", "s2", "Differential guidance velocity weight q (used with law = 2); < 0: as the plan says", R(-1.0)),
     p("gate_nis", "", "Innovation gate on the normalised innovation squared; <= 0: as the plan says", R(0.0)),

@@ -46,7 +46,8 @@ fn refused_calls_change_nothing() {
     // A wrong type, an output, an unknown reference: refused, and the
     // valid entries of the same call are not applied either.
     let fix = vr("fix.dx");
-    refused(me.set(&[fix, vr("fix.valid")], vec![Value::Real(5.0), Value::Real(1.0)]), false, "fix.valid (vr 4) is Boolean, not Real");
+    let not_real = format!("fix.valid (vr {}) is Boolean, not Real", vr("fix.valid"));
+    refused(me.set(&[fix, vr("fix.valid")], vec![Value::Real(5.0), Value::Real(1.0)]), false, &not_real);
     refused(me.set(&[fix, vr("status")], vec![Value::Real(5.0), Value::Integer(3)]), true, "status (Output) cannot be set");
     refused(me.set(&[fix, 999], vec![Value::Real(5.0), Value::Real(1.0)]), false, "value reference 999");
     assert_eq!(me.get(&[fix], Ty::Real).unwrap(), vec![Value::Real(0.0)]);
@@ -61,6 +62,44 @@ fn refused_calls_change_nothing() {
     // A communication point that is not the FMU's time.
     let t = me.time();
     refused(me.do_step(t + 1.0, 60.0).map(drop), false, "is not the FMU's time");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// A plan uplinked through the `plan` parameter (here the filter
+/// campaign's, which the resources do not carry) is the one the instance
+/// flies, from setup on (its start epoch is the experiment's); a frame
+/// that does not decode is refused with the decoder's reason, and the
+/// resource's plan is flown again once the parameter is cleared.
+#[test]
+fn a_plan_set_as_the_plan_parameter_replaces_plan_files() {
+    use sim_host::campaign::scenario::NavMode;
+    let dir = resources("plan-parameter");
+    let carried = Campaign::new(Scenario { samples: 1, ..Scenario::reference() }).unwrap().plan(Law::Tg).unwrap().clone();
+    let other =
+        Campaign::new(Scenario { samples: 1, nav: NavMode::Filter, ..Scenario::reference() }).unwrap().plan(Law::Tg).unwrap().clone();
+    assert_ne!(carried, other);
+    let mut buf = vec![0u8; 1 << 17];
+    let frame = other.encode(&mut buf).unwrap().to_vec();
+    let mut me = Instance::new("t", &dir, std::rc::Rc::new(|_, _, _| {})).unwrap();
+    assert_eq!(me.plan_start(), carried.start.0);
+    me.set(&[vr("plan")], vec![Value::Binary(frame.clone())]).unwrap();
+    me.setup(other.start.0).unwrap();
+    assert_eq!((me.plan_start(), me.plan_end()), (other.start.0, other.end.0));
+    me.enter_initialization().unwrap();
+    me.exit_initialization().unwrap();
+    // Corrupt: refused by name, as a plan error, in a fresh instance.
+    let mut bad = Instance::new("t", &dir, std::rc::Rc::new(|_, _, _| {})).unwrap();
+    let mut broken = frame.clone();
+    broken[frame.len() / 2] ^= 0xff;
+    bad.set(&[vr("plan")], vec![Value::Binary(broken)]).unwrap();
+    match bad.setup(carried.start.0) {
+        Err(CallError::Plan(m)) => assert!(m.starts_with("plan: "), "{m}"),
+        other => panic!("a corrupt plan frame was taken: {other:?}"),
+    }
+    // Cleared: plan_file's plan again.
+    bad.set(&[vr("plan")], vec![Value::Binary(Vec::new())]).unwrap();
+    bad.setup(carried.start.0).unwrap();
+    assert_eq!(bad.plan_start(), carried.start.0);
     let _ = std::fs::remove_dir_all(dir);
 }
 

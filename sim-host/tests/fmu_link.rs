@@ -5,6 +5,8 @@
 //! the loop re-centred (the FMU's `plan-filter.gcpl`, its estimate and
 //! covariance outputs, reference updates through `uplink`).
 
+mod common;
+
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::Campaign;
 use sim_host::links::fmu::{FmuImport, ImportError};
@@ -41,7 +43,8 @@ fn through_the_fmu_and_in_process(tag: &str, samples: &str, extra: &[&str]) {
     assert!(std::fs::read(a.join(name)).unwrap() == std::fs::read(b.join(name)).unwrap(), "{name} differs between the links");
     // The knowledge came through (NaN, stored as null, when it does not).
     let s: serde_json::Value = serde_json::from_slice(&summary).unwrap();
-    assert!(s["tg"]["knowledge"][0]["nees_mean"].as_f64().is_some_and(|v| v > 0.0), "{}", s["tg"]["knowledge"][0]);
+    let law = if s.get("tg").is_some() { "tg" } else { "dg" };
+    assert!(s[law]["knowledge"][0]["nees_mean"].as_f64().is_some_and(|v| v > 0.0), "{}", s[law]["knowledge"][0]);
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -64,29 +67,33 @@ fn re_centred_guidance_through_the_fmu_uplink_equals_the_in_process_one() {
 fn tg_by_multiple_shooting_through_the_fmu_equals_the_in_process_one() {
     // Multiple shooting's updates (continuation stages included) reach the
     // FMU as any guidance update.
-    // (Free target times change the plan, and the FMU carries the
-    // reference scenario's own plans: it refuses another's by name, so
-    // they are tested through the flight processes, which take the plan.)
     through_the_fmu_and_in_process("multiple", "12", &["--laws", "tg", "--tg-solve", "multiple"]);
 }
 
 #[test]
-fn with_the_filter_in_the_loop_the_fmu_gives_the_in_process_knowledge() {
-    // The reference filter campaign as it flies by default: the ground
-    // re-centres the filter arc by arc (the link restores the FMU's own
-    // saved state at each arc's start) and the laws at every TCM.
-    through_the_fmu_and_in_process("filter", "50", &["--nav", "filter"]);
+fn a_plan_the_fmu_does_not_carry_is_uplinked_through_its_plan_parameter() {
+    // Free target times change the plan: none of the FMU's resources is
+    // it, so the link sets its frame as the FMU's `plan` parameter.
+    through_the_fmu_and_in_process("free-times", "12", &["--laws", "tg", "--tg-solve", "multiple", "--free-time-min", "30"]);
+}
+
+/// An Earth–Moon campaign (another mission kind's plan, uplinked) through
+/// the FMU: a transfer designed over six hours of arrivals on DE440, its
+/// filter campaign on Sardinia tracking flown through both links.
+#[cfg(feature = "spice")]
+#[test]
+fn an_earth_moon_campaign_through_the_fmu_equals_the_in_process_one() {
+    let dir = std::env::temp_dir().join(format!("lumio-design-for-fmu-{}", std::process::id()));
+    let args = common::lumio_campaign_args(&common::short_lumio_design(&dir));
+    through_the_fmu_and_in_process("lumio", "16", &args.iter().map(String::as_str).collect::<Vec<_>>());
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
-fn an_fmu_with_another_plan_is_refused_by_name() {
-    let fmu = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/fmu/guidance_executive-fmi3.fmu");
+fn an_fmi2_fmu_is_refused_by_its_version() {
     let mut other = Scenario::reference();
     other.timeline.cycle_days = 3.0;
     let c = Campaign::new(Scenario { samples: 1, ..other }).unwrap();
-    let err = FmuImport::load(Path::new(fmu), c.plan(sim_host::tour::uplink::Law::Tg).unwrap()).err().unwrap();
-    assert!(matches!(&err, ImportError::OtherPlan { path } if path == Path::new(fmu)), "{err:?}");
-    assert!(err.to_string().contains("is this campaign's") && err.to_string().contains("plan-filter.gcpl"), "{err}");
     let fmi2 = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/fmu/guidance_executive-fmi2.fmu");
     let err = FmuImport::load(Path::new(fmi2), c.plan(sim_host::tour::uplink::Law::Tg).unwrap()).err().unwrap();
     assert!(matches!(&err, ImportError::Version { version, .. } if version.starts_with("2.0")), "{err:?}");

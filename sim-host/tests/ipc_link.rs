@@ -8,6 +8,8 @@
 //! Needs the `hil-sim` binary beside `sim-host` (the workspace test build
 //! makes both).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -266,48 +268,27 @@ fn a_stopped_flight_process_is_reported_hung_at_every_tick_and_never_blocks_the_
     rx.recv_timeout(Duration::from_secs(60)).expect("the simulator blocked on a stopped flight process");
 }
 
-/// An Earth–Moon transfer's samples flown through flight processes equal
-/// those flown in process, bit for bit: DG computed by the process's
-/// executive from its plan, with the filter in the loop re-centred by the
-/// ground (saved states, reference updates and measurements across the
-/// link).
+/// An Earth–Moon campaign through hil-sim flight processes writes the
+/// in-process bytes: DG computed by each process's executive from its plan
+/// (another mission kind's, uplinked as any), the filter on Sardinia
+/// tracking re-centred by the ground (saved states, reference updates and
+/// measurements across the link).
 #[cfg(feature = "spice")]
 #[test]
-fn an_earth_moon_transfer_through_flight_processes_equals_the_in_process_one() {
-    use sim_host::campaign::earth_moon::{EarthMoonFlights, FilterNav};
-    use sim_host::campaign::sample::{Draws, ErrorModel};
-    use sim_host::libration::design::{design, EarthMoonScenario};
-    use sim_host::links::ipc::{IpcLink, IpcSettings};
-    use sim_host::navigation::tracking::{Station, TrackingSettings};
-    use sim_host::physics::earth_moon::{EarthMoonDynamics, LunarForces};
-    use sim_host::physics::spice::LunarKernel;
-    use sim_host::tour::uplink::Law;
-    let de440 = std::env::var("SIM_HOST_DE440").expect("SIM_HOST_DE440 (scripts/test-all.sh sets it)");
-    // A one-day design in the cheapest family (docs/scenarios/lumio.md).
-    let mut scenario = EarthMoonScenario::lumio().unwrap();
-    scenario.halo.to = "2024-04-30T00:00:00".into();
-    scenario.manifold.arrival_from = "2024-03-01T00:00:00".into();
-    scenario.manifold.arrival_to = "2024-03-01T06:00:00".into();
-    scenario.transfer.max_evaluations = 100;
-    let w = scenario.window().unwrap();
-    let kernel = LunarKernel::open(&de440, w.ephemeris.0, w.ephemeris.1, &LunarForces::FULL.bodies()).unwrap();
-    let d = design(&scenario, &kernel, |_| ()).unwrap();
-    let tr = &d.transfers.first().expect("a transfer").transfer;
-    let dynamics = EarthMoonDynamics { ephemeris: &kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
-    let errors =
-        ErrorModel { initial_position_km: 1.0, initial_velocity_kms: 1e-5, eu1_magnitude: 0.01, eu1_pointing_deg: 1.0, ..ErrorModel::NONE };
-    let tracking = TrackingSettings { station: Station::sardinia(), range_bias_m: 130.0, ..TrackingSettings::default() };
-    let nav = FilterNav { tracking, gate_nis: 25.0, process_noise_psd: 1e-27, recentre_passes: 3 };
-    let flights = EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, errors, Some(nav)).unwrap();
-    let setup = flights.setup(dynamics, 11);
-    let settings = IpcSettings { binary: hil_sim(), timeout: Duration::from_secs(20), restart: false };
-    let mut process = IpcLink::spawn(&settings, &flights.plan).unwrap();
-    let mut in_process = sim_host::campaign::in_process(Law::Dg, &flights.plan).unwrap();
-    for i in 0..4 {
-        let draws = Draws::new(11, i);
-        let (a, b) = (setup.fly(&mut process, i, &draws).unwrap(), setup.fly(in_process.as_mut(), i, &draws).unwrap());
-        let bits = |s: &sim_host::campaign::earth_moon::EarthMoonSample| serde_json::to_string(s).unwrap();
-        assert_eq!(bits(&a), bits(&b), "sample {i}");
-        assert!(a.tracking.used > 20 && a.status.iter().all(|s| s & guidance_core::exec::status::COMMANDED != 0), "{a:?}");
+fn an_earth_moon_campaign_through_flight_processes_equals_the_in_process_one() {
+    let (a, c, designs) = (dir("lumio"), dir("lumio-inproc"), dir("lumio-design"));
+    let args = common::lumio_campaign_args(&common::short_lumio_design(&designs));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let ea = run(&a, 16, &[&args[..], &["--link", "ipc"]].concat());
+    assert!(ea.status.success(), "{}", String::from_utf8_lossy(&ea.stderr));
+    let ec = run(&c, 16, &args);
+    assert!(ec.status.success(), "{}", String::from_utf8_lossy(&ec.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&summary(&a)).unwrap();
+    assert!(s["dg"]["tracking"]["used_mean"].as_f64().is_some_and(|v| v > 20.0), "{}", s["dg"]["tracking"]);
+    assert_eq!(summary(&a), summary(&c), "ipc vs in process, the Earth–Moon kind");
+    let part = |d: &Path| std::fs::read(d.join("samples").join("part-00000.parquet")).unwrap();
+    assert_eq!(part(&a), part(&c));
+    for d in [a, c, designs] {
+        let _ = std::fs::remove_dir_all(d);
     }
 }

@@ -9,9 +9,12 @@
 //! until its epoch, and the link reports it once), `status`
 //! and the estimate (`est.epoch`, `est.dx` … `est.dvz`, the covariance
 //! `est.Pij`). A refused input shows as a new `count.refused_inputs`. The
-//! FMU must carry the campaign's plan among its resources (`plan.gcpl`,
+//! campaign's plan is one the FMU carries among its resources (`plan.gcpl`,
 //! `plan-filter.gcpl`; compared on loading, the one found is set as
-//! `plan_file`); its law and DG weight are set per link from the law flown.
+//! `plan_file`) or, any other (another scenario's, another mission
+//! kind's), uplinked as its binary frame through the FMU's `plan`
+//! parameter before each initialisation; its law and DG weight are set
+//! per link from the law flown.
 //!
 //! The ground's updates are encoded as their frames and set, back to back,
 //! as the FMU's Binary `uplink` input of the next step, which applies them
@@ -56,6 +59,8 @@ struct Refs {
     time: u32,
     uplink: u32,
     plan_file: u32,
+    /// The `plan` parameter (absent from an FMU built before it).
+    plan: Option<u32>,
     est: [u32; 7],
     est_p: [u32; 21],
 }
@@ -95,6 +100,8 @@ pub struct FmuImport {
     refs: Refs,
     plan: Plan,
     plan_file: std::ffi::CString,
+    /// The plan's frame for the `plan` parameter, when no resource is it.
+    frame: Option<Vec<u8>>,
 }
 
 fn link_err(what: &str) -> impl Fn(CallError) -> LinkError + '_ {
@@ -136,8 +143,9 @@ pub enum ImportError {
         /// Why it does not decode.
         source: guidance_core::plan::DecodeError,
     },
-    /// None of the plans carried is the campaign's.
-    #[error("{}: none of its plans ({}) is this campaign's (other scenario or nominal); rebuild it with `cargo fmu`", path.display(), PLAN_FILES.join(", "))]
+    /// None of the plans carried is the campaign's, and the FMU takes no
+    /// `plan` parameter to uplink it.
+    #[error("{}: none of its plans ({}) is this campaign's, and it has no `plan` parameter to take it; rebuild it with `cargo fmu`", path.display(), PLAN_FILES.join(", "))]
     OtherPlan {
         /// The FMU.
         path: PathBuf,
@@ -155,7 +163,8 @@ pub enum ImportError {
 
 impl FmuImport {
     /// Load the FMU at `path`: FMI 3.0, with every variable the link
-    /// uses, carrying `plan` (apart from its law) in `resources/plan.gcpl`.
+    /// uses, flying `plan` (apart from its law) from the resource that
+    /// carries it, else uplinked through the `plan` parameter.
     pub fn load(path: &Path, plan: &Plan) -> Result<FmuImport, ImportError> {
         let archive = |source| ImportError::Archive { path: path.to_path_buf(), source };
         let version = fmi::import::peek_descr_path(path).map_err(archive)?.fmi_version;
@@ -199,6 +208,7 @@ impl FmuImport {
             time: find("time")?,
             uplink: find("uplink")?,
             plan_file: find("plan_file")?,
+            plan: find("plan").ok(),
             est: many(&EST, &find)?,
             est_p,
         };
@@ -214,12 +224,17 @@ impl FmuImport {
                 break;
             }
         }
-        let Some(file) = found else {
-            return Err(ImportError::OtherPlan { path: path.to_path_buf() });
+        let frame = match (found, refs.plan) {
+            (Some(_), _) => None,
+            (None, Some(_)) => {
+                let mut buf = vec![0u8; 1 << 17];
+                Some(plan.encode(&mut buf).map_err(|_| ImportError::Instance("the plan's frame exceeds 128 KiB".into()))?.to_vec())
+            }
+            (None, None) => return Err(ImportError::OtherPlan { path: path.to_path_buf() }),
         };
         // The resource names are constants without a NUL.
-        let plan_file = std::ffi::CString::new(file).map_err(|e| ImportError::Instance(e.to_string()))?;
-        Ok(FmuImport { import: Arc::new(import), refs, plan: plan.clone(), plan_file })
+        let plan_file = std::ffi::CString::new(found.unwrap_or(PLAN_FILES[0])).map_err(|e| ImportError::Instance(e.to_string()))?;
+        Ok(FmuImport { import: Arc::new(import), refs, plan: plan.clone(), plan_file, frame })
     }
 
     /// A new instance flying `law`, initialised at the plan's start.
@@ -238,6 +253,7 @@ impl FmuImport {
             law,
             q,
             plan_file: self.plan_file.clone(),
+            frame: self.frame.clone(),
             start: plan.start.0,
             time: plan.start.0,
             refused: 0,
@@ -257,6 +273,7 @@ pub struct FmuLink {
     law: Law,
     q: f64,
     plan_file: std::ffi::CString,
+    frame: Option<Vec<u8>>,
     start: f64,
     time: f64,
     refused: i32,
@@ -277,6 +294,9 @@ impl FmuLink {
         self.inst.set_i32(&[r.law], &[law]).map_err(link_err("set law"))?;
         self.inst.set_f64(&[r.dg_q], &[self.q]).map_err(link_err("set dg_q"))?;
         self.inst.set_string(r.plan_file, &self.plan_file).map_err(link_err("set plan_file"))?;
+        if let (Some(frame), Some(vr)) = (&self.frame, r.plan) {
+            self.inst.set_binary(vr, frame).map_err(link_err("set plan"))?;
+        }
         self.inst.initialise(self.start).map_err(link_err("initialisation"))?;
         self.time = self.start;
         self.refused = 0;
