@@ -134,7 +134,16 @@ pub fn prepare(scenario: Scenario, settings: Settings) -> Result<Prepared, UqErr
     }
     let errors = scenario.errors();
     let campaign = Campaign::new(scenario)?;
-    let inputs = uncertain_inputs(&errors, campaign.manifest.tcms, campaign.nominal().map_or(0, |n| n.maneuvers.len()));
+    let mut inputs = uncertain_inputs(&errors, campaign.manifest.tcms, campaign.nominal().map_or(0, |n| n.maneuvers.len()));
+    if campaign.manifest.arrival.is_some() && (errors.eu1_magnitude > 0.0 || errors.eu1_pointing_deg > 0.0) {
+        // The Earth–Moon kind folds the SMIM's execution into the
+        // departure's velocity draws (campaign::earth_moon): they are
+        // inputs whenever the SMIM is uncertain.
+        let velocity = [3, 4, 5].map(Uncertain::Initial);
+        inputs.retain(|i| !velocity.contains(i));
+        let at = inputs.iter().take_while(|i| matches!(i, Uncertain::Initial(_))).count();
+        inputs.splice(at..at, velocity);
+    }
     if inputs.is_empty() {
         return Err(UqError::NoInputs);
     }
@@ -160,8 +169,9 @@ pub fn prepare(scenario: Scenario, settings: Settings) -> Result<Prepared, UqErr
 }
 
 /// The outputs expanded per law: each TCM's ‖Δv‖, their sum, each
-/// flyby's C/A epoch, altitude and latitude errors, and each TCM's Δv
-/// components (ICRF). A norm is a cone at Δv = 0, which no polynomial
+/// flyby's C/A epoch, altitude and latitude errors (the Earth–Moon kind:
+/// the arrival's [`ARRIVAL_OUTPUTS`]), and each TCM's Δv components
+/// (ICRF). A norm is a cone at Δv = 0, which no polynomial
 /// follows; the components are smooth, so the norms are also derived
 /// from their sampled expansions ([`COMPONENTS`]).
 pub fn output_names(m: &Manifest) -> Vec<String> {
@@ -170,10 +180,23 @@ pub fn output_names(m: &Manifest) -> Vec<String> {
     for f in &m.flybys {
         v.extend([format!("{}.epoch_s", f.label), format!("{}.altitude_km", f.label), format!("{}.latitude_deg", f.label)]);
     }
+    if m.arrival.is_some() {
+        v.extend(ARRIVAL_OUTPUTS.map(String::from));
+    }
     for k in 1..=m.tcms {
         v.extend(["x", "y", "z"].map(|a| format!("tcm{k}.dv_{a}_mps")));
     }
     v
+}
+
+/// The Earth–Moon kind's arrival outputs: the epoch's offset, the distance
+/// to the quasi-halo, `‖HIM‖` and the HIM's components (ICRF).
+pub const ARRIVAL_OUTPUTS: [&str; 6] =
+    ["arrival.epoch_s", "arrival.distance_km", "him_mps", "him.dv_x_mps", "him.dv_y_mps", "him.dv_z_mps"];
+
+/// How many outputs come before the TCMs' components in `m`'s records.
+fn before_components(m: &Manifest) -> usize {
+    m.tcms + 1 + 3 * m.flybys.len() + if m.arrival.is_some() { ARRIVAL_OUTPUTS.len() } else { 0 }
 }
 
 /// The suffix of an output derived from the sampled component expansions.
@@ -192,6 +215,10 @@ pub fn record_outputs(r: &Record) -> Vec<f64> {
     let mut v: Vec<f64> = r.tcm_dv_mps.iter().map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).collect();
     v.push(r.total_dv_mps);
     v.extend(r.flybys.iter().flatten());
+    if let Some(a) = r.arrival {
+        v.extend([a.epoch_s, r.final_position_error_km, r.final_velocity_error_mps]);
+        v.extend(a.him_mps);
+    }
     v.extend(r.tcm_dv_mps.iter().flatten());
     v
 }
@@ -391,7 +418,7 @@ impl Prepared {
             }
             // Each ‖Δv_k‖ and their sum from the sampled components.
             let tcms = m.tcms;
-            let base = tcms + 1 + 3 * m.flybys.len();
+            let base = before_components(m);
             let norms: Vec<Vec<f64>> = (0..tcms)
                 .map(|k| {
                     let c = |a: usize| cols.get(base + 3 * k + a).map_or(&[][..], |v| &v[..]);

@@ -498,3 +498,48 @@ fn an_earth_moon_campaign_refuses_what_its_kind_does_not_fly_by_name() {
     let e = Scenario::load(&design).err().unwrap().to_string();
     assert!(e.contains("design scenario") && e.contains("[earth_moon]"), "{e}");
 }
+
+/// `sim-host uq`'s preparation on this kind: the six departure inputs
+/// (the SMIM's execution folded into the velocity draws), the CUT4 rule's
+/// 77 points as the campaign's draws; and on those draws a quadratic of
+/// the departure's deviation `δx = L ξ`, `y = aᵀδx + δxᵀBδx`, comes out of
+/// the order-2 expansion with its closed-form moments, `E y = tr(BP₀)`,
+/// `Var y = aᵀP₀a + 2 tr(BP₀BP₀)` (CUT4 integrates degree 5 exactly, the
+/// products of a quadratic and the basis are of degree 4).
+#[test]
+fn pce_cut4_on_this_kinds_six_inputs_recovers_a_quadratic_of_the_departure_exactly() {
+    use nalgebra::{Matrix6, Vector6};
+    use sim_host::campaign::earth_moon::{cholesky_lower, departure_covariance};
+    use sim_host::campaign::sample::Uncertain;
+    use sim_host::campaign::scenario::{NavMode, Scenario};
+    use sim_host::uq::hermite::Basis;
+    use sim_host::uq::pce::quadrature;
+    use sim_host::uq::run::{prepare, Method, Settings};
+    let mut sc = Scenario { nav: NavMode::Surrogate, ..shipped_campaign(1, 50) };
+    (sc.errors.od_radial_km, sc.errors.od_radial_mps, sc.errors.od_transverse_km, sc.errors.od_transverse_mps) = (0.0, 0.0, 0.0, 0.0);
+    // The SMIM's execution alone, the state exact: the velocity draws are
+    // still inputs, for they carry it.
+    (sc.errors.initial_position_km, sc.errors.initial_velocity_mps) = (1.0, 0.0);
+    let errors = sc.errors();
+    let p = prepare(sc, Settings { method: Method::Cut4, order: 2, samples: None, draws: 1000 }).unwrap();
+    assert_eq!(p.inputs, (0..6).map(Uncertain::Initial).collect::<Vec<_>>());
+    let rule = p.rule.as_ref().unwrap();
+    assert_eq!((rule.points.len(), p.campaign.manifest.scenario.samples), (77, 77));
+    let tr = &lumio().design.transfers[0].transfer;
+    let p0 = departure_covariance(&errors, &tr.dv_smim_kms);
+    let l = Matrix6::from_fn(|i, j| cholesky_lower(&p0).unwrap()[i][j]);
+    let p0 = Matrix6::from_fn(|i, j| p0[i][j]);
+    // Scaled to km and m/s so that both halves weigh.
+    let s = Matrix6::from_diagonal(&Vector6::new(1.0, 1.0, 1.0, 1e3, 1e3, 1e3));
+    let a = s * Vector6::new(0.3, -1.1, 0.7, 2.0, -0.4, 1.3);
+    let b =
+        s * Matrix6::from_fn(|i, j| 0.1 * ((i + 2 * j) % 5) as f64 + 0.1 * ((j + 2 * i) % 5) as f64 + if i == j { 1.0 } else { 0.0 }) * s;
+    let y = |dx: &Vector6<f64>| a.dot(dx) + (dx.transpose() * b * dx)[(0, 0)];
+    let ys: Vec<Vec<f64>> = (0..77).map(|i| vec![y(&(l * Vector6::from(p.campaign.draws(i).initial())))]).collect();
+    let e = &quadrature(&Basis::new(6, 2), rule, &ys).unwrap()[0];
+    let bp = b * p0;
+    let (mean, var) = (bp.trace(), (a.transpose() * p0 * a)[(0, 0)] + 2.0 * (bp * bp).trace());
+    eprintln!("quadratic of the departure: mean {} (closed form {mean}), σ {} ({})", e.mean(), e.std(), var.sqrt());
+    assert!((e.mean() - mean).abs() < 1e-9 * mean.abs().max(1.0), "{} vs {mean}", e.mean());
+    assert!((e.std() - var.sqrt()).abs() < 1e-9 * var.sqrt(), "{} vs {}", e.std(), var.sqrt());
+}
