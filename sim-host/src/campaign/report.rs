@@ -51,13 +51,14 @@ pub(crate) fn light(c: RGBColor) -> RGBColor {
 type CostRow = (&'static str, fn(&Cost) -> String);
 
 /// The Δv table's rows, in the paper's order.
-const COST_ROWS: [CostRow; 8] = [
+const COST_ROWS: [CostRow; 9] = [
     ("mean", |c| format!("{:.3}", c.mean)),
     ("σ", |c| format!("{:.3}", c.std)),
     ("50th percentile", |c| format!("{:.3}", c.p50)),
     ("95th percentile", |c| format!("{:.3}", c.p95)),
     ("95 % CI of the 95th (bootstrap)", |c| format!("[{:.3}, {:.3}]", c.p95_ci[0], c.p95_ci[1])),
     ("99th percentile", |c| format!("{:.3}", c.p99)),
+    ("95 % CI of the 99th (bootstrap)", |c| format!("[{:.3}, {:.3}]", c.p99_ci[0], c.p99_ci[1])),
     ("KQE 95th / 99th", |c| format!("{:.3} / {:.3}", c.kqe_p95, c.kqe_p99)),
     ("gamma fit k, θ (m/s)", |c| c.gamma.map_or("—".into(), |g| format!("{:.3}, {:.3}", g.shape, g.scale))),
 ];

@@ -46,12 +46,19 @@ pub fn sorted(x: &[f64]) -> Vec<f64> {
 /// percentile, then their 2.5 and 97.5 percentiles. The resampling stream
 /// is `(seed, u64::MAX)`, apart from every sample's stream.
 pub fn bootstrap_ci(x: &[f64], p: f64, resamples: usize, seed: u64) -> [f64; 2] {
+    let [ci] = bootstrap_cis(x, [p], resamples, seed);
+    ci
+}
+
+/// [`bootstrap_ci`] of each percentile of `ps` on the same resamples (each
+/// interval the one [`bootstrap_ci`] gives alone).
+pub fn bootstrap_cis<const N: usize>(x: &[f64], ps: [f64; N], resamples: usize, seed: u64) -> [[f64; 2]; N] {
     let n = x.len();
     if n == 0 {
-        return [f64::NAN; 2];
+        return [[f64::NAN; 2]; N];
     }
     let mut s = Stream::new(seed, u64::MAX);
-    let mut est = Vec::with_capacity(resamples);
+    let mut est: [Vec<f64>; N] = core::array::from_fn(|_| Vec::with_capacity(resamples));
     let mut r = vec![0.0; n];
     for _ in 0..resamples {
         for v in r.iter_mut() {
@@ -60,10 +67,14 @@ pub fn bootstrap_ci(x: &[f64], p: f64, resamples: usize, seed: u64) -> [f64; 2] 
             *v = x[k];
         }
         r.sort_by(f64::total_cmp);
-        est.push(percentile(&r, p));
+        for (e, &p) in est.iter_mut().zip(&ps) {
+            e.push(percentile(&r, p));
+        }
     }
-    est.sort_by(f64::total_cmp);
-    [percentile(&est, 0.025), percentile(&est, 0.975)]
+    est.map(|mut e| {
+        e.sort_by(f64::total_cmp);
+        [percentile(&e, 0.025), percentile(&e, 0.975)]
+    })
 }
 
 /// Percentile bootstrap 95 % interval of a statistic of `n` paired
@@ -311,6 +322,10 @@ pub struct Cost {
     pub p95_ci: [f64; 2],
     /// 99th percentile.
     pub p99: f64,
+    /// Bootstrap 95 % interval of the 99th percentile (absent from a
+    /// summary written before it).
+    #[serde(default = "no_interval")]
+    pub p99_ci: [f64; 2],
     /// Kernel quantile estimate of the 95th percentile.
     pub kqe_p95: f64,
     /// Kernel quantile estimate of the 99th percentile.
@@ -319,18 +334,25 @@ pub struct Cost {
     pub gamma: Option<Gamma>,
 }
 
+/// An interval not computed.
+fn no_interval() -> [f64; 2] {
+    [f64::NAN; 2]
+}
+
 impl Cost {
     /// Of the finite values of `x`, bootstrap with `resamples` from `seed`.
     pub fn of(x: &[f64], resamples: usize, seed: u64) -> Cost {
         let v: Vec<f64> = x.iter().copied().filter(|v| v.is_finite()).collect();
         let s = sorted(&v);
+        let [p95_ci, p99_ci] = bootstrap_cis(&v, [0.95, 0.99], resamples, seed);
         Cost {
             mean: mean(&v),
             std: std(&v),
             p50: percentile(&s, 0.5),
             p95: percentile(&s, 0.95),
-            p95_ci: bootstrap_ci(&v, 0.95, resamples, seed),
+            p95_ci,
             p99: percentile(&s, 0.99),
+            p99_ci,
             kqe_p95: kqe(&s, 0.95),
             kqe_p99: kqe(&s, 0.99),
             gamma: Gamma::fit(&v),

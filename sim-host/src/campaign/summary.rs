@@ -4,7 +4,7 @@
 //! `summary.json`; computed from the stored records only, so a merged
 //! sharded campaign and an unsharded one give the same bytes.
 
-use crate::campaign::stats::{Cost, Spread};
+use crate::campaign::stats::{kqe, paired_bootstrap_ci, sorted, Cost, Spread};
 use crate::campaign::store::Record;
 use crate::campaign::Manifest;
 use crate::ground::guidance::TgSolve;
@@ -81,6 +81,8 @@ pub struct ArrivalSummary {
     /// `Δv_D+S = Δv_D + Σ_j Q(0.99, ‖Δv_j‖)`, the TCMs' 99 % quantiles by
     /// the kernel estimator, m/s.
     pub dv_deterministic_stochastic_mps: f64,
+    /// Its bootstrap 95 % interval (the samples resampled jointly), m/s.
+    pub dv_deterministic_stochastic_ci: [f64; 2],
 }
 
 /// The 95 % Wilson score interval of a proportion `k / n`:
@@ -106,6 +108,10 @@ fn arrival_summary(m: &Manifest, a: &crate::campaign::ArrivalRow, rows: &[&Recor
     let epoch: Vec<f64> = ok.iter().map(|r| r.arrival.map_or(f64::NAN, |x| x.epoch_s)).collect();
     let within = distance.iter().filter(|&&d| d <= a.within_km).count();
     let dv_d = a.smim_mps + a.him_mps;
+    let norm = |d: &[f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let tcms: Vec<Vec<f64>> = (0..m.tcms).map(|k| ok.iter().map(|r| r.tcm_dv_mps.get(k).map_or(f64::NAN, norm)).collect()).collect();
+    let q99 =
+        |idx: &[usize]| -> f64 { tcms.iter().map(|v| kqe(&sorted(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>()), 0.99)).sum::<f64>() };
     ArrivalSummary {
         him_mps: Cost::of(&him, s.bootstrap, s.seed),
         distance_km: Cost::of(&distance, s.bootstrap, s.seed),
@@ -115,6 +121,7 @@ fn arrival_summary(m: &Manifest, a: &crate::campaign::ArrivalRow, rows: &[&Recor
         p_within_ci: wilson_interval(within, rows.len()),
         dv_deterministic_mps: dv_d,
         dv_deterministic_stochastic_mps: dv_d + per_tcm.iter().map(|c| c.kqe_p99).sum::<f64>(),
+        dv_deterministic_stochastic_ci: paired_bootstrap_ci(ok.len(), s.bootstrap, s.seed, q99).map(|q| dv_d + q),
     }
 }
 

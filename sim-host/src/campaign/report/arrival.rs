@@ -20,10 +20,19 @@ fn cost_lines(row: &ArrivalRow, l: &LawSummary, a: &ArrivalSummary) -> Vec<(Stri
     let mut v =
         vec![("SMIM (nominal)".to_string(), format!("{:.2}", row.smim_mps)), ("HIM (nominal)".into(), format!("{:.2}", row.him_mps))];
     for (k, c) in l.dv_per_tcm_mps.iter().enumerate() {
-        v.push((format!("Q99 TCM{} (KQE; empirical p99)", k + 1), format!("{:.2} ({:.2})", c.kqe_p99, c.p99)));
+        v.push((
+            format!("Q99 TCM{} (KQE; empirical p99 [95 % CI])", k + 1),
+            format!("{:.2} ({:.2} [{:.2}, {:.2}])", c.kqe_p99, c.p99, c.p99_ci[0], c.p99_ci[1]),
+        ));
     }
     v.push(("Δv_D".into(), format!("{:.2}", a.dv_deterministic_mps)));
-    v.push(("Δv_D+S".into(), format!("{:.2}", a.dv_deterministic_stochastic_mps)));
+    v.push((
+        "Δv_D+S [95 % CI]".into(),
+        format!(
+            "{:.2} [{:.2}, {:.2}]",
+            a.dv_deterministic_stochastic_mps, a.dv_deterministic_stochastic_ci[0], a.dv_deterministic_stochastic_ci[1]
+        ),
+    ));
     v
 }
 
