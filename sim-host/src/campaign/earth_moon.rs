@@ -127,6 +127,9 @@ pub struct EarthMoonSample {
     pub arc_ends: Vec<ArcEnd>,
     /// With the filter: what the tracking did.
     pub tracking: TrackingCounts,
+    /// With the filter: its knowledge after each scheduled slot, on the
+    /// nominal's RTN axes.
+    pub history: Vec<Knowledge>,
     /// The truth's arrival on the quasi-halo.
     pub arrival: HaloArrival,
     /// The HIM there: the quasi-halo's velocity less the truth's, m/s.
@@ -148,6 +151,7 @@ struct Passage {
     noise: Option<TrackingNoise>,
     counts: TrackingCounts,
     arc_ends: Vec<ArcEnd>,
+    history: Vec<Knowledge>,
     tcm_dv_mps: Vec<[f64; 3]>,
     status: Vec<u32>,
 }
@@ -166,6 +170,7 @@ impl EarthMoonSetup<'_> {
             noise: self.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index)),
             counts: TrackingCounts::default(),
             arc_ends: Vec::new(),
+            history: Vec::new(),
             tcm_dv_mps: Vec::new(),
             status: Vec::new(),
         };
@@ -178,8 +183,8 @@ impl EarthMoonSetup<'_> {
         }
         let arrival = halo_arrival(&self.dynamics, self.track, p.t, &p.x)?;
         let him_mps = [3, 4, 5].map(|i| -1e3 * arrival.relative[i]);
-        let Passage { tcm_dv_mps, status, arc_ends, counts, .. } = p;
-        Ok(EarthMoonSample { index, tcm_dv_mps, status, arc_ends, tracking: counts, arrival, him_mps })
+        let Passage { tcm_dv_mps, status, arc_ends, counts, history, .. } = p;
+        Ok(EarthMoonSample { index, tcm_dv_mps, status, arc_ends, tracking: counts, history, arrival, him_mps })
     }
 
     /// The filter's knowledge in `reply` at the cut-off `t` against the
@@ -222,8 +227,10 @@ impl Passage {
     ) -> Result<Reply, SampleError> {
         let view = Geocentric(s.dynamics.ephemeris);
         let mut arc_data = Vec::new();
+        let mut truths = Vec::new();
         for sl in tr.schedule.slots.iter().filter(|sl| sl.arc == k) {
             self.fly_to(s, sl.epoch)?;
+            truths.push(self.x);
             if let Some(noise) = self.noise.as_mut() {
                 arc_data.push((sl.epoch, noise.measure(tr.settings, &view, sl, &self.x)?));
             }
@@ -234,7 +241,8 @@ impl Passage {
             let ground = Ground { prop: &s.dynamics, plan: s.plan, plan_id: s.plan_id };
             recentre(s.plan, link, &ground, (self.anchor.0, &self.anchor.1), to, &arc_data, tr.recentre_passes, &self.burns)?;
         }
-        for (epoch, made) in &arc_data {
+        for ((epoch, made), x) in arc_data.iter().zip(&truths) {
+            let mut last = None;
             for m in made {
                 let reply = link.step(*epoch, &Input::Measurement(m.measurement))?;
                 let rejected = reply.status & status::REJECTED != 0;
@@ -242,7 +250,9 @@ impl Passage {
                 self.counts.rejected += u32::from(rejected);
                 self.counts.outliers_planted += u32::from(m.outlier);
                 self.counts.outliers_rejected += u32::from(m.outlier && rejected);
+                last = Some(reply);
             }
+            self.history.push(last.map_or(Knowledge::UNKNOWN, |reply| s.known(&reply, *epoch, x).rtn));
         }
         let t = self.t;
         let reply = link.step(t, &Input::Tick)?;

@@ -174,6 +174,9 @@ impl Campaign {
         let schedule = flown.flights.filter.as_ref().map(|(_, s)| s.clone());
         let mut ident = serde_json::to_vec(&Scenario { samples: 0, ..scenario.clone() }).unwrap_or_default();
         ident.extend(&flown.identity);
+        if let Some(s) = &schedule {
+            ident.extend(format!("knowledge history of {} slots", s.slots.len()).bytes());
+        }
         let manifest = Manifest {
             fingerprint: fingerprint(&ident),
             ephemeris: flown.ephemeris(),
@@ -182,7 +185,7 @@ impl Campaign {
             timeline: flown.timeline(),
             flybys: Vec::new(),
             parts: scenario.samples.div_ceil(scenario.part_size),
-            history: Vec::new(),
+            history: flown.history(),
             arrival: Some(flown.row.clone()),
             scenario,
         };

@@ -460,6 +460,8 @@ fn an_earth_moon_campaign_with_the_filter_is_the_same_bits_on_one_and_two_thread
     );
     assert_eq!((l.samples, l.failed), (6, 0));
     assert!(l.tracking.used_mean > 50.0, "{} measurements a sample", l.tracking.used_mean);
+    assert_eq!(l.knowledge_history.len(), c.schedule.as_ref().unwrap().slots.len());
+    assert!(l.knowledge_history.iter().all(|h| h.samples == 6 && h.nees_mean > 0.0), "the filter's knowledge after every slot");
     assert!(arr.p_within == 1.0 && arr.distance_km.mean < 30.0);
     let html = std::fs::read_to_string(a.join("report.html")).unwrap();
     assert!(html.contains("Transfer and arrival on the quasi-halo") && html.contains("Arrival dispersion, synodic x–y"));

@@ -14,10 +14,11 @@
 
 use super::{EarthMoonFlights, EarthMoonSample, FilterNav};
 use crate::campaign::error::CampaignError;
+use crate::campaign::manifest::HistoryEpoch;
 use crate::campaign::manifest::{ArrivalRow, TimelineRow};
 use crate::campaign::sample::{Draws, SampleError};
 use crate::campaign::scenario::{Linearisation, NavMode, Scenario, Timeline};
-use crate::campaign::store::{knowledge_row, ArrivalColumns, GuidanceColumns, Record};
+use crate::campaign::store::{history_row, knowledge_row, ArrivalColumns, GuidanceColumns, Record, HISTORY};
 use crate::libration::design::{Design, EarthMoonScenario};
 use crate::libration::uplink::timeline;
 use crate::links::FlightLink;
@@ -172,6 +173,15 @@ impl FlownTransfer {
             .collect()
     }
 
+    /// With the filter: the epochs of the knowledge history, the tracking
+    /// schedule's slots, days from the departure.
+    pub fn history(&self) -> Vec<HistoryEpoch> {
+        let t0 = self.flights.transfer.departure.0;
+        self.flights.filter.as_ref().map_or_else(Vec::new, |(_, schedule)| {
+            schedule.slots.iter().map(|x| HistoryEpoch { epoch_tdb: iso_tdb(x.epoch), day: (x.epoch.0 - t0) / DAY_S, arc: x.arc }).collect()
+        })
+    }
+
     /// Sample `index`'s record, flown with `law` (`result`) or failed.
     pub fn record(&self, law: Law, index: u64, result: Result<EarthMoonSample, SampleError>) -> Record {
         let k = self.flights.plan.tcms.len();
@@ -188,7 +198,7 @@ impl FlownTransfer {
                 final_velocity_error_mps: s.him_mps.iter().map(|v| v * v).sum::<f64>().sqrt(),
                 knowledge: s.arc_ends.iter().map(knowledge_row).collect(),
                 tracking: [s.tracking.used, s.tracking.rejected, s.tracking.outliers_planted, s.tracking.outliers_rejected],
-                history: Vec::new(),
+                history: s.history.iter().map(history_row).collect(),
                 guidance: GuidanceColumns::nominal(k),
                 arrival: Some(ArrivalColumns {
                     epoch_s: s.arrival.epoch.0 - self.flights.transfer.arrival.0,
@@ -209,7 +219,7 @@ impl FlownTransfer {
                 final_velocity_error_mps: f64::NAN,
                 knowledge: vec![[f64::NAN; crate::campaign::store::KNOWLEDGE]; k],
                 tracking: [0; 4],
-                history: Vec::new(),
+                history: vec![[f32::NAN; HISTORY]; self.history().len()],
                 guidance: GuidanceColumns::failed(k),
                 arrival: Some(ArrivalColumns::FAILED),
             },
