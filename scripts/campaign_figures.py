@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Redraw a campaign's figures from its parquet parts with pandas and
 matplotlib: PDF and CDF of the stochastic delta-v per law (with a gamma
-fit), a histogram of every flyby error, the dispersion at each flyby; with
-the filter in the loop, the knowledge history (RMS error and 3 sigma per RTN
+fit), a histogram of every flyby error, the dispersion at each flyby (the
+Earth-Moon kind: the CDFs of each TCM and of the HIM, the arrival's miss on
+the synodic axes); with the filter in the loop, the knowledge history (RMS error and 3 sigma per RTN
 axis, mean NEES) recomputed from the `hist_*` columns, also written as
 knowledge.csv.
 
@@ -74,32 +75,58 @@ def main():
     fig.tight_layout()
     fig.savefig(os.path.join(out, "dv.png"), dpi=120)
 
-    fig, axes = plt.subplots(len(flybys), len(QUANTITIES), figsize=(12, 2.6 * len(flybys)), squeeze=False)
-    for i, label in enumerate(flybys):
-        for j, q in enumerate(QUANTITIES):
-            col = f"{label}_{q}"
-            lo, hi = np.nanpercentile(df[col], [0.5, 99.5])
-            for law in laws:
-                axes[i][j].hist(df.loc[df["law"] == law, col], bins=40, range=(lo, hi), histtype="step", color=COLORS[law], label=law.upper())
-            axes[i][j].set_title(f"{label} {q.replace('_', ' ')} error", fontsize=9)
-            axes[i][j].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out, "flyby_errors.png"), dpi=110)
+    written = ["dv.png"]
+    if flybys:
+        fig, axes = plt.subplots(len(flybys), len(QUANTITIES), figsize=(12, 2.6 * len(flybys)), squeeze=False)
+        for i, label in enumerate(flybys):
+            for j, q in enumerate(QUANTITIES):
+                col = f"{label}_{q}"
+                lo, hi = np.nanpercentile(df[col], [0.5, 99.5])
+                for law in laws:
+                    axes[i][j].hist(df.loc[df["law"] == law, col], bins=40, range=(lo, hi), histtype="step", color=COLORS[law], label=law.upper())
+                axes[i][j].set_title(f"{label} {q.replace('_', ' ')} error", fontsize=9)
+                axes[i][j].legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, "flyby_errors.png"), dpi=110)
 
-    fig, axes = plt.subplots(1, len(flybys), figsize=(3.2 * len(flybys), 3.2), squeeze=False)
-    for i, label in enumerate(flybys):
-        for law in laws:
-            d = df[df["law"] == law]
-            axes[0][i].scatter(d[f"{label}_epoch_s"], d[f"{label}_altitude_km"], s=4, alpha=0.5, color=COLORS[law], label=law.upper())
-        axes[0][i].set(title=f"{label} dispersion", xlabel="C/A epoch error, s", ylabel="altitude error, km")
-        axes[0][i].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(os.path.join(out, "dispersion.png"), dpi=110)
-    written = ["dv.png", "flyby_errors.png", "dispersion.png"]
+        fig, axes = plt.subplots(1, len(flybys), figsize=(3.2 * len(flybys), 3.2), squeeze=False)
+        for i, label in enumerate(flybys):
+            for law in laws:
+                d = df[df["law"] == law]
+                axes[0][i].scatter(d[f"{label}_epoch_s"], d[f"{label}_altitude_km"], s=4, alpha=0.5, color=COLORS[law], label=law.upper())
+            axes[0][i].set(title=f"{label} dispersion", xlabel="C/A epoch error, s", ylabel="altitude error, km")
+            axes[0][i].legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, "dispersion.png"), dpi=110)
+        written += ["flyby_errors.png", "dispersion.png"]
+    if "him_mps" in df.columns:
+        arrival(df, laws, out)
+        written.append("arrival.png")
     if "hist_nees" in df.columns:
         knowledge(df, summary, laws, out)
         written += ["knowledge.png", "knowledge.csv"]
     print(f"{len(df)} rows ({', '.join(laws)}) -> {out}/{', '.join(written)}")
+
+
+def arrival(df, laws, out):
+    """The Earth-Moon kind: the CDFs of each TCM's and the HIM's magnitude,
+    and the arrival's miss from the quasi-halo on the synodic axes."""
+    fig, (cdf, xy, xz) = plt.subplots(1, 3, figsize=(15, 4))
+    tcms = sorted(c for c in df.columns if c.startswith("tcm") and c.endswith("_mps") and c[3:-4].isdigit())
+    for law in laws:
+        d = df[df["law"] == law]
+        for col, style in [(c, "-") for c in tcms] + [("him_mps", "--")]:
+            x = np.sort(d[col].to_numpy())
+            cdf.step(x, np.arange(1, len(x) + 1) / len(x), style, where="post", label=f"{law.upper()} {col.replace('_mps', '')}")
+        xy.scatter(d["arrival_x_km"], d["arrival_y_km"], s=4, alpha=0.5, color=COLORS[law], label=law.upper())
+        xz.scatter(d["arrival_x_km"], d["arrival_z_km"], s=4, alpha=0.5, color=COLORS[law], label=law.upper())
+    cdf.set(xlabel="‖Δv‖, m/s", ylabel="probability", title="CDF of each TCM and of the HIM")
+    xy.set(xlabel="x (Earth to Moon), km", ylabel="y, km", title="arrival miss, synodic x-y")
+    xz.set(xlabel="x (Earth to Moon), km", ylabel="z (orbit normal), km", title="arrival miss, synodic x-z")
+    for ax in (cdf, xy, xz):
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "arrival.png"), dpi=110)
 
 
 def knowledge(df, summary, laws, out):

@@ -465,6 +465,11 @@ fn an_earth_moon_campaign_with_the_filter_is_the_same_bits_on_one_and_two_thread
     assert!(arr.p_within == 1.0 && arr.distance_km.mean < 30.0);
     let html = std::fs::read_to_string(a.join("report.html")).unwrap();
     assert!(html.contains("Transfer and arrival on the quasi-halo") && html.contains("Arrival dispersion, synodic x–y"));
+    // The figure script reads the kind's parts with pandas and redraws.
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/campaign_figures.py");
+    let out = std::process::Command::new("python3").arg(script).arg(&a).output().expect("python3 runs");
+    assert!(out.status.success(), "campaign_figures.py: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("arrival.png, knowledge.png"), "{}", String::from_utf8_lossy(&out.stdout));
     for d in [a, b, s] {
         let _ = std::fs::remove_dir_all(d);
     }
