@@ -53,6 +53,9 @@ pub fn emit_sbatch_script(sc: &Scenario, job: &SbatchJob, file: &Path) -> Result
         };
         cmd.extend([flag.into(), arg]);
     }
+    if let Some(em) = &sc.earth_moon {
+        cmd.extend(["--design".into(), path_arg(&abs(Path::new(&em.design))?), "--transfer".into(), em.transfer.to_string()]);
+    }
     let partition = job.partition.map_or(String::new(), |p| format!("#SBATCH --partition={p}\n"));
     let script = format!(
         "#!/bin/bash\n\
