@@ -28,7 +28,7 @@ use crate::libration::arrival::{halo_arrival, ArrivalError, HaloArrival, HaloTra
 use crate::libration::flow::{flow, FlowError};
 use crate::libration::quasi_halo::QuasiHalo;
 use crate::libration::transfer::Transfer;
-use crate::libration::uplink::{dg_plan, timeline, EarthMoonUplinkError, FilterPlan};
+use crate::libration::uplink::{dg_plan, timeline, EarthMoonUplinkError, FilterPlan, TcmDays};
 use crate::links::FlightLink;
 use crate::links::Reply;
 use crate::navigation::knowledge::{line_of_sight, rtn, ArcEnd, Knowledge};
@@ -349,6 +349,8 @@ pub struct FilterNav {
 pub struct EarthMoonFlights {
     /// The nominal transfer.
     pub transfer: Transfer,
+    /// Its TCMs' epochs, days after the SMIM.
+    pub days: TcmDays,
     /// Its DG plan.
     pub plan: Plan,
     /// With the filter: the navigation and the schedule.
@@ -362,22 +364,24 @@ pub struct EarthMoonFlights {
 }
 
 impl EarthMoonFlights {
-    /// The flights of `transfer` (designed on `quasi` in `dynamics`) under
-    /// `errors`, navigated by the ground's fix or by `filter`.
+    /// The flights of `transfer` (designed on `quasi` in `dynamics`) with
+    /// its TCMs on `days`, under `errors`, navigated by the ground's fix or
+    /// by `filter`.
     pub fn new(
         dynamics: &EarthMoonDynamics,
         quasi: &QuasiHalo,
         transfer: &Transfer,
+        days: TcmDays,
         errors: ErrorModel,
         filter: Option<FilterNav>,
     ) -> Result<EarthMoonFlights, FlightsError> {
         let p0 = departure_covariance(&errors, &transfer.dv_smim_kms);
         let departure_factor = cholesky_lower(&p0).ok_or(FlightsError::Covariance)?;
         let (plan, filter) = match filter {
-            None => (dg_plan(dynamics, transfer, None)?, None),
+            None => (dg_plan(dynamics, transfer, &days, None)?, None),
             Some(nav) => {
                 let arcs: Vec<_> =
-                    timeline(transfer.departure, transfer.arrival)?.iter().map(|o| (o.od_start, o.od_end, Body::Earth)).collect();
+                    timeline(transfer.departure, transfer.arrival, &days)?.iter().map(|o| (o.od_start, o.od_end, Body::Earth)).collect();
                 let candidates = Schedule::candidates(&nav.tracking, &arcs);
                 let mut states = Vec::with_capacity(candidates.len());
                 let (mut t, mut x) = (transfer.departure, transfer.departure_state);
@@ -393,12 +397,12 @@ impl EarthMoonFlights {
                     process_noise_psd: nav.process_noise_psd,
                     prior_var: core::array::from_fn(|i| p0[i][i].max(1e-18)),
                 };
-                (dg_plan(dynamics, transfer, Some(&fp))?, Some((nav, schedule)))
+                (dg_plan(dynamics, transfer, &days, Some(&fp))?, Some((nav, schedule)))
             }
         };
         let day = crate::physics::ephemeris::DAY_S;
         let track = HaloTrack::new(dynamics, quasi, Epoch(transfer.arrival.0 - day), Epoch(transfer.arrival.0 + day))?;
-        Ok(EarthMoonFlights { transfer: transfer.clone(), plan, filter, track, errors, departure_factor })
+        Ok(EarthMoonFlights { transfer: transfer.clone(), days, plan, filter, track, errors, departure_factor })
     }
 
     /// A sample's setup in `dynamics` (the model the transfer was designed

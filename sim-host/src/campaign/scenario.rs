@@ -102,6 +102,11 @@ pub struct EarthMoonSource {
     /// The arrival's allowed distance from the quasi-halo, km: the
     /// summary's `P(distance ≤ within_km)`.
     pub within_km: f64,
+    /// TCM1's and TCM2's epochs, days after the SMIM (default the rules'
+    /// 2 and 8; TCM1 within 2–8 d, TCM2 at least 5.5 d after it and 3 d
+    /// before the HIM), each after its day of tracking and of cut-off.
+    #[serde(default)]
+    pub tcm_days: crate::libration::uplink::TcmDays,
 }
 
 /// The TCM-schedule optimisation of `sim-host optimise` (docs/METHODS.md §8).

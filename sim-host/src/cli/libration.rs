@@ -11,7 +11,7 @@ use crate::cli::Error;
 use guidance_core::Epoch;
 use sim_host::libration::design::{design, Design, EarthMoonScenario};
 use sim_host::libration::flow::flow;
-use sim_host::libration::uplink::dg_plan;
+use sim_host::libration::uplink::{dg_plan, TcmDays};
 use sim_host::physics::earth_moon::{open_lunar_kernel, EarthMoonDynamics};
 use sim_host::physics::time::iso_tdb;
 use sim_host::tour::oem::to_kvn;
@@ -65,7 +65,8 @@ pub fn run(path: &Path, spk: Option<&str>, out: &Path) -> Result<(), Error> {
         let states = sampled(&dynamics, tr.departure, &tr.departure_state, tr.arrival, 600.0)?;
         write(&out.join(format!("transfer-{:02}.oem", k + 1)), to_kvn("LUMIO transfer", "EARTH", &states, &comment)?)?;
         flown.push(states);
-        let plan = dg_plan(&dynamics, tr, None).map_err(|e| Error::Refused(format!("the DG plan of transfer {}: {e}", k + 1)))?;
+        let plan =
+            dg_plan(&dynamics, tr, &TcmDays::RULES, None).map_err(|e| Error::Refused(format!("the DG plan of transfer {}: {e}", k + 1)))?;
         write(&out.join(format!("plan-dg-{:02}.json", k + 1)), json("the plan", &plan)?)?;
         let mut buf = vec![0u8; 1 << 17];
         let bytes = plan.encode(&mut buf).map_err(|_| Error::Refused("plan frame exceeds 128 KiB".into()))?;

@@ -5,7 +5,9 @@
 //! days 0–1, a day of cut-off, TCM1 at `t_d + 2 d` (the earliest its
 //! bounds, 2–8 d, allow); an OD arc on days 6–7, a day of cut-off, TCM2 at
 //! `t_d + 8 d` (6 d after TCM1, at least the 5.5 d asked), which must lie
-//! at least 3 days before the HIM. The plan is guidance-core's, as the
+//! at least 3 days before the HIM. A scenario may move either TCM within
+//! those bounds ([`TcmDays`]); each keeps its day of tracking and its day
+//! of cut-off before it. The plan is guidance-core's, as the
 //! Jovian one: each TCM's `dg_stm` is `Φ(t_k, t_{k+1})` along the transfer
 //! to the next guidance epoch (TCM2, then the HIM), so that DG aims each
 //! correction at the nominal position at the next maneuver; the HIM's
@@ -21,8 +23,25 @@ use crate::physics::time::iso_tdb;
 use guidance_core::plan::{Event, EventKind, GuidanceLaw, NavSource, Node, Plan, PlanError, RowKind, TargetRowSpec, TcmSlot, PLAN_VERSION};
 use guidance_core::{Epoch, Stm};
 
-/// Days after the SMIM: OD arcs `[start, end]` and the TCM of each.
-pub const RULES_D: [(f64, f64, f64); 2] = [(0.0, 1.0, 2.0), (6.0, 7.0, 8.0)];
+/// The TCMs' epochs, days after the SMIM; each TCM's OD arc is the day
+/// before its day of cut-off, `[t − 2 d, t − 1 d]`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TcmDays(pub [f64; 2]);
+
+impl TcmDays {
+    /// LUMIO's rules: TCM1 on day 2, TCM2 on day 8.
+    pub const RULES: TcmDays = TcmDays([2.0, 8.0]);
+    /// TCM1's bounds, days after the SMIM.
+    pub const TCM1_BOUNDS_D: [f64; 2] = [2.0, 8.0];
+    /// TCM2 at least this after TCM1, days.
+    pub const TCM2_AFTER_TCM1_D: f64 = 5.5;
+}
+
+impl Default for TcmDays {
+    fn default() -> Self {
+        TcmDays::RULES
+    }
+}
 /// The last TCM at least this before the HIM, days.
 pub const LAST_TCM_BEFORE_HIM_D: f64 = 3.0;
 /// 1σ of the initial state at the SMIM (docs/scenarios/lumio.md), km and km/s:
@@ -41,6 +60,16 @@ pub enum EarthMoonUplinkError {
         tcm2: String,
         /// The HIM's.
         him: String,
+    },
+    /// A TCM epoch outside the timeline's bounds.
+    #[error("TCM{tcm} on day {days} after the SMIM: {why}")]
+    Bounds {
+        /// 1 or 2.
+        tcm: usize,
+        /// As asked.
+        days: f64,
+        /// The bound broken.
+        why: &'static str,
     },
     /// The transfer could not be flown between two guidance epochs.
     #[error("flow: {0}")]
@@ -69,10 +98,19 @@ pub struct Opportunity {
     pub tcm: Epoch,
 }
 
-/// The timeline of a transfer from `departure` to `arrival`.
-pub fn timeline(departure: Epoch, arrival: Epoch) -> Result<Vec<Opportunity>, EarthMoonUplinkError> {
+/// The timeline of a transfer from `departure` to `arrival` with its TCMs
+/// on `days`, each checked against the rules' bounds.
+pub fn timeline(departure: Epoch, arrival: Epoch, days: &TcmDays) -> Result<Vec<Opportunity>, EarthMoonUplinkError> {
+    let [t1, t2] = days.0;
+    let [lo, hi] = TcmDays::TCM1_BOUNDS_D;
+    if !(t1.is_finite() && (lo..=hi).contains(&t1)) {
+        return Err(EarthMoonUplinkError::Bounds { tcm: 1, days: t1, why: "must lie 2 to 8 days after the SMIM" });
+    }
+    if !(t2.is_finite() && t2 - t1 >= TcmDays::TCM2_AFTER_TCM1_D) {
+        return Err(EarthMoonUplinkError::Bounds { tcm: 2, days: t2, why: "must lie at least 5.5 days after TCM1" });
+    }
     let at = |d: f64| Epoch(departure.0 + d * DAY_S);
-    let opps: Vec<Opportunity> = RULES_D.iter().map(|&(a, b, t)| Opportunity { od_start: at(a), od_end: at(b), tcm: at(t) }).collect();
+    let opps: Vec<Opportunity> = days.0.iter().map(|&t| Opportunity { od_start: at(t - 2.0), od_end: at(t - 1.0), tcm: at(t) }).collect();
     if let Some(last) = opps.last() {
         if last.tcm.0 > arrival.0 - LAST_TCM_BEFORE_HIM_D * DAY_S {
             return Err(EarthMoonUplinkError::TooShort { tcm2: iso_tdb(last.tcm), him: iso_tdb(arrival) });
@@ -97,12 +135,17 @@ pub struct FilterPlan {
     pub prior_var: [f64; 6],
 }
 
-/// The DG plan along `transfer` (module documentation): the ground's fix
-/// at each cut-off, or with `filter` the on-board filter on its
-/// measurements.
-pub fn dg_plan(dynamics: &EarthMoonDynamics, transfer: &Transfer, filter: Option<&FilterPlan>) -> Result<Plan, EarthMoonUplinkError> {
+/// The DG plan along `transfer` with its TCMs on `days` (module
+/// documentation): the ground's fix at each cut-off, or with `filter` the
+/// on-board filter on its measurements.
+pub fn dg_plan(
+    dynamics: &EarthMoonDynamics,
+    transfer: &Transfer,
+    days: &TcmDays,
+    filter: Option<&FilterPlan>,
+) -> Result<Plan, EarthMoonUplinkError> {
     let (t0, x0, end) = (transfer.departure, transfer.departure_state, transfer.arrival);
-    let opps = timeline(t0, end)?;
+    let opps = timeline(t0, end, days)?;
     let [p, v] = INITIAL_SIGMA.map(|s| s * s);
     let mut plan = Plan {
         version: PLAN_VERSION,
@@ -179,7 +222,7 @@ mod tests {
     #[test]
     fn the_timeline_follows_the_rules_and_a_short_transfer_is_refused() {
         let t0 = Epoch(7.6e8);
-        let opps = timeline(t0, Epoch(t0.0 + 15.0 * DAY_S)).unwrap();
+        let opps = timeline(t0, Epoch(t0.0 + 15.0 * DAY_S), &TcmDays::RULES).unwrap();
         let days = |e: Epoch| (e.0 - t0.0) / DAY_S;
         assert_eq!(
             opps.iter().map(|o| (days(o.od_start), days(o.od_end), days(o.tcm))).collect::<Vec<_>>(),
@@ -187,7 +230,22 @@ mod tests {
         );
         // TCM1 within its 2–8 d bounds, TCM2 at least 5.5 d after it.
         assert!(days(opps[0].tcm) >= 2.0 && days(opps[0].tcm) <= 8.0 && days(opps[1].tcm) - days(opps[0].tcm) >= 5.5);
-        let e = timeline(t0, Epoch(t0.0 + 10.9 * DAY_S)).unwrap_err().to_string();
+        let e = timeline(t0, Epoch(t0.0 + 10.9 * DAY_S), &TcmDays::RULES).unwrap_err().to_string();
+        assert!(e.contains("too short"), "{e}");
+        // Moved within the bounds, each TCM keeps its day of tracking and
+        // of cut-off; outside them, refused by the bound.
+        let moved = timeline(t0, Epoch(t0.0 + 15.0 * DAY_S), &TcmDays([4.5, 10.5])).unwrap();
+        assert_eq!(
+            moved.iter().map(|o| (days(o.od_start), days(o.od_end), days(o.tcm))).collect::<Vec<_>>(),
+            [(2.5, 3.5, 4.5), (8.5, 9.5, 10.5)]
+        );
+        for (bad, what) in
+            [([1.5, 8.0], "2 to 8 days"), ([8.5, 14.0], "2 to 8 days"), ([3.0, 8.0], "5.5 days after TCM1"), ([f64::NAN, 8.0], "2 to 8")]
+        {
+            let e = timeline(t0, Epoch(t0.0 + 15.0 * DAY_S), &TcmDays(bad)).unwrap_err().to_string();
+            assert!(e.contains(what), "{bad:?}: {e}");
+        }
+        let e = timeline(t0, Epoch(t0.0 + 15.0 * DAY_S), &TcmDays([2.0, 12.5])).unwrap_err().to_string();
         assert!(e.contains("too short"), "{e}");
     }
 }

@@ -53,7 +53,7 @@ fn the_dg_plan_of_a_designed_transfer_steers_a_displaced_state_back_to_the_nomin
     let Lumio { scenario, kernel, design: d, .. } = lumio();
     let tr = &d.transfers.first().expect("a transfer").transfer;
     let dynamics = EarthMoonDynamics { ephemeris: kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
-    let plan = dg_plan(&dynamics, tr, None).unwrap();
+    let plan = dg_plan(&dynamics, tr, &sim_host::libration::uplink::TcmDays::RULES, None).unwrap();
     // The rules: TCM1 2 d and TCM2 8 d after the SMIM, their arcs' ends a
     // day before; the plan round-trips through its binary frame.
     let days = |e: Epoch| (e.0 - tr.departure.0) / DAY_S;
@@ -110,7 +110,9 @@ fn an_earth_moon_sample_flies_dg_on_board_as_the_ground_computes_it_and_as_the_l
     let designed = d.transfers.first().expect("a transfer");
     let tr = &designed.transfer;
     let dynamics = EarthMoonDynamics { ephemeris: kernel, forces: scenario.dynamics.forces, srp_km3_s2: scenario.dynamics.srp_km3_s2() };
-    let flights = |errors: ErrorModel| EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, errors, None).unwrap();
+    let flights = |errors: ErrorModel| {
+        EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, sim_host::libration::uplink::TcmDays::RULES, errors, None).unwrap()
+    };
     let quiet_flights = flights(ErrorModel::NONE);
     // The ground's fix: the plan does not depend on the error model.
     let plan = &quiet_flights.plan;
@@ -221,7 +223,7 @@ fn an_earth_moon_sample_with_the_filter_on_sardinia_tracking_re_centred_by_the_g
     let n = 200u64;
     let flights = |tracking: &TrackingSettings, recentre_passes: u32| {
         let nav = FilterNav { tracking: tracking.clone(), gate_nis: 25.0, process_noise_psd: 1e-27, recentre_passes };
-        EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, errors, Some(nav)).unwrap()
+        EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, sim_host::libration::uplink::TcmDays::RULES, errors, Some(nav)).unwrap()
     };
     let fly = |f: &EarthMoonFlights| -> Vec<EarthMoonSample> {
         let setup = f.setup(dynamics, 11);
@@ -306,7 +308,7 @@ fn pce_cut4_in_the_six_departure_inputs_recovers_an_earth_moon_transfers_tcm_and
     // navigation perfect): what the thesis's PCE-CUT4 with d = 6 spans.
     let errors =
         ErrorModel { initial_position_km: 1.0, initial_velocity_kms: 1e-5, eu1_magnitude: 0.01, eu1_pointing_deg: 1.0, ..ErrorModel::NONE };
-    let flights = EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, errors, None).unwrap();
+    let flights = EarthMoonFlights::new(&dynamics, &d.quasi_halo, tr, sim_host::libration::uplink::TcmDays::RULES, errors, None).unwrap();
     let setup = flights.setup(dynamics, 5);
     let fly =
         |draws: Draws, i: u64| setup.fly(sim_host::campaign::in_process(Law::Dg, &flights.plan).unwrap().as_mut(), i, &draws).unwrap();
@@ -497,6 +499,22 @@ fn an_earth_moon_campaign_refuses_what_its_kind_does_not_fly_by_name() {
     let mut not_json = base.clone();
     not_json.earth_moon.as_mut().unwrap().design = lumio().dir.join("lumio.toml").display().to_string();
     assert!(refused(not_json).contains("not a design of `sim-host nominal --design`"));
+    let mut early = base.clone();
+    early.earth_moon.as_mut().unwrap().tcm_days = sim_host::libration::uplink::TcmDays([1.0, 8.0]);
+    let e = refused(early);
+    assert!(e.contains("earth_moon.tcm_days") && e.contains("TCM1 on day 1"), "{e}");
+    // Moved within the bounds: the manifest's timeline says so.
+    let mut moved = base.clone();
+    moved.earth_moon.as_mut().unwrap().tcm_days = sim_host::libration::uplink::TcmDays([3.0, 9.5]);
+    let c = Campaign::new(moved).unwrap();
+    let tr = &lumio().design.transfers[0].transfer;
+    let day = |iso: &str| (sim_host::physics::time::parse_epoch(iso).unwrap().0 - tr.departure.0) / DAY_S;
+    // (ISO epochs to the microsecond: 10⁻¹¹ d.)
+    let t = &c.manifest.timeline;
+    let got = [&t[0], &t[1]].map(|r| [day(&r.od_start_tdb), day(&r.od_end_tdb), day(&r.tcm_tdb)]);
+    for (g, want) in got.iter().flatten().zip([1.0, 2.0, 3.0, 7.5, 8.5, 9.5]) {
+        assert!((g - want).abs() < 1e-10, "{got:?}");
+    }
     let mut far = base;
     far.earth_moon.as_mut().unwrap().within_km = f64::NAN;
     assert!(refused(far).contains("earth_moon.within_km"));

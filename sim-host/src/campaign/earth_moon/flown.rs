@@ -9,10 +9,11 @@
 //! law (the thesis's guidance: differential guidance to the nominal at the
 //! next maneuver), about the plan's nominal rows; the timeline is the
 //! kind's own (OD on days 0–1 and 6–7, TCM1 on day 2, TCM2 on day 8, a
-//! day of cut-off each; [`crate::libration::uplink::timeline`]), so the
-//! tour's timeline, targets, nominal and tour keys are refused if set.
+//! day of cut-off each; [`crate::libration::uplink::timeline`]; the
+//! table's `tcm_days` may move either TCM within the rules' bounds), so
+//! the tour's timeline, targets, nominal and tour keys are refused if set.
 
-use super::{EarthMoonFlights, EarthMoonSample, FilterNav};
+use super::{EarthMoonFlights, EarthMoonSample, FilterNav, FlightsError};
 use crate::campaign::error::CampaignError;
 use crate::campaign::manifest::HistoryEpoch;
 use crate::campaign::manifest::{ArrivalRow, TimelineRow};
@@ -21,6 +22,7 @@ use crate::campaign::scenario::{Linearisation, NavMode, Scenario, Timeline};
 use crate::campaign::store::{history_row, knowledge_row, ArrivalColumns, GuidanceColumns, Record, HISTORY};
 use crate::libration::design::{Design, EarthMoonScenario};
 use crate::libration::uplink::timeline;
+use crate::libration::uplink::EarthMoonUplinkError;
 use crate::links::FlightLink;
 use crate::physics::choice::Source;
 use crate::physics::earth_moon::{open_lunar_kernel, EarthMoonDynamics, LunarEphemeris, LunarForces};
@@ -125,8 +127,10 @@ impl FlownTransfer {
             recentre_passes: s.filter.recentre_passes,
         });
         let dynamics = EarthMoonDynamics { ephemeris: kernel.as_ref(), forces: d.forces, srp_km3_s2: d.srp_km3_s2() };
-        let flights =
-            EarthMoonFlights::new(&dynamics, &design.quasi_halo, tr, s.errors(), filter).map_err(|e| bad("transfer", e.to_string()))?;
+        let flights = EarthMoonFlights::new(&dynamics, &design.quasi_halo, tr, em.tcm_days, s.errors(), filter).map_err(|e| match e {
+            FlightsError::Plan(e @ EarthMoonUplinkError::Bounds { .. }) => bad("tcm_days", e.to_string()),
+            e => bad("transfer", e.to_string()),
+        })?;
         let norm = |v: &[f64; 3]| 1e3 * v.iter().map(|x| x * x).sum::<f64>().sqrt();
         let row = ArrivalRow {
             transfer: em.transfer,
@@ -161,7 +165,7 @@ impl FlownTransfer {
     /// The manifest's timeline: each TCM before the HIM.
     pub fn timeline(&self) -> Vec<TimelineRow> {
         let tr = &self.flights.transfer;
-        timeline(tr.departure, tr.arrival)
+        timeline(tr.departure, tr.arrival, &self.flights.days)
             .unwrap_or_default()
             .iter()
             .map(|o| TimelineRow {
