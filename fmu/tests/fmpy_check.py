@@ -80,6 +80,14 @@ class Slave:
         else:
             self.s.setString(r, [frames.hex()])
 
+    def set_plan(self, frame):
+        """Set the `plan` parameter: Binary in FMI 3.0, hex digits in 2.0."""
+        r = [self.vr["plan"]]
+        if self.v3:
+            self.s.setBinary(r, [frame])
+        else:
+            self.s.setString(r, [frame.hex()])
+
     def step(self, t, h, fix=None):
         """Step from t by h, delivering `fix` first; the command if a new
         one is out (the FMU keeps one out until the master reaches its
@@ -222,6 +230,16 @@ def check_fmu(fmu):
     # The executive's whole memory: the chain's legs (42 numbers each) dominate.
     bound = 4096 + 8 * 42 * case["nodes"]
     check(f"{tag}: serialised state holds the memory in {len(blob[0])} bytes (< {bound})", 0 < len(blob[0]) < bound)
+
+    # Another scenario's plan, which the FMU does not carry, set as the
+    # `plan` parameter before initialisation: it flies as in process.
+    o = case["other"]
+    c = Slave(md, unzip, "other")
+    c.set_plan(bytes.fromhex(o["plan"]))
+    c.initialise(o["start"])
+    want = [(e["tcm"], e["epoch"], tuple(e["dv_mps"])) for e in o["expected"]]
+    got = c.fly(o["fixes"], o["start"], o["stop"])
+    check(f"{tag}: another plan set as the `plan` parameter flies as in process", got == want, f"{got} vs {want}")
 
     # The ground's updates through `uplink`: a guidance update for TCM 1
     # and one for another plan; the first changes TCM 1 as in process, the
