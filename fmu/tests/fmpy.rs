@@ -15,6 +15,9 @@ use sim_host::rng::Stream;
 use sim_host::tour::uplink::Law;
 use std::process::Command;
 
+/// The variances of every fix, km² and km²/s².
+const FIX_VAR: [f64; 6] = [16.0, 16.0, 16.0, 1.6e-11, 1.6e-11, 1.6e-11];
+
 /// A fix at every cut-off of `plan` (deviations of a few hundred km and
 /// tens of cm/s, drawn from a fixed stream) and the in-process executive's
 /// command for each, as JSON for `fmpy_check.py`.
@@ -24,7 +27,7 @@ fn flown_in_process(plan: &guidance_core::plan::Plan) -> (Vec<serde_json::Value>
     let (mut fixes, mut expected) = (Vec::new(), Vec::new());
     for slot in &plan.tcms {
         let dx: [f64; 6] = core::array::from_fn(|k| if k < 3 { 300.0 * s.normal() } else { 3e-4 * s.normal() });
-        let fix = NavFix { epoch: slot.od_end, dx, var: [16.0, 16.0, 16.0, 1.6e-11, 1.6e-11, 1.6e-11] };
+        let fix = NavFix { epoch: slot.od_end, dx, var: FIX_VAR };
         let out = exec.step(slot.od_end, &Input::Fix(fix)).unwrap();
         let cmd = out.command.expect("a TCM at each cut-off");
         fixes.push(serde_json::json!({ "epoch": fix.epoch.0, "dx": fix.dx, "var": fix.var }));
@@ -62,11 +65,7 @@ fn fmpy_validates_and_flies_the_fmu_like_the_in_process_executive() {
     }
     let mut exec = Executive::new(plan.clone()).unwrap();
     exec.update_guidance(&update).unwrap();
-    let f0 = NavFix {
-        epoch: plan.tcms[0].od_end,
-        dx: serde_json::from_value(fixes[0]["dx"].clone()).unwrap(),
-        var: [16.0, 16.0, 16.0, 1.6e-11, 1.6e-11, 1.6e-11],
-    };
+    let f0 = NavFix { epoch: plan.tcms[0].od_end, dx: serde_json::from_value(fixes[0]["dx"].clone()).unwrap(), var: FIX_VAR };
     let cmd = exec.step(f0.epoch, &Input::Fix(f0)).unwrap().command.unwrap();
     let uplinked = serde_json::json!({ "tcm": cmd.tcm, "epoch": cmd.epoch.0, "dv_mps": cmd.dv.mps() });
     let hex = |u: &Guidance<12, 24>| {

@@ -72,21 +72,17 @@ class Slave:
         vrs = [self.vr[n] for n in names]
         return self.s.getFloat64(vrs) if self.v3 else self.s.getReal(vrs)
 
-    def uplink(self, frames):
-        """Set the `uplink` input: Binary in FMI 3.0, hex digits in 2.0."""
-        r = [self.vr["uplink"]]
+    def set_bytes(self, name, data):
+        """Set a Binary variable: Binary in FMI 3.0, hex digits in 2.0."""
+        r = [self.vr[name]]
         if self.v3:
-            self.s.setBinary(r, [frames])
+            self.s.setBinary(r, [data])
         else:
-            self.s.setString(r, [frames.hex()])
+            self.s.setString(r, [data.hex()])
 
-    def set_plan(self, frame):
-        """Set the `plan` parameter: Binary in FMI 3.0, hex digits in 2.0."""
-        r = [self.vr["plan"]]
-        if self.v3:
-            self.s.setBinary(r, [frame])
-        else:
-            self.s.setString(r, [frame.hex()])
+    def uplink(self, frames):
+        """Set the `uplink` input."""
+        self.set_bytes("uplink", frames)
 
     def step(self, t, h, fix=None):
         """Step from t by h, delivering `fix` first; the command if a new
@@ -235,7 +231,7 @@ def check_fmu(fmu):
     # `plan` parameter before initialisation: it flies as in process.
     o = case["other"]
     c = Slave(md, unzip, "other")
-    c.set_plan(bytes.fromhex(o["plan"]))
+    c.set_bytes("plan", bytes.fromhex(o["plan"]))
     c.initialise(o["start"])
     want = [(e["tcm"], e["epoch"], tuple(e["dv_mps"])) for e in o["expected"]]
     got = c.fly(o["fixes"], o["start"], o["stop"])

@@ -6,9 +6,9 @@
 use super::flown::{flown_on, NominalSource};
 use super::{fingerprint, Campaign, CampaignError, Design, FlownNominal, Kind, FALLBACKS_LISTED};
 use crate::campaign::manifest::{FlybyRow, HistoryEpoch, Manifest, TimelineRow};
-use crate::campaign::sample::{SampleError, SampleResult, Setup, TcmGuidance, Tracking};
+use crate::campaign::sample::{SampleResult, Setup, TcmGuidance, Tracking};
 use crate::campaign::scenario::{NavMode, Scenario};
-use crate::campaign::store::{history_row, knowledge_row, GuidanceColumns, Record, HISTORY, KNOWLEDGE};
+use crate::campaign::store::{history_row, knowledge_row, GuidanceColumns, Record};
 use crate::input::MissionKind;
 use crate::navigation::tracking::{Schedule, TrackingSettings};
 use crate::physics::body::Body;
@@ -190,43 +190,23 @@ impl Campaign {
         }
     }
 
-    /// Sample `i`'s record of the tour, flown with `law` (`result`) or failed.
-    pub(super) fn tour_record(&self, law: Law, i: u64, result: Result<SampleResult, SampleError>) -> Record {
-        let k = self.manifest.tcms;
-        let nf = self.manifest.flybys.len();
-        match result {
-            Ok(r) => Record {
-                sample: i,
-                law,
-                error: String::new(),
-                total_dv_mps: r.total_dv_mps,
-                tcm_dv_mps: r.tcm_dv_mps,
-                tcm_status: r.status,
-                flybys: r.flybys.iter().map(|f| [f.epoch_s, f.altitude_km, f.latitude_deg]).collect(),
-                final_position_error_km: r.final_position_error_km,
-                final_velocity_error_mps: r.final_velocity_error_mps,
-                knowledge: r.arc_ends.iter().map(knowledge_row).collect(),
-                tracking: [r.tracking.used, r.tracking.rejected, r.tracking.outliers_planted, r.tracking.outliers_rejected],
-                history: r.history.iter().map(history_row).collect(),
-                guidance: guidance_columns(&r.guidance),
-                arrival: None,
-            },
-            Err(e) => Record {
-                sample: i,
-                law,
-                error: e.to_string(),
-                total_dv_mps: f64::NAN,
-                tcm_dv_mps: vec![[f64::NAN; 3]; k],
-                tcm_status: vec![0; k],
-                flybys: vec![[f64::NAN; 3]; nf],
-                final_position_error_km: f64::NAN,
-                final_velocity_error_mps: f64::NAN,
-                knowledge: vec![[f64::NAN; KNOWLEDGE]; k],
-                tracking: [0; 4],
-                history: vec![[f32::NAN; HISTORY]; self.manifest.history.len()],
-                guidance: GuidanceColumns::failed(k),
-                arrival: None,
-            },
+    /// Sample `i`'s record of the tour, flown with `law`.
+    pub(super) fn tour_record(law: Law, i: u64, r: SampleResult) -> Record {
+        Record {
+            sample: i,
+            law,
+            error: String::new(),
+            total_dv_mps: r.total_dv_mps,
+            tcm_dv_mps: r.tcm_dv_mps,
+            tcm_status: r.status,
+            flybys: r.flybys.iter().map(|f| [f.epoch_s, f.altitude_km, f.latitude_deg]).collect(),
+            final_position_error_km: r.final_position_error_km,
+            final_velocity_error_mps: r.final_velocity_error_mps,
+            knowledge: r.arc_ends.iter().map(knowledge_row).collect(),
+            tracking: r.tracking.columns(),
+            history: r.history.iter().map(history_row).collect(),
+            guidance: guidance_columns(&r.guidance),
+            arrival: None,
         }
     }
 

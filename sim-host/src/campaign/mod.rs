@@ -238,17 +238,18 @@ impl Campaign {
         let draws = self.draws(i);
         let mut out = Vec::with_capacity(self.plans.len());
         for ((law, plan, id), link) in self.plans.iter().zip(links.iter_mut()) {
-            out.push(match &self.kind {
+            let flown = match &self.kind {
                 Kind::Tour(tour) => {
                     let setup = self.setup(tour, *law, plan, *id);
                     let result = self.with_restarts(link.as_mut(), i, |link| setup.fly(link, i, &draws))?;
                     if let Ok(r) = &result {
                         self.tell_fallbacks(*law, i, &r.guidance);
                     }
-                    self.tour_record(*law, i, result)
+                    result.map(|r| Campaign::tour_record(*law, i, r))
                 }
-                Kind::EarthMoon(flown) => flown.record(*law, i, self.with_restarts(link.as_mut(), i, |link| flown.fly(link, i, &draws))?),
-            });
+                Kind::EarthMoon(f) => self.with_restarts(link.as_mut(), i, |link| f.fly(link, i, &draws))?.map(|s| f.record(*law, i, s)),
+            };
+            out.push(flown.unwrap_or_else(|e| Record::failed(i, *law, e.to_string(), &self.layout())));
         }
         Ok(out)
     }

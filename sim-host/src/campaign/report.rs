@@ -197,6 +197,17 @@ fn histogram(x: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<(f64, f64)> {
     pts
 }
 
+/// The empirical CDF of the sorted sample `srt` as a step line.
+fn empirical_cdf(name: String, color: RGBColor, srt: &[f64]) -> Series {
+    let n = srt.len() as f64;
+    Series {
+        name,
+        color,
+        points: srt.iter().enumerate().flat_map(|(j, &v)| [(v, j as f64 / n), (v, (j + 1) as f64 / n)]).collect(),
+        dashed: false,
+    }
+}
+
 fn column<'r>(records: &'r [Record], law: &'r str, f: impl Fn(&Record) -> f64 + 'r) -> Vec<f64> {
     records.iter().filter(|r| r.error.is_empty() && r.law.name() == law).map(f).filter(|v| v.is_finite()).collect()
 }
@@ -235,12 +246,7 @@ fn dv_figures(s: &Summary, records: &[Record]) -> [String; 3] {
         });
         let srt = sorted(&x);
         let n = srt.len() as f64;
-        cdf.push(Series {
-            name: format!("{name} empirical"),
-            color: c,
-            points: srt.iter().enumerate().flat_map(|(j, &v)| [(v, j as f64 / n), (v, (j + 1) as f64 / n)]).collect(),
-            dashed: false,
-        });
+        cdf.push(empirical_cdf(format!("{name} empirical"), c, &srt));
         cdf.push(Series {
             name: format!("{name} KDE, reflected at 0"),
             color: light(c),

@@ -353,6 +353,13 @@ pub struct TrackingCounts {
     pub outliers_rejected: u32,
 }
 
+impl TrackingCounts {
+    /// As the records' [`crate::campaign::store::TRACKING_COLUMNS`].
+    pub fn columns(&self) -> [u32; 4] {
+        [self.used, self.rejected, self.outliers_planted, self.outliers_rejected]
+    }
+}
+
 /// The tracking a filter-in-the-loop sample flies with.
 pub struct Tracking<'e> {
     /// Its figures.

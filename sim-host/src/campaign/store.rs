@@ -89,6 +89,30 @@ pub struct Record {
     pub arrival: Option<ArrivalColumns>,
 }
 
+impl Record {
+    /// Sample `sample` of `law`, failed for `error`: NaN in every number of
+    /// `layout`'s columns.
+    pub fn failed(sample: u64, law: Law, error: String, layout: &Layout) -> Record {
+        let k = layout.tcms;
+        Record {
+            sample,
+            law,
+            error,
+            total_dv_mps: f64::NAN,
+            tcm_dv_mps: vec![[f64::NAN; 3]; k],
+            tcm_status: vec![0; k],
+            flybys: vec![[f64::NAN; 3]; layout.flybys.len()],
+            final_position_error_km: f64::NAN,
+            final_velocity_error_mps: f64::NAN,
+            knowledge: vec![[f64::NAN; KNOWLEDGE]; k],
+            tracking: [0; 4],
+            history: vec![[f32::NAN; HISTORY]; layout.history],
+            guidance: GuidanceColumns::failed(k),
+            arrival: layout.arrival.then_some(ArrivalColumns::FAILED),
+        }
+    }
+}
+
 /// The arrival of a record of the Earth–Moon kind.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArrivalColumns {

@@ -100,16 +100,22 @@ pub fn wilson_interval(k: usize, n: usize) -> [f64; 2] {
     [((centre - half) / d).max(0.0), ((centre + half) / d).min(1.0)]
 }
 
-fn arrival_summary(m: &Manifest, a: &crate::campaign::ArrivalRow, rows: &[&Record], per_tcm: &[Cost]) -> ArrivalSummary {
+/// The arrival over the flown samples `ok` of `rows` (every sample), with
+/// each TCM's magnitudes `tcms[k]` (in `ok`'s order) and their costs.
+fn arrival_summary(
+    m: &Manifest,
+    a: &crate::campaign::ArrivalRow,
+    rows: &[&Record],
+    ok: &[&&Record],
+    tcms: &[Vec<f64>],
+    per_tcm: &[Cost],
+) -> ArrivalSummary {
     let s = &m.scenario;
-    let ok: Vec<&&Record> = rows.iter().filter(|r| r.error.is_empty()).collect();
     let distance: Vec<f64> = ok.iter().map(|r| r.final_position_error_km).collect();
     let him: Vec<f64> = ok.iter().map(|r| r.final_velocity_error_mps).collect();
     let epoch: Vec<f64> = ok.iter().map(|r| r.arrival.map_or(f64::NAN, |x| x.epoch_s)).collect();
     let within = distance.iter().filter(|&&d| d <= a.within_km).count();
     let dv_d = a.smim_mps + a.him_mps;
-    let norm = |d: &[f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-    let tcms: Vec<Vec<f64>> = (0..m.tcms).map(|k| ok.iter().map(|r| r.tcm_dv_mps.get(k).map_or(f64::NAN, norm)).collect()).collect();
     let q99 =
         |idx: &[usize]| -> f64 { tcms.iter().map(|v| kqe(&sorted(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>()), 0.99)).sum::<f64>() };
     ArrivalSummary {
@@ -327,13 +333,9 @@ fn law_summary(m: &Manifest, law: Law, rows: &[&Record]) -> LawSummary {
     let failures = rows.iter().filter(|r| !r.error.is_empty()).take(5).map(|r| format!("sample {}: {}", r.sample, r.error)).collect();
     let s = &m.scenario;
     let total: Vec<f64> = ok.iter().map(|r| r.total_dv_mps).collect();
-    let per_tcm: Vec<Cost> = (0..m.tcms)
-        .map(|k| {
-            let v: Vec<f64> =
-                ok.iter().map(|r| r.tcm_dv_mps.get(k).map_or(f64::NAN, |d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())).collect();
-            Cost::of(&v, s.bootstrap, s.seed)
-        })
-        .collect();
+    let norm = |d: &[f64; 3]| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let tcms: Vec<Vec<f64>> = (0..m.tcms).map(|k| ok.iter().map(|r| r.tcm_dv_mps.get(k).map_or(f64::NAN, norm)).collect()).collect();
+    let per_tcm: Vec<Cost> = tcms.iter().map(|v| Cost::of(v, s.bootstrap, s.seed)).collect();
     let mut targets = BTreeMap::new();
     for (e, f) in m.flybys.iter().enumerate() {
         for (q, name) in QUANTITIES.iter().enumerate() {
@@ -343,7 +345,7 @@ fn law_summary(m: &Manifest, law: Law, rows: &[&Record]) -> LawSummary {
     }
     let fin: Vec<f64> = ok.iter().map(|r| r.final_position_error_km).collect();
     let fin_v: Vec<f64> = ok.iter().map(|r| r.final_velocity_error_mps).collect();
-    let arrival = m.arrival.as_ref().map(|a| arrival_summary(m, a, rows, &per_tcm));
+    let arrival = m.arrival.as_ref().map(|a| arrival_summary(m, a, rows, &ok, &tcms, &per_tcm));
     LawSummary {
         samples: ok.len(),
         failed: rows.len() - ok.len(),

@@ -19,7 +19,7 @@ use crate::campaign::manifest::HistoryEpoch;
 use crate::campaign::manifest::{ArrivalRow, TimelineRow};
 use crate::campaign::sample::{Draws, SampleError};
 use crate::campaign::scenario::{Linearisation, NavMode, Scenario, Timeline};
-use crate::campaign::store::{history_row, knowledge_row, ArrivalColumns, GuidanceColumns, Record, HISTORY};
+use crate::campaign::store::{history_row, knowledge_row, ArrivalColumns, GuidanceColumns, Record};
 use crate::libration::design::{Design, EarthMoonScenario};
 use crate::libration::uplink::timeline;
 use crate::libration::uplink::EarthMoonUplinkError;
@@ -186,47 +186,30 @@ impl FlownTransfer {
         })
     }
 
-    /// Sample `index`'s record, flown with `law` (`result`) or failed.
-    pub fn record(&self, law: Law, index: u64, result: Result<EarthMoonSample, SampleError>) -> Record {
-        let k = self.flights.plan.tcms.len();
-        match result {
-            Ok(s) => Record {
-                sample: index,
-                law,
-                error: String::new(),
-                total_dv_mps: s.tcm_dv_mps.iter().map(|v| v.iter().map(|x| x * x).sum::<f64>().sqrt()).sum(),
-                tcm_dv_mps: s.tcm_dv_mps,
-                tcm_status: s.status,
-                flybys: Vec::new(),
-                final_position_error_km: s.arrival.distance_km,
-                final_velocity_error_mps: s.him_mps.iter().map(|v| v * v).sum::<f64>().sqrt(),
-                knowledge: s.arc_ends.iter().map(knowledge_row).collect(),
-                tracking: [s.tracking.used, s.tracking.rejected, s.tracking.outliers_planted, s.tracking.outliers_rejected],
-                history: s.history.iter().map(history_row).collect(),
-                guidance: GuidanceColumns::nominal(k),
-                arrival: Some(ArrivalColumns {
-                    epoch_s: s.arrival.epoch.0 - self.flights.transfer.arrival.0,
-                    him_mps: s.him_mps,
-                    synodic_km: SynodicFrame::at(self.kernel.as_ref(), s.arrival.epoch, false)
-                        .map_or([f64::NAN; 3], |f| f.rotate_in(&[s.arrival.relative[0], s.arrival.relative[1], s.arrival.relative[2]])),
-                }),
-            },
-            Err(e) => Record {
-                sample: index,
-                law,
-                error: e.to_string(),
-                total_dv_mps: f64::NAN,
-                tcm_dv_mps: vec![[f64::NAN; 3]; k],
-                tcm_status: vec![0; k],
-                flybys: Vec::new(),
-                final_position_error_km: f64::NAN,
-                final_velocity_error_mps: f64::NAN,
-                knowledge: vec![[f64::NAN; crate::campaign::store::KNOWLEDGE]; k],
-                tracking: [0; 4],
-                history: vec![[f32::NAN; HISTORY]; self.history().len()],
-                guidance: GuidanceColumns::failed(k),
-                arrival: Some(ArrivalColumns::FAILED),
-            },
+    /// Sample `index`'s record, flown with `law`.
+    pub fn record(&self, law: Law, index: u64, s: EarthMoonSample) -> Record {
+        let norm = |v: &[f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let relative = [s.arrival.relative[0], s.arrival.relative[1], s.arrival.relative[2]];
+        Record {
+            sample: index,
+            law,
+            error: String::new(),
+            total_dv_mps: s.tcm_dv_mps.iter().map(norm).sum(),
+            tcm_status: s.status,
+            flybys: Vec::new(),
+            final_position_error_km: s.arrival.distance_km,
+            final_velocity_error_mps: norm(&s.him_mps),
+            knowledge: s.arc_ends.iter().map(knowledge_row).collect(),
+            tracking: s.tracking.columns(),
+            history: s.history.iter().map(history_row).collect(),
+            guidance: GuidanceColumns::nominal(s.tcm_dv_mps.len()),
+            arrival: Some(ArrivalColumns {
+                epoch_s: s.arrival.epoch.0 - self.flights.transfer.arrival.0,
+                him_mps: s.him_mps,
+                synodic_km: SynodicFrame::at(self.kernel.as_ref(), s.arrival.epoch, false)
+                    .map_or([f64::NAN; 3], |f| f.rotate_in(&relative)),
+            }),
+            tcm_dv_mps: s.tcm_dv_mps,
         }
     }
 }

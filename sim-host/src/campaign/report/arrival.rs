@@ -6,7 +6,7 @@
 //! distance against its limit, and the arrival's dispersion on the
 //! synodic axes.
 
-use super::{color, column, esc, law_label, light};
+use super::{color, column, empirical_cdf, esc, law_label, light};
 use crate::campaign::figure::{figure, Series};
 use crate::campaign::stats::{sorted, Cost};
 use crate::campaign::store::Record;
@@ -70,16 +70,9 @@ pub fn text(s: &Summary) -> String {
     t
 }
 
-/// The CDF of `x` as a step line.
+/// The empirical CDF of `x` as a step line.
 fn cdf(name: String, c: RGBColor, x: &[f64]) -> Series {
-    let srt = sorted(x);
-    let n = srt.len() as f64;
-    Series {
-        name,
-        color: c,
-        points: srt.iter().enumerate().flat_map(|(j, &v)| [(v, j as f64 / n), (v, (j + 1) as f64 / n)]).collect(),
-        dashed: false,
-    }
+    empirical_cdf(name, c, &sorted(x))
 }
 
 /// The section in HTML (tables and figures); empty for the tour.
