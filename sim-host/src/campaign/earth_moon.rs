@@ -20,12 +20,12 @@
 
 mod flown;
 
-pub use flown::FlownTransfer;
+pub use flown::{FlownTransfer, OpenedDesign};
 
 use super::sample::{estimate_error, executed, recentre, surrogate_fix, Draws, ErrorModel, SampleError, Tracking, TrackingCounts, SLOTS};
 use crate::ground::filter::{Burn, Ground};
 use crate::libration::arrival::{halo_arrival, ArrivalError, HaloArrival, HaloTrack};
-use crate::libration::flow::{flow, FlowError};
+use crate::libration::flow::{flow, flow_with, FlowError};
 use crate::libration::quasi_halo::QuasiHalo;
 use crate::libration::transfer::Transfer;
 use crate::libration::uplink::{dg_plan, timeline, EarthMoonUplinkError, FilterPlan, TcmDays};
@@ -285,21 +285,24 @@ impl Passage {
         Ok(link.step(t, &Input::Fix(fix))?)
     }
 
-    /// TCM `k` as commanded in `reply`: recorded, known to the ground with
-    /// its execution 1σ, and flown with this sample's execution errors.
+    /// TCM `k` as commanded in `reply`: recorded (the correction), known to
+    /// the ground with its execution 1σ, and flown with this sample's
+    /// execution errors, on top of the transfer's nominal impulse there.
     fn burn(&mut self, s: &EarthMoonSetup, k: usize, slot: &TcmSlot, reply: &Reply, draws: &Draws) -> Result<(), SampleError> {
         let e = &s.errors;
         self.status.push(reply.status);
         let dv = reply.command.map_or(DeltaV::ZERO, |c| c.dv);
         self.tcm_dv_mps.push(dv.mps());
         self.fly_to(s, slot.epoch)?;
+        let nominal = s.transfer.impulse_at(slot.epoch);
+        let total: [f64; 3] = core::array::from_fn(|i| nominal[i] + dv.0[i]);
         self.burns.push(Burn {
-            maneuver: Maneuver { epoch: slot.epoch, dv_kms: dv.0 },
+            maneuver: Maneuver { epoch: slot.epoch, dv_kms: total },
             magnitude: e.tcm_magnitude,
             pointing_rad: e.tcm_pointing_deg * DEG,
         });
         let z = draws.tcm_at(k % SLOTS);
-        let burnt = executed(&dv.0, e.tcm_magnitude * z[0], e.tcm_pointing_deg * DEG * z[1], e.tcm_pointing_deg * DEG * z[2]);
+        let burnt = executed(&total, e.tcm_magnitude * z[0], e.tcm_pointing_deg * DEG * z[1], e.tcm_pointing_deg * DEG * z[2]);
         for (v, b) in self.x[3..].iter_mut().zip(burnt) {
             *v += b;
         }
@@ -386,7 +389,7 @@ impl EarthMoonFlights {
                 let mut states = Vec::with_capacity(candidates.len());
                 let (mut t, mut x) = (transfer.departure, transfer.departure_state);
                 for c in &candidates {
-                    x = flow(dynamics, t, &x, c.epoch)?;
+                    x = flow_with(dynamics, t, &x, c.epoch, &transfer.impulses)?;
                     t = c.epoch;
                     states.push(x);
                 }

@@ -54,6 +54,9 @@ pub struct ArrivalRow {
     pub smim_mps: f64,
     /// The nominal HIM, m/s.
     pub him_mps: f64,
+    /// The nominal TCM impulses (the integrated approach's), m/s.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub impulses_mps: Vec<f64>,
     /// The arrival's allowed distance from the quasi-halo, km.
     pub within_km: f64,
 }

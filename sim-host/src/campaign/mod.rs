@@ -137,6 +137,12 @@ impl Campaign {
     /// manifest instead of flybys.
     fn earth_moon(scenario: Scenario) -> Result<Campaign, CampaignError> {
         let flown = FlownTransfer::open(&scenario)?;
+        Ok(Campaign::of_transfer(scenario, flown))
+    }
+
+    /// The campaign of an Earth–Moon `scenario` flying `flown` (its
+    /// transfer, or one the integrated approach moved).
+    pub fn of_transfer(scenario: Scenario, flown: FlownTransfer) -> Campaign {
         let plan = flown.flights.plan.clone();
         let id = plan.id();
         let schedule = flown.flights.filter.as_ref().map(|(_, s)| s.clone());
@@ -157,14 +163,14 @@ impl Campaign {
             arrival: Some(flown.row.clone()),
             scenario,
         };
-        Ok(Campaign {
+        Campaign {
             manifest,
             schedule,
             plans: vec![(Law::Dg, plan, id)],
             kind: Kind::EarthMoon(Box::new(flown)),
             design: Design::Random,
             fallbacks_told: AtomicU64::new(0),
-        })
+        }
     }
 
     /// This campaign flying the points of a design named `label` (e.g.
@@ -211,11 +217,11 @@ impl Campaign {
     }
 
     /// The deterministic maneuvers' Δv, m/s: the tour's maneuvers, or the
-    /// Earth–Moon transfer's SMIM and HIM.
+    /// Earth–Moon transfer's SMIM, nominal TCM impulses and HIM.
     pub fn deterministic_dv_mps(&self) -> Vec<f64> {
         match &self.kind {
             Kind::Tour(t) => t.nominal.maneuvers_dv_mps.clone(),
-            Kind::EarthMoon(f) => vec![f.row.smim_mps, f.row.him_mps],
+            Kind::EarthMoon(f) => [f.row.smim_mps].into_iter().chain(f.row.impulses_mps.iter().copied()).chain([f.row.him_mps]).collect(),
         }
     }
 

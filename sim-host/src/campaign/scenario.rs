@@ -126,8 +126,23 @@ pub struct OptimiseSettings {
     /// The final-dispersion constraint: the final position within this
     /// of its nominal, km ...
     pub final_position_km: f64,
-    /// ... with at least this probability.
+    /// ... with at least this probability (on an Earth–Moon transfer the
+    /// bound is `earth_moon.within_km`).
     pub final_probability: f64,
+    /// An Earth–Moon transfer's box (Problem 1, docs/METHODS.md §9.8),
+    /// where continuity at the LLO is still reached from the designed
+    /// transfer (LUMIO's: an hour of departure costs 20 m/s, 2.4 h of
+    /// arrival no longer meets the LLO, a degree of inclination 90 m/s):
+    /// the departure within this of the designed one, hours ...
+    pub departure_window_h: f64,
+    /// ... the arrival within this of the designed one, hours ...
+    pub arrival_window_h: f64,
+    /// ... each LLO angle (i, Ω, ω, ν) within this of the designed one,
+    /// degrees ...
+    pub angle_window_deg: f64,
+    /// ... and each component of the nominal TCM1 and TCM2 impulses
+    /// within these of zero, m/s.
+    pub impulse_window_mps: [f64; 2],
 }
 
 impl Default for OptimiseSettings {
@@ -139,6 +154,10 @@ impl Default for OptimiseSettings {
             maneuver_after_ca_days: 1.0,
             final_position_km: 10.0,
             final_probability: 0.99,
+            departure_window_h: 1.0,
+            arrival_window_h: 2.0,
+            angle_window_deg: 1.0,
+            impulse_window_mps: [10.0, 5.0],
         }
     }
 }
@@ -159,6 +178,11 @@ impl OptimiseSettings {
             ("maneuver_after_ca_days", o.maneuver_after_ca_days, o.maneuver_after_ca_days >= 0.0, "must be finite and ≥ 0"),
             ("final_position_km", o.final_position_km, o.final_position_km > 0.0, "must be finite and > 0"),
             ("final_probability", o.final_probability, o.final_probability > 0.0 && o.final_probability < 1.0, "must lie in (0, 1)"),
+            ("departure_window_h", o.departure_window_h, o.departure_window_h >= 0.0, "must be finite and ≥ 0"),
+            ("arrival_window_h", o.arrival_window_h, o.arrival_window_h >= 0.0, "must be finite and ≥ 0"),
+            ("angle_window_deg", o.angle_window_deg, (0.0..=90.0).contains(&o.angle_window_deg), "must lie in [0, 90]"),
+            ("impulse_window_mps", o.impulse_window_mps[0], o.impulse_window_mps[0] >= 0.0, "must be finite and ≥ 0"),
+            ("impulse_window_mps", o.impulse_window_mps[1], o.impulse_window_mps[1] >= 0.0, "must be finite and ≥ 0"),
         ] {
             if !(v.is_finite() && ok) {
                 return Err((key, v, why));

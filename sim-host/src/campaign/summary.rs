@@ -115,7 +115,7 @@ fn arrival_summary(
     let him: Vec<f64> = ok.iter().map(|r| r.final_velocity_error_mps).collect();
     let epoch: Vec<f64> = ok.iter().map(|r| r.arrival.map_or(f64::NAN, |x| x.epoch_s)).collect();
     let within = distance.iter().filter(|&&d| d <= a.within_km).count();
-    let dv_d = a.smim_mps + a.him_mps;
+    let dv_d = a.smim_mps + a.him_mps + a.impulses_mps.iter().sum::<f64>();
     let q99 =
         |idx: &[usize]| -> f64 { tcms.iter().map(|v| kqe(&sorted(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>()), 0.99)).sum::<f64>() };
     ArrivalSummary {

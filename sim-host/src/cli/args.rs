@@ -101,6 +101,39 @@ impl ScenarioArgs {
     }
 }
 
+/// Which designed transfer an Earth–Moon scenario flies, from the command
+/// line.
+#[derive(clap::Args, Clone, Default)]
+pub struct TransferArgs {
+    /// An earth-moon scenario: the design.json of `sim-host nominal
+    /// --design` whose transfer it flies (overrides earth_moon.design).
+    #[arg(long, value_name = "FILE")]
+    pub design: Option<PathBuf>,
+    /// An earth-moon scenario: the transfer flown, from 1 as the design's
+    /// table numbers them (overrides earth_moon.transfer).
+    #[arg(long, value_name = "N")]
+    pub transfer: Option<usize>,
+}
+
+impl TransferArgs {
+    /// Put the flags over `sc`'s `[earth_moon]` table; refused on a tour.
+    pub fn over(&self, sc: &mut Scenario) -> Result<(), Error> {
+        match sc.earth_moon.as_mut() {
+            Some(em) => {
+                if let Some(d) = &self.design {
+                    em.design = std::fs::canonicalize(d).unwrap_or_else(|_| d.clone()).display().to_string();
+                }
+                em.transfer = self.transfer.unwrap_or(em.transfer);
+                Ok(())
+            }
+            None if self.design.is_some() || self.transfer.is_some() => Err(Error::Refused(
+                "--design and --transfer choose the transfer of an earth-moon scenario; this scenario is a tour's".into(),
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
 /// The scenario `file` names, the reference one without it: the one
 /// loader of every command.
 pub fn load_scenario(file: Option<&ScenarioFile>) -> Result<Scenario, Error> {

@@ -2,7 +2,7 @@
 //! with the command line's overrides, flown (or written as a Slurm job
 //! array) into a directory its shards share.
 
-use crate::cli::args::{at_least_one, guidance_mode, LinkArgs, RunArgs, ScenarioArgs, ScenarioFile};
+use crate::cli::args::{at_least_one, guidance_mode, LinkArgs, RunArgs, ScenarioArgs, ScenarioFile, TransferArgs};
 use crate::cli::fly::{announce, fly_parts, merge, Flight};
 use crate::cli::sbatch::{emit_sbatch_script, SbatchJob};
 use crate::cli::Error;
@@ -56,14 +56,8 @@ pub struct Args {
     /// minutes of its nominal epoch (overrides guidance.free_time_min).
     #[arg(long, value_name = "MIN")]
     free_time_min: Option<f64>,
-    /// An earth-moon campaign: the design.json of `sim-host nominal
-    /// --design` whose transfer it flies (overrides earth_moon.design).
-    #[arg(long, value_name = "FILE")]
-    design: Option<PathBuf>,
-    /// An earth-moon campaign: the transfer flown, from 1 as the design's
-    /// table numbers them (overrides earth_moon.transfer).
-    #[arg(long, value_name = "N")]
-    transfer: Option<usize>,
+    #[command(flatten)]
+    transfer: TransferArgs,
     #[command(flatten)]
     run: RunArgs,
     /// Run slice K of N ("K/N"; "/N" takes K from SLURM_ARRAY_TASK_ID,
@@ -112,20 +106,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         sc.guidance.free_time_min = FreeTimes::Every(min);
     }
     sc.check_passes()?;
-    match sc.earth_moon.as_mut() {
-        Some(em) => {
-            if let Some(d) = &args.design {
-                em.design = std::fs::canonicalize(d).unwrap_or_else(|_| d.clone()).display().to_string();
-            }
-            em.transfer = args.transfer.unwrap_or(em.transfer);
-        }
-        None if args.design.is_some() || args.transfer.is_some() => {
-            return Err(Error::Refused(
-                "--design and --transfer choose the transfer of an earth-moon campaign; this scenario is a tour's".into(),
-            ))
-        }
-        None => {}
-    }
+    args.transfer.over(&mut sc)?;
     if let Some(file) = args.emit_sbatch {
         let tasks = match &args.shard {
             Some(s) => Shard::parse(s, Some("0"))?.count,

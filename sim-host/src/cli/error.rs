@@ -7,6 +7,7 @@ use sim_host::campaign::CampaignError;
 use sim_host::links::OpenError;
 use sim_host::optimise::driver::DriverError;
 use sim_host::optimise::run::OptimiseError;
+use sim_host::optimise::transfer::TransferOptimiseError;
 use sim_host::physics::choice::ChoiceError;
 use sim_host::physics::propagate::PropagationError;
 use sim_host::physics::time::EpochError;
@@ -58,6 +59,8 @@ pub enum Error {
     Uq(#[from] UqError),
     #[error(transparent)]
     Optimise(#[from] OptimiseError),
+    #[error(transparent)]
+    TransferOptimise(#[from] TransferOptimiseError),
     #[error(transparent)]
     Driver(#[from] DriverError),
     #[error(transparent)]

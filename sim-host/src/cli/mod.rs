@@ -12,6 +12,7 @@ mod fly;
 mod libration;
 mod nominal;
 mod optimise;
+mod optimise_transfer;
 mod parts;
 mod propagate;
 mod sbatch;
@@ -89,6 +90,12 @@ enum Command {
     /// epoch spelled out), its nominal (JSON, OEM), evaluations.jsonl (a
     /// rerun resumes from it) and report.md; then flies the rules' and the
     /// optimised schedule on fresh samples with every law of the scenario.
+    /// On an earth-moon campaign scenario, Problem 1 on its transfer
+    /// (docs/METHODS.md §9.8): departure, time of flight, LLO angles, TCM
+    /// epochs and nominal TCM impulses for Δv_D + Σ_j Q(0.99, ‖δv_j‖)
+    /// under P(arrival within earth_moon.within_km) ≥ p; writes
+    /// transfer.json, evaluations.jsonl and report.md, then flies the
+    /// first guess and the optimum on fresh samples.
     Optimise(optimise::Args),
     /// The ephemeris: `compare` puts the embedded one beside a kernel.
     Ephemeris {

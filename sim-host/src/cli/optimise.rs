@@ -1,8 +1,9 @@
 //! `sim-host optimise`: the TCM epochs and the designed maneuvers'
 //! epochs of a scenario optimised for one law's stochastic cost, resumed
-//! from its log, then verified on fresh samples.
+//! from its log, then verified on fresh samples; on an Earth–Moon
+//! scenario, Problem 1 on its transfer ([`crate::cli::optimise_transfer`]).
 
-use crate::cli::args::{at_least_one, load_scenario, positive, RunArgs, ScenarioFile};
+use crate::cli::args::{at_least_one, positive, RunArgs, ScenarioArgs, ScenarioFile, TransferArgs};
 use crate::cli::error::{json, write};
 use crate::cli::fly::{fly_parts, Flight};
 use crate::cli::Error;
@@ -20,13 +21,14 @@ use std::time::Instant;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Scenario TOML, or "reference" (default: the built-in reference
-    /// scenario).
-    #[arg(long, value_name = "FILE")]
-    scenario: Option<ScenarioFile>,
-    /// The law whose cost is optimised.
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// The law whose cost is optimised (a tour's; an earth-moon
+    /// transfer's is DG).
     #[arg(long, value_enum)]
-    law: Law,
+    law: Option<Law>,
+    #[command(flatten)]
+    transfer: TransferArgs,
     /// The optimiser.
     #[arg(long, value_enum, default_value = "cobyla")]
     method: Method,
@@ -47,9 +49,11 @@ pub struct Args {
     /// then minimises the constraint's violation and says so).
     #[arg(long, allow_negative_numbers = true, value_parser = positive)]
     final_position_km: Option<f64>,
-    /// COBYLA's initial step, as a fraction of each window.
-    #[arg(long, default_value = "0.25", allow_negative_numbers = true, value_parser = positive)]
-    rho_begin: f64,
+    /// COBYLA's initial step, as a fraction of each window (default a
+    /// quarter on a tour, a tenth on an earth-moon transfer, whose cost
+    /// is steep in its epochs and angles).
+    #[arg(long, allow_negative_numbers = true, value_parser = positive)]
+    rho_begin: Option<f64>,
     /// Stop when a step moves every epoch by less than this fraction of its window.
     #[arg(long, default_value = "0.002", allow_negative_numbers = true, value_parser = positive)]
     x_tol: f64,
@@ -67,7 +71,8 @@ pub struct Args {
     #[arg(long)]
     verify_seed: Option<u64>,
     /// Output directory (default: optimise-europa for the reference
-    /// scenario, optimise-STEM for a scenario file STEM.toml).
+    /// scenario, optimise-STEM for a scenario file STEM.toml,
+    /// optimise-STEM-transfer-N for an earth-moon one's transfer N).
     #[arg(long)]
     out: Option<PathBuf>,
     #[command(flatten)]
@@ -75,8 +80,15 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Error> {
-    let out = args.out.clone().unwrap_or_else(|| ScenarioFile::default_out(args.scenario.as_ref(), "optimise"));
-    let mut sc = load_scenario(args.scenario.as_ref())?;
+    let mut sc = args.scenario.load()?;
+    args.transfer.over(&mut sc)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let stem = ScenarioFile::default_out(args.scenario.file.as_ref(), "optimise");
+        match &sc.earth_moon {
+            Some(em) => PathBuf::from(format!("{}-transfer-{}", stem.display(), em.transfer)),
+            None => stem,
+        }
+    });
     sc.seed = args.seed.unwrap_or(sc.seed);
     sc.optimise.samples = args.samples.unwrap_or(sc.optimise.samples);
     sc.optimise.max_evaluations = args.max_evaluations.map_or(sc.optimise.max_evaluations, |n| n as usize);
@@ -84,7 +96,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     let settings = Settings {
         method: args.method,
         max_evaluations: sc.optimise.max_evaluations,
-        rho_begin: args.rho_begin,
+        rho_begin: args.rho_begin.unwrap_or(if sc.earth_moon.is_some() { 0.1 } else { 0.25 }),
         x_tol: args.x_tol,
         fd_step: args.fd_step,
     };
@@ -96,7 +108,14 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         options: LinkOptions::default(),
         every: args.run.every(),
     };
-    optimise(sc, args.law, &settings, args.noise_seeds, verify, &fly)
+    if sc.earth_moon.is_some() {
+        if args.law.is_some_and(|l| l != Law::Dg) {
+            return Err(Error::Refused("an earth-moon transfer flies DG alone: --law dg, or no --law".into()));
+        }
+        return crate::cli::optimise_transfer::optimise(sc, &settings, verify, &fly);
+    }
+    let law = args.law.ok_or_else(|| Error::Refused("--law: the law whose cost the tour's schedule is optimised for (tg or dg)".into()))?;
+    optimise(sc, law, &settings, args.noise_seeds, verify, &fly)
 }
 
 /// Check everything, measure the noise if asked, run the driver on its

@@ -84,3 +84,82 @@ pub fn flow_stm(dynamics: &EarthMoonDynamics, t0: Epoch, x0: &[f64; 6], t1: Epoc
     }
     Ok((core::array::from_fn(|i| y[i]), stm_of(&y)))
 }
+
+/// A deterministic impulse of a nominal: `Δv` added to the velocity at
+/// `epoch`, km/s (a nominal TCM of the integrated approach,
+/// docs/METHODS.md §9.8).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Impulse {
+    /// When.
+    pub epoch: Epoch,
+    /// `Δv`, km/s, ICRF.
+    pub dv_kms: [f64; 3],
+}
+
+/// The impulses a flight from `t0` to `t1` crosses, in the order met: an
+/// impulse at `e` is on the flight when `e ∈ [min(t0, t1), max(t0, t1))`,
+/// so that a state at an impulse's epoch is the one before it (a chain
+/// node at a TCM holds the pre-burn state, and a flight leaving it burns
+/// first; a backward flight ending there takes the impulse off).
+fn crossed(impulses: &[Impulse], t0: Epoch, t1: Epoch) -> Vec<Impulse> {
+    let (lo, hi) = if t0.0 <= t1.0 { (t0.0, t1.0) } else { (t1.0, t0.0) };
+    let mut on: Vec<Impulse> = impulses.iter().filter(|i| i.epoch.0 >= lo && i.epoch.0 < hi).copied().collect();
+    on.sort_by(|a, b| if t0.0 <= t1.0 { a.epoch.0.total_cmp(&b.epoch.0) } else { b.epoch.0.total_cmp(&a.epoch.0) });
+    on
+}
+
+/// The state at `t1` from `x0` at `t0` with `impulses` (either direction;
+/// flown backward, an impulse is taken off the velocity) and
+/// `Φ(t1, t0)`: the product of the legs' STMs, an impulse fixed in
+/// advance being the identity on a deviation.
+pub fn flow_stm_with(
+    dynamics: &EarthMoonDynamics,
+    t0: Epoch,
+    x0: &[f64; 6],
+    t1: Epoch,
+    impulses: &[Impulse],
+) -> Result<([f64; 6], Stm), FlowError> {
+    let on = crossed(impulses, t0, t1);
+    if on.is_empty() {
+        return flow_stm(dynamics, t0, x0, t1);
+    }
+    let sign = if t0.0 <= t1.0 { 1.0 } else { -1.0 };
+    let (mut t, mut x, mut phi) = (t0, *x0, nalgebra::Matrix6::<f64>::identity());
+    for imp in on {
+        if imp.epoch != t {
+            let (y, m) = flow_stm(dynamics, t, &x, imp.epoch)?;
+            (t, x, phi) = (imp.epoch, y, m.matrix() * phi);
+        }
+        for k in 0..3 {
+            x[3 + k] += sign * imp.dv_kms[k];
+        }
+    }
+    if t != t1 {
+        let (y, m) = flow_stm(dynamics, t, &x, t1)?;
+        (x, phi) = (y, m.matrix() * phi);
+    }
+    Ok((x, Stm::from_matrix(&phi)))
+}
+
+/// The state at `t1` from `x0` at `t0` with `impulses`, as
+/// [`flow_stm_with`] without the STM.
+pub fn flow_with(dynamics: &EarthMoonDynamics, t0: Epoch, x0: &[f64; 6], t1: Epoch, impulses: &[Impulse]) -> Result<[f64; 6], FlowError> {
+    let on = crossed(impulses, t0, t1);
+    if on.is_empty() {
+        return flow(dynamics, t0, x0, t1);
+    }
+    let sign = if t0.0 <= t1.0 { 1.0 } else { -1.0 };
+    let (mut t, mut x) = (t0, *x0);
+    for imp in on {
+        if imp.epoch != t {
+            (t, x) = (imp.epoch, flow(dynamics, t, &x, imp.epoch)?);
+        }
+        for k in 0..3 {
+            x[3 + k] += sign * imp.dv_kms[k];
+        }
+    }
+    if t != t1 {
+        x = flow(dynamics, t, &x, t1)?;
+    }
+    Ok(x)
+}

@@ -16,7 +16,7 @@
 //! six others, solved by SLSQP (Kraft 1988, the project's optimiser) with
 //! central-difference gradients.
 
-use crate::libration::flow::{flow_stm, FlowError};
+use crate::libration::flow::{flow_stm_with, FlowError, Impulse};
 use crate::libration::llo::{LloAngles, LloShape};
 use crate::libration::manifold::{ManifoldLeg, Periselene};
 use crate::libration::quasi_halo::{QuasiHalo, QuasiHaloError};
@@ -125,6 +125,11 @@ pub struct Transfer {
     pub evaluations: usize,
     /// How SLSQP ended.
     pub status: String,
+    /// The nominal TCM impulses between the SMIM and the HIM (the
+    /// integrated approach's, [`shaped`]); none for a transfer designed by
+    /// [`optimise`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub impulses: Vec<Impulse>,
 }
 
 impl Transfer {
@@ -146,6 +151,21 @@ impl Transfer {
     /// `‖Δv_SMIM‖ + ‖Δv_HIM‖`, m/s.
     pub fn total_dv_m_s(&self) -> f64 {
         self.smim_m_s() + self.him_m_s()
+    }
+
+    /// `‖Δv‖` of each nominal impulse, m/s.
+    pub fn impulses_m_s(&self) -> Vec<f64> {
+        self.impulses.iter().map(|i| 1e3 * norm3(&i.dv_kms)).collect()
+    }
+
+    /// The nominal impulse at `epoch`, km/s (zero where there is none).
+    pub fn impulse_at(&self, epoch: Epoch) -> [f64; 3] {
+        self.impulses.iter().filter(|i| i.epoch == epoch).fold([0.0; 3], |a, i| core::array::from_fn(|k| a[k] + i.dv_kms[k]))
+    }
+
+    /// The deterministic cost `Δv_D = ‖Δv_SMIM‖ + Σ‖Δv_impulse‖ + ‖Δv_HIM‖`, m/s.
+    pub fn deterministic_dv_m_s(&self) -> f64 {
+        self.total_dv_m_s() + self.impulses_m_s().iter().sum::<f64>()
     }
 }
 
@@ -195,22 +215,34 @@ const HOUR_S: f64 = 3_600.0;
 /// integrator's noise after a backward flight past the Moon (10⁻⁴ km).
 const CONTINUITY_KM: f64 = 1e-4;
 
-/// Meet `target` (geocentric, km) at `t_d` from the arrival at `t_a` by
-/// Newton's method on `Δv_HIM` from `dv_him`, each step halved until the
-/// miss falls (the backward flight past the Moon is far from linear).
+/// Continuity a shaped transfer accepts where Newton's method stalls
+/// above [`CONTINUITY_KM`], km: 10 m, within the design's own re-flight
+/// (its transfers re-flown arrive 1–43 m from where they were solved).
+const SHAPED_KM: f64 = 1e-2;
+
+/// Continuity an intermediate step of the continuation accepts, km: it
+/// only starts the next step.
+const STEP_KM: f64 = 1.0;
+
+/// Meet `target` (geocentric, km) at `t_d` from the arrival at `t_a`,
+/// through `impulses` on the way, by Newton's method on `Δv_HIM` from
+/// `dv_him`, each step halved until the
+/// miss falls (the backward flight past the Moon is far from linear), in
+/// at most `iterations` steps to [`CONTINUITY_KM`]; where the steps stall
+/// above it, a miss below `accept_km` is met.
 fn meet(
     dynamics: &EarthMoonDynamics,
     halo: &QuasiHalo,
     t_d: Epoch,
     t_a: Epoch,
     target: &[f64; 3],
-    dv_him: [f64; 3],
-    iterations: usize,
+    (dv_him, impulses): ([f64; 3], &[Impulse]),
+    (iterations, accept_km): (usize, f64),
 ) -> Result<Meeting, TransferError> {
     let h = halo.state_at(dynamics, t_a)?;
     let fly = |dv: &[f64; 3]| -> Result<Meeting, TransferError> {
         let x_a = [h[0], h[1], h[2], h[3] - dv[0], h[4] - dv[1], h[5] - dv[2]];
-        let (x_d, stm) = flow_stm(dynamics, t_a, &x_a, t_d)?;
+        let (x_d, stm) = flow_stm_with(dynamics, t_a, &x_a, t_d, impulses)?;
         let continuity_km = norm3(&core::array::from_fn(|k| x_d[k] - target[k]));
         Ok(Meeting { dv_him: *dv, state: x_d, stm, arrival_state: x_a, halo_state: h, continuity_km })
     };
@@ -239,6 +271,9 @@ fn meet(
             Some(f) => m = f,
             None => break,
         }
+    }
+    if m.continuity_km < accept_km {
+        return Ok(m);
     }
     Err(TransferError::Continuity(m.continuity_km))
 }
@@ -324,7 +359,7 @@ fn meet_guess(dynamics: &EarthMoonDynamics, halo: &QuasiHalo, shape: &LloShape, 
     for k in 1..=10 {
         let s = k as f64 / 10.0;
         let target: [f64; 3] = core::array::from_fn(|c| moon[c] + (1.0 - s) * guess.periselene.state[c] + s * llo[c]);
-        let m = meet(dynamics, halo, t_d, guess.arrival, &target, dv, 30)?;
+        let m = meet(dynamics, halo, t_d, guess.arrival, &target, (dv, &[]), (30, CONTINUITY_KM))?;
         dv = m.dv_him;
         last = Some(m);
     }
@@ -354,7 +389,7 @@ pub fn optimise(
         let llo = shape.state(&angles);
         let target = core::array::from_fn(|c| moon[c] + llo[c]);
         let from = *warm.borrow();
-        let m = meet(dynamics, halo, td, ta, &target, from, 6)?;
+        let m = meet(dynamics, halo, td, ta, &target, (from, &[]), (6, CONTINUITY_KM))?;
         let (j, g, dv_s) = cost_and_gradient(dynamics, shape, &m, td, ta, &angles)?;
         Ok((j, g, m, dv_s))
     };
@@ -404,6 +439,7 @@ pub fn optimise(
         continuity_km: m.continuity_km,
         evaluations: evaluations.into_inner(),
         status,
+        impulses: Vec::new(),
     })
 }
 
@@ -433,7 +469,84 @@ pub fn reduced_cost(
     let moon = dynamics.ephemeris.state(LunarBody::Moon, t_d)?;
     let llo = shape.state(angles);
     let target = core::array::from_fn(|c| moon[c] + llo[c]);
-    let m = meet(dynamics, halo, t_d, t_a, &target, dv_him, 30)?;
+    let m = meet(dynamics, halo, t_d, t_a, &target, (dv_him, &[]), (30, CONTINUITY_KM))?;
     let (j, g, _) = cost_and_gradient(dynamics, shape, &m, t_d, t_a, angles)?;
     Ok((j, g, m.dv_him))
+}
+
+/// The transfer leaving the LLO at `angles` at `t_d` for the quasi-halo
+/// at `t_a` through the nominal `impulses` (the integrated approach's
+/// point, docs/METHODS.md §9.8): `Δv_HIM` fixed by position continuity at
+/// departure, `Δv_SMIM = v(t_d) − v_M − v_LLO`. The backward flight past
+/// the Moon is far from linear (a minute of departure moves the LLO's
+/// point by about 90 km along the transfer), so continuity is reached by
+/// continuation from `from`, the transfer the point is moved from: the
+/// epochs, angles and impulses moved from `from`'s to the point's in `K`
+/// equal steps, each meeting solved by Newton's method from the last
+/// (as [`optimise`] meets the LLO), `K` = 1, 4, 16 in turn until every
+/// step meets it. The answer depends on the point and `from` alone.
+pub fn shaped(
+    dynamics: &EarthMoonDynamics,
+    halo: &QuasiHalo,
+    shape: &LloShape,
+    from: &Transfer,
+    (t_d, t_a): (Epoch, Epoch),
+    angles: &LloAngles,
+    impulses: &[Impulse],
+) -> Result<Transfer, TransferError> {
+    let (a0, a1) = (from.angles.to_array(), angles.to_array());
+    // Step `s` of the way: its epochs and the LLO's geocentric state.
+    let at = |s: f64| -> Result<(Epoch, Epoch, [f64; 6]), TransferError> {
+        let td = Epoch(from.departure.0 + s * (t_d.0 - from.departure.0));
+        let ta = Epoch(from.arrival.0 + s * (t_a.0 - from.arrival.0));
+        let moon = dynamics.ephemeris.state(LunarBody::Moon, td)?;
+        let llo = shape.state(&LloAngles::from_array(core::array::from_fn(|k| a0[k] + s * (a1[k] - a0[k]))));
+        Ok((td, ta, core::array::from_fn(|c| moon[c] + llo[c])))
+    };
+    let mut last = TransferError::Continuity(f64::INFINITY);
+    for steps in [1usize, 4, 16] {
+        let mut dv = from.dv_him_kms;
+        let mut met = None;
+        for k in 1..=steps {
+            let s = k as f64 / steps as f64;
+            let (td, ta, target) = at(s)?;
+            let on: Vec<Impulse> = impulses.iter().map(|i| Impulse { epoch: i.epoch, dv_kms: i.dv_kms.map(|c| s * c) }).collect();
+            match meet(
+                dynamics,
+                halo,
+                td,
+                ta,
+                &[target[0], target[1], target[2]],
+                (dv, &on),
+                (30, if k < steps { STEP_KM } else { SHAPED_KM }),
+            ) {
+                Ok(m) => {
+                    dv = m.dv_him;
+                    met = Some(m);
+                }
+                Err(e) => {
+                    last = e;
+                    met = None;
+                    break;
+                }
+            }
+        }
+        if let Some(m) = met {
+            let (_, _, llo) = at(1.0)?;
+            return Ok(Transfer {
+                guess: from.guess,
+                departure: t_d,
+                arrival: t_a,
+                angles: *angles,
+                dv_smim_kms: core::array::from_fn(|k| m.state[3 + k] - llo[3 + k]),
+                dv_him_kms: m.dv_him,
+                departure_state: m.state,
+                continuity_km: m.continuity_km,
+                evaluations: steps,
+                status: format!("shaped: position continuity met by Newton's method on the HIM in {steps} continuation steps"),
+                impulses: impulses.to_vec(),
+            });
+        }
+    }
+    Err(last)
 }

@@ -15,7 +15,7 @@
 //! the nominal chain has the start, the arc ends, the TCMs and the end,
 //! and with the on-board filter every measurement epoch.
 
-use crate::libration::flow::{flow_stm, FlowError};
+use crate::libration::flow::{flow_stm_with, FlowError};
 use crate::libration::transfer::Transfer;
 use crate::physics::earth_moon::EarthMoonDynamics;
 use crate::physics::ephemeris::DAY_S;
@@ -82,6 +82,14 @@ pub enum EarthMoonUplinkError {
         /// The plan's capacity.
         capacity: usize,
     },
+    /// A nominal impulse of the transfer away from its TCMs.
+    #[error("the transfer's nominal impulse at {epoch} is at no TCM of the timeline (its TCMs: {tcms})")]
+    Impulse {
+        /// The impulse's epoch, ISO TDB.
+        epoch: String,
+        /// The TCMs' epochs, ISO TDB.
+        tcms: String,
+    },
     /// The plan failed its own validation.
     #[error("plan: {0:?}")]
     Plan(PlanError),
@@ -146,6 +154,10 @@ pub fn dg_plan(
 ) -> Result<Plan, EarthMoonUplinkError> {
     let (t0, x0, end) = (transfer.departure, transfer.departure_state, transfer.arrival);
     let opps = timeline(t0, end, days)?;
+    if let Some(i) = transfer.impulses.iter().find(|i| !opps.iter().any(|o| o.tcm == i.epoch)) {
+        let tcms = opps.iter().map(|o| iso_tdb(o.tcm)).collect::<Vec<_>>().join(", ");
+        return Err(EarthMoonUplinkError::Impulse { epoch: iso_tdb(i.epoch), tcms });
+    }
     let [p, v] = INITIAL_SIGMA.map(|s| s * s);
     let mut plan = Plan {
         version: PLAN_VERSION,
@@ -164,7 +176,8 @@ pub fn dg_plan(
         nodes: heapless::Vec::new(),
     };
     // The chain: the start, the measurement epochs, each arc end and TCM,
-    // the end; states and STMs node to node along the transfer.
+    // the end; states and STMs node to node along the transfer, a node at
+    // a TCM holding the state before its nominal impulse.
     let mut epochs = vec![t0];
     for o in &opps {
         epochs.extend([o.od_end, o.tcm]);
@@ -181,7 +194,7 @@ pub fn dg_plan(
     let mut states = vec![(x0, Stm::IDENTITY)];
     for w in epochs.windows(2) {
         let prev = states.last().map_or(x0, |s| s.0);
-        states.push(flow_stm(dynamics, w[0], &prev, w[1])?);
+        states.push(flow_stm_with(dynamics, w[0], &prev, w[1], &transfer.impulses)?);
     }
     for (e, (x, stm)) in epochs.iter().zip(&states) {
         let _ = plan.nodes.push(Node { epoch: *e, nominal: *x, stm: *stm });

@@ -3,9 +3,13 @@
 //! objective. The decision vector and its box ([`schedule`]), the
 //! objective and constraint from a campaign's records ([`objective`]), the
 //! optimiser with its resumable log ([`driver`]), and the run on a
-//! scenario with its report and verification ([`run`]).
+//! scenario with its report and verification ([`run`]); beside it, the
+//! Earth–Moon kind's Problem 1 (docs/METHODS.md §9.8): a transfer's
+//! departure, time of flight, LLO angles, TCM epochs and nominal TCM
+//! impulses ([`transfer`]).
 
 pub mod driver;
 pub mod objective;
 pub mod run;
 pub mod schedule;
+pub mod transfer;

@@ -2,11 +2,14 @@
 //! campaign's records (docs/METHODS.md §8):
 //!
 //! ```text
-//! J = Σ_m ‖Δv_m‖ + Σ_k Q(0.95, ‖Δv_k‖)          F̂_d(R) = (1/n) Σ_j Φ((R − e_j)/h) ≥ p
+//! J = Σ_m ‖Δv_m‖ + Σ_k Q(q, ‖Δv_k‖)          F̂_d(R) = (1/n) Σ_j Φ((R − e_j)/h) ≥ p
 //! ```
 //!
-//! with `Δv_m` the designed maneuvers of the nominal (EU1), `Q` the kernel
-//! quantile estimate of each TCM's ‖Δv‖ over the samples ([`kqe`]), and
+//! with `Δv_m` the designed maneuvers of the nominal (the tour's EU1; an
+//! Earth–Moon transfer's SMIM, nominal TCM impulses and HIM), `Q` the
+//! kernel quantile estimate at level `q` (0.95 on the tour, the thesis's
+//! 0.99 on an Earth–Moon transfer) of each TCM's ‖Δv‖ over the samples
+//! ([`kqe`]), and
 //! `F̂_d` the kernel estimate of the probability that the final position
 //! error `e` is within `R`. Both are smooth functions of the samples, so on
 //! common random numbers they are smooth in the decision vector wherever
@@ -25,8 +28,10 @@ use serde::{Deserialize, Serialize};
 pub struct Cost {
     /// ‖Δv‖ of each designed maneuver, m/s.
     pub maneuvers_mps: Vec<f64>,
-    /// Q(0.95) of each TCM's ‖Δv‖, m/s.
-    pub tcm_q95_mps: Vec<f64>,
+    /// The level `q` of the TCMs' quantiles.
+    pub level: f64,
+    /// Q(q) of each TCM's ‖Δv‖, m/s.
+    pub tcm_quantile_mps: Vec<f64>,
     /// J, m/s.
     pub j_mps: f64,
     /// F̂_d(R): the probability that the final position is within R.
@@ -49,11 +54,12 @@ pub fn robust_bandwidth(x: &[f64]) -> f64 {
 
 impl Cost {
     /// The cost of `records` (one law's) with the nominal's maneuvers
-    /// `maneuvers_mps`, the final-position bound `bound_km`.
-    pub fn of<'a>(records: impl IntoIterator<Item = &'a Record>, maneuvers_mps: &[f64], bound_km: f64) -> Cost {
+    /// `maneuvers_mps`, the TCMs' quantiles at `level`, the final-position
+    /// bound `bound_km`.
+    pub fn of<'a>(records: impl IntoIterator<Item = &'a Record>, maneuvers_mps: &[f64], level: f64, bound_km: f64) -> Cost {
         let records: Vec<&Record> = records.into_iter().collect();
         let ok: Vec<&Record> = records.iter().copied().filter(|r| r.error.is_empty()).collect();
-        let tcm_q95_mps = tcm_q95_mps(&ok);
+        let tcm_quantile_mps = tcm_quantile_mps(&ok, level);
         let errors: Vec<f64> = ok.iter().map(|r| r.final_position_error_km).collect();
         let final_within = if errors.is_empty() {
             0.0
@@ -62,9 +68,10 @@ impl Cost {
             kde_cdf(&errors, h, bound_km) * errors.len() as f64 / records.len() as f64
         };
         Cost {
-            j_mps: maneuvers_mps.iter().sum::<f64>() + tcm_q95_mps.iter().sum::<f64>(),
+            j_mps: maneuvers_mps.iter().sum::<f64>() + tcm_quantile_mps.iter().sum::<f64>(),
             maneuvers_mps: maneuvers_mps.to_vec(),
-            tcm_q95_mps,
+            level,
+            tcm_quantile_mps,
             final_within,
             samples: records.len(),
             failed: records.len() - ok.len(),
@@ -72,14 +79,14 @@ impl Cost {
     }
 }
 
-/// Q(0.95) of each TCM's ‖Δv‖ over `flown` (samples that succeeded), the
-/// kernel quantile estimate, m/s.
-pub fn tcm_q95_mps(flown: &[&Record]) -> Vec<f64> {
+/// Q(`level`) of each TCM's ‖Δv‖ over `flown` (samples that succeeded),
+/// the kernel quantile estimate, m/s.
+pub fn tcm_quantile_mps(flown: &[&Record], level: f64) -> Vec<f64> {
     let tcms = flown.first().map_or(0, |r| r.tcm_dv_mps.len());
     (0..tcms)
         .map(|k| {
             let dv: Vec<f64> = flown.iter().map(|r| r.tcm_dv_mps.get(k).map_or(0.0, norm)).collect();
-            kqe(&sorted(&dv), 0.95)
+            kqe(&sorted(&dv), level)
         })
         .collect()
 }
@@ -121,21 +128,21 @@ mod tests {
     fn cost_of_known_samples() {
         let n = 400;
         let recs: Vec<Record> = (0..n).map(|i| record(i, [[(i + 1) as f64, 0.0, 0.0], [0.0, 3.0, 4.0]], 1.0)).collect();
-        let c = Cost::of(&recs, &[28.0], 10.0);
+        let c = Cost::of(&recs, &[28.0], 0.95, 10.0);
         // The weights are symmetric about rank 0.95 n = 380 (bar the
         // cut tail at 400, 4.4 bandwidths away): Q = 380 within 0.5.
-        assert!((c.tcm_q95_mps[0] - 380.0).abs() < 0.5, "{:?}", c.tcm_q95_mps);
-        assert!((c.tcm_q95_mps[1] - 5.0).abs() < 1e-12);
-        assert!((c.j_mps - (28.0 + c.tcm_q95_mps[0] + 5.0)).abs() < 1e-12);
+        assert!((c.tcm_quantile_mps[0] - 380.0).abs() < 0.5, "{:?}", c.tcm_quantile_mps);
+        assert!((c.tcm_quantile_mps[1] - 5.0).abs() < 1e-12);
+        assert!((c.j_mps - (28.0 + c.tcm_quantile_mps[0] + 5.0)).abs() < 1e-12);
         assert_eq!(c.final_within, 1.0);
         let mut far = recs.clone();
         for (k, r) in far.iter_mut().enumerate() {
             r.final_position_error_km = 1e3 + k as f64;
         }
-        assert!(Cost::of(&far, &[], 10.0).final_within < 1e-12);
+        assert!(Cost::of(&far, &[], 0.95, 10.0).final_within < 1e-12);
         let mut failed = recs;
         failed[0].error = "lost".into();
-        let c = Cost::of(&failed, &[], 10.0);
+        let c = Cost::of(&failed, &[], 0.95, 10.0);
         assert_eq!((c.samples, c.failed), (400, 1));
         assert!((c.final_within - 399.0 / 400.0).abs() < 1e-12);
     }

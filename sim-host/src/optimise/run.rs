@@ -18,7 +18,7 @@ use crate::campaign::stats::{paired_bootstrap_ci, percentile, sorted};
 use crate::campaign::store::{GuidanceColumns, Record};
 use crate::campaign::{in_process, Campaign, CampaignError, FlownNominal};
 use crate::optimise::driver::{Entry, Evaluation, Problem, Settings};
-use crate::optimise::objective::{norm, tcm_q95_mps, Cost};
+use crate::optimise::objective::{norm, tcm_quantile_mps, Cost};
 use crate::optimise::schedule::{Schedule, ScheduleError};
 use crate::physics::time::{iso_tdb, parse_epoch};
 use crate::tour::uplink::{check_timeline, Law};
@@ -27,6 +27,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::sync::atomic::{AtomicU64, Ordering};
+
+/// The level of the tour's TCM quantiles in J.
+pub const TOUR_LEVEL: f64 = 0.95;
 
 /// Why an optimisation cannot start.
 #[derive(Debug, thiserror::Error)]
@@ -158,7 +161,7 @@ impl Run {
         let tcm_epochs: Vec<String> = campaign.manifest.timeline.iter().map(|t| t.tcm_tdb.clone()).collect();
         let records = campaign.fly_all(&in_process, &|_| {}).map_err(|e| e.to_string())?;
         let o = &self.scenario.optimise;
-        let cost = Cost::of(&records, &campaign.deterministic_dv_mps(), o.final_position_km);
+        let cost = Cost::of(&records, &campaign.deterministic_dv_mps(), TOUR_LEVEL, o.final_position_km);
         let fallbacks = records.iter().flat_map(|r| r.guidance.mode.iter()).filter(|&&m| m == GuidanceColumns::FELL_BACK).count();
         let worst = f64::from_bits(self.worst.load(Ordering::Relaxed)).max(cost.j_mps);
         self.worst.store(worst.to_bits(), Ordering::Relaxed);
@@ -250,7 +253,7 @@ pub struct Verified {
 
 /// J of the records `idx` of `r` (all succeeded), maneuvers `m` m/s.
 fn j_of(r: &[&Record], idx: &[usize], m: f64) -> f64 {
-    m + tcm_q95_mps(&idx.iter().filter_map(|&i| r.get(i).copied()).collect::<Vec<_>>()).iter().sum::<f64>()
+    m + tcm_quantile_mps(&idx.iter().filter_map(|&i| r.get(i).copied()).collect::<Vec<_>>(), TOUR_LEVEL).iter().sum::<f64>()
 }
 
 fn p95_total(r: &[&Record], idx: &[usize], m: f64) -> f64 {
@@ -276,7 +279,7 @@ pub fn verify(
     let (ra, rb): (Vec<&Record>, Vec<&Record>) = paired.into_iter().unzip();
     let all: Vec<usize> = (0..ra.len()).collect();
     let flown = |r: &[&Record], all_r: &BTreeMap<u64, Record>, mps: f64| {
-        let cost = Cost::of(all_r.values(), &[mps], bound_km);
+        let cost = Cost::of(all_r.values(), &[mps], TOUR_LEVEL, bound_km);
         let fin = sorted(&r.iter().map(|x| x.final_position_error_km).collect::<Vec<_>>());
         let target_std = m
             .flybys
@@ -298,7 +301,7 @@ pub fn verify(
             maneuvers_mps: mps,
             j_mps: cost.j_mps,
             p95_stochastic_mps: p95_total(r, &all, 0.0),
-            tcm_p95_mps: (0..cost.tcm_q95_mps.len())
+            tcm_p95_mps: (0..cost.tcm_quantile_mps.len())
                 .map(|k| percentile(&sorted(&r.iter().map(|x| norm(&x.tcm_dv_mps[k])).collect::<Vec<_>>()), 0.95))
                 .collect(),
             final_within: cost.final_within,
@@ -393,7 +396,7 @@ pub fn report(r: &Reported) -> String {
             let label = run.schedule.maneuvers.get(k).map_or("maneuver", |m| m.label.as_str());
             let _ = writeln!(t, "| ‖Δv {label}‖ | {a:.3} | {b:.3} |");
         }
-        for (k, (a, b)) in c0.tcm_q95_mps.iter().zip(&c1.tcm_q95_mps).enumerate() {
+        for (k, (a, b)) in c0.tcm_quantile_mps.iter().zip(&c1.tcm_quantile_mps).enumerate() {
             let _ = writeln!(t, "| Q(0.95) TCM {} | {a:.3} | {b:.3} |", k + 1);
         }
         let _ = writeln!(t, "| **J** | **{:.3}** | **{:.3}** |", c0.j_mps, c1.j_mps);

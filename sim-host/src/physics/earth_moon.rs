@@ -114,7 +114,7 @@ pub enum LunarError {
 }
 
 /// Geocentric states of the Moon and the Sun, ICRF axes, km and km/s.
-pub trait LunarEphemeris: Sync {
+pub trait LunarEphemeris: Send + Sync {
     /// State of `body` relative to the Earth's centre at `epoch`.
     fn state(&self, body: LunarBody, epoch: Epoch) -> Result<BodyState, LunarError>;
     /// What this ephemeris is, as the outputs that used it state it.

@@ -351,7 +351,7 @@ fn pce_cut4_in_the_six_departure_inputs_recovers_an_earth_moon_transfers_tcm_and
 
 /// The shipped LUMIO campaign (`sim-host/data/lumio-campaign.toml`) on the
 /// shared design's cheapest transfer, DE440 from the test's kernel, small.
-fn shipped_campaign(samples: u64, part_size: u64) -> sim_host::campaign::scenario::Scenario {
+pub(crate) fn shipped_campaign(samples: u64, part_size: u64) -> sim_host::campaign::scenario::Scenario {
     use sim_host::campaign::scenario::Scenario;
     use sim_host::physics::choice::Source;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/lumio-campaign.toml");
@@ -379,7 +379,7 @@ fn merge(dir: &std::path::Path) -> (sim_host::campaign::summary::Summary, Vec<u8
     (s, std::fs::read(dir.join("summary.json")).unwrap())
 }
 
-fn fresh(name: &str) -> PathBuf {
+pub(crate) fn fresh(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("sim-host-em-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d

@@ -9,6 +9,7 @@
 mod campaign;
 mod dynamics;
 mod earth_moon;
+mod earth_moon_optimise;
 mod ephemeris;
 mod guidance;
 mod linearity;

@@ -21,8 +21,11 @@ use crate::campaign::sample::{Draws, SampleError};
 use crate::campaign::scenario::{Linearisation, NavMode, Scenario, Timeline};
 use crate::campaign::store::{history_row, knowledge_row, ArrivalColumns, GuidanceColumns, Record};
 use crate::libration::design::{Design, EarthMoonScenario};
-use crate::libration::uplink::timeline;
+use crate::libration::llo::LloShape;
+use crate::libration::quasi_halo::QuasiHalo;
+use crate::libration::transfer::Transfer;
 use crate::libration::uplink::EarthMoonUplinkError;
+use crate::libration::uplink::{timeline, TcmDays};
 use crate::links::FlightLink;
 use crate::physics::choice::Source;
 use crate::physics::earth_moon::{open_lunar_kernel, EarthMoonDynamics, LunarEphemeris, LunarForces};
@@ -32,10 +35,29 @@ use crate::physics::time::iso_tdb;
 use crate::tour::uplink::Law;
 use guidance_core::Epoch;
 use std::path::Path;
+use std::sync::Arc;
+
+/// A design opened for flights: its scenario's force model on a kernel
+/// over the named transfer (with a margin), the LLO, the quasi-halo and
+/// the transfer, from which [`FlownTransfer::on`] prepares the flights of
+/// that transfer or of one moved from it (the integrated approach's).
+pub struct OpenedDesign {
+    kernel: Arc<dyn LunarEphemeris>,
+    forces: LunarForces,
+    srp_km3_s2: f64,
+    /// The design scenario's force model, as JSON (the identity's head).
+    dynamics_json: Vec<u8>,
+    /// The LLO's shape.
+    pub llo: LloShape,
+    /// The quasi-halo the transfers arrive on.
+    pub quasi_halo: QuasiHalo,
+    /// The transfer the scenario names.
+    pub transfer: Transfer,
+}
 
 /// A designed transfer ready to fly, with its kernel.
 pub struct FlownTransfer {
-    kernel: Box<dyn LunarEphemeris>,
+    kernel: Arc<dyn LunarEphemeris>,
     forces: LunarForces,
     srp_km3_s2: f64,
     seed: u64,
@@ -89,11 +111,11 @@ fn check(s: &Scenario) -> Result<(), CampaignError> {
     Ok(())
 }
 
-impl FlownTransfer {
+impl OpenedDesign {
     /// Check `s` by the kind's rules, read its design scenario and design,
-    /// open the kernel over the transfer (a day before the departure to two
-    /// after the arrival) and prepare the flights.
-    pub fn open(s: &Scenario) -> Result<FlownTransfer, CampaignError> {
+    /// and open the kernel over the transfer (a day before the departure
+    /// to two after the arrival), widened by `margin_d` days each side.
+    pub fn open(s: &Scenario, margin_d: f64) -> Result<OpenedDesign, CampaignError> {
         check(s)?;
         let Some(em) = &s.earth_moon else { return Err(bad("scenario", "no [earth_moon] table")) };
         let text = crate::input::read(Path::new(&em.scenario)).map_err(|e| bad("scenario", e.to_string()))?;
@@ -118,16 +140,47 @@ impl FlownTransfer {
                 ))
             }
         };
-        let (from, to) = (Epoch(tr.departure.0 - DAY_S), Epoch(tr.arrival.0 + 2.0 * DAY_S));
+        let (from, to) = (Epoch(tr.departure.0 - (1.0 + margin_d) * DAY_S), Epoch(tr.arrival.0 + (2.0 + margin_d) * DAY_S));
         let kernel = open_lunar_kernel(&kernel, from, to, &d.forces.bodies()).map_err(|e| CampaignError::Ephemeris(Box::new(e)))?;
+        Ok(OpenedDesign {
+            kernel: Arc::from(kernel),
+            forces: d.forces,
+            srp_km3_s2: d.srp_km3_s2(),
+            dynamics_json: serde_json::to_vec(d).unwrap_or_default(),
+            llo: design_scenario.llo,
+            quasi_halo: design.quasi_halo,
+            transfer: tr.clone(),
+        })
+    }
+
+    /// The design's force model.
+    pub fn dynamics(&self) -> EarthMoonDynamics<'_> {
+        EarthMoonDynamics { ephemeris: self.kernel.as_ref(), forces: self.forces, srp_km3_s2: self.srp_km3_s2 }
+    }
+}
+
+impl FlownTransfer {
+    /// The transfer `s` names, ready to fly ([`OpenedDesign::open`], then
+    /// [`FlownTransfer::on`] with `earth_moon.tcm_days`).
+    pub fn open(s: &Scenario) -> Result<FlownTransfer, CampaignError> {
+        let design = OpenedDesign::open(s, 0.0)?;
+        let days = s.earth_moon.as_ref().map_or_else(Default::default, |em| em.tcm_days);
+        FlownTransfer::on(s, &design, &design.transfer, days)
+    }
+
+    /// The flights of `tr` (the design's transfer or one moved from it) in
+    /// `design`'s force model with its TCMs on `days`, for the campaign
+    /// scenario `s` (its navigation, errors and seed).
+    pub fn on(s: &Scenario, design: &OpenedDesign, tr: &Transfer, days: TcmDays) -> Result<FlownTransfer, CampaignError> {
+        let Some(em) = &s.earth_moon else { return Err(bad("scenario", "no [earth_moon] table")) };
         let filter = (s.nav == NavMode::Filter).then(|| FilterNav {
             tracking: s.tracking.clone(),
             gate_nis: s.filter.gate_nis,
             process_noise_psd: s.filter.process_noise_km2_s3,
             recentre_passes: s.filter.recentre_passes,
         });
-        let dynamics = EarthMoonDynamics { ephemeris: kernel.as_ref(), forces: d.forces, srp_km3_s2: d.srp_km3_s2() };
-        let flights = EarthMoonFlights::new(&dynamics, &design.quasi_halo, tr, em.tcm_days, s.errors(), filter).map_err(|e| match e {
+        let dynamics = design.dynamics();
+        let flights = EarthMoonFlights::new(&dynamics, &design.quasi_halo, tr, days, s.errors(), filter).map_err(|e| match e {
             FlightsError::Plan(e @ EarthMoonUplinkError::Bounds { .. }) => bad("tcm_days", e.to_string()),
             e => bad("transfer", e.to_string()),
         })?;
@@ -139,12 +192,21 @@ impl FlownTransfer {
             time_of_flight_d: tr.time_of_flight_d(),
             smim_mps: norm(&tr.dv_smim_kms),
             him_mps: norm(&tr.dv_him_kms),
+            impulses_mps: tr.impulses_m_s(),
             within_km: em.within_km,
         };
-        let mut identity = serde_json::to_vec(d).unwrap_or_default();
+        let mut identity = design.dynamics_json.clone();
         identity.extend(serde_json::to_vec(tr).unwrap_or_default());
         identity.extend(serde_json::to_vec(&design.quasi_halo).unwrap_or_default());
-        Ok(FlownTransfer { kernel, forces: d.forces, srp_km3_s2: d.srp_km3_s2(), seed: s.seed, flights, row, identity })
+        Ok(FlownTransfer {
+            kernel: Arc::clone(&design.kernel),
+            forces: design.forces,
+            srp_km3_s2: design.srp_km3_s2,
+            seed: s.seed,
+            flights,
+            row,
+            identity,
+        })
     }
 
     /// The truth's force model.
