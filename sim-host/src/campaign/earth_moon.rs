@@ -298,6 +298,7 @@ impl Passage {
         let total: [f64; 3] = core::array::from_fn(|i| nominal[i] + dv.0[i]);
         self.burns.push(Burn {
             maneuver: Maneuver { epoch: slot.epoch, dv_kms: total },
+            nominal_kms: nominal,
             magnitude: e.tcm_magnitude,
             pointing_rad: e.tcm_pointing_deg * DEG,
         });

@@ -51,6 +51,11 @@ pub type Update = ReferenceUpdate<MAX_NODES>;
 pub struct Burn {
     /// Epoch and Δv (km/s).
     pub maneuver: Maneuver,
+    /// The part of `maneuver.dv_kms` the plan's chain already flies from
+    /// the node at its epoch, km/s: an Earth–Moon transfer's nominal TCM
+    /// impulse, whose node holds the state before it; zero for a TCM and
+    /// for a designed maneuver the chain does not start a leg with.
+    pub nominal_kms: [f64; 3],
     /// Magnitude 1σ, fraction.
     pub magnitude: f64,
     /// Pointing 1σ per axis, rad.
@@ -408,12 +413,14 @@ fn positive_part(m: &nalgebra::Matrix6<f64>) -> Mat6 {
     core::array::from_fn(|i| core::array::from_fn(|j| c[(i, j)]))
 }
 
-/// Component `i` of the Δv of the burns at `t` (velocity components only).
+/// Component `i` of the Δv of the burns at `t` that the chain does not
+/// fly (velocity components only): the offset a leg starting at `t` has
+/// from its node.
 fn burn_at(burns: &[&Burn], t: Epoch, i: usize) -> f64 {
     if i < 3 {
         return 0.0;
     }
-    burns.iter().filter(|b| b.maneuver.epoch == t).map(|b| b.maneuver.dv_kms[i - 3]).sum()
+    burns.iter().filter(|b| b.maneuver.epoch == t).map(|b| b.maneuver.dv_kms[i - 3] - b.nominal_kms[i - 3]).sum()
 }
 
 #[cfg(test)]

@@ -252,7 +252,8 @@ impl GuidanceGround<'_> {
             return Err(GuidanceFailure::Plan(format!("the estimate's node {a} is not before TCM {k}'s node {tcm_node}")));
         }
         // 1. The legs a → tₖ along the reference, and δx̃ₖ carried on them.
-        let burns: Vec<Burn> = self.maneuvers.iter().map(|&maneuver| Burn { maneuver, magnitude: 0.0, pointing_rad: 0.0 }).collect();
+        let burns: Vec<Burn> =
+            self.maneuvers.iter().map(|&maneuver| Burn { maneuver, nominal_kms: [0.0; 3], magnitude: 0.0, pointing_rad: 0.0 }).collect();
         let to_tcm = Ground { prop: self.prop, plan, plan_id: self.plan_id }.fly(a, &x_a, tcm_node, &burns)?;
         let mut legs = heapless::Vec::new();
         for leg in &to_tcm.update.legs {

@@ -79,7 +79,7 @@ fn a_transfer_moved_with_nominal_impulses_meets_the_llo_and_without_errors_flies
     // Without errors the truth flies the nominal with its impulses: DG
     // commands no correction (a chain without the impulse would see 2 m/s
     // of deviation at TCM2), and the HIM is the nominal's.
-    let (detail, c) = run.campaign_at(&Scenario { samples: 3, ..sc }, &u).unwrap();
+    let (detail, c) = run.campaign_at(&Scenario { samples: 3, ..sc.clone() }, &u).unwrap();
     assert_eq!(detail.tcm_days, p.days.0);
     let records = c.fly_all(&in_process, &|_| {}).unwrap();
     for r in &records {
@@ -89,6 +89,18 @@ fn a_transfer_moved_with_nominal_impulses_meets_the_llo_and_without_errors_flies
         let him = norm(&core::array::from_fn(|i| a.him_mps[i] - 1e3 * tr.dv_him_kms[i]));
         eprintln!("errors zero: largest correction {tcm:.1e} m/s, arrival {:.1} m, HIM {him:.1e} m/s off", 1e3 * r.final_position_error_km);
         assert!(tcm < 1e-3 && r.final_position_error_km < 0.1 && him < 1e-2, "{r:?}");
+    }
+    // With the filter re-centred by the ground on Sardinia's tracking
+    // (its noise the only error), the ground's reference flies the
+    // impulses with the chain: the corrections stay at the knowledge's
+    // level and the arrival on the halo (a reference offset by the 2 m/s
+    // impulse would put it hundreds of km off).
+    let (_, cf) = run.campaign_at(&Scenario { samples: 3, nav: NavMode::Filter, ..sc.clone() }, &u).unwrap();
+    for r in cf.fly_all(&in_process, &|_| {}).unwrap() {
+        assert!(r.error.is_empty(), "{}", r.error);
+        let tcm = r.tcm_dv_mps.iter().map(norm).fold(0.0, f64::max);
+        eprintln!("filter, tracking noise alone: largest correction {tcm:.2e} m/s, arrival {:.3} km", r.final_position_error_km);
+        assert!(tcm < 0.1 && r.final_position_error_km < 1.0, "{r:?}");
     }
     let s = sim_host::campaign::summary::Summary::of(&c.manifest, &records);
     let a = s.laws["dg"].arrival.as_ref().unwrap();

@@ -59,12 +59,16 @@ fn flight() -> Flight {
     let n = sim_host::tour::nominal::builtin().unwrap();
     let prop = propagator();
     let to = plan.node_at(plan.tcms[2].epoch).unwrap();
-    let tcm =
-        |k: usize, dv: [f64; 3]| Burn { maneuver: Maneuver { epoch: plan.tcms[k].epoch, dv_kms: dv }, magnitude: 0.0, pointing_rad: 0.0 };
+    let tcm = |k: usize, dv: [f64; 3]| Burn {
+        maneuver: Maneuver { epoch: plan.tcms[k].epoch, dv_kms: dv },
+        nominal_kms: [0.0; 3],
+        magnitude: 0.0,
+        pointing_rad: 0.0,
+    };
     let burns = vec![
         tcm(0, [4e-6, -3e-6, 2e-6]),
         tcm(1, [-1e-6, 2e-6, 5e-7]),
-        Burn { maneuver: n.maneuvers[0], magnitude: 0.01, pointing_rad: 0.5f64.to_radians() },
+        Burn { maneuver: n.maneuvers[0], nominal_kms: [0.0; 3], magnitude: 0.01, pointing_rad: 0.5f64.to_radians() },
     ];
     let mut s = Stream::new(31, 0);
     let sigma = [5.0, 5.0, 5.0, 1e-5, 1e-5, 1e-5];
@@ -199,6 +203,7 @@ fn the_curvature_covariance_is_of_second_order_in_the_spread() {
 fn a_burns_execution_covariance_is_the_spread_of_its_executed_impulse() {
     let b = Burn {
         maneuver: Maneuver { epoch: Epoch(0.0), dv_kms: [0.012, -0.015, 0.004] },
+        nominal_kms: [0.0; 3],
         magnitude: 0.01,
         pointing_rad: 0.5f64.to_radians(),
     };

@@ -125,7 +125,12 @@ impl Voyage {
             burns: n
                 .maneuvers
                 .iter()
-                .map(|&maneuver| Burn { maneuver, magnitude: e.eu1_magnitude, pointing_rad: e.eu1_pointing_deg * DEG })
+                .map(|&maneuver| Burn {
+                    maneuver,
+                    nominal_kms: [0.0; 3],
+                    magnitude: e.eu1_magnitude,
+                    pointing_rad: e.eu1_pointing_deg * DEG,
+                })
                 .collect(),
             anchor: (0, s.plan.nodes.first().map_or(n.start_state, |nd| nd.nominal)),
             noise: s.tracking.as_ref().map(|tr| TrackingNoise::new(tr.settings, tr.seed, index)),
@@ -244,6 +249,7 @@ impl Voyage {
         self.tcm_dv.push(dv.mps());
         self.burns.push(Burn {
             maneuver: Maneuver { epoch: slot.epoch, dv_kms: dv.0 },
+            nominal_kms: [0.0; 3],
             magnitude: e.tcm_magnitude,
             pointing_rad: e.tcm_pointing_deg * DEG,
         });
