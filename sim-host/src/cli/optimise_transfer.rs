@@ -72,7 +72,7 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
     };
     let wall_s = t1.elapsed().as_secs_f64();
     let start = outcome.entries.first().cloned().ok_or_else(|| Error::Refused("no evaluation".into()))?;
-    let best_transfer = run.transfer_at(&outcome.best.u).map_err(|(_, why)| Error::Refused(format!("the best point: {why}")))?.1;
+    let best_transfer = run.transfer_at(&outcome.best.u).1.map_err(|why| Error::Refused(format!("the best point: {why}")))?;
     write(&out.join("transfer.json"), json("the optimised transfer", &best_transfer)?)?;
     let mut reported = Reported {
         run: &run,
@@ -108,7 +108,8 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
         let mut flown = Vec::new();
         for (name, e) in [("first-guess", &start), ("optimised", &outcome.best)] {
             let dir = out.join("verify").join(name);
-            let (point, campaign) = run.campaign_at(&s, &e.u).map_err(|(_, why)| Error::Refused(format!("verification, {name}: {why}")))?;
+            let (point, campaign) = run.campaign_at(&s, &e.u);
+            let campaign = campaign.map_err(|why| Error::Refused(format!("verification, {name}: {why}")))?;
             eprintln!("verification, {name}: {samples} fresh samples of seed {seed} in {}", dir.display());
             if let Some(code) = fly_parts(&campaign, Shard::ALL, &Flight { out: &dir, ..*fly })? {
                 return Ok(code);

@@ -228,8 +228,8 @@ const STEP_KM: f64 = 1.0;
 /// through `impulses` on the way, by Newton's method on `Δv_HIM` from
 /// `dv_him`, each step halved until the
 /// miss falls (the backward flight past the Moon is far from linear), in
-/// at most `iterations` steps to [`CONTINUITY_KM`]; where the steps stall
-/// above it, a miss below `accept_km` is met.
+/// at most `iterations` steps to [`CONTINUITY_KM`]; where a step no longer
+/// lowers the miss, a miss below `accept_km` is met.
 fn meet(
     dynamics: &EarthMoonDynamics,
     halo: &QuasiHalo,
@@ -269,11 +269,9 @@ fn meet(
         }
         match better {
             Some(f) => m = f,
+            None if m.continuity_km < accept_km => return Ok(m),
             None => break,
         }
-    }
-    if m.continuity_km < accept_km {
-        return Ok(m);
     }
     Err(TransferError::Continuity(m.continuity_km))
 }
@@ -542,7 +540,7 @@ pub fn shaped(
                 dv_him_kms: m.dv_him,
                 departure_state: m.state,
                 continuity_km: m.continuity_km,
-                evaluations: steps,
+                evaluations: 0,
                 status: format!("shaped: position continuity met by Newton's method on the HIM in {steps} continuation steps"),
                 impulses: impulses.to_vec(),
             });

@@ -259,24 +259,27 @@ impl TransferRun {
         self.scenario.earth_moon.as_ref().map_or(f64::NAN, |em| em.within_km)
     }
 
-    /// The transfer at `u` and its TCM days, or why it has none.
-    pub fn transfer_at(&self, u: &[f64]) -> Result<(Point, Transfer), (Point, String)> {
+    /// The point `u`, and its transfer or why it has none.
+    pub fn transfer_at(&self, u: &[f64]) -> (Point, Result<Transfer, String>) {
         let p = self.bounds.decode(u);
-        timeline(p.departure, p.arrival, &p.days).map_err(|e| (p.clone(), e.to_string()))?;
-        let d = &self.design;
-        match shaped(&d.dynamics(), &d.quasi_halo, &d.llo, &self.bounds.base, (p.departure, p.arrival), &p.angles, &p.impulses()) {
-            Ok(tr) => Ok((p, tr)),
-            Err(e) => Err((p, e.to_string())),
+        if let Err(e) = timeline(p.departure, p.arrival, &p.days) {
+            return (p, Err(e.to_string()));
         }
+        let d = &self.design;
+        let tr = shaped(&d.dynamics(), &d.quasi_halo, &d.llo, &self.bounds.base, (p.departure, p.arrival), &p.angles, &p.impulses());
+        (p, tr.map_err(|e| e.to_string()))
     }
 
-    /// The campaign of scenario `s` at `u`.
-    pub fn campaign_at(&self, s: &Scenario, u: &[f64]) -> Result<(Detail, Campaign), (Detail, String)> {
-        let (p, tr) = self.transfer_at(u).map_err(|(p, why)| (Detail::of(&p, None), why))?;
-        let d = Detail::of(&p, Some(&tr));
-        match FlownTransfer::on(s, &self.design, &tr, p.days) {
-            Ok(f) => Ok((d, Campaign::of_transfer(s.clone(), f))),
-            Err(e) => Err((d, e.to_string())),
+    /// What the point `u` is, and the campaign of scenario `s` there or
+    /// why it has none.
+    pub fn campaign_at(&self, s: &Scenario, u: &[f64]) -> (Detail, Result<Campaign, String>) {
+        let (p, tr) = self.transfer_at(u);
+        match tr {
+            Err(why) => (Detail::of(&p, None), Err(why)),
+            Ok(tr) => {
+                let campaign = FlownTransfer::on(s, &self.design, &tr, p.days).map(|f| Campaign::of_transfer(s.clone(), f));
+                (Detail::of(&p, Some(&tr)), campaign.map_err(|e| e.to_string()))
+            }
         }
     }
 
@@ -284,9 +287,10 @@ impl TransferRun {
     pub fn evaluate_with_seed(&self, u: &[f64], seed: u64) -> Result<Evaluation, String> {
         let s = Scenario { seed, ..self.eval.clone() };
         let p = self.scenario.optimise.final_probability;
-        let (mut detail, campaign) = match self.campaign_at(&s, u) {
-            Ok(x) => x,
-            Err((mut detail, why)) => {
+        let (mut detail, campaign) = self.campaign_at(&s, u);
+        let campaign = match campaign {
+            Ok(c) => c,
+            Err(why) => {
                 detail.refused = Some(why);
                 // Worse than any flown point: P̂ = 0 gives −p/(1 − p).
                 return Ok(Evaluation {

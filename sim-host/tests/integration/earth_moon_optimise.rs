@@ -45,8 +45,9 @@ fn a_transfer_moved_with_nominal_impulses_meets_the_llo_and_without_errors_flies
     .unwrap();
     let u = moved(&run.start);
     let t = std::time::Instant::now();
-    let (p, tr) = run.transfer_at(&u).unwrap();
-    eprintln!("shaped in {:.2} s, {} continuation steps", t.elapsed().as_secs_f64(), tr.evaluations);
+    let (p, tr) = run.transfer_at(&u);
+    let tr = tr.unwrap();
+    eprintln!("shaped in {:.2} s: {}", t.elapsed().as_secs_f64(), tr.status);
     let base = &lumio().design.transfers[0].transfer;
     // The decoding: the windows' fractions in hours, degrees and m/s.
     assert!(((p.departure.0 - base.departure.0) - 0.1 * 3600.0).abs() < 1e-6);
@@ -79,7 +80,8 @@ fn a_transfer_moved_with_nominal_impulses_meets_the_llo_and_without_errors_flies
     // Without errors the truth flies the nominal with its impulses: DG
     // commands no correction (a chain without the impulse would see 2 m/s
     // of deviation at TCM2), and the HIM is the nominal's.
-    let (detail, c) = run.campaign_at(&Scenario { samples: 3, ..sc.clone() }, &u).unwrap();
+    let (detail, c) = run.campaign_at(&Scenario { samples: 3, ..sc.clone() }, &u);
+    let c = c.unwrap();
     assert_eq!(detail.tcm_days, p.days.0);
     let records = c.fly_all(&in_process, &|_| {}).unwrap();
     for r in &records {
@@ -95,7 +97,7 @@ fn a_transfer_moved_with_nominal_impulses_meets_the_llo_and_without_errors_flies
     // impulses with the chain: the corrections stay at the knowledge's
     // level and the arrival on the halo (a reference offset by the 2 m/s
     // impulse would put it hundreds of km off).
-    let (_, cf) = run.campaign_at(&Scenario { samples: 3, nav: NavMode::Filter, ..sc.clone() }, &u).unwrap();
+    let cf = run.campaign_at(&Scenario { samples: 3, nav: NavMode::Filter, ..sc.clone() }, &u).1.unwrap();
     for r in cf.fly_all(&in_process, &|_| {}).unwrap() {
         assert!(r.error.is_empty(), "{}", r.error);
         let tcm = r.tcm_dv_mps.iter().map(norm).fold(0.0, f64::max);

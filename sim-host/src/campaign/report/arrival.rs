@@ -19,6 +19,9 @@ use std::fmt::Write as _;
 fn cost_lines(row: &ArrivalRow, l: &LawSummary, a: &ArrivalSummary) -> Vec<(String, String)> {
     let mut v =
         vec![("SMIM (nominal)".to_string(), format!("{:.2}", row.smim_mps)), ("HIM (nominal)".into(), format!("{:.2}", row.him_mps))];
+    for (k, m) in row.impulses_mps.iter().enumerate() {
+        v.push((format!("TCM{} impulse (nominal)", k + 1), format!("{m:.3}")));
+    }
     for (k, c) in l.dv_per_tcm_mps.iter().enumerate() {
         v.push((
             format!("Q99 TCM{} (KQE; empirical p99 [95 % CI])", k + 1),
@@ -79,7 +82,7 @@ fn cdf(name: String, c: RGBColor, x: &[f64]) -> Series {
 pub fn html(s: &Summary, records: &[Record]) -> String {
     let Some(row) = &s.campaign.arrival else { return String::new() };
     let mut h = format!(
-        "<h2>Transfer and arrival on the quasi-halo</h2>\n<p>Transfer {}: SMIM {}, arrival {} after {:.2} d. Δv<sub>D+S</sub> = SMIM + HIM + Σ<sub>j</sub> Q(0.99, ‖Δv<sub>j</sub>‖), the thesis's Problem 1 cost, with the kernel quantile estimator; the arrival is the halo-arrival event (the least distance to the quasi-halo at the same epoch), the HIM what puts the truth on the quasi-halo there.</p>\n<table><tr><th></th>",
+        "<h2>Transfer and arrival on the quasi-halo</h2>\n<p>Transfer {}: SMIM {}, arrival {} after {:.2} d. Δv<sub>D+S</sub> = SMIM + HIM (+ the nominal TCM impulses of a transfer Problem 1 moved) + Σ<sub>j</sub> Q(0.99, ‖Δv<sub>j</sub>‖), the thesis's Problem 1 cost, with the kernel quantile estimator; the arrival is the halo-arrival event (the least distance to the quasi-halo at the same epoch), the HIM what puts the truth on the quasi-halo there.</p>\n<table><tr><th></th>",
         row.transfer, row.departure_tdb, row.arrival_tdb, row.time_of_flight_d
     );
     let laws: Vec<(&String, &LawSummary)> = s.laws.iter().rev().filter(|(_, l)| l.arrival.is_some()).collect();
