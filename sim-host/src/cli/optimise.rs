@@ -11,7 +11,7 @@ use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::summary::Summary;
 use sim_host::campaign::{interrupt, report, Campaign, Shard};
 use sim_host::links::{LinkOptions, LinkSpec};
-use sim_host::optimise::driver::{minimise, DriverError, Entry, Log, Method, Settings};
+use sim_host::optimise::driver::{minimise, DriverError, Entry, Log, Method, Outcome, Problem, Settings};
 use sim_host::optimise::run::{report, verify as verified, Noise, Reported, Run};
 use sim_host::tour::oem::nominal_kvn;
 use sim_host::tour::uplink::Law;
@@ -118,6 +118,43 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     optimise(sc, law, &settings, args.noise_seeds, verify, &fly)
 }
 
+/// Run the driver on `problem` from `start` in `pool`, a line per
+/// evaluation on stderr (`bound` names the constraint's probability);
+/// `None` when interrupted, the evaluations so far in the log.
+pub fn drive(
+    pool: &rayon::ThreadPool,
+    problem: &(dyn Problem + Sync),
+    start: &[f64],
+    settings: &Settings,
+    log: &mut Log,
+    bound: &str,
+) -> Result<Option<Outcome>, Error> {
+    let t1 = Instant::now();
+    let log_path = log.path().to_path_buf();
+    let mut on_entry = |e: &Entry, b: &Entry| {
+        let within = e.value.detail.pointer("/cost/final_within").and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+        eprintln!(
+            "evaluation {} (of at most {}): J {:.3} m/s, P({bound}) {:.4}, {}; best {:.3} m/s (evaluation {}){}; {} elapsed",
+            e.index,
+            settings.max_evaluations,
+            e.value.objective,
+            within,
+            if e.feasible() { "feasible" } else { "infeasible" },
+            b.value.objective,
+            b.index,
+            if b.feasible() { "" } else { ", infeasible" },
+            sim_host::campaign::progress::duration(t1.elapsed().as_secs_f64())
+        );
+    };
+    match pool.install(|| minimise(problem, start, settings, log, &mut on_entry)) {
+        Err(DriverError::Stopped { .. }) if interrupt::requested() => {
+            eprintln!("interrupted: the evaluations so far are in {}; the same command resumes from them", log_path.display());
+            Ok(None)
+        }
+        other => Ok(Some(other?)),
+    }
+}
+
 /// Check everything, measure the noise if asked, run the driver on its
 /// log, write the optimised scenario, nominal and report, then fly the
 /// verification campaigns and complete the report.
@@ -169,28 +206,9 @@ fn optimise(
         None
     };
     let t1 = Instant::now();
-    let mut on_entry = |e: &Entry, b: &Entry| {
-        let within = e.value.detail.pointer("/cost/final_within").and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
-        eprintln!(
-            "evaluation {} (of at most {}): J {:.3} m/s, P(final ≤ {} km) {:.4}, {}; best {:.3} m/s (evaluation {}){}; {} elapsed",
-            e.index,
-            settings.max_evaluations,
-            e.value.objective,
-            run.scenario.optimise.final_position_km,
-            within,
-            if e.feasible() { "feasible" } else { "infeasible" },
-            b.value.objective,
-            b.index,
-            if b.feasible() { "" } else { ", infeasible" },
-            sim_host::campaign::progress::duration(t1.elapsed().as_secs_f64())
-        );
-    };
-    let outcome = match pool.install(|| minimise(&run, &run.start, settings, &mut log, &mut on_entry)) {
-        Err(DriverError::Stopped { .. }) if interrupt::requested() => {
-            eprintln!("interrupted: the evaluations so far are in {}; the same command resumes from them", log_path.display());
-            return Ok(ExitCode::from(interrupt::exit_status()));
-        }
-        other => other?,
+    let bound = format!("final ≤ {} km", run.scenario.optimise.final_position_km);
+    let Some(outcome) = drive(&pool, &run, &run.start, settings, &mut log, &bound)? else {
+        return Ok(ExitCode::from(interrupt::exit_status()));
     };
     let wall_s = t1.elapsed().as_secs_f64();
     let best_scenario =

@@ -4,11 +4,12 @@
 
 use crate::cli::error::{json, write};
 use crate::cli::fly::{fly_parts, Flight};
+use crate::cli::optimise::drive;
 use crate::cli::Error;
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::summary::Summary;
 use sim_host::campaign::{interrupt, report, Shard};
-use sim_host::optimise::driver::{minimise, DriverError, Entry, Log, Settings};
+use sim_host::optimise::driver::{Log, Settings};
 use sim_host::optimise::transfer::{report as transfer_report, verify, Flown, Reported, TransferRun, Verified};
 use sim_host::tour::uplink::Law;
 use std::process::ExitCode;
@@ -47,28 +48,9 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
     );
     interrupt::install();
     let t1 = Instant::now();
-    let mut on_entry = |e: &Entry, b: &Entry| {
-        let within = e.value.detail.pointer("/cost/final_within").and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
-        eprintln!(
-            "evaluation {} (of at most {}): J {:.3} m/s, P(arrival ≤ {} km) {:.4}, {}; best {:.3} m/s (evaluation {}){}; {} elapsed",
-            e.index,
-            settings.max_evaluations,
-            e.value.objective,
-            run.within_km(),
-            within,
-            if e.feasible() { "feasible" } else { "infeasible" },
-            b.value.objective,
-            b.index,
-            if b.feasible() { "" } else { ", infeasible" },
-            sim_host::campaign::progress::duration(t1.elapsed().as_secs_f64())
-        );
-    };
-    let outcome = match pool.install(|| minimise(&run, &run.start, settings, &mut log, &mut on_entry)) {
-        Err(DriverError::Stopped { .. }) if interrupt::requested() => {
-            eprintln!("interrupted: the evaluations so far are in {}; the same command resumes from them", log_path.display());
-            return Ok(ExitCode::from(interrupt::exit_status()));
-        }
-        other => other?,
+    let bound = format!("arrival ≤ {} km", run.within_km());
+    let Some(outcome) = drive(&pool, &run, &run.start, settings, &mut log, &bound)? else {
+        return Ok(ExitCode::from(interrupt::exit_status()));
     };
     let wall_s = t1.elapsed().as_secs_f64();
     let start = outcome.entries.first().cloned().ok_or_else(|| Error::Refused("no evaluation".into()))?;

@@ -193,6 +193,11 @@ impl Log {
         Ok(log)
     }
 
+    /// Where the log is.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// Entries still to replay.
     pub fn to_replay(&self) -> usize {
         self.replay.len()
@@ -297,6 +302,22 @@ impl State<'_> {
 pub fn best(entries: &[Entry]) -> Option<&Entry> {
     let feasible = entries.iter().filter(|e| e.feasible()).min_by(|a, b| a.value.objective.total_cmp(&b.value.objective));
     feasible.or_else(|| entries.iter().max_by(|a, b| a.value.constraint.total_cmp(&b.value.constraint)))
+}
+
+/// The reports' convergence section (Markdown): each evaluation's J,
+/// constraint and feasibility, and the best feasible J so far.
+pub fn convergence(entries: &[Entry]) -> String {
+    let mut t =
+        String::from("\n## Convergence\n\n| evaluation | J, m/s | constraint | feasible | best J so far |\n|---:|---:|---:|---|---:|\n");
+    let mut best_j = f64::INFINITY;
+    for e in entries {
+        if e.feasible() {
+            best_j = best_j.min(e.value.objective);
+        }
+        let feasible = if e.feasible() { "yes" } else { "no" };
+        t.push_str(&format!("| {} | {:.3} | {:+.3} | {feasible} | {best_j:.3} |\n", e.index, e.value.objective, e.value.constraint));
+    }
+    t
 }
 
 /// Minimise `problem` from `start` with `settings`, logging to `log`;

@@ -17,7 +17,7 @@ use crate::campaign::scenario::Scenario;
 use crate::campaign::stats::{paired_bootstrap_ci, percentile, sorted};
 use crate::campaign::store::{GuidanceColumns, Record};
 use crate::campaign::{in_process, Campaign, CampaignError, FlownNominal};
-use crate::optimise::driver::{Entry, Evaluation, Problem, Settings};
+use crate::optimise::driver::{convergence, Entry, Evaluation, Problem, Settings};
 use crate::optimise::objective::{norm, tcm_quantile_mps, Cost};
 use crate::optimise::schedule::{Schedule, ScheduleError};
 use crate::physics::time::{iso_tdb, parse_epoch};
@@ -446,21 +446,6 @@ pub fn report(r: &Reported) -> String {
             v.j_reduction_ci[1]
         );
     }
-    let _ = writeln!(t, "\n## Convergence\n\n| evaluation | J, m/s | constraint | feasible | best J so far |\n|---:|---:|---:|---|---:|");
-    let mut best_j = f64::INFINITY;
-    for e in r.entries {
-        if e.feasible() {
-            best_j = best_j.min(e.value.objective);
-        }
-        let _ = writeln!(
-            t,
-            "| {} | {:.3} | {:+.3} | {} | {:.3} |",
-            e.index,
-            e.value.objective,
-            e.value.constraint,
-            if e.feasible() { "yes" } else { "no" },
-            best_j
-        );
-    }
+    t.push_str(&convergence(r.entries));
     t
 }

@@ -41,7 +41,7 @@ use crate::libration::flow::Impulse;
 use crate::libration::llo::LloAngles;
 use crate::libration::transfer::{shaped, Transfer};
 use crate::libration::uplink::{timeline, TcmDays, LAST_TCM_BEFORE_HIM_D};
-use crate::optimise::driver::{Entry, Evaluation, Problem, Settings};
+use crate::optimise::driver::{convergence, Entry, Evaluation, Problem, Settings};
 use crate::optimise::objective::{norm, Cost};
 use crate::physics::ephemeris::DAY_S;
 use crate::physics::time::iso_tdb;
@@ -467,21 +467,6 @@ pub fn report(r: &Reported) -> String {
             v.reduction_mps, v.reduction_ci[0], v.reduction_ci[1]
         );
     }
-    let _ = writeln!(t, "\n## Convergence\n\n| evaluation | J, m/s | constraint | feasible | best J so far |\n|---:|---:|---:|---|---:|");
-    let mut best_j = f64::INFINITY;
-    for e in r.entries {
-        if e.feasible() {
-            best_j = best_j.min(e.value.objective);
-        }
-        let _ = writeln!(
-            t,
-            "| {} | {:.3} | {:+.3} | {} | {:.3} |",
-            e.index,
-            e.value.objective,
-            e.value.constraint,
-            if e.feasible() { "yes" } else { "no" },
-            best_j
-        );
-    }
+    t.push_str(&convergence(r.entries));
     t
 }
