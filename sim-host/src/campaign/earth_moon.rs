@@ -37,7 +37,7 @@ use crate::physics::body::Body;
 use crate::physics::earth_moon::{EarthMoonDynamics, Geocentric};
 use crate::physics::ephemeris::EphemerisError;
 use crate::physics::propagate::Maneuver;
-use guidance_core::exec::{status, Input};
+use guidance_core::exec::Input;
 use guidance_core::plan::{Plan, TcmSlot};
 use guidance_core::{DeltaV, Epoch};
 use serde::{Deserialize, Serialize};
@@ -245,11 +245,7 @@ impl Passage {
             let mut last = None;
             for m in made {
                 let reply = link.step(*epoch, &Input::Measurement(m.measurement))?;
-                let rejected = reply.status & status::REJECTED != 0;
-                self.counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
-                self.counts.rejected += u32::from(rejected);
-                self.counts.outliers_planted += u32::from(m.outlier);
-                self.counts.outliers_rejected += u32::from(m.outlier && rejected);
+                self.counts.count(reply.status, m.outlier);
                 last = Some(reply);
             }
             self.history.push(last.map_or(Knowledge::UNKNOWN, |reply| s.known(&reply, *epoch, x).rtn));

@@ -31,6 +31,7 @@ mod flown;
 pub mod interrupt;
 mod jovian;
 mod lock;
+pub mod low_thrust;
 mod manifest;
 pub mod progress;
 pub mod report;

@@ -354,6 +354,16 @@ pub struct TrackingCounts {
 }
 
 impl TrackingCounts {
+    /// Count one measurement's reply (its status word) and whether it was
+    /// a planted outlier.
+    pub fn count(&mut self, status: u32, outlier: bool) {
+        let rejected = status & guidance_core::exec::status::REJECTED != 0;
+        self.used += u32::from(status & guidance_core::exec::status::MEASUREMENT_USED != 0);
+        self.rejected += u32::from(rejected);
+        self.outliers_planted += u32::from(outlier);
+        self.outliers_rejected += u32::from(outlier && rejected);
+    }
+
     /// As the records' [`crate::campaign::store::TRACKING_COLUMNS`].
     pub fn columns(&self) -> [u32; 4] {
         [self.used, self.rejected, self.outliers_planted, self.outliers_rejected]
@@ -408,6 +418,9 @@ pub enum SampleError {
     /// The Earth–Moon kind's arrival on the quasi-halo was not found.
     #[error("arrival: {0}")]
     Arrival(#[from] ArrivalError),
+    /// The low-thrust kind's truth could not be flown.
+    #[error("truth flight: {0}")]
+    LowThrust(String),
 }
 
 /// Everything a sample needs that does not change between samples.

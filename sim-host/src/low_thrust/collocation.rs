@@ -136,11 +136,7 @@ impl<const N: usize, const M: usize> Trajectory<N, M> {
 
     /// The control at `t` (linear between nodes, held outside).
     pub fn control_at(&self, t: f64) -> [f64; M] {
-        let tau = ((t - self.start_s) / self.duration_s).clamp(0.0, 1.0);
-        let k = self.mesh.partition_point(|&m| m <= tau).clamp(1, self.mesh.len().max(2) - 1);
-        let (a, b) = (self.mesh[k - 1], self.mesh[k]);
-        let s = if b > a { (tau - a) / (b - a) } else { 0.0 };
-        core::array::from_fn(|j| (1.0 - s) * self.controls[k - 1][j] + s * self.controls[k][j])
+        crate::low_thrust::profile::interpolate(&self.mesh, &self.controls, (t - self.start_s) / self.duration_s)
     }
 }
 

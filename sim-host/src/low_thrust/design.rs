@@ -20,7 +20,7 @@ use crate::physics::thruster::operating_point;
 use crate::physics::time::iso_tdb;
 use guidance_core::Epoch;
 use nlp_ipopt::{OptionValue, Options};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Why there is no design.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -58,7 +58,7 @@ pub enum DesignError {
 }
 
 /// One solve on one mesh.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Round {
     /// Nodes.
     pub nodes: usize,
@@ -77,7 +77,7 @@ pub struct Round {
 }
 
 /// A node of the design as written: epoch, state, thrust.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DesignNode {
     /// Epoch, s TDB past J2000.
     pub epoch_s: f64,
@@ -85,6 +85,9 @@ pub struct DesignNode {
     pub state: [f64; 7],
     /// The throttle vector `u` (fraction of the largest thrust).
     pub throttle: [f64; 3],
+    /// The control `w = [û; s]` as collocated (the flight interpolates it
+    /// linearly between nodes).
+    pub control: [f64; 4],
     /// Thrust, N.
     pub thrust_n: f64,
     /// Power at the arrays, W.
@@ -96,7 +99,7 @@ pub struct DesignNode {
 pub const REFLIGHT_DAYS: [f64; 6] = [0.0, 30.0, 60.0, 100.0, 200.0, 400.0];
 
 /// The arc re-propagated from one node to arrival.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Reflight {
     /// The node's day after departure.
     pub from_d: f64,
@@ -109,7 +112,7 @@ pub struct Reflight {
 }
 
 /// A thrust arc: days from departure.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ThrustArc {
     /// Start, days after departure.
     pub from_d: f64,
@@ -118,7 +121,7 @@ pub struct ThrustArc {
 }
 
 /// Osculating elements at an epoch.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ElementsAt {
     /// The epoch, s TDB past J2000.
     pub epoch_s: f64,
@@ -127,7 +130,7 @@ pub struct ElementsAt {
 }
 
 /// The design as `design.json` holds it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LowThrustDesign {
     /// The scenario's name.
     pub name: String,
@@ -334,6 +337,7 @@ fn design_nodes(tr: &Trajectory<7, 4>) -> Vec<DesignNode> {
                 epoch_s: tr.node_epoch(k),
                 state: x,
                 throttle: [w[3] * w[0], w[3] * w[1], w[3] * w[2]],
+                control: w,
                 thrust_n: op.max_thrust_n * w[3],
                 power_w: op.power_w,
             }

@@ -12,6 +12,9 @@ pub mod design;
 pub mod elements;
 #[cfg(feature = "ipopt")]
 pub mod orbit_raising;
+pub mod process_noise;
+pub mod profile;
 pub mod scenario;
 #[cfg(feature = "ipopt")]
 pub mod transfer;
+pub mod uplink;

@@ -64,6 +64,26 @@ impl Station {
         Station { name: "Malargue DSA 3".into(), latitude_deg: -35.776, longitude_deg: -69.398, height_m: 1550.0 }
     }
 
+    /// ESA's 35 m deep-space antenna DSA 1 at New Norcia, Australia,
+    /// M-ARGO's station (docs/scenarios/margo.md): 31.048225° S,
+    /// 116.1915° E, 252.3 m.
+    pub fn new_norcia() -> Station {
+        Station { name: "New Norcia DSA 1".into(), latitude_deg: -31.048_225, longitude_deg: 116.1915, height_m: 252.3 }
+    }
+
+    /// This station moved by `east_m`, `north_m` and `up_m` (on a sphere of
+    /// the ellipsoid's equatorial radius: a metre's error in the
+    /// geodetic coordinates is a metre to 0.3 %).
+    pub fn moved(&self, east_m: f64, north_m: f64, up_m: f64) -> Station {
+        let r_m = WGS84_A_KM * 1e3;
+        Station {
+            name: self.name.clone(),
+            latitude_deg: self.latitude_deg + (north_m / r_m).to_degrees(),
+            longitude_deg: self.longitude_deg + (east_m / (r_m * self.latitude_deg.to_radians().cos())).to_degrees(),
+            height_m: self.height_m + up_m,
+        }
+    }
+
     /// ASI's 64 m Sardinia Deep Space Antenna, LUMIO's station
     /// (docs/scenarios/lumio.md): 39.493028° N, 9.245111° E, 206.4 m.
     pub fn sardinia() -> Station {
@@ -174,6 +194,35 @@ pub struct TrackingSettings {
     pub outlier_probability: f64,
     /// An outlier's error, in its σ.
     pub outlier_sigmas: f64,
+    /// The station's horizontal position error 1σ per axis (east, north),
+    /// m, drawn once per sample: the truth is measured from the moved
+    /// station, the filter models the nominal one (0: none; left out of
+    /// written files then).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub station_horizontal_m: f64,
+    /// Its vertical position error 1σ, m.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub station_vertical_m: f64,
+    /// Ranges per pass (0: on the range grid): with 2, one at the first
+    /// and one at the last scheduled epoch of each pass, a pass being a
+    /// run of visible epochs of the range-rate grid.
+    #[serde(skip_serializing_if = "is_zero_count")]
+    pub ranges_per_pass: u32,
+    /// One pass in every span of this many days from each arc's start
+    /// (0: every visible epoch is tracked).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub pass_every_d: f64,
+    /// A kept pass's length at most, hours (0: the whole visibility).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub pass_hours: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+fn is_zero_count(v: &u32) -> bool {
+    *v == 0
 }
 
 impl Default for TrackingSettings {
@@ -193,6 +242,11 @@ impl Default for TrackingSettings {
             optical_sigma_urad: 10.0,
             outlier_probability: 0.0,
             outlier_sigmas: 20.0,
+            station_horizontal_m: 0.0,
+            station_vertical_m: 0.0,
+            ranges_per_pass: 0,
+            pass_every_d: 0.0,
+            pass_hours: 0.0,
         }
     }
 }
@@ -201,7 +255,7 @@ impl TrackingSettings {
     /// Every figure finite and in range; the name of the first that is not.
     pub fn check(&self) -> Result<(), (&'static str, f64, &'static str)> {
         let s = &self.station;
-        let checks: [(&'static str, f64, bool, &'static str); 14] = [
+        let checks: [(&'static str, f64, bool, &'static str); 19] = [
             ("station.latitude_deg", s.latitude_deg, s.latitude_deg.abs() <= 90.0, "must be in [-90, 90]"),
             ("station.longitude_deg", s.longitude_deg, s.longitude_deg.abs() <= 360.0, "must be in [-360, 360]"),
             ("station.height_m", s.height_m, s.height_m.abs() < 1e5, "must be within 100 km of the ellipsoid"),
@@ -216,6 +270,16 @@ impl TrackingSettings {
             ("optical_step_min", self.optical_step_min, self.optical_step_min >= 0.0, "must be ≥ 0 (0: off)"),
             ("optical_sigma_urad", self.optical_sigma_urad, self.optical_sigma_urad > 0.0, "must be > 0"),
             ("outlier_probability", self.outlier_probability, (0.0..=1.0).contains(&self.outlier_probability), "must be in [0, 1]"),
+            ("station_horizontal_m", self.station_horizontal_m, self.station_horizontal_m >= 0.0, "must be ≥ 0"),
+            ("station_vertical_m", self.station_vertical_m, self.station_vertical_m >= 0.0, "must be ≥ 0"),
+            ("pass_every_d", self.pass_every_d, self.pass_every_d >= 0.0, "must be ≥ 0 (0: every visible epoch)"),
+            ("pass_hours", self.pass_hours, self.pass_hours >= 0.0, "must be ≥ 0 (0: the whole visibility)"),
+            (
+                "ranges_per_pass",
+                f64::from(self.ranges_per_pass),
+                matches!(self.ranges_per_pass, 0 | 2),
+                "must be 0 (the range grid) or 2 (a pass's first and last epochs)",
+            ),
         ];
         for (name, v, ok, why) in checks {
             if !(v.is_finite() && ok) {
@@ -365,7 +429,55 @@ impl Schedule {
                 slots.push(slot);
             }
         }
+        if s.pass_every_d > 0.0 || s.ranges_per_pass == 2 {
+            slots = Schedule::in_passes(s, slots);
+        }
         Ok(Schedule { slots })
+    }
+
+    /// The station's passes among visible `slots` (runs of range-rate
+    /// epochs no more than 1.5 steps apart, within one arc): with
+    /// `pass_every_d`, the first pass of each span of that many days from
+    /// the arc's first epoch, cut to `pass_hours` from its start; with
+    /// `ranges_per_pass = 2`, a range at each kept pass's first and last
+    /// epochs only.
+    fn in_passes(s: &TrackingSettings, slots: Vec<Slot>) -> Vec<Slot> {
+        let gap = 1.5 * s.range_rate_step_min * 60.0;
+        let mut passes: Vec<Vec<Slot>> = Vec::new();
+        for slot in slots.into_iter().filter(|sl| sl.planned.range_rate) {
+            match passes.last_mut() {
+                Some(p) if p.last().is_some_and(|l| l.arc == slot.arc && slot.epoch.0 - l.epoch.0 <= gap) => p.push(slot),
+                _ => passes.push(vec![slot]),
+            }
+        }
+        let mut kept: Vec<Vec<Slot>> = Vec::new();
+        let (mut arc, mut arc_start, mut span) = (usize::MAX, 0.0, -1.0f64);
+        for mut p in passes {
+            let start = p[0].epoch.0;
+            if p[0].arc != arc {
+                (arc, arc_start, span) = (p[0].arc, start, -1.0);
+            }
+            if s.pass_every_d > 0.0 {
+                let this = ((start - arc_start) / (s.pass_every_d * 86_400.0)).floor();
+                if this <= span {
+                    continue;
+                }
+                span = this;
+                if s.pass_hours > 0.0 {
+                    p.retain(|sl| sl.epoch.0 - start < s.pass_hours * 3600.0);
+                }
+            }
+            kept.push(p);
+        }
+        for p in kept.iter_mut() {
+            let n = p.len();
+            if s.ranges_per_pass == 2 {
+                for (i, sl) in p.iter_mut().enumerate() {
+                    sl.planned.range = i == 0 || i + 1 == n;
+                }
+            }
+        }
+        kept.into_iter().flatten().collect()
     }
 
     /// Measurements per slot at most.
@@ -380,6 +492,10 @@ pub struct TrackingNoise {
     stream: Stream,
     range_bias_km: f64,
     range_rate_bias_kms: f64,
+    /// The station the truth is measured from, when it is not the
+    /// nominal's (drawn from its own stream, so that the other draws are
+    /// the same with or without it).
+    station: Option<Station>,
 }
 
 /// A measurement the simulator made, and whether it was planted as an
@@ -399,7 +515,12 @@ impl TrackingNoise {
         let mut stream = Stream::new(seed ^ 0x7472_6163_6b69_6e67, index); // "tracking"
         let range_bias_km = s.range_bias_m * 1e-3 * stream.normal();
         let range_rate_bias_kms = s.range_rate_bias_mmps * 1e-6 * stream.normal();
-        TrackingNoise { stream, range_bias_km, range_rate_bias_kms }
+        let station = (s.station_horizontal_m > 0.0 || s.station_vertical_m > 0.0).then(|| {
+            let mut st = Stream::new(seed ^ 0x7374_6174_696f_6e00, index); // "station"
+            let (e, n, u) = (st.normal(), st.normal(), st.normal());
+            s.station.moved(s.station_horizontal_m * e, s.station_horizontal_m * n, s.station_vertical_m * u)
+        });
+        TrackingNoise { stream, range_bias_km, range_rate_bias_kms, station }
     }
 
     /// The measurements of `slot` of the truth `x` (Jupiter-centred).
@@ -411,9 +532,14 @@ impl TrackingNoise {
         x: &[f64; 6],
     ) -> Result<heapless::Vec<Made, { Schedule::PER_SLOT }>, EphemerisError> {
         let mut out = heapless::Vec::new();
+        // The observer the filter is told (the nominal station) and the one
+        // the truth is measured from.
         let ground = if slot.planned.range || slot.planned.range_rate {
             let g = geometry(eph, &s.station, slot.epoch, x)?;
-            g.visible(s).then_some(g.station)
+            match &self.station {
+                Some(moved) if g.visible(s) => Some((g.station, geometry(eph, moved, slot.epoch, x)?.station)),
+                _ => g.visible(s).then_some((g.station, g.station)),
+            }
         } else {
             None
         };
@@ -423,11 +549,12 @@ impl TrackingNoise {
             let (observer, bias) = match kind {
                 Observable::Range => (ground, self.range_bias_km),
                 Observable::RangeRate => (ground, self.range_rate_bias_kms),
-                Observable::RightAscension | Observable::Declination => (moon, 0.0),
+                Observable::RightAscension | Observable::Declination => (moon.map(|m| (m, m)), 0.0),
             };
-            let Some(o) = observer else { continue };
+            let Some((o, truth)) = observer else { continue };
             let obs = Observer { r: [o[0], o[1], o[2]], v: [o[3], o[4], o[5]] };
-            let Ok((h, _)) = kind.model(x, &obs) else { continue };
+            let from = Observer { r: [truth[0], truth[1], truth[2]], v: [truth[3], truth[4], truth[5]] };
+            let Ok((h, _)) = kind.model(x, &from) else { continue };
             let sigma = s.sigma(kind);
             let outlier = u < s.outlier_probability;
             let spike = if outlier { s.outlier_sigmas * sigma * z.signum() } else { 0.0 };
@@ -438,5 +565,49 @@ impl TrackingNoise {
             let _ = out.push(Made { measurement: Measurement { epoch: slot.epoch, kind, value, sigma, observer: obs }, outlier });
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Ten days of a visibility from 02:00 to 11:00 every day on a
+    /// 10-minute grid: one pass kept in each 7 days (days 0 and 7), cut to
+    /// its first 4 hours (24 epochs), ranged at its first and last epochs.
+    #[test]
+    fn a_pass_a_week_cut_to_four_hours_ranged_twice() {
+        let s = TrackingSettings {
+            range_rate_step_min: 10.0,
+            ranges_per_pass: 2,
+            pass_every_d: 7.0,
+            pass_hours: 4.0,
+            ..TrackingSettings::default()
+        };
+        let planned = Planned { range: true, range_rate: true, optical: false };
+        let slots: Vec<Slot> = (0..10)
+            .flat_map(|d| (12..66).map(move |j| Epoch(d as f64 * 86_400.0 + j as f64 * 600.0)))
+            .map(|epoch| Slot { epoch, arc: 0, planned, moon: Body::Europa })
+            .collect();
+        let kept = Schedule::in_passes(&s, slots);
+        assert_eq!(kept.len(), 48);
+        let days: Vec<f64> = kept.iter().map(|k| (k.epoch.0 / 86_400.0).floor()).collect();
+        assert!(days[..24].iter().all(|&d| d == 0.0) && days[24..].iter().all(|&d| d == 7.0), "{days:?}");
+        let ranged: Vec<usize> = (0..kept.len()).filter(|&i| kept[i].planned.range).collect();
+        assert_eq!(ranged, [0, 23, 24, 47]);
+        assert!(kept.iter().all(|k| k.planned.range_rate));
+    }
+
+    /// A metre east, north and up moves the station's Earth-fixed position
+    /// by a metre in each local direction (to the sphere's 0.3 %).
+    #[test]
+    fn a_moved_station_is_moved_by_its_metres() {
+        let st = Station::new_norcia();
+        let a = st.fixed_position_km();
+        for (d, axis) in [([1.0, 0.0, 0.0], 0), ([0.0, 1.0, 0.0], 1), ([0.0, 0.0, 1.0], 2)] {
+            let b = st.moved(d[0], d[1], d[2]).fixed_position_km();
+            let moved_m = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt() * 1e3;
+            assert!((moved_m - 1.0).abs() < 4e-3, "axis {axis}: {moved_m} m");
+        }
     }
 }

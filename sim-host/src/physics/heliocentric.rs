@@ -130,6 +130,31 @@ pub fn open_solar_kernel(
     Ok(Box::new(kernel))
 }
 
+/// The kind's ephemeris as the navigation asks for bodies
+/// ([`crate::physics::ephemeris::Ephemeris`], the tour's interface): the
+/// Sun at the origin, the Earth (the stations' geocentre) from the
+/// heliocentric ephemeris, no other body.
+pub struct SunCentred<'e>(pub &'e dyn SolarEphemeris);
+
+impl crate::physics::ephemeris::Ephemeris for SunCentred<'_> {
+    fn state(&self, body: crate::physics::body::Body, epoch: Epoch) -> Result<BodyState, crate::physics::ephemeris::EphemerisError> {
+        use crate::physics::body::Body;
+        use crate::physics::ephemeris::EphemerisError;
+        if !epoch.0.is_finite() {
+            return Err(EphemerisError::NonFiniteEpoch(epoch.0));
+        }
+        match body {
+            Body::Sun => Ok([0.0; 6]),
+            Body::Earth => self.0.state(SolarBody::Earth, epoch).map_err(|_| EphemerisError::Kernel { body, epoch_s: epoch.0 }),
+            _ => Err(EphemerisError::UnknownBody(body)),
+        }
+    }
+
+    fn describe(&self) -> String {
+        self.0.describe()
+    }
+}
+
 /// See the `spice` build's: this build reads no kernel.
 #[cfg(not(feature = "spice"))]
 pub fn open_solar_kernel(

@@ -11,6 +11,7 @@ pub mod dop853;
 pub mod dynamics;
 pub mod earth_moon;
 pub mod ephemeris;
+pub mod gauss_markov;
 pub mod heliocentric;
 pub mod jet;
 pub mod propagate;

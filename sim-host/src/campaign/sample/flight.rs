@@ -19,7 +19,7 @@ use crate::navigation::tracking::TrackingNoise;
 use crate::physics::body::Body;
 use crate::physics::propagate::{Approach, ApproachSpec, Maneuver};
 use crate::physics::vec3::{cross, unit};
-use guidance_core::exec::{status, Input};
+use guidance_core::exec::Input;
 use guidance_core::od::NavState;
 use guidance_core::plan::TcmSlot;
 use guidance_core::{DeltaV, Epoch};
@@ -185,11 +185,7 @@ impl Voyage {
             let mut last = None;
             for made in made {
                 let reply = link.step(sl.epoch, &Input::Measurement(made.measurement))?;
-                let rejected = reply.status & status::REJECTED != 0;
-                self.counts.used += u32::from(reply.status & status::MEASUREMENT_USED != 0);
-                self.counts.rejected += u32::from(rejected);
-                self.counts.outliers_planted += u32::from(made.outlier);
-                self.counts.outliers_rejected += u32::from(made.outlier && rejected);
+                self.counts.count(reply.status, made.outlier);
                 last = reply.estimate;
                 self.latest = reply.estimate.or(self.latest);
             }
