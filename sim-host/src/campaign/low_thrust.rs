@@ -100,11 +100,8 @@ impl LowThrustFlights {
             Some((settings, tuning)) => {
                 let list: Vec<_> = arcs.iter().map(|&(a, b)| (a, b, Body::Earth)).collect();
                 let candidates = Schedule::candidates(&settings, &list);
-                let mut states = Vec::with_capacity(candidates.len());
-                for c in &candidates {
-                    let x = nominal.state(dynamics, c.epoch.0)?;
-                    states.push(core::array::from_fn(|i| x[i]));
-                }
+                let epochs: Vec<f64> = candidates.iter().map(|c| c.epoch.0).collect();
+                let states: Vec<[f64; 6]> = nominal.states(dynamics, &epochs)?.iter().map(|x| core::array::from_fn(|i| x[i])).collect();
                 let schedule = Schedule::along(&settings, &SunCentred(dynamics.ephemeris), candidates, &states)?;
                 (Some((settings, schedule)), Some(tuning))
             }
@@ -231,8 +228,7 @@ impl LowThrustFlights {
 mod tests {
     use super::*;
     use crate::links::in_process;
-    use crate::low_thrust::profile::{ControlProfile, OpenLoop};
-    use crate::low_thrust::uplink::DesignNode;
+    use crate::low_thrust::profile::{ControlProfile, DesignNode, OpenLoop};
     use crate::navigation::tracking::Station;
     use crate::physics::dop853::integrate;
     use crate::physics::ephemeris::DAY_S;
@@ -263,7 +259,7 @@ mod tests {
             if k > 0 {
                 x = integrate(&ol, epochs[k - 1], &x, t, &FLIGHT, |_| crate::physics::dop853::Control::Continue).unwrap().1;
             }
-            nodes.push(DesignNode { epoch_s: t, state: x, control: controls[k] });
+            nodes.push(DesignNode::new(t, x, controls[k]));
         }
         nodes
     }

@@ -16,7 +16,6 @@ use crate::physics::dop853::Tolerances;
 use crate::physics::earth_moon::MU_SUN_KM3_S2;
 use crate::physics::ephemeris::{AU_KM, DAY_S};
 use crate::physics::heliocentric::{HeliocentricDynamics, SolarEphemeris};
-use crate::physics::thruster::operating_point;
 use crate::physics::time::iso_tdb;
 use guidance_core::Epoch;
 use nlp_ipopt::{OptionValue, Options};
@@ -76,23 +75,7 @@ pub struct Round {
     pub propellant_kg: f64,
 }
 
-/// A node of the design as written: epoch, state, thrust.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DesignNode {
-    /// Epoch, s TDB past J2000.
-    pub epoch_s: f64,
-    /// Position km, velocity km/s, mass kg.
-    pub state: [f64; 7],
-    /// The throttle vector `u` (fraction of the largest thrust).
-    pub throttle: [f64; 3],
-    /// The control `w = [û; s]` as collocated (the flight interpolates it
-    /// linearly between nodes).
-    pub control: [f64; 4],
-    /// Thrust, N.
-    pub thrust_n: f64,
-    /// Power at the arrays, W.
-    pub power_w: f64,
-}
+pub use crate::low_thrust::profile::DesignNode;
 
 /// The days after departure from which the arc is re-propagated to
 /// arrival (the first node at or after each).
@@ -328,21 +311,7 @@ pub fn design(
 }
 
 fn design_nodes(tr: &Trajectory<7, 4>) -> Vec<DesignNode> {
-    (0..tr.mesh.len())
-        .map(|k| {
-            let x = tr.states[k];
-            let w = tr.controls[k];
-            let op = operating_point((x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt());
-            DesignNode {
-                epoch_s: tr.node_epoch(k),
-                state: x,
-                throttle: [w[3] * w[0], w[3] * w[1], w[3] * w[2]],
-                control: w,
-                thrust_n: op.max_thrust_n * w[3],
-                power_w: op.power_w,
-            }
-        })
-        .collect()
+    (0..tr.mesh.len()).map(|k| DesignNode::new(tr.node_epoch(k), tr.states[k], tr.controls[k])).collect()
 }
 
 /// `∫ T/m dt` by the trapezoid on the nodes, m/s (the rocket equation's

@@ -112,16 +112,9 @@ pub fn pointing_axes(u: &[f64; 3], r: &[f64; 3]) -> Option<([f64; 3], [f64; 3])>
         return None;
     }
     let uh = u.map(|c| c / nu);
-    let mut e1 = cross(&uh, r);
-    if norm(&e1) < 1e-9 * norm(r) {
-        e1 = cross(&uh, &[0.0, 0.0, 1.0]);
-    }
-    let n1 = norm(&e1);
-    if n1.is_nan() || n1 <= 0.0 {
-        e1 = cross(&uh, &[1.0, 0.0, 0.0]);
-    }
-    let n1 = norm(&e1).max(n1);
-    let e1 = e1.map(|c| c / n1);
+    let rh = r.map(|c| c / norm(r));
+    let e1 = [rh, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]].iter().map(|d| cross(&uh, d)).find(|e| norm(e) > 1e-9)?;
+    let e1 = e1.map(|c| c / norm(&e1));
     Some((e1, cross(&uh, &e1)))
 }
 

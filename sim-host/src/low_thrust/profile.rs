@@ -5,6 +5,7 @@
 
 use crate::physics::dop853::Ode;
 use crate::physics::heliocentric::{HeliocentricDynamics, SolarError};
+use crate::physics::thruster::operating_point;
 
 /// `values` at `x` on the ascending `grid`, linear between its points,
 /// held outside.
@@ -25,6 +26,41 @@ pub fn interpolate<const M: usize>(grid: &[f64], values: &[[f64; M]], x: f64) ->
     core::array::from_fn(|j| (1.0 - s) * values[k - 1][j] + s * values[k][j])
 }
 
+/// A node of a design as `design.json` holds it: epoch, state, control
+/// and the thrust it gives.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DesignNode {
+    /// Epoch, s TDB past J2000.
+    pub epoch_s: f64,
+    /// Position km, velocity km/s, mass kg.
+    pub state: [f64; 7],
+    /// The throttle vector `u` (fraction of the largest thrust).
+    pub throttle: [f64; 3],
+    /// The control `w = [û; s]` as collocated (the flight interpolates it
+    /// linearly between nodes).
+    pub control: [f64; 4],
+    /// Thrust, N.
+    pub thrust_n: f64,
+    /// Power at the arrays, W.
+    pub power_w: f64,
+}
+
+impl DesignNode {
+    /// The node at `epoch_s` in `state` with the control `w`: its throttle
+    /// `s û`, thrust `s T_max(r)` and power `P(r)`.
+    pub fn new(epoch_s: f64, state: [f64; 7], w: [f64; 4]) -> DesignNode {
+        let op = operating_point((state[0] * state[0] + state[1] * state[1] + state[2] * state[2]).sqrt());
+        DesignNode {
+            epoch_s,
+            state,
+            throttle: [w[3] * w[0], w[3] * w[1], w[3] * w[2]],
+            control: w,
+            thrust_n: op.max_thrust_n * w[3],
+            power_w: op.power_w,
+        }
+    }
+}
+
 /// The node controls of a design on their epochs.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ControlProfile {
@@ -35,6 +71,11 @@ pub struct ControlProfile {
 }
 
 impl ControlProfile {
+    /// The controls of a design's `nodes`.
+    pub fn of(nodes: &[DesignNode]) -> ControlProfile {
+        ControlProfile { epochs: nodes.iter().map(|n| n.epoch_s).collect(), controls: nodes.iter().map(|n| n.control).collect() }
+    }
+
     /// The control at `t` (linear between nodes, held outside).
     pub fn at(&self, t: f64) -> [f64; 4] {
         interpolate(&self.epochs, &self.controls, t)

@@ -29,7 +29,7 @@
 //! there.
 
 use crate::low_thrust::process_noise::{acceleration_variance, extended_stm, ProcessNoise};
-use crate::low_thrust::profile::{ControlProfile, OpenLoop};
+use crate::low_thrust::profile::{ControlProfile, DesignNode, OpenLoop};
 use crate::physics::dop853::{integrate, Control, IntegrationError, Tolerances};
 use crate::physics::ephemeris::DAY_S;
 use crate::physics::heliocentric::{HeliocentricDynamics, SolarError};
@@ -42,17 +42,6 @@ use serde::{Deserialize, Serialize};
 /// The tolerances of every flight of this kind (the design's
 /// re-propagation's: rtol 10⁻¹², steps of at most 5 days).
 pub const FLIGHT: Tolerances = Tolerances { rtol: 1e-12, atol: 1e-9, error_components: 7, h_max: 5.0 * DAY_S, max_steps: 1_000_000 };
-
-/// A node of `design.json` as the navigation reads it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DesignNode {
-    /// Epoch, s TDB past J2000.
-    pub epoch_s: f64,
-    /// Position km, velocity km/s, mass kg.
-    pub state: [f64; 7],
-    /// `w = [û; s]`.
-    pub control: [f64; 4],
-}
 
 /// What the navigation reads of `design.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -176,8 +165,7 @@ impl FlownNominal {
         if nodes.len() < 2 || nodes.windows(2).any(|p| p[1].epoch_s.partial_cmp(&p[0].epoch_s) != Some(core::cmp::Ordering::Greater)) {
             return Err(UplinkError::Design("at least two nodes, in time order".into()));
         }
-        let profile =
-            ControlProfile { epochs: nodes.iter().map(|n| n.epoch_s).collect(), controls: nodes.iter().map(|n| n.control).collect() };
+        let profile = ControlProfile::of(nodes);
         let (t0, tf) = (nodes[0].epoch_s, nodes[nodes.len() - 1].epoch_s);
         let mut prev = t0;
         for (k, t) in tcms.iter().enumerate() {
@@ -268,10 +256,27 @@ impl FlownNominal {
 
     /// The nominal's state at `t` (before the impulse at a TCM's epoch).
     pub fn state(&self, dynamics: &HeliocentricDynamics, t: f64) -> Result<[f64; 7], UplinkError> {
-        let p = self.phase_of(t);
-        let (a, x) = (self.phase_start(p), self.starts.get(p).copied().unwrap_or(self.end));
+        Ok(self.states(dynamics, &[t])?.first().copied().unwrap_or(self.end))
+    }
+
+    /// The nominal's states at `epochs`, each flown on from the one before
+    /// it in the same phase (ascending epochs fly each phase once), else
+    /// from its phase's start.
+    pub fn states(&self, dynamics: &HeliocentricDynamics, epochs: &[f64]) -> Result<Vec<[f64; 7]>, UplinkError> {
         let ol = OpenLoop { dynamics, profile: &self.profile };
-        integrate(&ol, a, &x, t, &FLIGHT, |_| Control::Continue).map(|r| r.1).map_err(|e| flight_error(a, t, e))
+        let mut out = Vec::with_capacity(epochs.len());
+        let mut at: Option<(usize, f64, [f64; 7])> = None;
+        for &t in epochs {
+            let p = self.phase_of(t);
+            let (a, x) = match at {
+                Some((q, a, x)) if q == p && a <= t => (a, x),
+                _ => (self.phase_start(p), self.starts.get(p).copied().unwrap_or(self.end)),
+            };
+            let y = integrate(&ol, a, &x, t, &FLIGHT, |_| Control::Continue).map(|r| r.1).map_err(|e| flight_error(a, t, e))?;
+            at = Some((p, t, y));
+            out.push(y);
+        }
+        Ok(out)
     }
 }
 

@@ -289,6 +289,13 @@ impl TrackingSettings {
         if !(self.outlier_sigmas.is_finite() && self.outlier_sigmas > 0.0) {
             return Err(("outlier_sigmas", self.outlier_sigmas, "must be > 0"));
         }
+        if (self.pass_every_d > 0.0 || self.ranges_per_pass > 0) && self.optical_step_min > 0.0 {
+            return Err((
+                "pass_every_d",
+                self.pass_every_d,
+                "passes (pass_every_d, ranges_per_pass) select ground epochs only: turn the camera (optical_step_min) off",
+            ));
+        }
         if !self.ground && self.optical_step_min == 0.0 {
             return Err(("ground", 0.0, "no measurement at all: turn ground tracking or the camera (optical_step_min) on"));
         }
