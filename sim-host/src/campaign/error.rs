@@ -33,6 +33,15 @@ pub enum CampaignError {
         /// What is wrong.
         message: String,
     },
+    /// A low-thrust campaign's design or process noise, named by its
+    /// `[low_thrust]` key.
+    #[error("low_thrust.{key}: {message}")]
+    LowThrust {
+        /// The key (`scenario`, `design`, `process_noise`, …).
+        key: &'static str,
+        /// What is wrong.
+        message: String,
+    },
     /// The plans could not be built.
     #[error("uplink: {0}")]
     Uplink(#[from] UplinkError),

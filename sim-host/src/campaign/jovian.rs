@@ -158,6 +158,7 @@ impl Campaign {
                     .collect()
             }),
             arrival: None,
+            propellant: None,
             scenario,
         };
         Ok(Campaign {
@@ -207,6 +208,7 @@ impl Campaign {
             history: r.history.iter().map(history_row).collect(),
             guidance: guidance_columns(&r.guidance),
             arrival: None,
+            propellant: None,
         }
     }
 

@@ -37,6 +37,39 @@ pub struct Manifest {
     /// (absent for the tour).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arrival: Option<ArrivalRow>,
+    /// The low-thrust kind: the transfer flown and its deterministic
+    /// propellant (absent for the other kinds).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub propellant: Option<PropellantRow>,
+}
+
+/// The low-thrust transfer a campaign flies, as designed and as flown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PropellantRow {
+    /// Departure, TDB.
+    pub departure_tdb: String,
+    /// Arrival (the rendezvous), TDB.
+    pub arrival_tdb: String,
+    /// Time of flight, days.
+    pub time_of_flight_d: f64,
+    /// The design's electric propellant, kg.
+    pub design_kg: f64,
+    /// The cold gas of the nominal impulses (the re-aim at each TCM of
+    /// the nominal as flown), kg.
+    pub impulses_kg: f64,
+    /// The deterministic propellant: the two, kg.
+    pub deterministic_kg: f64,
+    /// The TCMs' cold-gas specific impulse, s.
+    pub cold_gas_isp_s: f64,
+    /// The rms velocity error the process noise adds in flight along the
+    /// design, m/s (its white limit, METHODS §10.6): what the TCMs must
+    /// remove whatever the navigation.
+    #[serde(default)]
+    pub noise_velocity_rms_mps: f64,
+    /// That velocity's cold gas from the departure mass, kg: the order of
+    /// the stochastic propellant's floor.
+    #[serde(default)]
+    pub noise_floor_kg: f64,
 }
 
 /// The transfer an Earth–Moon campaign flies, as designed.
@@ -166,6 +199,7 @@ impl Manifest {
             flybys: self.flybys.iter().map(|f| f.label.clone()).collect(),
             history: self.history.len(),
             arrival: self.arrival.is_some(),
+            propellant: self.propellant.is_some(),
         }
     }
 

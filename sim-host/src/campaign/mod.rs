@@ -43,6 +43,7 @@ pub mod store;
 pub mod summary;
 
 use crate::campaign::earth_moon::FlownTransfer;
+use crate::campaign::low_thrust::FlownLowThrust;
 use crate::campaign::sample::{Draws, SampleError, Uncertain};
 use crate::campaign::scenario::Scenario;
 use crate::campaign::store::{write_part, Layout, Record};
@@ -62,7 +63,7 @@ pub use error::CampaignError;
 pub use flown::FlownNominal;
 pub use lock::DirLock;
 pub(crate) use manifest::differences;
-pub use manifest::{part_path, write_atomic, ArrivalRow, FlybyRow, HistoryEpoch, Manifest, PartsStatus, TimelineRow};
+pub use manifest::{part_path, write_atomic, ArrivalRow, FlybyRow, HistoryEpoch, Manifest, PartsStatus, PropellantRow, TimelineRow};
 use manifest::{range_text, remove_leftovers};
 pub use shard::Shard;
 /// FNV-1a, 64 bit, of `bytes`, as hex.
@@ -91,6 +92,8 @@ enum Kind {
     Tour(Box<Tour>),
     /// A designed Earth–Moon transfer.
     EarthMoon(Box<FlownTransfer>),
+    /// A designed low-thrust transfer, one plan per TCM.
+    LowThrust(Box<FlownLowThrust>),
 }
 
 /// Fall-backs to the nominal rows a campaign lists on stderr; the rest are
@@ -129,6 +132,10 @@ impl Campaign {
         if scenario.kind == MissionKind::EarthMoon {
             return Campaign::earth_moon(scenario);
         }
+        if scenario.kind == MissionKind::LowThrust {
+            let flown = FlownLowThrust::open(&scenario)?;
+            return Ok(Campaign::of_low_thrust(scenario, flown));
+        }
         let flown = Campaign::flown_nominal(&scenario)?;
         Campaign::on(scenario, flown)
     }
@@ -162,6 +169,7 @@ impl Campaign {
             parts: scenario.samples.div_ceil(scenario.part_size),
             history: flown.history(),
             arrival: Some(flown.row.clone()),
+            propellant: None,
             scenario,
         };
         Campaign {
@@ -169,6 +177,40 @@ impl Campaign {
             schedule,
             plans: vec![(Law::Dg, plan, id)],
             kind: Kind::EarthMoon(Box::new(flown)),
+            design: Design::Random,
+            fallbacks_told: AtomicU64::new(0),
+        }
+    }
+
+    /// The campaign of a low-thrust `scenario` flying `flown`: a DG plan
+    /// per TCM (a worker holds a link for each), the propellant row in the
+    /// manifest.
+    pub fn of_low_thrust(scenario: Scenario, flown: FlownLowThrust) -> Campaign {
+        let plans: Vec<(Law, Plan, u32)> = flown.flights.plans.iter().map(|p| (Law::Dg, p.clone(), p.id())).collect();
+        let schedule = flown.flights.filter.as_ref().map(|(_, s)| s.clone());
+        let mut ident = serde_json::to_vec(&Scenario { samples: 0, ..scenario.clone() }).unwrap_or_default();
+        ident.extend(&flown.identity);
+        for (_, _, id) in &plans {
+            ident.extend(id.to_le_bytes());
+        }
+        let manifest = Manifest {
+            fingerprint: fingerprint(&ident),
+            ephemeris: flown.ephemeris(),
+            design: None,
+            tcms: plans.len(),
+            timeline: flown.timeline(),
+            flybys: Vec::new(),
+            parts: scenario.samples.div_ceil(scenario.part_size),
+            history: flown.history(),
+            arrival: None,
+            propellant: Some(flown.row.clone()),
+            scenario,
+        };
+        Campaign {
+            manifest,
+            schedule,
+            plans,
+            kind: Kind::LowThrust(Box::new(flown)),
             design: Design::Random,
             fallbacks_told: AtomicU64::new(0),
         }
@@ -213,16 +255,18 @@ impl Campaign {
     pub fn nominal(&self) -> Option<&Nominal> {
         match &self.kind {
             Kind::Tour(t) => Some(&t.nominal),
-            Kind::EarthMoon(_) => None,
+            Kind::EarthMoon(_) | Kind::LowThrust(_) => None,
         }
     }
 
     /// The deterministic maneuvers' Δv, m/s: the tour's maneuvers, or the
-    /// Earth–Moon transfer's SMIM, nominal TCM impulses and HIM.
+    /// Earth–Moon transfer's SMIM, nominal TCM impulses and HIM, or the
+    /// low-thrust nominal's cold-gas impulses.
     pub fn deterministic_dv_mps(&self) -> Vec<f64> {
         match &self.kind {
             Kind::Tour(t) => t.nominal.maneuvers_dv_mps.clone(),
             Kind::EarthMoon(f) => [f.row.smim_mps].into_iter().chain(f.row.impulses_mps.iter().copied()).chain([f.row.him_mps]).collect(),
+            Kind::LowThrust(f) => f.impulses_mps(),
         }
     }
 
@@ -243,43 +287,51 @@ impl Campaign {
     /// the tick.
     pub fn fly(&self, links: &mut [Box<dyn FlightLink>], i: u64) -> Result<Vec<Record>, CampaignError> {
         let draws = self.draws(i);
+        if let Kind::LowThrust(f) = &self.kind {
+            // One flight through every TCM's link.
+            let flown = self.with_restarts(links, i, |links| f.fly(links, i, &draws))?;
+            return Ok(vec![flown.map_or_else(|e| Record::failed(i, Law::Dg, e.to_string(), &self.layout()), |s| f.record(Law::Dg, i, s))]);
+        }
         let mut out = Vec::with_capacity(self.plans.len());
         for ((law, plan, id), link) in self.plans.iter().zip(links.iter_mut()) {
             let flown = match &self.kind {
                 Kind::Tour(tour) => {
                     let setup = self.setup(tour, *law, plan, *id);
-                    let result = self.with_restarts(link.as_mut(), i, |link| setup.fly(link, i, &draws))?;
+                    let result = self.with_restarts(core::slice::from_mut(link), i, |links| setup.fly(links[0].as_mut(), i, &draws))?;
                     if let Ok(r) = &result {
                         self.tell_fallbacks(*law, i, &r.guidance);
                     }
                     result.map(|r| Campaign::tour_record(*law, i, r))
                 }
-                Kind::EarthMoon(f) => self.with_restarts(link.as_mut(), i, |link| f.fly(link, i, &draws))?.map(|s| f.record(*law, i, s)),
+                Kind::EarthMoon(f) => self
+                    .with_restarts(core::slice::from_mut(link), i, |links| f.fly(links[0].as_mut(), i, &draws))?
+                    .map(|s| f.record(*law, i, s)),
+                Kind::LowThrust(_) => continue,
             };
             out.push(flown.unwrap_or_else(|e| Record::failed(i, *law, e.to_string(), &self.layout())));
         }
         Ok(out)
     }
 
-    /// Fly one sample with `fly`. If the link itself failed (not a
-    /// refusal): restart it and fly the sample again, up to [`RESTARTS`]
-    /// times (a flight process lost twice in one sample is not a reason to
-    /// lose the sample; one lost every time is); a restart lost while
-    /// starting is retried within the same count; if none can start, the
-    /// campaign fails with the link's error.
+    /// Fly one sample with `fly` through `links`. If a link itself failed
+    /// (not a refusal): restart them and fly the sample again, up to
+    /// [`RESTARTS`] times (a flight process lost twice in one sample is not
+    /// a reason to lose the sample; one lost every time is); a restart
+    /// lost while starting is retried within the same count; if none can
+    /// start, the campaign fails with the link's error.
     fn with_restarts<T>(
         &self,
-        link: &mut dyn FlightLink,
+        links: &mut [Box<dyn FlightLink>],
         i: u64,
-        fly: impl Fn(&mut dyn FlightLink) -> Result<T, SampleError>,
+        fly: impl Fn(&mut [Box<dyn FlightLink>]) -> Result<T, SampleError>,
     ) -> Result<Result<T, SampleError>, CampaignError> {
-        let mut result = fly(link);
+        let mut result = fly(links);
         for attempt in 1..=RESTARTS {
             let Err(SampleError::Link(LinkError::Link(why))) = &result else { break };
-            match link.restart() {
+            match links.iter_mut().try_for_each(|l| l.restart()) {
                 Ok(()) => {
                     eprintln!("sample {i}: {why}; flight software restarted, flying the sample again (attempt {attempt} of {RESTARTS})");
-                    result = fly(link);
+                    result = fly(links);
                 }
                 // A flight process lost while starting: start another.
                 Err(e) if attempt < RESTARTS => eprintln!("sample {i}: {why}; the restart failed ({e}), starting again"),
@@ -351,6 +403,7 @@ impl Campaign {
         let (name, nominal) = match &self.kind {
             Kind::Tour(t) => ("nominal.json", serde_json::to_string_pretty(&t.nominal)),
             Kind::EarthMoon(f) => ("transfer.json", serde_json::to_string_pretty(&f.flights.transfer)),
+            Kind::LowThrust(f) => ("impulses.json", serde_json::to_string_pretty(&f.flights.nominal.impulses())),
         };
         write_atomic(&dir.join(name), nominal.unwrap_or_default().as_bytes())?;
         let (mut flown, mut found) = (0, 0);

@@ -4,7 +4,8 @@
 //! their kernel estimates and gamma fits, a histogram of every flyby
 //! error (over the bulk of the sample, the count outside stated), the
 //! dispersion at each flyby (the Earth–Moon kind: its transfer's cost and
-//! arrival, `arrival`), and with the filter the knowledge and NEES over
+//! arrival, `arrival`; the low-thrust kind: its propellant, `propellant`),
+//! and with the filter the knowledge and NEES over
 //! the timeline (`knowledge`). The figures themselves are
 //! [`crate::campaign::figure`]'s.
 
@@ -17,6 +18,7 @@ use plotters::style::RGBColor;
 
 mod arrival;
 mod knowledge;
+mod propellant;
 
 pub use knowledge::{knowledge_cells, KNOWLEDGE_HEADS};
 use knowledge::{knowledge_figure, knowledge_table, nees_figure};
@@ -77,6 +79,8 @@ type FinalRow = (&'static str, fn(&LawSummary) -> &Spread);
 fn final_rows(m: &crate::campaign::Manifest) -> [FinalRow; 2] {
     if m.arrival.is_some() {
         [("arrival distance to halo, km", |l| &l.final_position_error_km), ("arrival ‖HIM‖, m/s", |l| &l.final_velocity_error_mps)]
+    } else if m.propellant.is_some() {
+        [("rendezvous position, km", |l| &l.final_position_error_km), ("rendezvous velocity, m/s", |l| &l.final_velocity_error_mps)]
     } else {
         [("final position, km", |l| &l.final_position_error_km), ("final velocity, m/s", |l| &l.final_velocity_error_mps)]
     }
@@ -166,6 +170,7 @@ pub fn text_table(s: &Summary) -> String {
         }
     }
     t.push_str(&arrival::text(s));
+    t.push_str(&propellant::text(s));
     t.push_str(&knowledge_table(s));
     t
 }
@@ -383,6 +388,25 @@ fn dispersion(s: &Summary, records: &[Record], e: usize) -> String {
     figure(&format!("{label} dispersion at C/A"), "C/A epoch error, s", "C/A altitude error, km", &series, true, &before_any_tcm(s, e))
 }
 
+/// A kind's table: a column per law (`keys`), a row per line of `lines`
+/// (each law's (name, value) lines, named by the first law's).
+pub(crate) fn lines_table(keys: &[&String], lines: &[Vec<(String, String)>]) -> String {
+    let mut h = String::from("<table><tr><th></th>");
+    for k in keys {
+        let _ = write!(h, "<th>{}</th>", law_label(k));
+    }
+    h.push_str("</tr>\n");
+    for (i, (name, _)) in lines.first().map_or(&[][..], |v| &v[..]).iter().enumerate() {
+        let _ = write!(h, "<tr><td>{}</td>", esc(name));
+        for l in lines {
+            let _ = write!(h, "<td>{}</td>", l.get(i).map_or(String::new(), |(_, v)| esc(v)));
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("</table>\n");
+    h
+}
+
 pub(crate) fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
@@ -508,6 +532,7 @@ along the Earth line of sight, {10} km / {11} m/s across it; TCM execution {12} 
     let [pdf, cdf, tail] = dv_figures(s, records);
     let _ = write!(h, "<h2>Stochastic Δv</h2>\n<div class=\"figs\">{pdf}{cdf}{tail}</div>\n");
     h.push_str(&arrival::html(s, records));
+    h.push_str(&propellant::html(s, records));
     if !m.flybys.is_empty() {
         h.push_str("<h2>Flyby errors</h2>\n<div class=\"figs\">");
         for e in 0..m.flybys.len() {

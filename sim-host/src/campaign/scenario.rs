@@ -13,7 +13,7 @@ use crate::campaign::sample::ErrorModel;
 use crate::ground::guidance::TgSolve;
 use crate::input::{InputError, MissionKind};
 use crate::navigation::tracking::TrackingSettings;
-use crate::physics::choice::EphemerisChoice;
+use crate::physics::choice::{EphemerisChoice, Source};
 use crate::tour::nominal::{Nominal, TourSpec};
 use crate::tour::uplink::{check_targets, BeforeCa, FreeTimes, Law, Target, UplinkSettings};
 use guidance_core::plan::NavSource;
@@ -82,6 +82,63 @@ pub struct Scenario {
     /// (absent, and left out of written files, for the tour).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub earth_moon: Option<EarthMoonSource>,
+    /// With `kind = "low-thrust"`: the designed transfer the campaign flies
+    /// and its process noise (absent, and left out of written files, for
+    /// the other kinds).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub low_thrust: Option<LowThrustSource>,
+}
+
+/// `[low_thrust]`: which design a low-thrust campaign flies, its TCMs'
+/// cold gas and OD arcs, and the process noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowThrustSource {
+    /// The design's scenario file (`kind = "low-thrust"`: the truth's force
+    /// model and spacecraft; its `dynamics.kernel` the kernel unless
+    /// `ephemeris.planets` names one); relative to this file.
+    pub scenario: String,
+    /// The `design.json` that `sim-host nominal --design` wrote for it
+    /// (its nodes and TCM epochs); relative to this file.
+    pub design: String,
+    /// The TCMs' cold-gas specific impulse, s.
+    #[serde(default = "cold_gas_isp_s")]
+    pub cold_gas_isp_s: f64,
+    /// Each TCM's OD arc, days of tracking before its cut-off.
+    #[serde(default = "arc_days")]
+    pub arc_days: f64,
+    /// Cut-off: the arc's end, days before its TCM.
+    #[serde(default = "cutoff_days")]
+    pub cutoff_days: f64,
+    /// The Gauss–Markov processes flown in the truth
+    /// (`[low_thrust.process_noise]`; default the thesis's).
+    #[serde(default)]
+    pub process_noise: crate::low_thrust::process_noise::ProcessNoise,
+    /// With the filter: where each OD arc after the first starts from.
+    #[serde(default)]
+    pub a_priori: ArcAPriori,
+}
+
+/// `[low_thrust] a_priori`: each OD arc's a priori after the first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ArcAPriori {
+    /// The last arc's solution carried through its TCM
+    /// ([`crate::campaign::low_thrust::Handover`]).
+    #[default]
+    Carried,
+    /// The departure's 1σ about the nominal, each arc alone.
+    Departure,
+}
+
+fn cold_gas_isp_s() -> f64 {
+    40.0
+}
+fn arc_days() -> f64 {
+    28.0
+}
+fn cutoff_days() -> f64 {
+    1.0
 }
 
 /// `[earth_moon]`: which designed transfer an Earth–Moon campaign flies,
@@ -453,6 +510,7 @@ impl Default for Scenario {
             ephemeris: EphemerisChoice::default(),
             optimise: OptimiseSettings::default(),
             earth_moon: None,
+            low_thrust: None,
         }
     }
 }
@@ -523,9 +581,9 @@ pub enum ScenarioError {
         /// Its kind.
         kind: &'static str,
     },
-    /// A kind whose navigation campaigns are not built (the low-thrust
-    /// kind designs its nominal only).
-    #[error("{path}: kind = {kind:?} has no navigation campaign in this version: `sim-host nominal --design --scenario {path}` designs its nominal")]
+    /// A low-thrust design scenario (no `[low_thrust]` table naming a
+    /// design to fly).
+    #[error("{path}: kind = {kind:?} without a [low_thrust] table is a design scenario: `sim-host nominal --design --scenario {path}` designs it; a campaign of its design names it in [low_thrust] (docs/REFERENCE.md, \"Low-thrust campaigns\")")]
     NoCampaign {
         /// The file.
         path: String,
@@ -568,7 +626,12 @@ impl Scenario {
         let flies = match kind {
             MissionKind::JovianTour => true,
             MissionKind::EarthMoon => toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("earth_moon")),
-            MissionKind::LowThrust => return Err(ScenarioError::NoCampaign { path: path.into(), kind: kind.name() }),
+            MissionKind::LowThrust => {
+                if !toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("low_thrust")) {
+                    return Err(ScenarioError::NoCampaign { path: path.into(), kind: kind.name() });
+                }
+                true
+            }
         };
         if !flies {
             return Err(ScenarioError::Kind { path: path.into(), kind: kind.name() });
@@ -579,6 +642,13 @@ impl Scenario {
                 key: "earth_moon".into(),
                 value: s.kind.name().into(),
                 why: "an [earth_moon] table belongs to a kind = \"earth-moon\" campaign, and only there",
+            });
+        }
+        if (s.kind == MissionKind::LowThrust) != s.low_thrust.is_some() {
+            return Err(ScenarioError::Value {
+                key: "low_thrust".into(),
+                value: s.kind.name().into(),
+                why: "a [low_thrust] table belongs to a kind = \"low-thrust\" campaign, and only there",
             });
         }
         Ok(s)
@@ -606,7 +676,24 @@ impl Scenario {
         if let Some(em) = s.earth_moon.as_mut() {
             (em.scenario, em.design) = (from_here(&em.scenario), from_here(&em.design));
         }
+        if let Some(lt) = s.low_thrust.as_mut() {
+            (lt.scenario, lt.design) = (from_here(&lt.scenario), from_here(&lt.design));
+        }
         Ok(s)
+    }
+
+    /// The kernel a campaign of a designed transfer flies on: the file
+    /// `ephemeris.planets` names, else the design scenario's
+    /// `dynamics.kernel` (`kernel`) taken from that scenario's folder
+    /// (`design_scenario`); `Err` with the message when neither is set.
+    pub fn design_kernel(&self, design_scenario: &str, kernel: Option<&str>) -> Result<String, String> {
+        match (&self.ephemeris.planets, kernel) {
+            (Source::Spk(p), _) => Ok(p.clone()),
+            (Source::Embedded, Some(k)) => Ok(Path::new(design_scenario).parent().unwrap_or(Path::new(".")).join(k).display().to_string()),
+            (Source::Embedded, None) => {
+                Err(format!("{design_scenario} names no dynamics.kernel: set ephemeris.planets (or --planets) to DE440"))
+            }
+        }
     }
 
     /// The shipped reference scenario.

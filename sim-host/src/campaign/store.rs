@@ -21,6 +21,7 @@
 //! | `arrival_epoch_s` | f64 | Earth–Moon kind: the halo-arrival event's epoch − the nominal arrival, s |
 //! | `him_dvx_mps`, `_dvy_`, `_dvz_`, `him_mps` | f64 | Earth–Moon kind: the HIM there (the quasi-halo's velocity less the truth's), ICRF, and its magnitude, m/s |
 //! | `arrival_x_km`, `_y_`, `_z_` | f64 | Earth–Moon kind: the truth less the quasi-halo there, on the synodic axes (x̂ Earth to Moon, ẑ the Moon's orbit normal), km |
+//! | `propellant_kg`, `final_mass_kg` | f64 | low-thrust kind: the cold gas the TCMs' corrections burnt (the stochastic propellant), and the mass at arrival, kg |
 //! | `tcmK_nees` | f64 | NEES `eᵀP⁻¹e` of the fix at arc K's end (χ²(6) if consistent) |
 //! | `tcmK_err_{r,t,n}_km`, `_sig_` | f64 | its position error and 1σ, radial / along / cross-track of the nominal, km |
 //! | `tcmK_err_{r,t,n}_mps`, `_sig_` | f64 | the same for velocity, m/s |
@@ -36,7 +37,9 @@
 //! covariance and the measurement counts are 0. In a campaign of the
 //! Earth–Moon kind the phase ends at the arrival on the quasi-halo: the
 //! final position error is the distance to it there, the final velocity
-//! error `‖HIM‖`, and there are no flyby columns.
+//! error `‖HIM‖`, and there are no flyby columns. In one of the low-thrust
+//! kind it ends at the rendezvous: the final errors are the truth less the
+//! nominal there.
 //!
 //! Failed samples carry NaN in every number. The file's key-value
 //! metadata holds `campaign` (the campaign's fingerprint) and `part`.
@@ -87,6 +90,23 @@ pub struct Record {
     pub guidance: GuidanceColumns,
     /// Earth–Moon kind: the arrival on the quasi-halo.
     pub arrival: Option<ArrivalColumns>,
+    /// Low-thrust kind: the propellant.
+    pub propellant: Option<PropellantColumns>,
+}
+
+/// The propellant of a record of the low-thrust kind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PropellantColumns {
+    /// The cold gas the TCMs' corrections burnt (the stochastic
+    /// propellant), kg.
+    pub stochastic_kg: f64,
+    /// The mass at arrival, kg.
+    pub final_mass_kg: f64,
+}
+
+impl PropellantColumns {
+    /// A failed sample's.
+    pub const FAILED: PropellantColumns = PropellantColumns { stochastic_kg: f64::NAN, final_mass_kg: f64::NAN };
 }
 
 impl Record {
@@ -109,6 +129,7 @@ impl Record {
             history: vec![[f32::NAN; HISTORY]; layout.history],
             guidance: GuidanceColumns::failed(k),
             arrival: layout.arrival.then_some(ArrivalColumns::FAILED),
+            propellant: layout.propellant.then_some(PropellantColumns::FAILED),
         }
     }
 }
@@ -236,6 +257,8 @@ pub struct Layout {
     pub history: usize,
     /// The arrival columns (the Earth–Moon kind).
     pub arrival: bool,
+    /// The propellant columns (the low-thrust kind).
+    pub propellant: bool,
 }
 
 /// A parquet file that cannot be read as a part of this campaign.
@@ -271,6 +294,9 @@ fn misses_item() -> Arc<Field> {
 
 const FLYBY_QUANTITIES: [&str; 3] = ["epoch_s", "altitude_km", "latitude_deg"];
 
+/// The propellant columns, in order.
+const PROPELLANT_COLUMNS: [&str; 2] = ["propellant_kg", "final_mass_kg"];
+
 /// The arrival columns, in order.
 const ARRIVAL_COLUMNS: [&str; 8] =
     ["arrival_epoch_s", "him_dvx_mps", "him_dvy_mps", "him_dvz_mps", "him_mps", "arrival_x_km", "arrival_y_km", "arrival_z_km"];
@@ -295,6 +321,9 @@ impl Layout {
         c.push(("final_velocity_error_mps".into(), DataType::Float64));
         if self.arrival {
             c.extend(ARRIVAL_COLUMNS.iter().map(|q| (q.to_string(), DataType::Float64)));
+        }
+        if self.propellant {
+            c.extend(PROPELLANT_COLUMNS.iter().map(|q| (q.to_string(), DataType::Float64)));
         }
         for k in 1..=self.tcms {
             c.extend(KNOWLEDGE_COLUMNS.iter().map(|q| (format!("tcm{k}_{q}"), DataType::Float64)));
@@ -352,6 +381,11 @@ impl Layout {
             for q in 0..3 {
                 cols.push(f(&|r| a(r).synodic_km[q]));
             }
+        }
+        if self.propellant {
+            let p = |r: &Record| r.propellant.unwrap_or(PropellantColumns::FAILED);
+            cols.push(f(&|r| p(r).stochastic_kg));
+            cols.push(f(&|r| p(r).final_mass_kg));
         }
         for k in 0..self.tcms {
             for q in 0..KNOWLEDGE {
@@ -467,6 +501,13 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
             } else {
                 None
             };
+            let propellant = if layout.propellant {
+                let p = PropellantColumns { stochastic_kg: f64s(c)?.value(r), final_mass_kg: f64s(c + 1)?.value(r) };
+                c += PROPELLANT_COLUMNS.len();
+                Some(p)
+            } else {
+                None
+            };
             let mut knowledge = Vec::with_capacity(layout.tcms);
             for _ in 0..layout.tcms {
                 let mut v = [0.0; KNOWLEDGE];
@@ -522,6 +563,7 @@ pub fn read_part(path: &Path, layout: &Layout) -> Result<Vec<Record>, StoreError
                 history,
                 guidance,
                 arrival,
+                propellant,
             });
         }
     }

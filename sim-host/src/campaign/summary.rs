@@ -57,6 +57,56 @@ pub struct LawSummary {
     /// tour).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arrival: Option<ArrivalSummary>,
+    /// The low-thrust kind: the propellant (absent for the other kinds).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub propellant: Option<PropellantSummary>,
+}
+
+/// The low-thrust kind's propellant over the samples: the deterministic
+/// (the design's and the nominal impulses') and the stochastic (the cold
+/// gas of the TCMs' corrections), as the thesis counts them
+/// (docs/scenarios/margo.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PropellantSummary {
+    /// The deterministic propellant, kg.
+    pub deterministic_kg: f64,
+    /// The stochastic propellant per sample, kg (mean, σ, percentiles
+    /// with bootstrap intervals, kernel quantiles).
+    pub stochastic_kg: Cost,
+    /// Bootstrap 95 % interval of its mean, kg.
+    pub stochastic_mean_ci: [f64; 2],
+    /// Bootstrap 95 % intervals of its kernel quantile estimates at 95 %
+    /// and 99 %, kg.
+    pub stochastic_kqe_ci: [[f64; 2]; 2],
+    /// The stochastic mean over the deterministic.
+    pub stochastic_fraction: f64,
+    /// Deterministic plus the stochastic mean, kg.
+    pub total_kg: f64,
+    /// Its bootstrap 95 % interval, kg.
+    pub total_ci: [f64; 2],
+    /// The mass at arrival, kg.
+    pub final_mass_kg: Spread,
+}
+
+/// The propellant over the flown samples `ok` of the campaign `m`.
+fn propellant_summary(m: &Manifest, row: &crate::campaign::PropellantRow, ok: &[&&Record]) -> PropellantSummary {
+    let s = &m.scenario;
+    let kg: Vec<f64> = ok.iter().map(|r| r.propellant.map_or(f64::NAN, |p| p.stochastic_kg)).collect();
+    let fin: Vec<f64> = ok.iter().map(|r| r.propellant.map_or(f64::NAN, |p| p.final_mass_kg)).collect();
+    let pick = |idx: &[usize]| idx.iter().map(|&i| kg[i]).collect::<Vec<_>>();
+    let mean_ci = paired_bootstrap_ci(kg.len(), s.bootstrap, s.seed, |idx| crate::campaign::stats::mean(&pick(idx)));
+    let kqe_ci = [0.95, 0.99].map(|p| paired_bootstrap_ci(kg.len(), s.bootstrap, s.seed, |idx| kqe(&sorted(&pick(idx)), p)));
+    let cost = Cost::of(&kg, s.bootstrap, s.seed);
+    PropellantSummary {
+        deterministic_kg: row.deterministic_kg,
+        stochastic_fraction: cost.mean / row.deterministic_kg,
+        total_kg: row.deterministic_kg + cost.mean,
+        total_ci: mean_ci.map(|c| row.deterministic_kg + c),
+        stochastic_kg: cost,
+        stochastic_mean_ci: mean_ci,
+        stochastic_kqe_ci: kqe_ci,
+        final_mass_kg: Spread::of(&fin),
+    }
 }
 
 /// The arrival on the quasi-halo over the samples, and the transfer's cost
@@ -346,6 +396,7 @@ fn law_summary(m: &Manifest, law: Law, rows: &[&Record]) -> LawSummary {
     let fin: Vec<f64> = ok.iter().map(|r| r.final_position_error_km).collect();
     let fin_v: Vec<f64> = ok.iter().map(|r| r.final_velocity_error_mps).collect();
     let arrival = m.arrival.as_ref().map(|a| arrival_summary(m, a, rows, &ok, &tcms, &per_tcm));
+    let propellant = m.propellant.as_ref().map(|p| propellant_summary(m, p, &ok));
     LawSummary {
         samples: ok.len(),
         failed: rows.len() - ok.len(),
@@ -360,6 +411,7 @@ fn law_summary(m: &Manifest, law: Law, rows: &[&Record]) -> LawSummary {
         knowledge_history: (0..m.history.len()).map(|i| history_point(&ok, i)).collect(),
         guidance: guidance_summary(m, law, &ok),
         arrival,
+        propellant,
     }
 }
 

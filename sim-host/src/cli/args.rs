@@ -105,8 +105,9 @@ impl ScenarioArgs {
 /// line.
 #[derive(clap::Args, Clone, Default)]
 pub struct TransferArgs {
-    /// An earth-moon scenario: the design.json of `sim-host nominal
-    /// --design` whose transfer it flies (overrides earth_moon.design).
+    /// An earth-moon or low-thrust scenario: the design.json of `sim-host
+    /// nominal --design` it flies (overrides earth_moon.design or
+    /// low_thrust.design).
     #[arg(long, value_name = "FILE")]
     pub design: Option<PathBuf>,
     /// An earth-moon scenario: the transfer flown, from 1 as the design's
@@ -116,20 +117,31 @@ pub struct TransferArgs {
 }
 
 impl TransferArgs {
-    /// Put the flags over `sc`'s `[earth_moon]` table; refused on a tour.
+    /// Put the flags over `sc`'s `[earth_moon]` or `[low_thrust]` table;
+    /// refused on a tour.
     pub fn over(&self, sc: &mut Scenario) -> Result<(), Error> {
-        match sc.earth_moon.as_mut() {
-            Some(em) => {
+        let absolute = |d: &PathBuf| std::fs::canonicalize(d).unwrap_or_else(|_| d.clone()).display().to_string();
+        match (sc.earth_moon.as_mut(), sc.low_thrust.as_mut()) {
+            (Some(em), _) => {
                 if let Some(d) = &self.design {
-                    em.design = std::fs::canonicalize(d).unwrap_or_else(|_| d.clone()).display().to_string();
+                    em.design = absolute(d);
                 }
                 em.transfer = self.transfer.unwrap_or(em.transfer);
                 Ok(())
             }
-            None if self.design.is_some() || self.transfer.is_some() => Err(Error::Refused(
-                "--design and --transfer choose the transfer of an earth-moon scenario; this scenario is a tour's".into(),
+            (None, Some(_)) if self.transfer.is_some() => {
+                Err(Error::Refused("--transfer chooses among an earth-moon design's transfers; a low-thrust design has one".into()))
+            }
+            (None, Some(lt)) => {
+                if let Some(d) = &self.design {
+                    lt.design = absolute(d);
+                }
+                Ok(())
+            }
+            (None, None) if self.design.is_some() || self.transfer.is_some() => Err(Error::Refused(
+                "--design and --transfer choose the transfer of an earth-moon or low-thrust scenario; this scenario is a tour's".into(),
             )),
-            None => Ok(()),
+            (None, None) => Ok(()),
         }
     }
 }

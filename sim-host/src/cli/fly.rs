@@ -53,6 +53,12 @@ pub fn announce(campaign: &Campaign, shard: Shard, t0: Instant) {
             a.transfer, a.departure_tdb, a.smim_mps, a.arrival_tdb, a.time_of_flight_d, a.him_mps, a.within_km
         );
     }
+    if let Some(p) = &m.propellant {
+        eprintln!(
+            "  low-thrust transfer: departure {}, rendezvous {} after {:.2} d; deterministic propellant {:.4} kg (design {:.4}, nominal impulses {:.5})",
+            p.departure_tdb, p.arrival_tdb, p.time_of_flight_d, p.deterministic_kg, p.design_kg, p.impulses_kg
+        );
+    }
     if let Some(d) = &m.design {
         eprintln!("  samples: {d}");
     }

@@ -12,7 +12,8 @@
 //!
 //! `a = a₀(t, x, w) + ω_S Γ r/r³ + k [(1 + ω_T) R(θ) w_u − w_u] + ε`,
 //!
-//! with `k = 10⁻³ T_max(r) s / m` and `w_u` the (interpolated) thrust
+//! with `k = 10⁻³ T_max(r) s / m*` (the flown throttle `s m / m*`,
+//! [`crate::low_thrust::profile`]) and `w_u` the (interpolated) thrust
 //! direction, `R(θ)` the rotation of `w_u` by `|θ|` towards
 //! `θ₁ ê₁ + θ₂ ê₂`, `ê₁ = unit(û × r̂)`, `ê₂ = û × ê₁`. The thruster's mass
 //! flow is the nominal's (the error is in the thrust delivered, not in the
@@ -233,7 +234,7 @@ pub struct Truth<'a> {
 impl Ode<7> for Truth<'_> {
     type Error = SolarError;
     fn rhs(&self, t: f64, y: &[f64; 7], dy: &mut [f64; 7]) -> Result<(), SolarError> {
-        let w = self.profile.at(t);
+        let w = self.profile.flown(t, y[6]);
         *dy = self.dynamics.rhs(t, y, &w)?;
         let da = perturbation(self.dynamics.srp_km3_s2, y, &w, &self.noise.at(t));
         for i in 0..3 {
@@ -281,8 +282,8 @@ pub const EXTENDED_FLOW: usize = EXTENDED + EXTENDED * EXTENDED;
 impl Ode<EXTENDED_FLOW> for Extended<'_> {
     type Error = SolarError;
     fn rhs(&self, t: f64, y: &[f64; EXTENDED_FLOW], dy: &mut [f64; EXTENDED_FLOW]) -> Result<(), SolarError> {
-        let w = self.profile.at(t);
         let x: [f64; 7] = core::array::from_fn(|i| y[i]);
+        let w = self.profile.flown(t, x[6]);
         let omega: [f64; NOISE] = core::array::from_fn(|i| y[7 + i]);
         let d = self.dynamics.derivatives(t, &x, &w)?;
         let da = perturbation(self.dynamics.srp_km3_s2, &x, &w, &omega);
@@ -295,8 +296,10 @@ impl Ode<EXTENDED_FLOW> for Extended<'_> {
         }
         // A_z = [[A, Gₓ], [0, −I/τ]]; Φ̇ = A_z Φ.
         let mut az = [[0.0; EXTENDED]; EXTENDED];
-        for (row, a) in az.iter_mut().zip(&d.a) {
+        for ((row, a), b) in az.iter_mut().zip(&d.a).zip(&d.b) {
             row[..7].copy_from_slice(a);
+            // The throttle follows the mass: ∂f/∂m += ∂f/∂s · s'/m.
+            row[6] += b[3] * w[3] / x[6];
         }
         for i in 0..3 {
             az[3 + i][7..].copy_from_slice(&g[i]);
@@ -355,6 +358,24 @@ pub fn acceleration_variance(noise: &ProcessNoise, srp_km3_s2: f64, x: &[f64; 7]
     (0..3).map(|i| c[i].iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
 }
 
+/// The velocity variance the processes add in flight along a design's
+/// `nodes`, in their white limit (spans beyond τ): each process of 1σ
+/// `σ_q` through its column `G_q` adds `2τ σ_q² |G_q|²` per second, so
+///
+/// `E|δv|² = Σ_k 2τ tr(G Σ_ω Gᵀ)(t_k) Δt_k`,
+///
+/// trapezoidal over the nodes, km²/s² (docs/METHODS.md §10.6, "A floor
+/// under the stochastic propellant"). Its square root is the rms velocity
+/// error that the TCMs must remove, whatever the navigation.
+pub fn velocity_variance(noise: &ProcessNoise, srp_km3_s2: f64, nodes: &[crate::low_thrust::profile::DesignNode]) -> f64 {
+    let var = noise.processes().map(|p| p.sigma * p.sigma);
+    let rate = |n: &crate::low_thrust::profile::DesignNode| {
+        let g = sensitivity(srp_km3_s2, &n.state, &n.control);
+        2.0 * noise.tau_s() * (0..NOISE).map(|q| var[q] * (0..3).map(|i| g[i][q] * g[i][q]).sum::<f64>()).sum::<f64>()
+    };
+    nodes.windows(2).map(|p| 0.5 * (rate(&p[0]) + rate(&p[1])) * (p[1].epoch_s - p[0].epoch_s)).sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -377,6 +398,7 @@ mod tests {
         let profile = ControlProfile {
             epochs: vec![t0, t0 + 10.0 * 86_400.0, t0 + 20.0 * 86_400.0],
             controls: vec![[u0[0], u0[1], u0[2], 1.0], [0.0, 1.0, 0.0, 0.8], [u1[0], u1[1], u1[2], 0.9]],
+            masses: vec![22.5, 22.4, 22.3],
         };
         (profile, t0, x0)
     }
@@ -389,7 +411,8 @@ mod tests {
     /// truth flown with the noise as states that decay as their mean
     /// (`ω(t) = ω₀ e^{−(t−t₀)/τ}` on a 1-hour grid: the same forcing, its
     /// linear interpolation 4·10⁻⁴ off the exponential), column by column:
-    /// position and velocity columns to 10⁻⁶ of the column's size, the noise
+    /// position, velocity and mass columns to 10⁻⁶ of the column's size (the
+    /// mass's, which the flown throttle makes vanish, to 10⁻⁹ km/kg), the noise
     /// columns to 2 % (the grid's interpolation is that far from the
     /// exponential the STM integrates exactly, and each ω is stepped by a
     /// tenth of its 1σ, where the rotation's second order is 10⁻³ of it).
@@ -429,7 +452,10 @@ mod tests {
             let (p, m) = (flown(&xp, &wp), flown(&xm, &wm));
             let fd: [f64; 7] = core::array::from_fn(|i| (p[i] - m[i]) / (2.0 * h));
             let col: [f64; 7] = core::array::from_fn(|i| phi[i][j]);
-            let size = col.iter().take(6).map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
+            // The mass column vanishes (the flown throttle follows the
+            // mass): held to 10⁻⁹ km per kg.
+            let floor = if j == 6 { 1e-3 } else { 1e-300 };
+            let size = col.iter().take(6).map(|v| v * v).sum::<f64>().sqrt().max(floor);
             let rel = if j < 7 { 1e-6 } else { 2e-2 };
             for i in 0..6 {
                 assert!((fd[i] - col[i]).abs() <= rel * size, "Φ_z[{i}][{j}]: {} against differences {}", col[i], fd[i]);
@@ -469,5 +495,41 @@ mod tests {
         let k = 1e-3 * operating_point(norm(&[x0[0], x0[1], x0[2]])).max_thrust_n * w[3] / x0[6];
         let turned: [f64; 3] = core::array::from_fn(|i| d[i] / k + w[i]);
         assert!((norm(&turned) - norm(&[w[0], w[1], w[2]])).abs() < 1e-12);
+    }
+
+    /// The velocity variance of the truth flown under many noise paths
+    /// against [`velocity_variance`]: 10 days of fixed thrust about the Sun
+    /// alone, 800 paths. Over `t = 10 τ` a process's integral has the
+    /// variance `2σ²τ (t − τ(1 − e^{−t/τ}))`, 0.9 of the white limit; the
+    /// sample's `E|δv|²` (dominated by the two pointing axes) has a
+    /// relative standard error near `√(2/(2·800)) = 3.5 %`: held to 12 %.
+    #[test]
+    fn the_flown_velocity_dispersion_is_the_white_limit_of_the_processes() {
+        use crate::low_thrust::profile::DesignNode;
+        use crate::rng::Stream;
+        let eph = planets();
+        let dyn_ = HeliocentricDynamics { ephemeris: &eph, bodies: &[], srp_km3_s2: 1e9 * 1.0e-2 };
+        let (t0, days) = (1.0e8, 10.0);
+        let t1 = t0 + days * 86_400.0;
+        let x0 = [1.4e8, 3.0e7, 1.0e5, -6.0, 29.0, 0.1, 22.4];
+        let w = [0.6, 0.8, 0.0, 1.0];
+        let profile = ControlProfile { epochs: vec![t0, t1], controls: vec![w, w], masses: vec![22.4, 22.4] };
+        let noise = ProcessNoise::default();
+        let base = Truth { dynamics: &dyn_, profile: &profile, noise: &NoisePath::zero(t0) }.flow(t0, &x0, t1, &tol()).unwrap();
+        let mut stream = Stream::new(7, 0);
+        let n = 800;
+        let mut sum = 0.0;
+        for _ in 0..n {
+            let path = NoisePath::draw(&noise, t0, t1, 7200.0, || stream.normal());
+            let x = Truth { dynamics: &dyn_, profile: &profile, noise: &path }.flow(t0, &x0, t1, &tol()).unwrap();
+            sum += (3..6).map(|i| (x[i] - base[i]).powi(2)).sum::<f64>();
+        }
+        let flown = sum / n as f64;
+        let nodes = [DesignNode::new(t0, x0, w), DesignNode::new(t1, base, w)];
+        let tau = noise.tau_s();
+        let t = t1 - t0;
+        let predicted = velocity_variance(&noise, dyn_.srp_km3_s2, &nodes) * (t - tau * (1.0 - (-t / tau).exp())) / t;
+        eprintln!("flown E|δv|² {flown:.4e} km²/s², predicted {predicted:.4e}: ratio {:.4}", flown / predicted);
+        assert!((flown / predicted - 1.0).abs() < 0.12, "flown E|δv|² {flown:.3e} against {predicted:.3e} km²/s²");
     }
 }

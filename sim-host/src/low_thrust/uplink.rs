@@ -43,6 +43,22 @@ use serde::{Deserialize, Serialize};
 /// re-propagation's: rtol 10⁻¹², steps of at most 5 days).
 pub const FLIGHT: Tolerances = Tolerances { rtol: 1e-12, atol: 1e-9, error_components: 7, h_max: 5.0 * DAY_S, max_steps: 1_000_000 };
 
+/// A nominal impulse of the nominal as flown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NominalImpulse {
+    /// Its TCM's epoch, ISO TDB.
+    pub tcm_tdb: String,
+    /// The impulse, ICRF, m/s.
+    pub dv_mps: [f64; 3],
+    /// Its cold gas, kg.
+    pub cold_gas_kg: f64,
+}
+
+/// The largest miss of a nominal impulse's re-aim at the next guidance
+/// epoch, km: a few times the flow's reproducibility where the nominal
+/// leaves L2 ([`FlownNominal::new`]), far inside the navigation's errors.
+pub const AIM_KM: f64 = 1.0;
+
 /// What the navigation reads of `design.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DesignFile {
@@ -50,6 +66,9 @@ pub struct DesignFile {
     pub name: String,
     /// Propellant of the design, kg.
     pub propellant_kg: f64,
+    /// The TCM epochs, ISO TDB, by the design scenario's `[plan]`.
+    #[serde(default)]
+    pub tcms: Vec<String>,
     /// The nodes.
     pub nodes: Vec<DesignNode>,
 }
@@ -110,7 +129,8 @@ pub enum UplinkError {
     },
 }
 
-fn flight_error(from: f64, to: f64, e: IntegrationError<SolarError>) -> UplinkError {
+/// A flight of this kind that stopped, between ISO TDB epochs.
+pub(crate) fn flight_error(from: f64, to: f64, e: IntegrationError<SolarError>) -> UplinkError {
     UplinkError::Flight { from: iso_tdb(Epoch(from)), to: iso_tdb(Epoch(to)), why: e.to_string() }
 }
 
@@ -194,29 +214,37 @@ impl FlownNominal {
             t = tk.0;
             let next = tcms.get(k + 1).map_or(tf, |e| e.0);
             let aim = if next == tf { goal } else { collocated(next)? };
+            // Newton on r(t_{k+1}) = r*, ∂r/∂Δv = Φ_rv (the flown throttle
+            // follows the mass, so the cold gas burnt does not move the
+            // trajectory). The flow is reproducible to a few hundred metres
+            // where the nominal leaves L2 (DOP853 at rtol 10⁻¹² against
+            // 10⁻¹³, TCM 18 of the baseline): the best iterate is kept, and
+            // the iteration stops when the step is below 1 µm/s.
             let mut dv = [0.0; 3];
-            let mut miss_km = f64::INFINITY;
+            let mut best = (f64::INFINITY, dv);
             for _ in 0..12 {
                 // Φ_rv only: the noise block's τ (a day) is not used.
                 let (y, phi) = extended_stm(dynamics, &profile, DAY_S, t, &burnt(&x, &dv, isp_s), next, &FLIGHT)
                     .map_err(|e| flight_error(t, next, e))?;
                 let miss: [f64; 3] = core::array::from_fn(|i| y[i] - aim[i]);
-                miss_km = (miss[0] * miss[0] + miss[1] * miss[1] + miss[2] * miss[2]).sqrt();
+                let miss_km = (miss[0] * miss[0] + miss[1] * miss[1] + miss[2] * miss[2]).sqrt();
+                if miss_km < best.0 {
+                    best = (miss_km, dv);
+                }
                 if miss_km < 1e-6 {
                     break;
                 }
-                // ∂r/∂Δv = Φ_rv + Φ_rm ∂m/∂Δv: the cold gas burnt lightens the
-                // spacecraft, which the thrust then accelerates more (a third
-                // of Φ_rv over a month of thrust), ∂m/∂Δv = −(m⁺ 10³/(Isp g₀)) Δv̂.
-                let n = (dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]).sqrt();
-                let dm = if n > 0.0 { (x[6] - cold_gas_kg(x[6], &dv, isp_s)) * 1e3 / (isp_s * G0_M_S2) / n } else { 0.0 };
-                let rv: [[f64; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| phi[i][3 + j] - phi[i][6] * dm * dv[j]));
+                let rv: [[f64; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| phi[i][3 + j]));
                 let Some(step) = solve3(&rv, &miss) else { break };
                 for i in 0..3 {
                     dv[i] -= step[i];
                 }
+                if (step[0] * step[0] + step[1] * step[1] + step[2] * step[2]).sqrt() < 1e-9 {
+                    break;
+                }
             }
-            if miss_km.is_nan() || miss_km >= 0.1 {
+            let (miss_km, dv) = best;
+            if miss_km.is_nan() || miss_km >= AIM_KM {
                 return Err(UplinkError::Aim { index: k + 1, miss_km });
             }
             impulses_kg.push(cold_gas_kg(x[6], &dv, isp_s));
@@ -237,6 +265,16 @@ impl FlownNominal {
             end,
             cold_gas_isp_s: isp_s,
         })
+    }
+
+    /// The nominal impulses as a campaign writes them (`impulses.json`).
+    pub fn impulses(&self) -> Vec<NominalImpulse> {
+        self.tcms
+            .iter()
+            .zip(&self.impulses_kms)
+            .zip(&self.impulses_kg)
+            .map(|((t, dv), kg)| NominalImpulse { tcm_tdb: iso_tdb(*t), dv_mps: dv.map(|v| 1e3 * v), cold_gas_kg: *kg })
+            .collect()
     }
 
     /// The phase `t` lies in: the number of TCMs strictly before it (a TCM's
@@ -394,7 +432,7 @@ pub fn tcm_plan(
             Stm(core::array::from_fn(|r| core::array::from_fn(|c| phi[r][c])))
         };
         if e.0 <= arc.1 .0 {
-            q_max = q_max.max(acceleration_variance(noise, dynamics.srp_km3_s2, &x, &nominal.profile.at(e.0)));
+            q_max = q_max.max(acceleration_variance(noise, dynamics.srp_km3_s2, &x, &nominal.profile.flown(e.0, x[6])));
         }
         if i == epochs.len() - 1 {
             dg = stm;

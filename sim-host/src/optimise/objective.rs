@@ -117,6 +117,7 @@ mod tests {
             history: Vec::new(),
             guidance: Default::default(),
             arrival: None,
+            propellant: None,
         }
     }
 

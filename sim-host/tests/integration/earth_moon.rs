@@ -364,13 +364,13 @@ pub(crate) fn shipped_campaign(samples: u64, part_size: u64) -> sim_host::campai
 }
 
 /// Run `shard` of `c` into `dir` on a pool of `threads`.
-fn run(c: &sim_host::campaign::Campaign, dir: &std::path::Path, shard: sim_host::campaign::Shard, threads: usize) {
+pub(crate) fn run(c: &sim_host::campaign::Campaign, dir: &std::path::Path, shard: sim_host::campaign::Shard, threads: usize) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| c.run(dir, shard, &sim_host::campaign::in_process, &|_| {})).unwrap();
 }
 
 /// Merge `dir` as `sim-host merge` does: the summary.
-fn merge(dir: &std::path::Path) -> (sim_host::campaign::summary::Summary, Vec<u8>) {
+pub(crate) fn merge(dir: &std::path::Path) -> (sim_host::campaign::summary::Summary, Vec<u8>) {
     use sim_host::campaign::summary::Summary;
     let m = sim_host::campaign::Manifest::load(dir).unwrap();
     let records = m.read_all(dir).unwrap();

@@ -3,6 +3,7 @@
 //! command line (features `spice` and `ipopt`).
 #![cfg(all(feature = "spice", feature = "ipopt"))]
 
+use crate::common::design_of;
 use crate::spice::de440;
 use guidance_core::Epoch;
 use sim_host::low_thrust::asteroid::Asteroid;
@@ -53,22 +54,8 @@ fn the_target_propagated_from_its_elements_agrees_with_an_independent_integratio
 /// The shipped scenario on a coarse mesh, designed by the command line
 /// into `dir`.
 fn short_design(dir: &Path) -> serde_json::Value {
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
-    std::fs::create_dir_all(dir).unwrap();
-    let text = std::fs::read_to_string(data.join("margo.toml"))
-        .unwrap()
-        .replace("segments = 80", "segments = 40")
-        .replace("max_refinements = 4", "max_refinements = 1");
-    std::fs::write(dir.join("margo.toml"), text).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
-        .args(["nominal", "--design", "--scenario"])
-        .arg(dir.join("margo.toml"))
-        .args(["--spk", &de440(), "--out-dir"])
-        .arg(dir.join("design"))
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "design: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&std::fs::read(dir.join("design/design.json")).unwrap()).unwrap()
+    let path = design_of(dir, "margo.toml", &[("segments = 80", "segments = 40"), ("max_refinements = 4", "max_refinements = 1")]);
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
 }
 
 #[test]

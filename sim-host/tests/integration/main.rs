@@ -7,6 +7,10 @@
 //! the campaigns here.
 
 mod campaign;
+// The link tests' helpers; this binary uses the design's.
+#[allow(dead_code)]
+#[path = "../common/mod.rs"]
+mod common;
 mod dynamics;
 mod earth_moon;
 mod earth_moon_optimise;
@@ -14,6 +18,7 @@ mod ephemeris;
 mod guidance;
 mod linearity;
 mod low_thrust;
+mod low_thrust_campaign;
 mod nominal;
 mod oem;
 mod optimise;

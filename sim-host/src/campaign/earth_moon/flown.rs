@@ -27,7 +27,6 @@ use crate::libration::transfer::Transfer;
 use crate::libration::uplink::EarthMoonUplinkError;
 use crate::libration::uplink::{timeline, TcmDays};
 use crate::links::FlightLink;
-use crate::physics::choice::Source;
 use crate::physics::earth_moon::{open_lunar_kernel, EarthMoonDynamics, LunarEphemeris, LunarForces};
 use crate::physics::ephemeris::DAY_S;
 use crate::physics::synodic::SynodicFrame;
@@ -130,16 +129,7 @@ impl OpenedDesign {
             .ok_or_else(|| bad("transfer", format!("{}: the design {} has {n} transfers", em.transfer, em.design)))?;
         let tr = &designed.transfer;
         let d = &design_scenario.dynamics;
-        let kernel = match (&s.ephemeris.planets, &d.kernel) {
-            (Source::Spk(p), _) => p.clone(),
-            (Source::Embedded, Some(k)) => Path::new(&em.scenario).parent().unwrap_or(Path::new(".")).join(k).display().to_string(),
-            (Source::Embedded, None) => {
-                return Err(bad(
-                    "scenario",
-                    format!("{} names no dynamics.kernel: set ephemeris.planets (or --planets) to DE440", em.scenario),
-                ))
-            }
-        };
+        let kernel = s.design_kernel(&em.scenario, d.kernel.as_deref()).map_err(|m| bad("scenario", m))?;
         let (from, to) = (Epoch(tr.departure.0 - (1.0 + margin_d) * DAY_S), Epoch(tr.arrival.0 + (2.0 + margin_d) * DAY_S));
         let kernel = open_lunar_kernel(&kernel, from, to, &d.forces.bodies()).map_err(|e| CampaignError::Ephemeris(Box::new(e)))?;
         Ok(OpenedDesign {
@@ -271,6 +261,7 @@ impl FlownTransfer {
                 synodic_km: SynodicFrame::at(self.kernel.as_ref(), s.arrival.epoch, false)
                     .map_or([f64::NAN; 3], |f| f.rotate_in(&relative)),
             }),
+            propellant: None,
             tcm_dv_mps: s.tcm_dv_mps,
         }
     }

@@ -6,7 +6,7 @@
 //! distance against its limit, and the arrival's dispersion on the
 //! synodic axes.
 
-use super::{color, column, empirical_cdf, esc, law_label, light};
+use super::{color, column, empirical_cdf, law_label, light, lines_table};
 use crate::campaign::figure::{figure, Series};
 use crate::campaign::stats::{sorted, Cost};
 use crate::campaign::store::Record;
@@ -82,26 +82,16 @@ fn cdf(name: String, c: RGBColor, x: &[f64]) -> Series {
 pub fn html(s: &Summary, records: &[Record]) -> String {
     let Some(row) = &s.campaign.arrival else { return String::new() };
     let mut h = format!(
-        "<h2>Transfer and arrival on the quasi-halo</h2>\n<p>Transfer {}: SMIM {}, arrival {} after {:.2} d. Δv<sub>D+S</sub> = SMIM + HIM (+ the nominal TCM impulses of a transfer Problem 1 moved) + Σ<sub>j</sub> Q(0.99, ‖Δv<sub>j</sub>‖), the thesis's Problem 1 cost, with the kernel quantile estimator; the arrival is the halo-arrival event (the least distance to the quasi-halo at the same epoch), the HIM what puts the truth on the quasi-halo there.</p>\n<table><tr><th></th>",
+        "<h2>Transfer and arrival on the quasi-halo</h2>\n<p>Transfer {}: SMIM {}, arrival {} after {:.2} d. Δv<sub>D+S</sub> = SMIM + HIM (+ the nominal TCM impulses of a transfer Problem 1 moved) + Σ<sub>j</sub> Q(0.99, ‖Δv<sub>j</sub>‖), the thesis's Problem 1 cost, with the kernel quantile estimator; the arrival is the halo-arrival event (the least distance to the quasi-halo at the same epoch), the HIM what puts the truth on the quasi-halo there.</p>\n",
         row.transfer, row.departure_tdb, row.arrival_tdb, row.time_of_flight_d
     );
     let laws: Vec<(&String, &LawSummary)> = s.laws.iter().rev().filter(|(_, l)| l.arrival.is_some()).collect();
-    for (k, _) in &laws {
-        let _ = write!(h, "<th>{}</th>", law_label(k));
-    }
-    h.push_str("</tr>\n");
     let lines: Vec<Vec<(String, String)>> = laws
         .iter()
         .filter_map(|(_, l)| l.arrival.as_ref().map(|a| cost_lines(row, l, a).into_iter().chain(arrival_lines(a)).collect()))
         .collect();
-    for (i, (name, _)) in lines.first().map_or(&[][..], |v| &v[..]).iter().enumerate() {
-        let _ = write!(h, "<tr><td>{}</td>", esc(name));
-        for l in &lines {
-            let _ = write!(h, "<td>{}</td>", l.get(i).map_or(String::new(), |(_, v)| esc(v)));
-        }
-        h.push_str("</tr>\n");
-    }
-    h.push_str("</table>\n<div class=\"figs\">");
+    h.push_str(&lines_table(&laws.iter().map(|(k, _)| *k).collect::<Vec<_>>(), &lines));
+    h.push_str("<div class=\"figs\">");
     let mut costs = Vec::new();
     let mut distance = Vec::new();
     let (mut xy, mut xz) = (Vec::new(), Vec::new());

@@ -13,7 +13,14 @@
 //! [`NOISE_STEP_S`]), the tracking ([`TrackingNoise`]) and, with the
 //! surrogate, each arc's OD error.
 
+pub mod a_priori;
+mod flown;
+
+pub use a_priori::Handover;
+pub use flown::FlownLowThrust;
+
 use crate::campaign::sample::{estimate_error, surrogate_fix, Draws, ErrorModel, SampleError, TrackingCounts};
+use crate::campaign::scenario::ArcAPriori;
 use crate::links::{FlightLink, Reply};
 use crate::low_thrust::process_noise::{NoisePath, ProcessNoise, Truth};
 use crate::low_thrust::uplink::{arcs, burnt, cold_gas_kg, tcm_plan, FilterTuning, FlownNominal, Timeline, UplinkError, FLIGHT};
@@ -45,6 +52,9 @@ pub struct LowThrustFlights {
     pub errors: ErrorModel,
     /// The process noise.
     pub noise: ProcessNoise,
+    /// With the filter and carried a priori: what carries each arc's
+    /// solution to the next arc's start ([`a_priori`]); empty otherwise.
+    pub handovers: Vec<Handover>,
 }
 
 /// What one sample of this kind measured.
@@ -85,7 +95,8 @@ pub enum LowThrustFlightsError {
 impl LowThrustFlights {
     /// The flights of `nominal` under `errors` and `noise`, each TCM's arc
     /// on `timeline`, navigated by the filter on `tracking` (with its
-    /// tuning) or, without, by the surrogate.
+    /// tuning; each arc after the first starting from `a_priori`) or,
+    /// without, by the surrogate.
     pub fn new(
         dynamics: &HeliocentricDynamics,
         nominal: FlownNominal,
@@ -93,6 +104,7 @@ impl LowThrustFlights {
         errors: ErrorModel,
         noise: ProcessNoise,
         tracking: Option<(TrackingSettings, FilterTuning)>,
+        a_priori: ArcAPriori,
     ) -> Result<LowThrustFlights, LowThrustFlightsError> {
         let arcs = arcs(nominal.departure, &nominal.tcms, timeline);
         let (filter, tuning) = match tracking {
@@ -112,7 +124,16 @@ impl LowThrustFlights {
                 filter.as_ref().map_or_else(Vec::new, |(_, s)| s.slots.iter().filter(|sl| sl.arc == k).map(|sl| sl.epoch).collect());
             plans.push(tcm_plan(dynamics, &nominal, &noise, *arc, k, &epochs, tuning)?);
         }
-        Ok(LowThrustFlights { nominal, plans, filter, errors, noise })
+        let mut handovers = Vec::new();
+        if filter.is_some() && a_priori == ArcAPriori::Carried {
+            for k in 1..plans.len() {
+                let dt = plans[k].start.0 - plans[k - 1].tcms.first().map_or(plans[k].start.0, |s| s.od_end.0);
+                plans[k].prior_var = a_priori::handover_variances(&plans[k], dt, &plans[0].prior_var);
+                plans[k].validate().map_err(|error| UplinkError::Plan { index: k + 1, error })?;
+                handovers.push(Handover::between(dynamics, &nominal, &noise, k - 1, &plans[k - 1], &plans[k])?);
+            }
+        }
+        Ok(LowThrustFlights { nominal, plans, filter, errors, noise, handovers })
     }
 
     /// Fly sample `index` of campaign `seed` with `draws`, TCM `k` through
@@ -156,9 +177,20 @@ impl LowThrustFlights {
             arrival_error: [0.0; 6],
             final_mass_kg: 0.0,
         };
+        // The departure's a priori, the first plan's.
+        let departure_cov = self.plans.first().map_or_else(nalgebra::Matrix6::zeros, |p| {
+            nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::from_column_slice(&p.prior_var))
+        });
+        let mut carried: Option<(guidance_core::od::NavState, DeltaV)> = None;
         for (k, plan) in self.plans.iter().enumerate() {
             let link = links.get_mut(k).ok_or_else(|| SampleError::LowThrust(format!("no link for TCM {}", k + 1)))?;
             link.reset()?;
+            if let Some(h) = k.checked_sub(1).and_then(|j| self.handovers.get(j)) {
+                let (mean, cov) = carried.as_ref().map_or(([0.0; 6], departure_cov), |(est, dv)| h.carry(est, dv));
+                let update = a_priori::a_priori_update(plan, &mean, &cov)
+                    .ok_or_else(|| SampleError::LowThrust(format!("TCM {}: the a priori update does not fit its plan", k + 1)))?;
+                link.update_reference(&update)?;
+            }
             let Some(slot) = plan.tcms.first() else { continue };
             let known = |reply: &Reply, t: f64, x: &[f64; 7]| -> ArcEnd {
                 let node = plan.node_at(Epoch(t)).and_then(|i| plan.nodes.get(i)).map(|n| n.nominal);
@@ -210,6 +242,7 @@ impl LowThrustFlights {
             };
             out.status.push(reply.status);
             let dv = reply.command.map_or(DeltaV::ZERO, |c| c.dv);
+            carried = reply.estimate.filter(|e| e.epoch == slot.od_end).map(|e| (e, dv));
             out.tcm_dv_mps.push(dv.mps());
             fly_to(&mut x, &mut t, slot.epoch.0)?;
             let nominal = nom.impulses_kms.get(k).copied().unwrap_or([0.0; 3]);
@@ -243,7 +276,9 @@ mod tests {
 
     /// A 120-day design that thrusts for its first 40 days and coasts,
     /// 2·10⁶ km behind the test Earth: its nodes every 5 days taken from
-    /// one open-loop flight, so that it is its own re-flight.
+    /// an open-loop flight, so that it is its own re-flight (flown three
+    /// times, each on the masses of the last: the flown throttle follows
+    /// `m / m*`, and `m*` linear between nodes is 10⁻¹⁰ off the flight's).
     fn design(dynamics: &HeliocentricDynamics) -> Vec<DesignNode> {
         let t0 = 7.5e8;
         let e = dynamics.ephemeris.state(SolarBody::Earth, Epoch(t0)).unwrap();
@@ -251,17 +286,39 @@ mod tests {
         let epochs: Vec<f64> = (0..=24).map(|k| t0 + 5.0 * DAY_S * k as f64).collect();
         let controls: Vec<[f64; 4]> =
             epochs.iter().map(|&t| if t < t0 + 40.0 * DAY_S { [0.0, 0.6, 0.8, 1.0] } else { [0.0, 0.6, 0.8, 0.0] }).collect();
-        let profile = ControlProfile { epochs: epochs.clone(), controls: controls.clone() };
-        let ol = OpenLoop { dynamics, profile: &profile };
-        let mut x = x0;
+        let mut masses = vec![x0[6]; epochs.len()];
         let mut nodes = Vec::new();
-        for (k, &t) in epochs.iter().enumerate() {
-            if k > 0 {
-                x = integrate(&ol, epochs[k - 1], &x, t, &FLIGHT, |_| crate::physics::dop853::Control::Continue).unwrap().1;
+        for _ in 0..3 {
+            let profile = ControlProfile { epochs: epochs.clone(), controls: controls.clone(), masses: masses.clone() };
+            let ol = OpenLoop { dynamics, profile: &profile };
+            let mut x = x0;
+            nodes.clear();
+            for (k, &t) in epochs.iter().enumerate() {
+                if k > 0 {
+                    x = integrate(&ol, epochs[k - 1], &x, t, &FLIGHT, |_| crate::physics::dop853::Control::Continue).unwrap().1;
+                }
+                nodes.push(DesignNode::new(t, x, controls[k]));
             }
-            nodes.push(DesignNode::new(t, x, controls[k]));
+            masses = nodes.iter().map(|n| n.state[6]).collect();
         }
         nodes
+    }
+
+    /// [`design`] flown with TCMs on days 15, 45, 75 and 105.
+    fn nominal(dynamics: &HeliocentricDynamics) -> FlownNominal {
+        let nodes = design(dynamics);
+        let tcms: Vec<Epoch> = [15.0, 45.0, 75.0, 105.0].map(|d| Epoch(nodes[0].epoch_s + d * DAY_S)).to_vec();
+        FlownNominal::new(dynamics, &nodes, &tcms, 40.0).unwrap()
+    }
+
+    /// The flights of [`nominal`] by the filter on [`tracking`] under the
+    /// thesis's process noise, each arc's a priori carried.
+    fn filtered(dynamics: &HeliocentricDynamics) -> LowThrustFlights {
+        let timeline = Timeline { arc_d: 28.0, cutoff_d: 1.0 };
+        let tuning = FilterTuning { gate_nis: 25.0, prior_var: [1e6, 1e6, 1e6, 1e-6, 1e-6, 1e-6] };
+        let nav = Some((tracking(), tuning));
+        LowThrustFlights::new(dynamics, nominal(dynamics), &timeline, ErrorModel::NONE, ProcessNoise::default(), nav, ArcAPriori::Carried)
+            .unwrap()
     }
 
     fn tracking() -> TrackingSettings {
@@ -287,9 +344,7 @@ mod tests {
     fn with_every_error_zero_the_flights_fly_the_nominal() {
         let eph = planets();
         let dynamics = HeliocentricDynamics { ephemeris: &eph, bodies: &BODIES, srp_km3_s2: 1.7e6 };
-        let nodes = design(&dynamics);
-        let tcms: Vec<Epoch> = [15.0, 45.0, 75.0, 105.0].map(|d| Epoch(nodes[0].epoch_s + d * DAY_S)).to_vec();
-        let nominal = FlownNominal::new(&dynamics, &nodes, &tcms, 40.0).unwrap();
+        let nominal = nominal(&dynamics);
         // The design is its own flight: the nominal impulses vanish.
         for dv in &nominal.impulses_kms {
             assert!(dv.iter().all(|v| v.abs() < 1e-8), "{dv:?}");
@@ -301,7 +356,9 @@ mod tests {
         let tuning = FilterTuning { gate_nis: 25.0, prior_var: [1.0, 1.0, 1.0, 1e-6, 1e-6, 1e-6] };
         for nav in [None, Some((exact, tuning))] {
             let filter = nav.is_some();
-            let flights = LowThrustFlights::new(&dynamics, nominal.clone(), &timeline, ErrorModel::NONE, ProcessNoise::OFF, nav).unwrap();
+            let flights =
+                LowThrustFlights::new(&dynamics, nominal.clone(), &timeline, ErrorModel::NONE, ProcessNoise::OFF, nav, ArcAPriori::Carried)
+                    .unwrap();
             let mut links: Vec<_> = flights.plans.iter().map(|p| in_process(Law::Dg, p).unwrap()).collect();
             let s = flights.fly(&dynamics, &mut links, 1, 0, &Draws::at(&[], &[])).unwrap();
             assert_eq!(s.tcm_dv_mps.len(), 4);
@@ -317,6 +374,89 @@ mod tests {
             if filter {
                 assert!(s.tracking.used > 0 && s.tracking.rejected == 0, "{:?}", s.tracking);
             }
+        }
+    }
+
+    /// The carried a priori against the flow: a deviation at TCM 1's
+    /// cut-off and a correction at TCM 1, flown in the dynamics to arc 2's
+    /// start, ±, half the difference (central: the second order cancels)
+    /// against the handover's `Φ_h (Φ_c δx̂ + [0; Δv])`, to 10⁻⁶ of the
+    /// deviation (the third order of 10 km over 10⁸ km, and the flights'
+    /// rtol 10⁻¹²); its covariance is `Φ P Φᵀ` of the same product.
+    #[test]
+    fn the_carried_a_priori_is_the_flow_linearised_through_the_tcm() {
+        let eph = planets();
+        let dynamics = HeliocentricDynamics { ephemeris: &eph, bodies: &BODIES, srp_km3_s2: 1.7e6 };
+        let flights = filtered(&dynamics);
+        let nominal = &flights.nominal;
+        assert_eq!(flights.handovers.len(), 3);
+        let (plan, next) = (&flights.plans[0], &flights.plans[1]);
+        let slot = plan.tcms[0];
+        let dx = [10.0, -6.0, 4.0, 1e-5, -2e-5, 5e-6];
+        let dv = DeltaV([1e-5, 2e-5, -1e-5]);
+        let est = guidance_core::od::NavState::with_variances(slot.od_end, dx, [4.0, 4.0, 4.0, 1e-8, 1e-8, 1e-8]);
+        let (mean, cov) = flights.handovers[0].carry(&est, &dv);
+        let ol = OpenLoop { dynamics: &dynamics, profile: &nominal.profile };
+        let fly = |a: f64, x: &[f64; 7], b: f64| integrate(&ol, a, x, b, &FLIGHT, |_| crate::physics::dop853::Control::Continue).unwrap().1;
+        let at_cutoff = nominal.state(&dynamics, slot.od_end.0).unwrap();
+        let at_start = fly(slot.epoch.0, &nominal.starts[1], next.start.0);
+        let flown = |sign: f64| {
+            let mut x = at_cutoff;
+            for i in 0..6 {
+                x[i] += sign * dx[i];
+            }
+            let mut y = burnt(&fly(slot.od_end.0, &x, slot.epoch.0), &nominal.impulses_kms[0], 40.0);
+            for i in 0..3 {
+                y[3 + i] += sign * dv.0[i];
+            }
+            fly(slot.epoch.0, &y, next.start.0)
+        };
+        let (plus, minus) = (flown(1.0), flown(-1.0));
+        for i in 0..6 {
+            let central = 0.5 * (plus[i] - minus[i]);
+            let scale = if i < 3 { 10.0 } else { 1e-5 };
+            assert!((central - mean[i]).abs() < 1e-6 * scale, "{i}: flown {central:e}, carried {:e}", mean[i]);
+            // The deviation did grow (the check is not of zero against zero).
+            assert!((plus[i] - at_start[i]).abs() > 1e-3 * scale, "{i}");
+        }
+        assert!((0..6).all(|i| (0..6).all(|j| (cov[(i, j)] - cov[(j, i)]).abs() <= 1e-12 * cov[(i, i)].max(cov[(j, j)]))));
+        assert!((0..6).all(|i| cov[(i, i)] > 0.0));
+    }
+
+    /// The executive's TCM is the ground's, bit for bit: the ground
+    /// carries the downlinked estimate at the cut-off over the plan's leg
+    /// to the TCM and solves the plan's DG ([`solve_tcm`], the executive's
+    /// own function). The arc starts from a carried a priori (a mean of
+    /// 300 km and 0.3 m/s) so that the command is not zero; it is not
+    /// small either (checked), and the plan's DG nulls the position at the
+    /// next TCM to first order (against the plan's own STM).
+    #[test]
+    fn the_executives_tcm_is_the_grounds_bit_for_bit() {
+        use guidance_core::exec::{solve_tcm, Guidance};
+        use guidance_core::plan::{MAX_ROWS, MAX_TCMS};
+        use guidance_core::reference::Leg;
+        use guidance_core::tg::TgProblem;
+        let eph = planets();
+        let dynamics = HeliocentricDynamics { ephemeris: &eph, bodies: &BODIES, srp_km3_s2: 1.7e6 };
+        let flights = filtered(&dynamics);
+        for (k, plan) in flights.plans.iter().enumerate().skip(1) {
+            let mut link = in_process(Law::Dg, plan).unwrap();
+            let mean = [300.0, -200.0, 100.0, 3e-4, -2e-4, 1e-4];
+            let cov = nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::new(100.0, 100.0, 100.0, 1e-8, 1e-8, 1e-8));
+            link.update_reference(&a_priori::a_priori_update(plan, &mean, &cov).unwrap()).unwrap();
+            let slot = plan.tcms[0];
+            let reply = link.step(slot.od_end, &Input::Tick).unwrap();
+            let (est, command) = (reply.estimate.unwrap(), reply.command.unwrap().dv);
+            assert_eq!(est.epoch, slot.od_end);
+            let tk = plan.node_at(slot.epoch).unwrap();
+            let dx_k = Leg::nominal(plan.nodes[tk].stm).carry(&est.dx);
+            let ground = solve_tcm(plan, 0, &dx_k, None::<&Guidance<MAX_TCMS, MAX_ROWS>>, &mut TgProblem::new()).unwrap().now();
+            assert_eq!(command.0.map(f64::to_bits), ground.0.map(f64::to_bits), "TCM {}", k + 1);
+            assert!(command.mps().iter().map(|v| v * v).sum::<f64>().sqrt() > 0.1, "TCM {}: {:?}", k + 1, command.mps());
+            let m = slot.dg_stm.matrix();
+            let after: [f64; 6] = core::array::from_fn(|i| dx_k[i] + if i >= 3 { command.0[i - 3] } else { 0.0 });
+            let at_next = m * nalgebra::Vector6::from_column_slice(&after);
+            assert!((0..3).all(|i| at_next[i].abs() < 1e-6), "TCM {}: {at_next:?}", k + 1);
         }
     }
 
