@@ -89,6 +89,19 @@ fn an_earth_moon_campaign_through_the_fmu_equals_the_in_process_one() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// A low-thrust campaign (a plan per TCM, each its own FMU instance)
+/// through the FMU: the M-ARGO baseline on a coarse mesh with a TCM every
+/// 90 days, its filter campaign on New Norcia's passes under the process
+/// noise flown through both links.
+#[cfg(all(feature = "spice", feature = "ipopt"))]
+#[test]
+fn a_low_thrust_campaign_through_the_fmu_equals_the_in_process_one() {
+    let dir = std::env::temp_dir().join(format!("margo-design-for-fmu-{}", std::process::id()));
+    let args = common::margo_campaign_args(&common::short_margo_design(&dir));
+    through_the_fmu_and_in_process("margo", "4", &args.iter().map(String::as_str).collect::<Vec<_>>());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 #[test]
 fn an_fmi2_fmu_is_refused_by_its_version() {
     let mut other = Scenario::reference();

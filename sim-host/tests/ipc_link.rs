@@ -268,6 +268,29 @@ fn a_stopped_flight_process_is_reported_hung_at_every_tick_and_never_blocks_the_
     rx.recv_timeout(Duration::from_secs(60)).expect("the simulator blocked on a stopped flight process");
 }
 
+/// A low-thrust campaign through hil-sim flight processes writes the
+/// in-process bytes: a flight process per TCM plan on each worker, DG
+/// computed by each from its filter on New Norcia's passes.
+#[cfg(all(feature = "spice", feature = "ipopt"))]
+#[test]
+fn a_low_thrust_campaign_through_flight_processes_equals_the_in_process_one() {
+    let (a, c, designs) = (dir("margo"), dir("margo-inproc"), dir("margo-design"));
+    let args = common::margo_campaign_args(&common::short_margo_design(&designs));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let ea = run(&a, 4, &[&args[..], &["--link", "ipc"]].concat());
+    assert!(ea.status.success(), "{}", String::from_utf8_lossy(&ea.stderr));
+    let ec = run(&c, 4, &args);
+    assert!(ec.status.success(), "{}", String::from_utf8_lossy(&ec.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&summary(&a)).unwrap();
+    assert!(s["dg"]["propellant"]["stochastic_kg"]["mean"].as_f64().is_some_and(|v| v > 0.0), "{}", s["dg"]["propellant"]);
+    assert_eq!(summary(&a), summary(&c), "ipc vs in process, the low-thrust kind");
+    let part = |d: &Path| std::fs::read(d.join("samples").join("part-00000.parquet")).unwrap();
+    assert_eq!(part(&a), part(&c));
+    for d in [a, c, designs] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 /// An Earth–Moon campaign through hil-sim flight processes writes the
 /// in-process bytes: DG computed by each process's executive from its plan
 /// (another mission kind's, uplinked as any), the filter on Sardinia

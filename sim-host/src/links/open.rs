@@ -98,6 +98,10 @@ pub enum OpenError {
     #[cfg(feature = "ipc-link")]
     #[error(transparent)]
     Ipc(#[from] crate::links::ipc::SpawnError),
+    /// A worker panicked while it held the FMU imports.
+    #[cfg(feature = "fmu-link")]
+    #[error("the FMU imports were left inconsistent by a worker that panicked")]
+    Poisoned,
 }
 
 impl LinkSpec {
@@ -135,10 +139,30 @@ fn ipc_factory(spec: &LinkSpec, _options: LinkOptions) -> Result<Box<LinkFactory
     Err(OpenError::NotBuilt { link: spec.clone(), feature: "ipc-link" })
 }
 
+/// The FMU imported once per plan (a low-thrust campaign flies one plan
+/// per TCM), `plan`'s at once so that an FMU that cannot fly it is refused
+/// before any sample; the others on first use, shared by every worker.
 #[cfg(feature = "fmu-link")]
 fn fmu_factory(_spec: &LinkSpec, path: &std::path::Path, plan: &Plan) -> Result<Box<LinkFactory<'static>>, OpenError> {
-    let fmu = crate::links::fmu::FmuImport::load(path, plan)?;
-    Ok(Box::new(move |law, plan: &Plan| Ok(Box::new(fmu.link(law, plan)?) as Box<dyn FlightLink>)))
+    use crate::links::fmu::FmuImport;
+    use std::sync::{Arc, Mutex};
+    let path = path.to_path_buf();
+    let imports = Mutex::new(vec![(plan.id(), Arc::new(FmuImport::load(&path, plan)?))]);
+    Ok(Box::new(move |law, plan: &Plan| {
+        let id = plan.id();
+        // Held while a plan's import loads, so that each loads once.
+        let mut cache = imports.lock().map_err(|_| OpenError::Poisoned)?;
+        let fmu = match cache.iter().find(|(k, _)| *k == id) {
+            Some((_, fmu)) => fmu.clone(),
+            None => {
+                let fmu = Arc::new(FmuImport::load(&path, plan)?);
+                cache.push((id, fmu.clone()));
+                fmu
+            }
+        };
+        drop(cache);
+        Ok(Box::new(fmu.link(law, plan)?) as Box<dyn FlightLink>)
+    }))
 }
 
 #[cfg(not(feature = "fmu-link"))]
