@@ -198,8 +198,15 @@ pub struct OptimiseSettings {
     /// degrees ...
     pub angle_window_deg: f64,
     /// ... and each component of the nominal TCM1 and TCM2 impulses
-    /// within these of zero, m/s.
+    /// within these of zero, m/s. A low-thrust transfer's box (its
+    /// integrated approach, docs/METHODS.md §10.7): the departure within
+    /// `departure_window_h` of the designed one, ...
     pub impulse_window_mps: [f64; 2],
+    /// ... the time of flight within this of the designed one, days ...
+    pub time_of_flight_window_d: f64,
+    /// ... and the first TCM within these days after the departure (the
+    /// others every `[plan] interval_d` after it).
+    pub first_tcm_days: [f64; 2],
 }
 
 impl Default for OptimiseSettings {
@@ -215,6 +222,8 @@ impl Default for OptimiseSettings {
             arrival_window_h: 2.0,
             angle_window_deg: 1.0,
             impulse_window_mps: [10.0, 5.0],
+            time_of_flight_window_d: 3.0,
+            first_tcm_days: [10.0, 40.0],
         }
     }
 }
@@ -240,6 +249,9 @@ impl OptimiseSettings {
             ("angle_window_deg", o.angle_window_deg, (0.0..=90.0).contains(&o.angle_window_deg), "must lie in [0, 90]"),
             ("impulse_window_mps", o.impulse_window_mps[0], o.impulse_window_mps[0] >= 0.0, "must be finite and ≥ 0"),
             ("impulse_window_mps", o.impulse_window_mps[1], o.impulse_window_mps[1] >= 0.0, "must be finite and ≥ 0"),
+            ("time_of_flight_window_d", o.time_of_flight_window_d, o.time_of_flight_window_d >= 0.0, "must be finite and ≥ 0"),
+            ("first_tcm_days", o.first_tcm_days[0], o.first_tcm_days[0] > 0.0, "must be finite and > 0"),
+            ("first_tcm_days", o.first_tcm_days[1], o.first_tcm_days[1] >= o.first_tcm_days[0], "must be finite and ≥ the first"),
         ] {
             if !(v.is_finite() && ok) {
                 return Err((key, v, why));

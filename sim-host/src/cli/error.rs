@@ -6,6 +6,8 @@ use sim_host::campaign::scenario::ScenarioError;
 use sim_host::campaign::CampaignError;
 use sim_host::links::OpenError;
 use sim_host::optimise::driver::DriverError;
+#[cfg(feature = "ipopt")]
+use sim_host::optimise::low_thrust::LowThrustOptimiseError;
 use sim_host::optimise::run::OptimiseError;
 use sim_host::optimise::transfer::TransferOptimiseError;
 use sim_host::physics::choice::ChoiceError;
@@ -61,6 +63,9 @@ pub enum Error {
     Optimise(#[from] OptimiseError),
     #[error(transparent)]
     TransferOptimise(#[from] TransferOptimiseError),
+    #[cfg(feature = "ipopt")]
+    #[error(transparent)]
+    LowThrustOptimise(#[from] LowThrustOptimiseError),
     #[error(transparent)]
     Driver(#[from] DriverError),
     #[error(transparent)]

@@ -14,6 +14,8 @@ mod libration;
 mod low_thrust;
 mod nominal;
 mod optimise;
+#[cfg(feature = "ipopt")]
+mod optimise_low_thrust;
 mod optimise_transfer;
 mod parts;
 mod propagate;

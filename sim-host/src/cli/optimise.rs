@@ -108,6 +108,19 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         options: LinkOptions::default(),
         every: args.run.every(),
     };
+    if sc.low_thrust.is_some() {
+        if args.law.is_some_and(|l| l != Law::Dg) {
+            return Err(Error::Refused("a low-thrust transfer flies DG alone: --law dg, or no --law".into()));
+        }
+        #[cfg(feature = "ipopt")]
+        return crate::cli::optimise_low_thrust::optimise(sc, &settings, verify, &fly);
+        #[cfg(not(feature = "ipopt"))]
+        return Err(Error::Refused(
+            "the low-thrust optimisation re-solves each point's design by IPOPT: build with --features spice,ipopt \
+             (Debian: apt-get install coinor-libipopt-dev)"
+                .into(),
+        ));
+    }
     if sc.earth_moon.is_some() {
         if args.law.is_some_and(|l| l != Law::Dg) {
             return Err(Error::Refused("an earth-moon transfer flies DG alone: --law dg, or no --law".into()));
@@ -118,29 +131,35 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     optimise(sc, law, &settings, args.noise_seeds, verify, &fly)
 }
 
+/// An evaluation's `J`, m/s, and its probability of `bound`.
+pub fn mps_within(bound: &str) -> impl Fn(&Entry) -> String + Sync + '_ {
+    move |e: &Entry| {
+        let within = e.value.detail.pointer("/cost/final_within").and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+        format!("J {:.3} m/s, P({bound}) {within:.4}", e.value.objective)
+    }
+}
+
 /// Run the driver on `problem` from `start` in `pool`, a line per
-/// evaluation on stderr (`bound` names the constraint's probability);
-/// `None` when interrupted, the evaluations so far in the log.
+/// evaluation on stderr (`values` tells an evaluation's objective and
+/// constraint); `None` when interrupted, the evaluations so far in the log.
 pub fn drive(
     pool: &rayon::ThreadPool,
     problem: &(dyn Problem + Sync),
     start: &[f64],
     settings: &Settings,
     log: &mut Log,
-    bound: &str,
+    values: &(dyn Fn(&Entry) -> String + Sync),
 ) -> Result<Option<Outcome>, Error> {
     let t1 = Instant::now();
     let log_path = log.path().to_path_buf();
     let mut on_entry = |e: &Entry, b: &Entry| {
-        let within = e.value.detail.pointer("/cost/final_within").and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
         eprintln!(
-            "evaluation {} (of at most {}): J {:.3} m/s, P({bound}) {:.4}, {}; best {:.3} m/s (evaluation {}){}; {} elapsed",
+            "evaluation {} (of at most {}): {}, {}; best {} (evaluation {}){}; {} elapsed",
             e.index,
             settings.max_evaluations,
-            e.value.objective,
-            within,
+            values(e),
             if e.feasible() { "feasible" } else { "infeasible" },
-            b.value.objective,
+            values(b),
             b.index,
             if b.feasible() { "" } else { ", infeasible" },
             sim_host::campaign::progress::duration(t1.elapsed().as_secs_f64())
@@ -207,7 +226,7 @@ fn optimise(
     };
     let t1 = Instant::now();
     let bound = format!("final ≤ {} km", run.scenario.optimise.final_position_km);
-    let Some(outcome) = drive(&pool, &run, &run.start, settings, &mut log, &bound)? else {
+    let Some(outcome) = drive(&pool, &run, &run.start, settings, &mut log, &mps_within(&bound))? else {
         return Ok(ExitCode::from(interrupt::exit_status()));
     };
     let wall_s = t1.elapsed().as_secs_f64();

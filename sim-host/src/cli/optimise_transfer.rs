@@ -4,7 +4,7 @@
 
 use crate::cli::error::{json, write};
 use crate::cli::fly::{fly_parts, Flight};
-use crate::cli::optimise::drive;
+use crate::cli::optimise::{drive, mps_within};
 use crate::cli::Error;
 use sim_host::campaign::scenario::Scenario;
 use sim_host::campaign::summary::Summary;
@@ -49,7 +49,7 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
     interrupt::install();
     let t1 = Instant::now();
     let bound = format!("arrival ≤ {} km", run.within_km());
-    let Some(outcome) = drive(&pool, &run, &run.start, settings, &mut log, &bound)? else {
+    let Some(outcome) = drive(&pool, &run, &run.start, settings, &mut log, &mps_within(&bound))? else {
         return Ok(ExitCode::from(interrupt::exit_status()));
     };
     let wall_s = t1.elapsed().as_secs_f64();

@@ -11,7 +11,7 @@ use crate::low_thrust::collocation::{
 };
 use crate::low_thrust::elements::{icrf_to_ecliptic, Elements};
 use crate::low_thrust::scenario::{LowThrustScenario, ValueError};
-use crate::low_thrust::transfer::{first_guess, phase, Rendezvous};
+use crate::low_thrust::transfer::{first_guess, moved_guess, phase, Rendezvous};
 use crate::physics::dop853::Tolerances;
 use crate::physics::earth_moon::MU_SUN_KM3_S2;
 use crate::physics::ephemeris::{AU_KM, DAY_S};
@@ -165,11 +165,20 @@ pub fn tcm_epochs(s: &LowThrustScenario, t0: f64, tf: f64) -> Vec<Epoch> {
     out
 }
 
-/// Design the scenario's transfer over `ephemeris`; `progress` hears
-/// each stage.
-pub fn design(
+/// Design the scenario's transfer over `ephemeris` from the first guess
+/// of [`first_guess`]; `progress` hears each stage.
+pub fn design(s: &LowThrustScenario, ephemeris: &dyn SolarEphemeris, progress: impl FnMut(&str)) -> Result<LowThrustDesign, DesignError> {
+    design_from(s, ephemeris, None, progress)
+}
+
+/// Design the scenario's transfer over `ephemeris`, from the
+/// `solved` transfer moved to the scenario's first-guess epochs
+/// ([`moved_guess`], on its mesh) or, without, from [`first_guess`] on
+/// a uniform mesh of `collocation.segments`; `progress` hears each stage.
+pub fn design_from(
     s: &LowThrustScenario,
     ephemeris: &dyn SolarEphemeris,
+    solved: Option<&[DesignNode]>,
     mut progress: impl FnMut(&str),
 ) -> Result<LowThrustDesign, DesignError> {
     let w = s.window()?;
@@ -184,19 +193,23 @@ pub fn design(
         wet_mass_kg: s.spacecraft.wet_mass_kg,
     };
     let c = s.collocation;
-    let mesh: Vec<f64> = (0..=c.segments).map(|k| k as f64 / c.segments as f64).collect();
-    let mut ph =
-        phase(s.spacecraft.wet_mass_kg, s.spacecraft.propellant_max_kg, w.departure, w.time_of_flight_s, w.departure_guess, mesh.clone());
-    let mut guess = first_guess(
-        ephemeris,
-        &target,
-        s.spacecraft.wet_mass_kg,
-        w.departure_guess,
-        w.time_of_flight_guess_s,
-        s.transfer.extra_revolutions,
-        &mesh,
-    )
+    let mut guess = match solved {
+        Some(nodes) => moved_guess(ephemeris, &target, nodes, w.departure_guess, w.time_of_flight_guess_s),
+        None => {
+            let mesh: Vec<f64> = (0..=c.segments).map(|k| k as f64 / c.segments as f64).collect();
+            let (m0, extra) = (s.spacecraft.wet_mass_kg, s.transfer.extra_revolutions);
+            first_guess(ephemeris, &target, m0, w.departure_guess, w.time_of_flight_guess_s, extra, &mesh)
+        }
+    }
     .ok_or_else(|| DesignError::Guess(iso_tdb(w.departure_guess)))?;
+    let mut ph = phase(
+        s.spacecraft.wet_mass_kg,
+        s.spacecraft.propellant_max_kg,
+        w.departure,
+        w.time_of_flight_s,
+        w.departure_guess,
+        guess.mesh.clone(),
+    );
     let options = Options::quiet(c.tolerance, c.constraint_tolerance, c.max_iterations)
         .with("mu_strategy", OptionValue::Word("adaptive".into()))
         .with("limited_memory_max_history", OptionValue::Integer(c.hessian_memory));

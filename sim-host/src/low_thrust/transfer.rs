@@ -19,6 +19,7 @@
 use crate::low_thrust::asteroid::Asteroid;
 use crate::low_thrust::collocation::{EndGradient, Linearised, OptimalControl, Phase, Trajectory};
 use crate::low_thrust::elements::{icrf_to_ecliptic, kepler};
+use crate::low_thrust::profile::DesignNode;
 use crate::physics::cr3bp::{Collinear, Cr3bp};
 use crate::physics::earth_moon::{MU_EARTH_KM3_S2, MU_MOON_KM3_S2, MU_SUN_KM3_S2};
 use crate::physics::ephemeris::{BodyState, AU_KM};
@@ -206,6 +207,50 @@ pub fn first_guess(
         })
         .collect();
     Some(Trajectory { start_s: start.0, duration_s, mesh: mesh.to_vec(), states, controls, midpoints })
+}
+
+/// A first guess from a solved transfer's `nodes` moved to depart at
+/// `start` and fly `duration_s`: each node at its fraction `τ` of the
+/// solved span, its state the solved `x̂(τ)` plus the changes of the two
+/// boundaries blended by the smoothstep `b(τ) = τ²(3 − 2τ)`,
+///
+/// ```text
+/// x(τ) = x̂(τ) + (1 − b) (x_L2(t₀) − x̂(0)) + b (x_T(t_f) − x̂(1)),
+/// ```
+///
+/// its mass and controls the solved ones (midpoints the mean of the
+/// neighbouring solved nodes, moved alike). Its mesh is the solved one's:
+/// a neighbouring transfer starts on a mesh already refined for its arc,
+/// where a first guess from [`first_guess`] starts on a uniform one.
+pub fn moved_guess(
+    ephemeris: &dyn SolarEphemeris,
+    target: &Asteroid,
+    nodes: &[DesignNode],
+    start: Epoch,
+    duration_s: f64,
+) -> Option<Trajectory<7, 4>> {
+    let (first, last) = (nodes.first()?, nodes.last()?);
+    let span = last.epoch_s - first.epoch_s;
+    if span.is_nan() || span <= 0.0 {
+        return None;
+    }
+    let (dep, _) = departure_state(ephemeris, start.0)?;
+    let arr = target.state(Epoch(start.0 + duration_s)).ok()?;
+    let d0: [f64; 6] = core::array::from_fn(|i| dep[i] - first.state[i]);
+    let d1: [f64; 6] = core::array::from_fn(|i| arr[i] - last.state[i]);
+    let moved = |tau: f64, x: &[f64; 7]| -> [f64; 7] {
+        let b = tau * tau * (3.0 - 2.0 * tau);
+        core::array::from_fn(|i| if i < 6 { x[i] + (1.0 - b) * d0[i] + b * d1[i] } else { x[i] })
+    };
+    let mesh: Vec<f64> = nodes.iter().map(|n| (n.epoch_s - first.epoch_s) / span).collect();
+    let states = nodes.iter().zip(&mesh).map(|(n, &tau)| moved(tau, &n.state)).collect();
+    let midpoints = nodes
+        .windows(2)
+        .zip(mesh.windows(2))
+        .map(|(n, t)| moved(0.5 * (t[0] + t[1]), &core::array::from_fn(|i| 0.5 * (n[0].state[i] + n[1].state[i]))))
+        .collect();
+    let controls = nodes.iter().map(|n| n.control).collect();
+    Some(Trajectory { start_s: start.0, duration_s, mesh, states, controls, midpoints })
 }
 
 /// The phase of the rendezvous: its scales and bounds.

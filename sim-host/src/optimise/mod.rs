@@ -6,9 +6,14 @@
 //! scenario with its report and verification ([`run`]); beside it, the
 //! Earth–Moon kind's Problem 1 (docs/METHODS.md §9.8): a transfer's
 //! departure, time of flight, LLO angles, TCM epochs and nominal TCM
-//! impulses ([`transfer`]).
+//! impulses ([`transfer`]); and the low-thrust kind's: a transfer's
+//! departure, time of flight and TCM schedule with its stochastic
+//! propellant (`low_thrust`, feature `ipopt`: each point's design is
+//! re-solved).
 
 pub mod driver;
+#[cfg(feature = "ipopt")]
+pub mod low_thrust;
 pub mod objective;
 pub mod run;
 pub mod schedule;

@@ -16,7 +16,7 @@ use std::sync::OnceLock;
 
 /// The baseline's epochs on a coarse mesh (40 segments, one refinement),
 /// designed once by the command line: its `design.json`.
-fn design() -> &'static Path {
+pub fn design() -> &'static Path {
     static DESIGN: OnceLock<PathBuf> = OnceLock::new();
     DESIGN.get_or_init(|| {
         let dir = std::env::temp_dir().join(format!("sim-host-lt-campaign-{}", std::process::id()));
@@ -25,7 +25,7 @@ fn design() -> &'static Path {
 }
 
 /// The shipped campaign on the short design, small.
-fn shipped(samples: u64, part_size: u64) -> Scenario {
+pub fn shipped(samples: u64, part_size: u64) -> Scenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/margo-campaign.toml");
     let mut s = Scenario::load(&path).unwrap();
     let lt = s.low_thrust.as_mut().unwrap();

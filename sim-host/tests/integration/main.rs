@@ -19,6 +19,7 @@ mod guidance;
 mod linearity;
 mod low_thrust;
 mod low_thrust_campaign;
+mod low_thrust_optimise;
 mod nominal;
 mod oem;
 mod optimise;

@@ -97,22 +97,41 @@ impl FlownLowThrust {
     pub fn open(s: &Scenario) -> Result<FlownLowThrust, CampaignError> {
         check(s)?;
         let Some(lt) = &s.low_thrust else { return Err(bad("scenario", "no [low_thrust] table")) };
-        let text = crate::input::read(Path::new(&lt.scenario)).map_err(|e| bad("scenario", e.to_string()))?;
-        let design_scenario = LowThrustScenario::parse(&text, &lt.scenario).map_err(|e| bad("scenario", e.to_string()))?;
+        let design_scenario = Self::design_scenario(s)?;
         let json = std::fs::read_to_string(&lt.design).map_err(|e| bad("design", format!("{}: {e}", lt.design)))?;
         let design: DesignFile = serde_json::from_str(&json)
             .map_err(|e| bad("design", format!("{}: not a design of `sim-host nominal --design`: {e}", lt.design)))?;
+        Self::of(s, &design_scenario, &design, &lt.design)
+    }
+
+    /// The design scenario `[low_thrust] scenario` names.
+    pub fn design_scenario(s: &Scenario) -> Result<LowThrustScenario, CampaignError> {
+        let Some(lt) = &s.low_thrust else { return Err(bad("scenario", "a campaign of the low-thrust kind needs a [low_thrust] table")) };
+        let text = crate::input::read(Path::new(&lt.scenario)).map_err(|e| bad("scenario", e.to_string()))?;
+        LowThrustScenario::parse(&text, &lt.scenario).map_err(|e| bad("scenario", e.to_string()))
+    }
+
+    /// As [`FlownLowThrust::open`], on `design` of `design_scenario` (what
+    /// `label` names in errors) in place of the files `s` names.
+    pub fn of(
+        s: &Scenario,
+        design_scenario: &LowThrustScenario,
+        design: &DesignFile,
+        label: &str,
+    ) -> Result<FlownLowThrust, CampaignError> {
+        check(s)?;
+        let Some(lt) = &s.low_thrust else { return Err(bad("scenario", "no [low_thrust] table")) };
         let (Some(first), Some(last)) = (design.nodes.first(), design.nodes.last()) else {
-            return Err(bad("design", format!("{}: no nodes", lt.design)));
+            return Err(bad("design", format!("{label}: no nodes")));
         };
         let (t0, tf) = (first.epoch_s, last.epoch_s);
         let tcms = design
             .tcms
             .iter()
-            .map(|t| parse_epoch(t).map_err(|e| bad("design", format!("{}: TCM epoch {t:?}: {e}", lt.design))))
+            .map(|t| parse_epoch(t).map_err(|e| bad("design", format!("{label}: TCM epoch {t:?}: {e}"))))
             .collect::<Result<Vec<Epoch>, _>>()?;
         if tcms.is_empty() {
-            return Err(bad("design", format!("{}: no TCM epochs (its scenario's [plan] gives none)", lt.design)));
+            return Err(bad("design", format!("{label}: no TCM epochs (its scenario's [plan] gives none)")));
         }
         let d = &design_scenario.dynamics;
         let kernel = s.design_kernel(&lt.scenario, d.kernel.as_deref()).map_err(|m| bad("scenario", m))?;
