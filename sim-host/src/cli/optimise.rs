@@ -8,14 +8,15 @@ use crate::cli::error::{json, write};
 use crate::cli::fly::{fly_parts, Flight};
 use crate::cli::Error;
 use sim_host::campaign::scenario::Scenario;
+use sim_host::campaign::store::Record;
 use sim_host::campaign::summary::Summary;
 use sim_host::campaign::{interrupt, report, Campaign, Shard};
 use sim_host::links::{LinkOptions, LinkSpec};
-use sim_host::optimise::driver::{minimise, DriverError, Entry, Log, Method, Outcome, Problem, Settings};
+use sim_host::optimise::driver::{minimise, DriverError, Entry, Finished, Log, Method, Outcome, Problem, Settings};
 use sim_host::optimise::run::{report, verify as verified, Noise, Reported, Run};
 use sim_host::tour::oem::nominal_kvn;
 use sim_host::tour::uplink::Law;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -131,6 +132,43 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     optimise(sc, law, &settings, args.noise_seeds, verify, &fly)
 }
 
+/// "; resuming: N evaluations in LOG" when `log` holds some, else "".
+pub fn resuming(log: &Log) -> String {
+    match log.to_replay() {
+        0 => String::new(),
+        n => format!("; resuming: {n} evaluations in {}", log.path().display()),
+    }
+}
+
+/// Fly a verification campaign into `dir` and write its report: its
+/// records and summary, or the exit code of an interrupted flight.
+pub fn fly_verification(campaign: &Campaign, dir: &Path, fly: &Flight) -> Result<Result<(Vec<Record>, Summary), ExitCode>, Error> {
+    if let Some(code) = fly_parts(campaign, Shard::ALL, &Flight { out: dir, ..*fly })? {
+        return Ok(Err(code));
+    }
+    let records = campaign.manifest.read_all(dir)?;
+    let summary = Summary::of(&campaign.manifest, &records);
+    report::write(dir, &summary, &records, true)?;
+    Ok(Ok((records, summary)))
+}
+
+/// Write `result.json` of the run `done` from `start`: its status, size,
+/// wall time and threads, the start, the best, then `more` (the
+/// verification, and what else the kind adds).
+pub fn write_result(out: &Path, done: &Finished, start: &Entry, more: serde_json::Value) -> Result<(), Error> {
+    let o = done.outcome;
+    let mut result = serde_json::json!({
+        "status": o.status, "evaluations": o.entries.len(), "wall_s": done.wall_s, "threads": done.threads,
+        "start": start, "best": o.best,
+    });
+    if let (Some(r), serde_json::Value::Object(more)) = (result.as_object_mut(), more) {
+        r.extend(more);
+    }
+    write(&out.join("result.json"), json("the result", &result)?)?;
+    eprintln!("wrote {}/report.md and result.json", out.display());
+    Ok(())
+}
+
 /// An evaluation's `J`, m/s, and its probability of `bound`.
 pub fn mps_within(bound: &str) -> impl Fn(&Entry) -> String + Sync + '_ {
     move |e: &Entry| {
@@ -204,10 +242,7 @@ fn optimise(
         run.eval.seed,
         settings.method,
         settings.max_evaluations,
-        match log.to_replay() {
-            0 => String::new(),
-            n => format!("; resuming: {n} evaluations in {}", log_path.display()),
-        }
+        resuming(&log)
     );
     interrupt::install();
     let noise = if noise_seeds > 0 {
@@ -247,17 +282,8 @@ fn optimise(
     write(&out.join("nominal.json"), json("the optimised nominal", flown.nominal())?)?;
     write(&out.join("nominal.oem"), nominal_kvn(flown.nominal(), flown.ephemeris())?)?;
     let start = outcome.entries.first().cloned().ok_or_else(|| Error::Refused("no evaluation".into()))?;
-    let mut reported = Reported {
-        run: &run,
-        settings,
-        entries: &outcome.entries,
-        best: &outcome.best,
-        status: &outcome.status,
-        wall_s,
-        threads,
-        noise: noise.as_ref(),
-        verified: &[],
-    };
+    let mut reported =
+        Reported { run: &run, done: Finished { settings, outcome: &outcome, wall_s, threads }, noise: noise.as_ref(), verified: &[] };
     write(&out.join("report.md"), report(&reported))?;
     eprintln!(
         "optimised in {:.0} s ({:.0} s with the checks and the noise), {} evaluations ({} from the log): J {:.3} → {:.3} m/s; wrote {}/scenario.toml, nominal.json, nominal.oem, report.md",
@@ -284,12 +310,10 @@ fn optimise(
             let dir = out.join("verify").join(name);
             let campaign = Campaign::new(s)?;
             eprintln!("verification, {name} schedule: {samples} fresh samples of seed {seed} per law in {}", dir.display());
-            if let Some(code) = fly_parts(&campaign, Shard::ALL, &Flight { out: &dir, ..*fly })? {
-                return Ok(code);
-            }
-            let records = campaign.manifest.read_all(&dir)?;
-            let summary = Summary::of(&campaign.manifest, &records);
-            report::write(&dir, &summary, &records, true)?;
+            let (records, _) = match fly_verification(&campaign, &dir, fly)? {
+                Ok(flown) => flown,
+                Err(code) => return Ok(code),
+            };
             let mps: f64 = campaign.deterministic_dv_mps().iter().sum();
             flown.push((campaign.manifest.clone(), records, mps));
         }
@@ -316,11 +340,6 @@ fn optimise(
         reported.verified = &checks;
         write(&out.join("report.md"), report(&reported))?;
     }
-    let result = serde_json::json!({
-        "law": law, "status": outcome.status, "evaluations": outcome.entries.len(), "wall_s": wall_s, "threads": threads,
-        "start": start, "best": outcome.best, "noise": noise, "verification": checks,
-    });
-    write(&out.join("result.json"), json("the result", &result)?)?;
-    eprintln!("wrote {}/report.md and result.json", out.display());
+    write_result(out, &reported.done, &start, serde_json::json!({ "law": law, "noise": noise, "verification": checks }))?;
     Ok(ExitCode::SUCCESS)
 }

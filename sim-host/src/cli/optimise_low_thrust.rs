@@ -5,13 +5,12 @@
 //! fresh samples.
 
 use crate::cli::error::{json, write};
-use crate::cli::fly::{fly_parts, Flight};
-use crate::cli::optimise::drive;
+use crate::cli::fly::Flight;
+use crate::cli::optimise::{drive, fly_verification, resuming, write_result};
 use crate::cli::Error;
+use sim_host::campaign::interrupt;
 use sim_host::campaign::scenario::Scenario;
-use sim_host::campaign::summary::Summary;
-use sim_host::campaign::{interrupt, report, Shard};
-use sim_host::optimise::driver::{Entry, Log, Settings};
+use sim_host::optimise::driver::{Entry, Finished, Log, Settings};
 use sim_host::optimise::low_thrust::{report as low_thrust_report, verify, Flown, LowThrustRun, Reported, Verified};
 use sim_host::tour::uplink::Law;
 use std::process::ExitCode;
@@ -54,10 +53,7 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
         run.eval.seed,
         settings.method,
         settings.max_evaluations,
-        match log.to_replay() {
-            0 => String::new(),
-            n => format!("; resuming: {n} evaluations in {}", log_path.display()),
-        }
+        resuming(&log)
     );
     interrupt::install();
     let t1 = Instant::now();
@@ -69,16 +65,7 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
     let best = run.bounds.decode(&outcome.best.u);
     let design = run.design_at(&best).map_err(|why| Error::Refused(format!("the best point: {why}")))?;
     write(&out.join("design.json"), json("the optimised design", &design)?)?;
-    let mut reported = Reported {
-        run: &run,
-        settings,
-        entries: &outcome.entries,
-        best: &outcome.best,
-        status: &outcome.status,
-        wall_s,
-        threads,
-        verified: None,
-    };
+    let mut reported = Reported { run: &run, done: Finished { settings, outcome: &outcome, wall_s, threads }, verified: None };
     write(&out.join("report.md"), low_thrust_report(&reported))?;
     eprintln!(
         "optimised in {:.0} s ({:.0} s with the checks), {} evaluations ({} from the log): {} → {}; wrote {}/design.json, report.md",
@@ -99,12 +86,10 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
             let (point, campaign) = run.campaign_at(&s, &e.u);
             let campaign = campaign.map_err(|why| Error::Refused(format!("verification, {name}: {why}")))?;
             eprintln!("verification, {name}: {samples} fresh samples of seed {seed} in {}", dir.display());
-            if let Some(code) = fly_parts(&campaign, Shard::ALL, &Flight { out: &dir, ..*fly })? {
-                return Ok(code);
-            }
-            let records = campaign.manifest.read_all(&dir)?;
-            let summary = Summary::of(&campaign.manifest, &records);
-            report::write(&dir, &summary, &records, true)?;
+            let (records, summary) = match fly_verification(&campaign, &dir, fly)? {
+                Ok(flown) => flown,
+                Err(code) => return Ok(code),
+            };
             let propellant = summary
                 .laws
                 .get(Law::Dg.name())
@@ -141,11 +126,6 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
         reported.verified = checked.as_ref();
         write(&out.join("report.md"), low_thrust_report(&reported))?;
     }
-    let result = serde_json::json!({
-        "status": outcome.status, "evaluations": outcome.entries.len(), "wall_s": wall_s, "threads": threads,
-        "start": start, "best": outcome.best, "verification": checked,
-    });
-    write(&out.join("result.json"), json("the result", &result)?)?;
-    eprintln!("wrote {}/report.md and result.json", out.display());
+    write_result(out, &reported.done, &start, serde_json::json!({ "verification": checked }))?;
     Ok(ExitCode::SUCCESS)
 }

@@ -3,13 +3,12 @@
 //! then the first guess and the optimum flown on fresh samples.
 
 use crate::cli::error::{json, write};
-use crate::cli::fly::{fly_parts, Flight};
-use crate::cli::optimise::{drive, mps_within};
+use crate::cli::fly::Flight;
+use crate::cli::optimise::{drive, fly_verification, mps_within, resuming, write_result};
 use crate::cli::Error;
+use sim_host::campaign::interrupt;
 use sim_host::campaign::scenario::Scenario;
-use sim_host::campaign::summary::Summary;
-use sim_host::campaign::{interrupt, report, Shard};
-use sim_host::optimise::driver::{Log, Settings};
+use sim_host::optimise::driver::{Finished, Log, Settings};
 use sim_host::optimise::transfer::{report as transfer_report, verify, Flown, Reported, TransferRun, Verified};
 use sim_host::tour::uplink::Law;
 use std::process::ExitCode;
@@ -41,10 +40,7 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
         run.eval.seed,
         settings.method,
         settings.max_evaluations,
-        match log.to_replay() {
-            0 => String::new(),
-            n => format!("; resuming: {n} evaluations in {}", log_path.display()),
-        }
+        resuming(&log)
     );
     interrupt::install();
     let t1 = Instant::now();
@@ -56,16 +52,7 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
     let start = outcome.entries.first().cloned().ok_or_else(|| Error::Refused("no evaluation".into()))?;
     let best_transfer = run.transfer_at(&outcome.best.u).1.map_err(|why| Error::Refused(format!("the best point: {why}")))?;
     write(&out.join("transfer.json"), json("the optimised transfer", &best_transfer)?)?;
-    let mut reported = Reported {
-        run: &run,
-        settings,
-        entries: &outcome.entries,
-        best: &outcome.best,
-        status: &outcome.status,
-        wall_s,
-        threads,
-        verified: None,
-    };
+    let mut reported = Reported { run: &run, done: Finished { settings, outcome: &outcome, wall_s, threads }, verified: None };
     write(&out.join("report.md"), transfer_report(&reported))?;
     eprintln!(
         "optimised in {:.0} s ({:.0} s with the checks), {} evaluations ({} from the log): J {:.3} → {:.3} m/s; wrote {}/transfer.json, report.md",
@@ -93,12 +80,10 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
             let (point, campaign) = run.campaign_at(&s, &e.u);
             let campaign = campaign.map_err(|why| Error::Refused(format!("verification, {name}: {why}")))?;
             eprintln!("verification, {name}: {samples} fresh samples of seed {seed} in {}", dir.display());
-            if let Some(code) = fly_parts(&campaign, Shard::ALL, &Flight { out: &dir, ..*fly })? {
-                return Ok(code);
-            }
-            let records = campaign.manifest.read_all(&dir)?;
-            let summary = Summary::of(&campaign.manifest, &records);
-            report::write(&dir, &summary, &records, true)?;
+            let (records, summary) = match fly_verification(&campaign, &dir, fly)? {
+                Ok(flown) => flown,
+                Err(code) => return Ok(code),
+            };
             let law = summary.laws.get(Law::Dg.name()).ok_or_else(|| Error::Refused(format!("verification, {name}: no DG summary")))?;
             let arrival = law.arrival.clone().ok_or_else(|| Error::Refused(format!("verification, {name}: no arrival summary")))?;
             let f = Flown {
@@ -135,11 +120,6 @@ pub fn optimise(sc: Scenario, settings: &Settings, fresh: Option<(u64, u64)>, fl
         reported.verified = checked.as_ref();
         write(&out.join("report.md"), transfer_report(&reported))?;
     }
-    let result = serde_json::json!({
-        "status": outcome.status, "evaluations": outcome.entries.len(), "wall_s": wall_s, "threads": threads,
-        "start": start, "best": outcome.best, "verification": checked,
-    });
-    write(&out.join("result.json"), json("the result", &result)?)?;
-    eprintln!("wrote {}/report.md and result.json", out.display());
+    write_result(out, &reported.done, &start, serde_json::json!({ "verification": checked }))?;
     Ok(ExitCode::SUCCESS)
 }

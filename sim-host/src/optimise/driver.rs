@@ -137,6 +137,20 @@ pub struct Outcome {
     pub status: String,
 }
 
+/// A finished run as its report shows it: the driver's settings, the
+/// outcome, the wall time and the threads.
+#[derive(Debug, Clone, Copy)]
+pub struct Finished<'a> {
+    /// The driver's settings.
+    pub settings: &'a Settings,
+    /// Every evaluation, the best, why the optimiser stopped.
+    pub outcome: &'a Outcome,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Threads.
+    pub threads: usize,
+}
+
 /// The evaluation log of a run.
 pub struct Log {
     path: PathBuf,

@@ -42,7 +42,7 @@ use crate::input::MissionKind;
 use crate::low_thrust::design::{design_from, tcm_epochs, LowThrustDesign};
 use crate::low_thrust::scenario::LowThrustScenario;
 use crate::low_thrust::uplink::DesignFile;
-use crate::optimise::driver::{convergence, Entry, Evaluation, Problem, Settings};
+use crate::optimise::driver::{convergence, Entry, Evaluation, Finished, Problem, Settings};
 use crate::physics::ephemeris::DAY_S;
 use crate::physics::heliocentric::{open_solar_kernel, SolarBody, SolarEphemeris};
 use crate::physics::time::iso_tdb;
@@ -417,18 +417,8 @@ pub fn verify(a: (&[Record], Flown), b: (&[Record], Flown), resamples: usize, se
 pub struct Reported<'a> {
     /// The run.
     pub run: &'a LowThrustRun,
-    /// The driver's settings.
-    pub settings: &'a Settings,
-    /// Every evaluation.
-    pub entries: &'a [Entry],
-    /// The best.
-    pub best: &'a Entry,
-    /// Why the optimiser stopped.
-    pub status: &'a str,
-    /// Wall time, s.
-    pub wall_s: f64,
-    /// Threads.
-    pub threads: usize,
+    /// The run as the driver finished it.
+    pub done: Finished<'a>,
     /// The verification on fresh samples.
     pub verified: Option<&'a Verified>,
 }
@@ -460,14 +450,14 @@ pub fn report(r: &Reported) -> String {
         b.time_of_flight_window_d,
         b.first_tcm_days[0],
         b.first_tcm_days[1],
-        r.settings.method,
-        r.settings.max_evaluations,
-        r.entries.len(),
-        r.wall_s,
-        r.threads,
-        r.status
+        r.done.settings.method,
+        r.done.settings.max_evaluations,
+        r.done.outcome.entries.len(),
+        r.done.wall_s,
+        r.done.threads,
+        r.done.outcome.status
     );
-    let (Some(first), Some(best)) = (r.entries.first().and_then(detail), detail(r.best)) else {
+    let (Some(first), Some(best)) = (r.done.outcome.entries.first().and_then(detail), detail(&r.done.outcome.best)) else {
         return t;
     };
     let [tf, to] = THESIS;
@@ -524,7 +514,7 @@ pub fn report(r: &Reported) -> String {
             v.total_reduction_ci[1]
         );
     }
-    t.push_str(&convergence(r.entries));
+    t.push_str(&convergence(&r.done.outcome.entries));
     t
 }
 

@@ -17,7 +17,7 @@ use crate::campaign::scenario::Scenario;
 use crate::campaign::stats::{paired_bootstrap_ci, percentile, sorted};
 use crate::campaign::store::{GuidanceColumns, Record};
 use crate::campaign::{in_process, Campaign, CampaignError, FlownNominal};
-use crate::optimise::driver::{convergence, Entry, Evaluation, Problem, Settings};
+use crate::optimise::driver::{convergence, Entry, Evaluation, Finished, Problem, Settings};
 use crate::optimise::objective::{norm, tcm_quantile_mps, Cost};
 use crate::optimise::schedule::{Schedule, ScheduleError};
 use crate::physics::time::{iso_tdb, parse_epoch};
@@ -330,18 +330,8 @@ pub fn verify(
 pub struct Reported<'a> {
     /// The run.
     pub run: &'a Run,
-    /// The driver's settings.
-    pub settings: &'a Settings,
-    /// Every evaluation.
-    pub entries: &'a [Entry],
-    /// The best.
-    pub best: &'a Entry,
-    /// Why the optimiser stopped.
-    pub status: &'a str,
-    /// Wall time, s.
-    pub wall_s: f64,
-    /// Threads.
-    pub threads: usize,
+    /// The run as the driver finished it.
+    pub done: Finished<'a>,
     /// The estimator's noise at the start.
     pub noise: Option<&'a Noise>,
     /// The verification campaigns, per law.
@@ -372,13 +362,13 @@ pub fn report(r: &Reported) -> String {
         t,
         "Objective J = Σ‖Δv_maneuver‖ + Σ_k Q(0.95, ‖Δv_k‖) (kernel quantile), Monte Carlo on common random numbers: {} samples of seed {} at every point. \
          Constraint: P(final position within {} km) ≥ {} (kernel estimate). {}, at most {} evaluations; {} evaluations made, {} in {:.0} s on {} threads. Stopped: {}.\n",
-        run.eval.samples, run.eval.seed, o.final_position_km, o.final_probability, r.settings.method, r.settings.max_evaluations,
-        r.entries.len(), if r.entries.is_empty() { "none" } else { "all logged" }, r.wall_s, r.threads, r.status
+        run.eval.samples, run.eval.seed, o.final_position_km, o.final_probability, r.done.settings.method, r.done.settings.max_evaluations,
+        r.done.outcome.entries.len(), if r.done.outcome.entries.is_empty() { "none" } else { "all logged" }, r.done.wall_s, r.done.threads, r.done.outcome.status
     );
-    let (Some(first), Some(best)) = (r.entries.first().and_then(detail), detail(r.best)) else {
+    let (Some(first), Some(best)) = (r.done.outcome.entries.first().and_then(detail), detail(&r.done.outcome.best)) else {
         return t;
     };
-    if !r.best.feasible() {
+    if !r.done.outcome.best.feasible() {
         let _ = writeln!(t, "**No evaluated point meets the constraint**: \"optimised\" below is the least infeasible.\n");
     }
     let _ = writeln!(t, "## Timeline\n\n| | before | start | optimised | shift, days |\n|---|---|---|---|---:|");
@@ -446,6 +436,6 @@ pub fn report(r: &Reported) -> String {
             v.j_reduction_ci[1]
         );
     }
-    t.push_str(&convergence(r.entries));
+    t.push_str(&convergence(&r.done.outcome.entries));
     t
 }

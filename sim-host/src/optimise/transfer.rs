@@ -41,7 +41,7 @@ use crate::libration::flow::Impulse;
 use crate::libration::llo::LloAngles;
 use crate::libration::transfer::{shaped, Transfer};
 use crate::libration::uplink::{timeline, TcmDays, LAST_TCM_BEFORE_HIM_D};
-use crate::optimise::driver::{convergence, Entry, Evaluation, Problem, Settings};
+use crate::optimise::driver::{convergence, Entry, Evaluation, Finished, Problem, Settings};
 use crate::optimise::objective::{norm, Cost};
 use crate::physics::ephemeris::DAY_S;
 use crate::physics::time::iso_tdb;
@@ -378,18 +378,8 @@ pub fn verify(a: (&[Record], Flown), b: (&[Record], Flown), resamples: usize, se
 pub struct Reported<'a> {
     /// The run.
     pub run: &'a TransferRun,
-    /// The driver's settings.
-    pub settings: &'a Settings,
-    /// Every evaluation.
-    pub entries: &'a [Entry],
-    /// The best.
-    pub best: &'a Entry,
-    /// Why the optimiser stopped.
-    pub status: &'a str,
-    /// Wall time, s.
-    pub wall_s: f64,
-    /// Threads.
-    pub threads: usize,
+    /// The run as the driver finished it.
+    pub done: Finished<'a>,
     /// The verification on fresh samples.
     pub verified: Option<&'a Verified>,
 }
@@ -410,13 +400,13 @@ pub fn report(r: &Reported) -> String {
         t,
         "Objective J = ‖Δv_SMIM‖ + Σ‖Δv⁰_TCM‖ + ‖Δv_HIM‖ + Σ_j Q(0.99, ‖δv_j‖) (kernel quantile), Monte Carlo on common random numbers: {} samples of seed {} at every point. \
          Constraint: P(arrival within {} km of the quasi-halo) ≥ {} (kernel estimate). {}, at most {} evaluations; {} made in {:.0} s on {} threads. Stopped: {}.\n",
-        run.eval.samples, run.eval.seed, run.within_km(), o.final_probability, r.settings.method, r.settings.max_evaluations,
-        r.entries.len(), r.wall_s, r.threads, r.status
+        run.eval.samples, run.eval.seed, run.within_km(), o.final_probability, r.done.settings.method, r.done.settings.max_evaluations,
+        r.done.outcome.entries.len(), r.done.wall_s, r.done.threads, r.done.outcome.status
     );
-    let (Some(first), Some(best)) = (r.entries.first().and_then(detail), detail(r.best)) else {
+    let (Some(first), Some(best)) = (r.done.outcome.entries.first().and_then(detail), detail(&r.done.outcome.best)) else {
         return t;
     };
-    if !r.best.feasible() {
+    if !r.done.outcome.best.feasible() {
         let _ = writeln!(t, "**No evaluated point meets the constraint**: \"optimised\" below is the least infeasible.\n");
     }
     let _ = writeln!(t, "## Decision vector\n\n| | first guess | optimised |\n|---|---|---|");
@@ -467,6 +457,6 @@ pub fn report(r: &Reported) -> String {
             v.reduction_mps, v.reduction_ci[0], v.reduction_ci[1]
         );
     }
-    t.push_str(&convergence(r.entries));
+    t.push_str(&convergence(&r.done.outcome.entries));
     t
 }
