@@ -319,17 +319,18 @@ pub fn best(entries: &[Entry]) -> Option<&Entry> {
 }
 
 /// The reports' convergence section (Markdown): each evaluation's J,
-/// constraint and feasibility, and the best feasible J so far.
-pub fn convergence(entries: &[Entry]) -> String {
+/// constraint and feasibility, and the best feasible J so far, J in
+/// `unit`.
+pub fn convergence(entries: &[Entry], unit: &str) -> String {
     let mut t =
-        String::from("\n## Convergence\n\n| evaluation | J, m/s | constraint | feasible | best J so far |\n|---:|---:|---:|---|---:|\n");
+        format!("\n## Convergence\n\n| evaluation | J, {unit} | constraint | feasible | best J so far |\n|---:|---:|---:|---|---:|\n");
     let mut best_j = f64::INFINITY;
     for e in entries {
         if e.feasible() {
             best_j = best_j.min(e.value.objective);
         }
         let feasible = if e.feasible() { "yes" } else { "no" };
-        t.push_str(&format!("| {} | {:.3} | {:+.3} | {feasible} | {best_j:.3} |\n", e.index, e.value.objective, e.value.constraint));
+        t.push_str(&format!("| {} | {:.4} | {:+.3} | {feasible} | {best_j:.4} |\n", e.index, e.value.objective, e.value.constraint));
     }
     t
 }

@@ -514,7 +514,7 @@ pub fn report(r: &Reported) -> String {
             v.total_reduction_ci[1]
         );
     }
-    t.push_str(&convergence(&r.done.outcome.entries));
+    t.push_str(&convergence(&r.done.outcome.entries, "kg"));
     t
 }
 

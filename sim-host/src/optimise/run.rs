@@ -436,6 +436,6 @@ pub fn report(r: &Reported) -> String {
             v.j_reduction_ci[1]
         );
     }
-    t.push_str(&convergence(&r.done.outcome.entries));
+    t.push_str(&convergence(&r.done.outcome.entries, "m/s"));
     t
 }

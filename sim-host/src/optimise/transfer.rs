@@ -457,6 +457,6 @@ pub fn report(r: &Reported) -> String {
             v.reduction_mps, v.reduction_ci[0], v.reduction_ci[1]
         );
     }
-    t.push_str(&convergence(&r.done.outcome.entries));
+    t.push_str(&convergence(&r.done.outcome.entries, "m/s"));
     t
 }
