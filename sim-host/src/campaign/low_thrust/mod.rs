@@ -111,7 +111,16 @@ impl LowThrustFlights {
             None => (None, None),
             Some((settings, tuning)) => {
                 let list: Vec<_> = arcs.iter().map(|&(a, b)| (a, b, Body::Earth)).collect();
-                let candidates = Schedule::candidates(&settings, &list);
+                let mut candidates = Schedule::candidates(&settings, &list);
+                // A carried a priori enters its arc's chain on the first leg
+                // (the reference update's jump and noise at node 1,
+                // [`a_priori::a_priori_update`]): a measurement at the arc's
+                // first epoch would meet the plan's own prior alone, a zero
+                // mean of metres, and be gated out or pull the estimate
+                // there. The first arc starts from its own prior.
+                if a_priori == ArcAPriori::Carried {
+                    candidates.retain(|c| c.arc == 0 || arcs.get(c.arc).is_none_or(|&(start, _)| c.epoch.0 > start.0));
+                }
                 let epochs: Vec<f64> = candidates.iter().map(|c| c.epoch.0).collect();
                 let states: Vec<[f64; 6]> = nominal.states(dynamics, &epochs)?.iter().map(|x| core::array::from_fn(|i| x[i])).collect();
                 let schedule = Schedule::along(&settings, &SunCentred(dynamics.ephemeris), candidates, &states)?;
@@ -421,6 +430,48 @@ mod tests {
         }
         assert!((0..6).all(|i| (0..6).all(|j| (cov[(i, j)] - cov[(j, i)]).abs() <= 1e-12 * cov[(i, i)].max(cov[(j, j)]))));
         assert!((0..6).all(|i| cov[(i, i)] > 0.0));
+    }
+
+    /// With the a priori carried, no arc after the first is tracked at its
+    /// first epoch (where the carried a priori has not yet entered the
+    /// chain): with the TCMs moved hour by hour until a later arc starts
+    /// with the station seeing the nominal, that arc's first slot is a
+    /// range-rate step (10 min) or more after its start.
+    #[test]
+    fn a_carried_arc_is_not_tracked_before_its_a_priori_enters() {
+        let eph = planets();
+        let dynamics = HeliocentricDynamics { ephemeris: &eph, bodies: &BODIES, srp_km3_s2: 1.7e6 };
+        let nodes = design(&dynamics);
+        let timeline = Timeline { arc_d: 28.0, cutoff_d: 1.0 };
+        let tuning = FilterTuning { gate_nis: 25.0, prior_var: [1e6, 1e6, 1e6, 1e-6, 1e-6, 1e-6] };
+        let every = TrackingSettings { pass_every_d: 0.0, pass_hours: 0.0, ranges_per_pass: 0, ..tracking() };
+        let mut checked = 0;
+        for hour in 0..24 {
+            let tcms: Vec<Epoch> = [15.0, 45.0, 75.0, 105.0].map(|d| Epoch(nodes[0].epoch_s + d * DAY_S + hour as f64 * 3600.0)).to_vec();
+            let nominal = FlownNominal::new(&dynamics, &nodes, &tcms, 40.0).unwrap();
+            let nav = Some((tracking(), tuning));
+            let flights =
+                LowThrustFlights::new(&dynamics, nominal, &timeline, ErrorModel::NONE, ProcessNoise::default(), nav, ArcAPriori::Carried)
+                    .unwrap();
+            let (_, schedule) = flights.filter.as_ref().unwrap();
+            for (k, plan) in flights.plans.iter().enumerate().skip(1) {
+                let start = Schedule::candidates(&every, &[(plan.start, Epoch(plan.start.0 + 1.0), Body::Earth)]);
+                let state = flights.nominal.states(&dynamics, &[plan.start.0]).unwrap();
+                let x6: [f64; 6] = core::array::from_fn(|i| state[0][i]);
+                if Schedule::along(&every, &SunCentred(&eph), start, &[x6]).unwrap().slots.is_empty() {
+                    continue;
+                }
+                let first = schedule.slots.iter().find(|s| s.arc == k).map(|s| s.epoch.0);
+                assert!(
+                    first.is_some_and(|t| t >= plan.start.0 + 600.0 - 1e-6),
+                    "arc {}: tracked at {first:?}, its start {}",
+                    k + 1,
+                    plan.start.0
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 0, "no later arc started in view");
     }
 
     /// The executive's TCM is the ground's, bit for bit: the ground
